@@ -1,0 +1,28 @@
+"""The project's exceptions.
+
+Every user mistake surfaces as a :class:`DsmcError` whose message is one line shaped
+``where: what is wrong; got X; expected Y. hint: how to fix`` so the CLI can print it
+as-is and exit 2. Failures of the tool's own proof (a compiler error, a mismatch
+between C and reference) are :class:`BuildError` / :class:`VerificationError` and
+exit 1.
+"""
+
+
+class DsmcError(ValueError):
+    """Bad input: a parameter outside its valid range, a malformed file, ..."""
+
+
+class ConfigError(DsmcError):
+    """A configuration file or flag that cannot be understood."""
+
+
+class RepresentationError(DsmcError):
+    """A value that the chosen number format cannot represent well enough."""
+
+
+class BuildError(RuntimeError):
+    """Generated C failed to compile (a bug of the tool, or a broken toolchain)."""
+
+
+class VerificationError(AssertionError):
+    """Generated C disagrees with the Python reference."""
