@@ -1,0 +1,52 @@
+"""The wheel carries the templates and the C runtime, and the installed command works
+from any directory."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import pytest
+
+from conftest import REPO
+
+
+@pytest.fixture(scope="module")
+def wheel(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("wheel")
+    r = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q",
+                        "-w", str(out), str(REPO)], capture_output=True, text=True)
+    if r.returncode != 0 and "No module named" in r.stderr:
+        pytest.skip(f"cannot build a wheel here: {r.stderr.strip().splitlines()[-1]}")
+    assert r.returncode == 0, r.stderr
+    return next(out.glob("dsmc_codegen-*.whl"))
+
+
+def test_wheel_contains_templates_and_runtime(wheel):
+    names = set(zipfile.ZipFile(wheel).namelist())
+    for f in ("dsmc_codegen/templates/controller.h.j2", "dsmc_codegen/templates/float.c.j2",
+              "dsmc_codegen/templates/fixed.c.j2", "dsmc_codegen/c_runtime/dsmc_runtime.h",
+              "dsmc_codegen/c_runtime/dsmc_fixed.h"):
+        assert f in names, f
+
+
+def test_installed_command_runs_from_another_directory(wheel, tmp_path):
+    venv = tmp_path / "venv"
+    subprocess.run([sys.executable, "-m", "venv", "--system-site-packages", str(venv)], check=True)
+    py = venv / "bin" / "python"
+    subprocess.run([str(py), "-m", "pip", "install", "-q", "--no-deps", "--force-reinstall", str(wheel)],
+                   check=True, capture_output=True)
+    work = tmp_path / "elsewhere"
+    work.mkdir()
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    r = subprocess.run([str(venv / "bin" / "dsmc-codegen"), "--vectors", "1000"], cwd=work, capture_output=True,
+                       text=True, env=env)
+    assert r.returncode == 0, r.stderr
+    assert (work / "dsmc.c").is_file() and (work / "dsmc.h").is_file()
+    # and it really used the installed copy, not this checkout
+    r = subprocess.run([str(py), "-c", "import dsmc_codegen, sys; print(dsmc_codegen.__file__)"], cwd=work,
+                       capture_output=True, text=True, env=env)
+    assert str(venv) in r.stdout
