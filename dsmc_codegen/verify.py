@@ -122,7 +122,9 @@ def verify(c_dir: str | Path, prefix: str | None = None, *, design: Design | Non
     file_design, output = read_config(c_dir, prefix)
     design = design or file_design
     fmt = parse_format(output.get("format", "f32"))
-    vs = vectors or make_vectors(design, n=n, seed=seed)
+    # Fixed-point inputs can carry 2^m full scales (Qm.n): cover all of it, to the extremes.
+    x_range = design.scaling.x_fullscale * 2.0 ** (fmt.int_bits if fmt.is_fixed else 0)
+    vs = vectors or make_vectors(design, n=n, seed=seed, x_range=x_range)
     ctrl = controller or build(c_dir, prefix, sanitize=sanitize)
     if fmt.is_fixed:
         from .fixed_reference import verify_fixed

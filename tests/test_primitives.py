@@ -1,0 +1,586 @@
+"""The C fixed-point primitives (c_runtime/dsmc_fixed.h) against their Python twins.
+
+* The header compiles warning-free under the project's strict flags with gcc, clang and
+  avr-gcc (16-bit int), and the registry, the header and the docstrings agree.
+* Every primitive is run in C (cffi, a C batch loop per primitive over numpy arrays) and
+  compared with its Python twin: exhaustively over int8 x int8, over every int16 value
+  for one operand against a dense set for the other, over every shift count for edge and
+  random values, and with hypothesis (derandomised) over the full 32/64-bit ranges with
+  the edges pinned by @example. The dense sweeps are too large for a Python loop, so
+  there C is compared with a vectorised numpy oracle, and the twin with C on a sample.
+* A second build with UBSan (-fsanitize=undefined -fno-sanitize-recover=all -fno-wrapv)
+  and DSMC_FIXED_CHECK enabled runs every edge combination: no report may occur.
+
+Everything C-side is generated from fixed_primitives.PRIMITIVES, the one table.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import inspect
+import itertools
+import random
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import assume, example, given, settings
+from hypothesis import strategies as st
+
+from dsmc_codegen import fixed_primitives as fp
+from dsmc_codegen.fixed_primitives import C_INT_RANGE, PRIMITIVES, parse_signature
+
+ROOT = Path(__file__).resolve().parents[1]
+RUNTIME = ROOT / "c_runtime"
+HEADER = RUNTIME / "dsmc_fixed.h"
+
+STRICT = ["-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Wconversion", "-Wsign-conversion", "-Wshadow",
+          "-Werror", "-fno-wrapv"]
+UBSAN = ["-fsanitize=undefined", "-fno-sanitize-recover=all", "-fno-wrapv"]
+
+NP = {"int8_t": np.int8, "int16_t": np.int16, "int32_t": np.int32, "int64_t": np.int64, "unsigned": np.uintc}
+WIDTH = {"int8_t": 8, "int16_t": 16, "int32_t": 32, "int64_t": 64}
+SIGS = {name: parse_signature(p.c_signature) for name, p in PRIMITIVES.items()}
+HYP = settings(max_examples=120, derandomize=True, deadline=None, database=None)
+
+
+# ------------------------------------------------------------------ value sets
+
+def edges(ctype: str) -> list[int]:
+    """min, min+1, max-1, max, 0, +-1, +-2, and the bounds (+-1) of every narrower type."""
+    lo, hi = C_INT_RANGE[ctype]
+    vals = {-2, -1, 0, 1, 2}
+    for w in (8, 16, 32, 64):
+        if w <= WIDTH[ctype]:
+            m = 1 << (w - 1)
+            vals |= {-m - 1, -m, -m + 1, m - 2, m - 1, m}
+    return sorted(v for v in vals if lo <= v <= hi)
+
+
+def pins(ctype: str) -> list[int]:
+    lo, hi = C_INT_RANGE[ctype]
+    return [lo, lo + 1, -1, 0, 1, hi - 1, hi]
+
+
+def randoms(ctype: str, k: int, seed: int) -> list[int]:
+    """k values of log-uniform magnitude (every bit length equally likely), both signs."""
+    r = random.Random(seed)
+    bits = WIDTH[ctype] - 1
+    out = []
+    for _ in range(k):
+        m = r.randint(0, bits)
+        out.append(r.randint(-(1 << m), (1 << m) - 1))
+    return out
+
+
+def arg_values(name: str, seed: int, k_random: int) -> list[list[int]]:
+    """Per data argument of `name`: edges plus random values."""
+    _, _, params = SIGS[name]
+    return [sorted(set(edges(t) + randoms(t, k_random, seed + i))) for i, (t, _) in enumerate(params)
+            if t != "unsigned"]
+
+
+def shift_counts(name: str) -> list[int]:
+    rng = PRIMITIVES[name].shift_range
+    return list(range(rng[0], rng[1] + 1)) if rng else []
+
+
+def valid(name: str, args: tuple[int, ...]) -> bool:
+    """The twin's asserted preconditions (lo <= hi, a sum or product that must fit)."""
+    try:
+        PRIMITIVES[name].py(*args)
+    except AssertionError:
+        return False
+    return True
+
+
+def cases(name: str, seed: int = 1, k_random: int = 0, limit: int | None = None) -> list[tuple[int, ...]]:
+    """Cross product of the argument value sets (and every shift count), valid ones only."""
+    sets = arg_values(name, seed, k_random)
+    if PRIMITIVES[name].shift_range:
+        sets.append(shift_counts(name))
+    out = [c for c in itertools.product(*sets) if valid(name, c)]
+    if limit is not None and len(out) > limit:
+        out = random.Random(seed).sample(out, limit)
+    return out
+
+
+# ------------------------------------------------------------------ the C side
+
+def _batch_proto(name: str) -> str:
+    ret, _, params = SIGS[name]
+    args = ", ".join(f"const {t} *{p}" for t, p in params)
+    return f"void batch_{name}(size_t len, {args}, {ret} *out)"
+
+
+def batch_source() -> str:
+    parts = ["#include <stddef.h>\n#include \"dsmc_fixed.h\"\n"]
+    for name in PRIMITIVES:
+        _, _, params = SIGS[name]
+        call = ", ".join(f"{p}[i]" for _, p in params)
+        parts.append(f"{_batch_proto(name)};\n{_batch_proto(name)}\n{{\n    size_t i;\n"
+                     f"    for (i = 0; i < len; ++i) out[i] = {name}({call});\n}}\n")
+    return "\n".join(parts)
+
+
+def cdef() -> str:
+    return "\n".join(f"{p.c_signature};\n{_batch_proto(name)};" for name, p in PRIMITIVES.items())
+
+
+class CLib:
+    def __init__(self, ffi, lib):
+        self.ffi, self.lib = ffi, lib
+
+    def run(self, name: str, *cols) -> np.ndarray:
+        """The C primitive over arrays (broadcast against each other), in one C loop."""
+        ret, _, params = SIGS[name]
+        assert len(cols) == len(params)
+        arrs = [np.asarray(c, dtype=NP[t]).ravel() for c, (t, _) in zip(cols, params)]
+        arrs = [np.ascontiguousarray(a) for a in np.broadcast_arrays(*arrs)]
+        out = np.empty(arrs[0].shape, dtype=NP[ret])
+        ffi = self.ffi
+        ptrs = [ffi.cast(f"{t} *", ffi.from_buffer(a)) for a, (t, _) in zip(arrs, params)]
+        getattr(self.lib, f"batch_{name}")(out.size, *ptrs, ffi.cast(f"{ret} *", ffi.from_buffer(out)))
+        return out
+
+    def call(self, name: str, *args: int) -> int:
+        return int(getattr(self.lib, name)(*args))
+
+
+@pytest.fixture(scope="session")
+def clib(tmp_path_factory) -> CLib:
+    import cffi
+
+    work = tmp_path_factory.mktemp("dsmc_fixed_cffi")
+    modname = "_dsmc_fixed_primitives_test"
+    ffi = cffi.FFI()
+    ffi.cdef(cdef())
+    # cffi's own glue is not held to -Wconversion; test_header_strict checks this same source.
+    ffi.set_source(modname, batch_source(), include_dirs=[str(RUNTIME)],
+                   extra_compile_args=["-std=c99", "-O2", "-fno-wrapv"])
+    so = ffi.compile(tmpdir=str(work), verbose=False)
+    spec = importlib.util.spec_from_file_location(modname, so)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return CLib(module.ffi, module.lib)
+
+
+def twin_check(clib: CLib, name: str, rows: list[tuple[int, ...]]) -> None:
+    """C batch over rows == the Python twin called on each row."""
+    py = PRIMITIVES[name].py
+    cols = list(zip(*rows))
+    got = clib.run(name, *cols).tolist()
+    want = [py(*r) for r in rows]
+    if got != want:
+        bad = [(r, g, w) for r, g, w in zip(rows, got, want) if g != w]
+        pytest.fail(f"{name}: {len(bad)} of {len(rows)} differ; first (args, C, Python): {bad[:5]}")
+
+
+# ------------------------------------------------------------ compiling the header
+
+def _compilers():
+    out = []
+    for cc in ("gcc", "clang"):
+        out.append(pytest.param(cc, [], id=cc, marks=pytest.mark.skipif(shutil.which(cc) is None,
+                                                                          reason=f"{cc} absent")))
+    out.append(pytest.param("avr-gcc", ["-mmcu=atmega328p"], id="avr-gcc-int16",
+                            marks=pytest.mark.skipif(shutil.which("avr-gcc") is None, reason="avr-gcc absent")))
+    return out
+
+
+@pytest.mark.parametrize("cc,target", _compilers())
+@pytest.mark.parametrize("opt", ["-O0", "-O2"])
+def test_header_strict(tmp_path, cc, target, opt):
+    """The header alone, and the batch wrappers that use every primitive, compile warning-free."""
+    only = tmp_path / "only_header.c"
+    only.write_text('#include "dsmc_fixed.h"\n#include "dsmc_fixed.h"\ntypedef int dsmc_nonempty_unit;\n')
+    batch = tmp_path / "batch.c"
+    batch.write_text(batch_source())
+    for src in (only, batch):
+        cmd = [cc, *target, *STRICT, opt, "-I", str(RUNTIME), "-c", str(src), "-o", str(tmp_path / "x.o")]
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+        assert proc.returncode == 0 and not proc.stderr.strip(), f"{' '.join(cmd)}\n{proc.stderr}"
+
+
+@pytest.mark.skipif(shutil.which("avr-gcc") is None, reason="avr-gcc absent")
+def test_avr_split_product_needs_no_64bit(tmp_path):
+    """On AVR the split 32x16 multiply-shift calls no 64-bit helper (libgcc's *di3)."""
+    src = tmp_path / "avr.c"
+    src.write_text('#include "dsmc_fixed.h"\n'
+                   "int32_t f(int32_t a, int16_t b);\nint32_t g(int32_t a, int16_t b);\n"
+                   "int32_t f(int32_t a, int16_t b) { return dsmc_mul_i32_i16_shr_nearest(a, b, 20u); }\n"
+                   "int32_t g(int32_t a, int16_t b) { return dsmc_mul_i32_i16_shr_floor(a, b, 16u); }\n")
+    cmd = ["avr-gcc", "-mmcu=atmega328p", *STRICT, "-Os", "-I", str(RUNTIME), "-S", str(src), "-o", "-"]
+    asm = subprocess.run(cmd, capture_output=True, text=True, check=True).stdout
+    calls = re.findall(r"\b(?:r?call)\s+(\w+)", asm)
+    assert calls and not [c for c in calls if c.endswith("di3")], calls
+
+
+# ------------------------------------------------------------ registry and contract
+
+def test_registry_matches_header():
+    text = HEADER.read_text(encoding="utf-8")
+    declared = {m.group(2): f"{m.group(1)} {m.group(2)}({m.group(3)})"
+                for m in re.finditer(r"^static inline (\w+) (\w+)\(([^)]*)\)", text, re.M)}
+    assert declared == {n: p.c_signature for n, p in PRIMITIVES.items()}
+    for name, p in PRIMITIVES.items():
+        assert p.py.__name__ == name and getattr(fp, name) is p.py
+        _, _, params = SIGS[name]
+        assert list(inspect.signature(p.py).parameters) == [q for _, q in params], name
+        assert (p.shift_range is not None) == (params[-1] == ("unsigned", "n")), name
+    assert "#ifndef DSMC_FIXED_H" in text and re.findall(r"#include\s+(\S+)", text) == ["<stdint.h>",
+                                                                                        '"dsmc_runtime.h"']
+
+
+def test_contract_text_is_shared():
+    """Each C comment block is word for word the twin's docstring."""
+    text = HEADER.read_text(encoding="utf-8")
+    blocks = {m.group(2): m.group(1) for m in
+              re.finditer(r"/\* (Contract:.*?)\*/\nstatic inline \w+ (\w+)\(", text, re.S)}
+    assert set(blocks) == set(PRIMITIVES)
+    for name, p in PRIMITIVES.items():
+        c_text = " ".join(re.sub(r"^\s*\* ?", "", ln) for ln in blocks[name].splitlines())
+        assert " ".join(c_text.split()) == " ".join((p.py.__doc__ or "").split()), name
+        assert "Rounding:" in c_text and "Scaling and overflow:" in c_text, name
+
+
+def test_twins_are_integer_only():
+    """No float literal, round(), true division or float-ish module in the twins' code."""
+    import tokenize
+
+    toks = _code_tokens(Path(fp.__file__).read_text(encoding="utf-8"))
+    names = {s for _, s in toks}
+    forbidden = {"/", "/=", "round", "float", "math", "divmod", "fractions", "Fraction", "decimal", "numpy"}
+    assert not names & forbidden, names & forbidden
+    numbers = [s for ty, s in toks if ty == tokenize.NUMBER]
+    assert numbers and all(re.fullmatch(r"0[xX][0-9a-fA-F_]+|0[bB][01_]+|0[oO][0-7_]+|[0-9_]+", s)
+                           for s in numbers), numbers
+
+
+def _code_tokens(src: str) -> list[tuple[int, str]]:
+    """(type, text) of the source's tokens, without docstrings and comments (they may say floor(x / 2^n))."""
+    import ast
+    import io
+    import tokenize
+
+    doc_lines: set[int] = set()
+    for node in ast.walk(ast.parse(src)):
+        if isinstance(node, (ast.FunctionDef, ast.ClassDef, ast.Module)) and ast.get_docstring(node):
+            d = node.body[0]
+            doc_lines |= set(range(d.lineno, d.end_lineno + 1))
+    return [(t.type, t.string) for t in tokenize.generate_tokens(io.StringIO(src).readline)
+            if t.type not in (tokenize.COMMENT, tokenize.STRING) and t.start[0] not in doc_lines]
+
+
+@pytest.mark.skipif(not __debug__, reason="asserts are off under python -O")
+@pytest.mark.parametrize("name", list(PRIMITIVES))
+def test_twin_asserts_preconditions(name):
+    """Out-of-range operands, shift counts and non-int arguments are refused."""
+    py, _, rng = PRIMITIVES[name]
+    _, _, params = SIGS[name]
+    base = [rng[0] if t == "unsigned" else 0 for t, _ in params]
+    py(*base)
+    for i, (t, _) in enumerate(params):
+        lo, hi = rng if t == "unsigned" else C_INT_RANGE[t]
+        bad_values = [lo - 1, hi + 1, np.int64(0) if t != "unsigned" else np.uintc(rng[0])]
+        for bad in bad_values:
+            args = list(base)
+            args[i] = bad
+            with pytest.raises(AssertionError):
+                py(*args)
+    if name.startswith("dsmc_clamp"):
+        with pytest.raises(AssertionError):
+            py(0, 1, 0)
+
+
+# --------------------------------------------------------------- exhaustive and dense
+
+def test_mul_i8_i8_exhaustive(clib):
+    a, b = np.meshgrid(np.arange(-128, 128), np.arange(-128, 128))
+    twin_check(clib, "dsmc_mul_i8_i8", list(zip(a.ravel().tolist(), b.ravel().tolist())))
+
+
+@pytest.mark.parametrize("name,lo,hi", [("dsmc_sat_i8", -(1 << 15), 1 << 15), ("dsmc_sat_i16", -70000, 70000)])
+def test_sat_narrow_exhaustive(clib, name, lo, hi):
+    xs = sorted(set(range(lo, hi + 1)) | set(edges("int32_t")))
+    twin_check(clib, name, [(x,) for x in xs])
+
+
+def test_sat_i32(clib):
+    xs = sorted(set(edges("int64_t") + randoms("int64_t", 5000, 7)
+                    + [fp.INT32_MAX + d for d in range(-300, 300)] + [fp.INT32_MIN + d for d in range(-300, 300)]))
+    twin_check(clib, "dsmc_sat_i32", [(x,) for x in xs])
+
+
+@pytest.mark.parametrize("name", ["dsmc_add_sat_i16", "dsmc_sub_sat_i16"])
+def test_add_sub_i16_exhaustive_a(clib, name):
+    """All int16 a against 2000 b (C vs numpy); the twin on all int8-range pairs and a sample."""
+    sign = 1 if "add" in name else -1
+    _dense_i16(clib, name, lambda a, b, n: np.clip(a + sign * b, fp.INT16_MIN, fp.INT16_MAX), with_n=False)
+
+
+def test_mul_i16_i16_dense(clib):
+    _dense_i16(clib, "dsmc_mul_i16_i16", lambda a, b, n: a * b, with_n=False)
+
+
+@pytest.mark.parametrize("name", ["dsmc_mulsr_nearest_i16", "dsmc_mulsr_floor_i16"])
+def test_mulsr_i16_dense(clib, name):
+    if "nearest" in name:
+        _dense_i16(clib, name, lambda a, b, n: (a * b + ((1 << n) >> 1)) >> n, with_n=True)
+    else:
+        _dense_i16(clib, name, lambda a, b, n: (a * b) >> n, with_n=True)
+
+
+def dense_b(k: int, seed: int) -> np.ndarray:
+    vals = set(edges("int16_t"))
+    for j in range(15):
+        vals |= {(1 << j) - 1, 1 << j, (1 << j) + 1, -(1 << j) - 1, -(1 << j), -(1 << j) + 1}
+    vals = {v for v in vals if fp.INT16_MIN <= v <= fp.INT16_MAX}
+    rng = np.random.default_rng(seed)
+    while len(vals) < k:
+        vals.add(int(rng.integers(fp.INT16_MIN, fp.INT16_MAX + 1)))
+    return np.array(sorted(vals), dtype=np.int64)
+
+
+def _dense_i16(clib, name, oracle, *, with_n: bool, k_b: int = 2000, chunk: int = 64):
+    a_row = np.arange(fp.INT16_MIN, fp.INT16_MAX + 1, dtype=np.int16)
+    A = np.tile(a_row, chunk)  # the same every chunk: all int16 a, once per b of the chunk
+    A_wide = A.astype(np.int64)
+    n_row = np.arange(len(a_row), dtype=np.int64) % 32
+    bs = dense_b(k_b, seed=11).astype(np.int16)
+    rng = np.random.default_rng(5)
+    sample_rows = []
+    for j in range(0, len(bs), chunk):
+        b = bs[j:j + chunk]
+        m = len(b) * len(a_row)
+        B = np.repeat(b, len(a_row))
+        cols = [A[:m], B]
+        N = None
+        if with_n:  # every shift count, spread over the grid
+            N = ((n_row[None, :] + 7 * np.arange(j, j + len(b))[:, None]) & 31).ravel()
+            cols.append(N.astype(np.uintc))
+        got = clib.run(name, *cols)
+        want = oracle(A_wide[:m], B.astype(np.int64), N)
+        if not np.array_equal(got, want):
+            i = int(np.flatnonzero(got != want)[0])
+            pytest.fail(f"{name}{tuple(int(c[i]) for c in cols)}: C {got[i]}, oracle {want[i]}")
+        pick = rng.choice(m, 300, replace=False)
+        sample_rows += [tuple(int(c[i]) for c in cols) for i in pick]
+    twin_check(clib, name, sample_rows)  # the twin agrees with C (and so with the oracle)
+    small = [(a, b) + ((n,) if with_n else ()) for a in range(-130, 130, 3) for b in range(-130, 130, 7)
+             for n in ((a + b) % 32,)]
+    twin_check(clib, name, small)
+
+
+MUL_I32_I16 = ("dsmc_mul_i32_i16", "dsmc_mul_i32_i16_shr_floor", "dsmc_mul_i32_i16_shr_nearest")
+
+
+def _mul_i32_i16_grids():
+    """(a, b) grids: every low half of a under edge high halves x edge/random b, and
+    edge/random a x every int16 b; in chunks of about 2^21 pairs."""
+    ah = np.array(edges("int16_t") + [0x1234, -0x1234], dtype=np.int64)
+    a1 = (ah[:, None] * 65536 + np.arange(65536, dtype=np.int64)[None, :]).ravel().astype(np.int32)
+    for b in dense_b(24, seed=3).astype(np.int16):
+        yield a1, np.full(len(a1), b, dtype=np.int16)
+    a2 = np.array(sorted(set(edges("int32_t") + randoms("int32_t", 200, 9))), dtype=np.int32)
+    b_all = np.arange(fp.INT16_MIN, fp.INT16_MAX + 1, dtype=np.int16)
+    for j in range(0, len(a2), 32):
+        a = a2[j:j + 32]
+        yield np.repeat(a, len(b_all)), np.tile(b_all, len(a))
+
+
+def test_mul_i32_i16_dense(clib):
+    """dsmc_mul_i32_i16 and its split _shr_floor/_shr_nearest, C vs numpy int64 on dense
+    grids with every shift count 16..47 spread over them; the twins on a sample."""
+    rng = np.random.default_rng(8)
+    samples = {name: [] for name in MUL_I32_I16}
+    for k, (A, B) in enumerate(_mul_i32_i16_grids()):
+        p = A.astype(np.int64) * B
+        N = (16 + (np.arange(len(A), dtype=np.int64) * 5 + k) % 32)
+        Nu = N.astype(np.uintc)
+        pick = rng.choice(len(A), 100, replace=False)
+        for name, want in (("dsmc_mul_i32_i16", p), ("dsmc_mul_i32_i16_shr_floor", p >> N),
+                           ("dsmc_mul_i32_i16_shr_nearest", (p + (np.int64(1) << (N - 1))) >> N)):
+            cols = [A, B] if name == "dsmc_mul_i32_i16" else [A, B, Nu]
+            got = clib.run(name, *cols)
+            if not np.array_equal(got, want):
+                i = int(np.flatnonzero(got != want)[0])
+                pytest.fail(f"{name}{tuple(int(c[i]) for c in cols)}: C {got[i]}, oracle {want[i]}")
+            samples[name] += [tuple(int(c[i]) for c in cols) for i in pick]
+    for name, rows in samples.items():
+        twin_check(clib, name, rows)
+
+
+# ------------------------------------------------------------ every shift count
+
+SHIFTING = [n for n, p in PRIMITIVES.items() if p.shift_range]
+
+
+@pytest.mark.parametrize("name", SHIFTING)
+def test_every_shift_count(clib, name):
+    """Edge and random operands, each with every valid shift count (C vs twin)."""
+    k = 400 if len(SIGS[name][2]) == 2 else 14
+    twin_check(clib, name, cases(name, seed=21, k_random=k, limit=120_000))
+
+
+NOT_SHIFTING = [n for n, p in PRIMITIVES.items() if not p.shift_range]
+
+
+@pytest.mark.parametrize("name", NOT_SHIFTING)
+def test_edges_and_randoms(clib, name):
+    """Cross product of edge and random operands (C vs twin), plus overflow boundaries."""
+    arity = len(SIGS[name][2])
+    rows = cases(name, seed=31, k_random={1: 3000, 2: 120, 3: 25}[arity], limit=120_000)
+    t = SIGS[name][2][0][0]
+    if arity == 2 and "_sat_" in name:  # a + b and a - b just at, below and above the limits
+        lo, hi = C_INT_RANGE[t]
+        for b in randoms(t, 300, 41) + edges(t):
+            for lim in (lo, hi):
+                for d in (-1, 0, 1):
+                    a = (lim - b if "add" in name else lim + b) + d
+                    if lo <= a <= hi:
+                        rows.append((a, b))
+    twin_check(clib, name, rows)
+
+
+# ------------------------------------------------------------------ hypothesis
+
+def _strategy(ctype: str):
+    lo, hi = C_INT_RANGE[ctype]
+    return st.one_of(st.sampled_from(edges(ctype)), st.integers(lo, hi))
+
+
+def _hypothesis_test(name: str):
+    _, _, params = SIGS[name]
+    rng = PRIMITIVES[name].shift_range
+    strategies = {f"v{i}": (st.integers(*rng) if t == "unsigned" else _strategy(t)) for i, (t, _) in enumerate(params)}
+
+    def check(clib, **kw):
+        args = [kw[f"v{i}"] for i in range(len(params))]
+        if name.startswith("dsmc_clamp") and args[1] > args[2]:
+            args[1], args[2] = args[2], args[1]
+        assume(valid(name, tuple(args)))
+        assert clib.call(name, *args) == PRIMITIVES[name].py(*args), (name, args)
+
+    test = HYP(given(**strategies)(check))
+    data = [pins(t) for t, _ in params if t != "unsigned"]
+    counts = [rng[0], rng[1]] if rng else []
+    for combo in itertools.product(*data):
+        for n in counts or [None]:
+            vals = list(combo) + ([n] if n is not None else [])
+            if valid(name, tuple(vals)):
+                test = example(**{f"v{i}": v for i, v in enumerate(vals)})(test)
+    return test
+
+
+HYPOTHESIS_TESTS = {name: _hypothesis_test(name) for name in PRIMITIVES}
+
+
+@pytest.mark.parametrize("name", list(PRIMITIVES))
+def test_hypothesis(clib, name):
+    HYPOTHESIS_TESTS[name](clib)
+
+
+# ------------------------------------------------------------------ UBSan build
+
+_UB_PROGRAM_HEAD = r"""
+#include <inttypes.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+static void dsmc_fixed_check_failed(const char *cond, const char *file, int line)
+{
+    fprintf(stderr, "DSMC_FIXED_CHECK failed: %s (%s:%d)\n", cond, file, line);
+    abort();
+}
+#define DSMC_FIXED_CHECK(cond) do { if (!(cond)) dsmc_fixed_check_failed(#cond, __FILE__, __LINE__); } while (0)
+#include "dsmc_fixed.h"
+"""
+
+_FMT = {"int8_t": "PRId8", "int16_t": "PRId16", "int32_t": "PRId32", "int64_t": "PRId64", "unsigned": None}
+
+
+def _c_literal(v: int, ctype: str) -> str:
+    if ctype == "unsigned":
+        return f"{v}u"
+    if v == fp.INT64_MIN:
+        return "INT64_MIN"
+    return f"INT64_C({v})" if ctype == "int64_t" else f"INT32_C({v})"
+
+
+def ubsan_program(rows_by_name: dict[str, list[tuple[int, ...]]]) -> str:
+    out = [_UB_PROGRAM_HEAD]
+    main = ["int main(int argc, char **argv)\n{\n    size_t i;",
+            '    if (argc > 1 && strcmp(argv[1], "misuse") == 0) {',
+            "        volatile unsigned n = 32u;",
+            '        printf("%" PRId32 "\\n", dsmc_shr_floor_i32(1, n));\n        return 0;\n    }',
+            '    if (argc > 1 && strcmp(argv[1], "overflow") == 0) {',
+            "        volatile int32_t x = INT32_MAX;",
+            '        printf("%" PRId32 "\\n", x + 1);\n        return 0;\n    }']
+    for name, rows in rows_by_name.items():
+        ret, _, params = SIGS[name]
+        for k, (t, _) in enumerate(params):
+            vals = ", ".join(_c_literal(r[k], t) for r in rows)
+            out.append(f"static const {t} {name}_{k}[] = {{{vals}}};")
+        args = ", ".join(f"{name}_{k}[i]" for k in range(len(params)))
+        main.append(f"    for (i = 0; i < {len(rows)}u; ++i) "
+                    f'printf("%" {_FMT[ret]} "\\n", {name}({args}));')
+    main.append("    return 0;\n}\n")
+    return "\n".join(out) + "\n" + "\n".join(main)
+
+
+def _ubsan_compilers():
+    out = [pytest.param(("gcc", []), id="gcc", marks=pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc absent"))]
+    # clang also flags implicit value-changing conversions and unsigned wrap-around; trap
+    # mode needs no sanitizer runtime library (a report is then a SIGILL, not a message).
+    out.append(pytest.param(("clang", ["-fsanitize=integer,implicit-conversion", "-fsanitize-trap=all"]), id="clang",
+                            marks=pytest.mark.skipif(shutil.which("clang") is None, reason="clang absent")))
+    return out
+
+
+@pytest.fixture(scope="session", params=_ubsan_compilers())
+def ubsan_exe(request, tmp_path_factory):
+    cc, extra = request.param
+    rows = {name: cases(name, seed=51, k_random=0) for name in PRIMITIVES}
+    work = tmp_path_factory.mktemp(f"ubsan_{cc}")
+    src = work / "ub.c"
+    src.write_text(ubsan_program(rows))
+    exe = work / "ub"
+    cmd = [cc, "-std=c99", "-O1", "-g", *UBSAN, *extra, "-I", str(RUNTIME), str(src), "-o", str(exe),
+           "-fsanitize=undefined", *extra]
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    assert proc.returncode == 0, f"{' '.join(cmd)}\n{proc.stderr}"
+    return exe, rows
+
+
+def test_ubsan_edges(ubsan_exe):
+    """Every edge combination and shift count under UBSan: no report, and twin results."""
+    exe, rows = ubsan_exe
+    proc = subprocess.run([str(exe)], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0 and proc.stderr == "", proc.stderr[-3000:]
+    got = proc.stdout.split()
+    total = sum(len(r) for r in rows.values())
+    assert len(got) == total
+    pos = 0
+    for name, rs in rows.items():
+        py = PRIMITIVES[name].py
+        for r in rs:
+            assert int(got[pos]) == py(*r), (name, r, got[pos])
+            pos += 1
+
+
+def test_ubsan_and_check_hook_fire(ubsan_exe):
+    """The build really aborts on signed overflow and on a violated precondition."""
+    exe, _ = ubsan_exe
+    ovf = subprocess.run([str(exe), "overflow"], capture_output=True, text=True, timeout=30)
+    assert ovf.returncode != 0 and ("runtime error" in ovf.stderr or ovf.returncode < 0), ovf.stderr
+    mis = subprocess.run([str(exe), "misuse"], capture_output=True, text=True, timeout=30)
+    assert mis.returncode != 0 and "DSMC_FIXED_CHECK failed: n <= 31u" in mis.stderr, mis.stderr
+
+
+if __name__ == "__main__":
+    sys.exit(pytest.main([__file__, "-q"]))
