@@ -120,6 +120,11 @@ def _parser() -> argparse.ArgumentParser:
     v.add_argument("--vectors", type=int, default=100_000, help="number of vectors (default 100000)")
     v.add_argument("--seed", type=int, default=0)
     v.add_argument("--sanitize", action="store_true", help="build with -fsanitize=undefined")
+    v.add_argument("--target", default="host", help="run on a simulated processor: host, avr, cortex-m0, "
+                   "cortex-m4, cortex-m4f, rv32, stm8 (default host, through cffi)")
+    from .simulate import add_parser as add_simulate
+
+    add_simulate(sub)
     return top
 
 
@@ -171,6 +176,11 @@ def cmd_generate(a) -> int:
 def cmd_verify(a) -> int:
     from .verify import verify
 
+    if a.target != "host":
+        from .pil_verify import verify_on_target
+
+        print(verify_on_target(a.dir, a.target, a.prefix, n=min(a.vectors, 2000), seed=a.seed).summary())
+        return 0
     result = verify(a.dir, a.prefix, n=a.vectors, seed=a.seed, sanitize=a.sanitize)
     print(result.summary())
     return 0

@@ -122,7 +122,8 @@ class FixedPlan:
 
 
 def _quantise_coef(name: str, doc: str, K: float, input_bound: int, mant_bits: int, acc_bits: int,
-                   rounding: str, unit_real: float, unit: str, where: str) -> QCoef:
+                   rounding: str, unit_real: float, unit: str, where: str,
+                   hint: str = "use a wider word (--fixed q31), --acc 64, or a smaller --u-fullscale") -> QCoef:
     """Largest shift such that |M| fits the mantissa type and |M| * input_bound fits the
     accumulator: the most significant bits within the accumulator's headroom."""
     m_max = (1 << (mant_bits - 1)) - 1
@@ -143,8 +144,8 @@ def _quantise_coef(name: str, doc: str, K: float, input_bound: int, mant_bits: i
     if q.significant_bits < MIN_SIGNIFICANT_BITS:
         raise RepresentationError(
             f"{where}: coefficient {name} = {unit_real:.6g} {unit} keeps {q.significant_bits} significant "
-            f"bits; got mantissa {mantissa} >> {shift}; expected at least {MIN_SIGNIFICANT_BITS}. hint: use a "
-            "wider word (--fixed q15 or q31), --acc 64, or a smaller --u-fullscale")
+            f"bits; got mantissa {mantissa} >> {shift} (its input needs {input_bound.bit_length()} bits); expected at "
+            f"least {MIN_SIGNIFICANT_BITS}. hint: {hint}")
     return q
 
 
@@ -195,7 +196,9 @@ def plan_fixed(design: Design, fmt: FixedFormat, *, acc_bits: int | None = None,
                                 acc_bits, rounding, g.lambda_p, "", where), "e")]
     if eps_bound:
         sw_terms.append((_quantise_coef("K_I", "lambda_i x_lsb 2^swf / phi: eps to sw", g.lambda_i * k_sw,
-                                        eps_bound, mant_bits, acc_bits, rounding, g.lambda_i, "", where), "eps"))
+                                        eps_bound, mant_bits, acc_bits, rounding, g.lambda_i, "", where,
+                                        hint="use --acc 64; eps must reach (phi + lambda_p |e|max) / lambda_i "
+                                             "before sat() saturates, so a small lambda_i needs a wide eps"), "eps"))
     sw_terms = [t for t in sw_terms if t[0].mantissa != 0 or t[0].real != 0]
     sw_pre_bound = sum(q.term_bound(rounding) for q, _ in sw_terms)
     if sw_pre_bound > (1 << (acc_bits - 1)) - 1:

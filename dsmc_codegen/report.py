@@ -123,7 +123,11 @@ def report_dict(plan: FixedPlan, prefix: str) -> dict:
                f"output: rounded to {plan.fmt.name} and saturated (only the top LSB can be cut)"]
     if plan.saturating:
         sat_ops.append("increment sum: saturating adds (range not provable)")
+    from . import __version__
+    from .emit import MARKER
+
     return {
+        "_generator": f"{MARKER} {__version__} -- do not edit; regenerate instead",
         "prefix": prefix, "format": plan.fmt.name, "word_bits": W, "acc_bits": plan.acc_bits,
         "rounding": plan.rounding, "grouping": plan.grouping, "signals": signals, "coefficients": coefs,
         "accumulator": {"bound": plan.acc_bound, "headroom_bits": (plan.acc_bits - 1) - math.log2(plan.acc_bound),
@@ -168,7 +172,7 @@ def report_markdown(plan: FixedPlan, prefix: str) -> str:
     r = report_dict(plan, prefix)
     d = plan.design
     q = r["qsd"]
-    out = [f"# Quantisation report: `{prefix}` in {plan.fmt.name}", "",
+    out = [f"<!-- {r['_generator']} -->", f"# Quantisation report: `{prefix}` in {plan.fmt.name}", "",
            f"{plan.fmt.word}-bit I/O, {plan.acc_bits}-bit accumulator, rounding **{plan.rounding}**, grouping "
            f"**{plan.grouping}** (`ed`: c_e e + c_d (xd - x1); `di`: c_d (xd - xd_prev) - c_i e).", "",
            "## Signals and states", "", "| signal | C type | format | LSB | range |", "|---|---|---|---|---|"]

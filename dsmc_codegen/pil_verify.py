@@ -1,0 +1,93 @@
+"""Processor-in-the-loop proof of generated files: the same vectors on a simulated
+target, every output compared with the Python reference (bit for bit in fixed point),
+plus what the target pays: cycles or instructions per step, code, RAM and stack."""
+
+from __future__ import annotations
+
+import json
+import statistics
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .build import read_io_types
+from .errors import VerificationError
+from .formats import parse_format
+from .verify import find_prefix, read_config
+from .vectors import make_vectors
+
+
+@dataclass(frozen=True)
+class TargetResult:
+    target: str
+    format: str
+    n_steps: int
+    exact: bool
+    worst_error: float
+    count_kind: str
+    count_min: int
+    count_median: float
+    count_max: int
+    call_overhead: int | None
+    step_code_bytes: int | None
+    flash_bytes: int | None
+    state_ram_bytes: int
+    stack_bytes: int | None
+    count_note: str
+
+    def summary(self) -> str:
+        how = "bit-exact" if self.exact else f"within tolerance (worst {self.worst_error:.3g} V)"
+        return (f"{self.target} {self.format}: {self.n_steps} steps {how}; {self.count_kind} per step "
+                f"min/median/max {self.count_min}/{self.count_median:g}/{self.count_max}; step code "
+                f"{self.step_code_bytes} B, flash {self.flash_bytes} B, state {self.state_ram_bytes} B, stack "
+                f"{self.stack_bytes} B")
+
+    def to_json(self) -> str:
+        return json.dumps(asdict(self), sort_keys=True)
+
+
+def verify_on_target(c_dir, target: str, prefix: str | None = None, *, n: int = 2000, seed: int = 0,
+                     timeout: float = 120.0, fpu: bool = False) -> TargetResult:
+    from .fixed_reference import FixedReference, plan_from_output, x_from_phys
+    from .pil import run_on_target
+    from .reference import DsmcReference
+
+    c_dir = Path(c_dir)
+    prefix = prefix or find_prefix(c_dir)
+    design, output = read_config(c_dir, prefix)
+    fmt = parse_format(output.get("format", "q15"))
+    x_type, u_type = read_io_types((c_dir / f"{prefix}.h").read_text(), prefix)
+    x_range = design.scaling.x_fullscale * 2.0 ** (fmt.int_bits if fmt.is_fixed else 0)
+    vs = make_vectors(design, n=n, seed=seed, x_range=x_range)
+    if fmt.is_fixed:
+        xm = x_from_phys(vs.x_meas, fmt, design.scaling.x_fullscale).tolist()
+        xr = x_from_phys(vs.x_ref, fmt, design.scaling.x_fullscale).tolist()
+    else:
+        xm, xr = vs.x_meas.tolist(), vs.x_ref.tolist()
+    res = run_on_target(target, c_dir, prefix=prefix, x_type=x_type, u_type=u_type, x0=0, u0=0,
+                        vectors=list(zip(xm, xr)), timeout=timeout, fpu=fpu)
+    got = np.asarray(res.outputs)
+    if fmt.is_fixed:
+        want = FixedReference(plan_from_output(design, fmt, output)).run(xm, xr)
+        bad = np.flatnonzero(got != want)
+        if bad.size:
+            k = int(bad[0])
+            raise VerificationError(f"{target}: {prefix}_step differs from the integer reference at step {k}: "
+                                    f"x_meas={xm[k]}, x_ref={xr[k]}; target gave {int(got[k])}, reference "
+                                    f"{int(want[k])} ({bad.size} of {len(got)} steps differ)")
+        worst = 0.0
+    else:
+        # Float on targets: the target's own float (sdcc's is not correctly rounded;
+        # AVR's double is 4 bytes), so a tolerance, not bits: 1e-3 of full scale.
+        seen = np.asarray(xm, dtype=np.float32 if (fmt.name == "f32" or res.sizeof_x == 4) else np.float64)
+        ref = DsmcReference(design).run(seen.astype(float), np.asarray(xr, dtype=seen.dtype).astype(float))
+        worst = float(np.max(np.abs(got - np.asarray(ref))))
+        tol = 1e-3 * design.scaling.u_fullscale
+        if worst > tol:
+            raise VerificationError(f"{target}: {prefix}_step ({fmt.name}) is off the reference by {worst:.3g} V "
+                                    f"(tolerance {tol:.3g} V)")
+    counts = [c for c in res.cycles if c is not None]
+    return TargetResult(target, fmt.name, len(got), fmt.is_fixed, worst, res.count_kind, min(counts),
+                        statistics.median(counts), max(counts), res.call_overhead, res.step_code_bytes,
+                        res.flash_bytes, res.state_ram_bytes, res.stack_bytes, res.count_note)

@@ -1,0 +1,182 @@
+"""Generated fixed-point C == the integer reference, bit for bit, every output of every step."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from dsmc_codegen.build import build, check_strict
+from dsmc_codegen.emit import emit
+from dsmc_codegen.errors import DsmcError, RepresentationError
+from dsmc_codegen.fixed_reference import FixedReference, x_from_phys
+from dsmc_codegen.formats import parse_fixed
+from dsmc_codegen.model import GAIN_PRESETS, Design, Gains, Limits, Plant, Scaling
+from dsmc_codegen.quantise import plan_fixed, predicted_step_error
+from dsmc_codegen.reference import DsmcReference
+from dsmc_codegen.vectors import make_vectors
+from dsmc_codegen.verify import verify
+
+from conftest import have, write
+
+FORMATS = [("q15", None, "nearest"), ("q15", 64, "nearest"), ("q15", None, "floor"), ("q31", None, "nearest"),
+           ("Q0.7", None, "nearest"), ("Q1.14", None, "nearest"), ("Q3.28", None, "floor")]
+
+
+@pytest.mark.parametrize("gains", ["dsmc1", "dsmc2"])
+@pytest.mark.parametrize("fmt, acc, rounding", FORMATS)
+def test_paper_configurations_bit_exact(generate, gains, fmt, acc, rounding):
+    d = generate(Design(gains=GAIN_PRESETS[gains]), fmt, acc_bits=acc, rounding=rounding)
+    res = verify(d, n=12_000)
+    assert res.exact and res.n_steps > 11_000
+
+
+@pytest.mark.parametrize("gains", ["dsmc1", "dsmc2"])
+def test_long_run_default_q15(generate, gains):
+    """1e5 steps including long pushes against the limits (u and eps saturate)."""
+    design = Design(gains=GAIN_PRESETS[gains])
+    d = generate(design, "q15")
+    ctrl = build(d)
+    vs = make_vectors(design, n=100_000, seed=7)
+    plan = plan_fixed(design, parse_fixed("q15"))
+    xm = x_from_phys(vs.x_meas, plan.fmt, 64.0)
+    xr = x_from_phys(vs.x_ref, plan.fmt, 64.0)
+    ref = FixedReference(plan)
+    want = ref.run(xm.tolist(), xr.tolist())
+    got = ctrl.run(xm, xr)
+    np.testing.assert_array_equal(got, want)
+    assert got.max() == 32767 and got.min() == -32768  # u saturated both ways
+    # eps hit its anti-windup bound during the run
+    ref.init(0, 0)
+    hit = False
+    for a, b in zip(xm[: len(xm) // 2].tolist(), xr[: len(xr) // 2].tolist()):
+        ref.step(a, b)
+        hit |= abs(ref.eps) == plan.eps_bound
+    assert hit
+
+
+fixed_designs = st.builds(
+    Design,
+    plant=st.builds(Plant, b=st.floats(10, 1000), k=st.floats(1e4, 1e7), d=st.floats(1e7, 1e9)),
+    T=st.floats(1e-3, 8e-3),
+    gains=st.builds(Gains, lambda_p=st.floats(0.1, 50), lambda_i=st.floats(0.1, 5),
+                    lambda_s=st.floats(1e3, 1e6), phi=st.floats(1, 200)),
+    limits=st.floats(2, 10).map(lambda v: Limits(-v, v * 0.9)),
+    scaling=st.builds(Scaling, x_fullscale=st.floats(16, 128), u_fullscale=st.floats(10, 40)),
+)
+
+
+@settings(max_examples=10)
+@given(design=fixed_designs, fmt=st.sampled_from(["q15", "q31", "Q2.13", "Q0.7"]),
+       rounding=st.sampled_from(["nearest", "floor"]), seed=st.integers(0, 1000))
+def test_random_designs_bit_exact(tmp_path_factory, design, fmt, rounding, seed):
+    try:
+        files = emit(design, parse_fixed(fmt), "dsmc", rounding=rounding)
+    except RepresentationError:
+        return  # refused with a message (tested below); nothing to prove
+    d = write(files, tmp_path_factory.mktemp("fx"))
+    verify(d, design=design, n=4000, seed=seed)
+
+
+@pytest.mark.parametrize("fmt, acc", [("q15", None), ("q31", None), ("Q0.7", None), ("q15", 64)])
+def test_ubsan_and_precondition_checks_stay_silent(generate, fmt, acc):
+    """UBSan with -fno-wrapv, and every primitive's precondition checked at run time:
+    the range proof holds on the vectors, extremes included."""
+    d = generate(Design(), fmt, acc_bits=acc)
+    ctrl = build(d, sanitize=True, extra_cflags=("-DDSMC_FIXED_CHECK(c)=((c) ? (void)0 : __builtin_trap())",))
+    verify(d, controller=ctrl, n=20_000)
+
+
+@pytest.mark.parametrize("fmt", ["q15", "q31", "Q0.7"])
+@pytest.mark.parametrize("gains", ["dsmc1", "dsmc2"])
+def test_at_rest_the_increment_is_exactly_zero(generate, fmt, gains):
+    d = generate(Design(gains=GAIN_PRESETS[gains]), fmt)
+    ctrl = build(d)
+    f = parse_fixed(fmt)
+    for x in (0, 1, -1, f.max_int, f.min_int, f.max_int // 3):
+        for u0 in (0, 1234 if f.word > 8 else 12, -(f.max_int // 2)):
+            u = ctrl.run(np.full(200, x), np.full(200, x), x0=x, u0=u0)
+            assert np.all(u == u0)
+
+
+def test_per_step_error_prediction_holds(generate):
+    """|u_fixed - u_float| from the same state stays within the report's per-step bound."""
+    for gains in ("dsmc1", "dsmc2"):
+        design = Design(gains=GAIN_PRESETS[gains])
+        plan = plan_fixed(design, parse_fixed("q15"))
+        bound = predicted_step_error(plan)
+        fx = FixedReference(plan)
+        fl = DsmcReference(design)
+        rng = np.random.default_rng(3)
+        xm = rng.integers(-32768, 32768, 3000).tolist()
+        xr = np.clip(np.array(xm) + rng.integers(-3000, 3000, 3000), -32768, 32767).tolist()
+        fx.init(0, 0)
+        worst = 0.0
+        for a, b in zip(xm, xr):
+            fl.init(0.0, 0.0)
+            s = fl.state
+            s.x2, s.x3, s.xd_prev = fx.x2 * plan.x_lsb, fx.x3 * plan.x_lsb, fx.xd_prev * plan.x_lsb
+            s.u_prev, s.eps = fx.u_prev * plan.acc_lsb, fx.eps * plan.x_lsb
+            u_float = fl.step(a * plan.x_lsb, b * plan.x_lsb)
+            u_fixed = fx.step(a, b) * plan.u_lsb
+            worst = max(worst, abs(u_fixed - u_float))
+        assert worst <= bound, (gains, worst, bound)
+        assert worst > 0.3 * bound  # and the bound is not vacuous
+
+
+def test_default_q15_numbers():
+    plan = plan_fixed(Design(), parse_fixed("q15"))
+    assert plan.acc_bits == 32 and plan.out_shift >= 14
+    # the switching term survives: well below one output LSB, yet represented
+    k_s = next(q for q, s in plan.u_terms if s == "sw")
+    assert abs(k_s.stored) * 2**plan.swf * plan.acc_lsb < plan.u_lsb
+    assert k_s.significant_bits >= 15
+    assert predicted_step_error(plan, include_output=False) < 0.4 * plan.u_lsb
+
+
+@pytest.mark.parametrize("fmt, kwargs, match", [
+    ("Q7.0", {}, r"coefficient K_P .* too large for this format"),
+    ("q31", {"acc_bits": 32}, r"--acc: a 32-bit accumulator cannot hold the 33-bit differences"),
+    ("q15", {"rounding": "up"}, r"--rounding: unknown mode; got 'up'"),
+])
+def test_refusals_say_what_to_do(fmt, kwargs, match):
+    with pytest.raises(DsmcError, match=match):
+        plan_fixed(Design(), parse_fixed(fmt), **kwargs)
+
+
+def test_limits_outside_the_format_are_refused():
+    with pytest.raises(RepresentationError, match=r"limits.u_max: 30 V is outside what q15 can carry.*raise --u-fullscale"):
+        plan_fixed(Design(limits=Limits(-5, 30)), parse_fixed("q15"))
+
+
+def test_tiny_coefficient_refused_with_the_fix():
+    with pytest.raises(RepresentationError, match=r"K_I .* keeps 1 significant bits.*hint: use --acc 64"):
+        plan_fixed(Design(gains=Gains(100, 0.001, 1e4, 1)), parse_fixed("q15"))
+    plan_fixed(Design(gains=Gains(100, 0.001, 1e4, 1)), parse_fixed("q15"), acc_bits=64)  # the fix works
+
+
+def test_report_reads_like_one(generate):
+    d = generate(Design(), "q15")
+    md = (d / "dsmc_report.md").read_text()
+    for section in ("## Signals and states", "## Coefficients", "## Range proof", "## Terms below one output LSB",
+                    "## Error budget", "## Quasi-sliding band"):
+        assert section in md
+    assert "c_s sat(s) (switching term)" in md and "0.287 LSB" in md
+    data = json.loads((d / "dsmc_report.json").read_text())
+    assert data["format"] == "q15" and data["acc_bits"] == 32
+    assert {c["name"] for c in data["coefficients"]} >= {"K_P", "K_I", "K_D", "K_B", "K_M", "K_S"}
+    q = data["qsd"]
+    assert q["qsd_quantised_um"] > q["qsd_sampling_um"] > 0
+    assert data["suggested_min_word_bits"] in range(8, 33)
+    assert set(data["alternatives_per_step_error_V"]) == {"grouping ed", "grouping di", "acc 64"}
+
+
+@pytest.mark.parametrize("cc", ["gcc", "clang"])
+@pytest.mark.parametrize("fmt, acc", [("q15", None), ("q15", 64), ("q31", None), ("Q0.7", None), ("Q2.13", None)])
+def test_warning_free_under_strict_flags(generate, cc, fmt, acc):
+    if not have(cc):
+        pytest.skip(f"{cc} not installed (CI installs it)")
+    d = generate(Design(gains=GAIN_PRESETS["dsmc2"]), fmt, acc_bits=acc)
+    check_strict(d / "dsmc.c", d, cc=cc, extra=("-ffreestanding",))

@@ -1,0 +1,226 @@
+"""Closed-loop simulation of the generated C (dsmc_codegen.simulate).
+
+The numbers asserted here are the findings of bench/investigate_closed_loop.py, now
+reproduced with the compiled C step instead of the float reference.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+import numpy as np
+import pytest
+
+from dsmc_codegen import simulate as S
+from dsmc_codegen.errors import DsmcError
+from dsmc_codegen.formats import parse_format
+from dsmc_codegen.model import Design
+from dsmc_codegen.plant_sim import DiscretePlant, run_closed_loop
+from dsmc_codegen.reference import DsmcReference
+from dsmc_codegen.trajectories import setpoint_step, sinusoid
+
+
+def _fixed_available(name: str) -> bool:
+    try:
+        S.CController(S.design_for("dsmc1"), name)
+        return True
+    except Exception:  # noqa: BLE001 -- fixed point not landed yet
+        return False
+
+
+FORMATS = ["f64", "f32", "q31", "q15"]
+
+
+@pytest.fixture(scope="module")
+def study():
+    return S.run_study(S.EXPERIMENTS, "discrete", ["f32"])
+
+
+@pytest.fixture(scope="module")
+def controllers():
+    return {}
+
+
+def _ctl(cache, gains, fmt, **kw):
+    key = (gains, fmt, tuple(sorted(kw.items())))
+    if key not in cache:
+        cache[key] = S.CController(S.design_for(gains), fmt, **kw)
+    return cache[key]
+
+
+# --- the adapter ----------------------------------------------------------------------
+
+def test_to_fixed_matches_header_rule():
+    """Saturate first, then round half away from zero (the header's X_FROM_PHYS)."""
+    assert S._to_fixed(0.5, 1.0, -8, 7) == 1
+    assert S._to_fixed(-0.5, 1.0, -8, 7) == -1
+    assert S._to_fixed(1.49, 1.0, -8, 7) == 1
+    assert S._to_fixed(-2.5, 1.0, -8, 7) == -3
+    assert S._to_fixed(6.6, 1.0, -8, 7) == 7 and S._to_fixed(7.0, 1.0, -8, 7) == 7
+    assert S._to_fixed(-9.0, 1.0, -8, 7) == -8 and S._to_fixed(-7.6, 1.0, -8, 7) == -8
+
+
+@pytest.mark.parametrize("fmt", FORMATS)
+def test_c_controller_tracks_float_reference(fmt, controllers):
+    """The C step in the loop against DsmcReference on the same inputs (kept beside it)."""
+    if parse_format(fmt).is_fixed and not _fixed_available(fmt):
+        pytest.skip(f"{fmt}: emit/build not available yet")
+    ctl = _ctl(controllers, "dsmc2", fmt, reference=True)
+    design = S.design_for("dsmc2")
+    tr = run_closed_loop(ctl, DiscretePlant(design), sinusoid(design.T, duration=1.6))
+    u_ref = np.array(ctl.u_reference)
+    tol = {"f64": 1e-9, "f32": 1e-4, "q31": 1e-5, "q15": 5e-3}[fmt]
+    assert np.max(np.abs(tr.u_cmd - u_ref)) < tol
+    assert tr.s is not None and np.all(np.isfinite(tr.s))
+
+
+def test_observer_s_equals_reference_s(controllers):
+    ctl = _ctl(controllers, "dsmc1", "f64")
+    design = S.design_for("dsmc1")
+    ref = DsmcReference(design)
+    ctl.init(0.0, 0.0)
+    ref.init(0.0, 0.0)
+    rng = np.random.default_rng(1)
+    for xm, xr in rng.uniform(-5, 5, size=(50, 2)):
+        u = ctl.step(xm, xr)
+        assert u == pytest.approx(ref.step(xm, xr), abs=1e-12)
+        assert ctl.state.s == pytest.approx(ref.state.s, abs=1e-12)
+
+
+# --- Table 1 on the discrete plant ---------------------------------------------------
+
+def _row(study, prefix):
+    rows = [r for r in study.table if r[0].startswith(prefix)]
+    assert len(rows) == 1, prefix
+    return rows[0]
+
+
+def test_table1_shape(study):
+    assert [r[0].split(" [")[0] for r in study.table] == [
+        "Settling time (5 %)", "Steady-state RMSE (last 1 s)",
+        "Sinusoid MAXE % (2.4-3.2 s)", "Sinusoid RMSE % (2.4-3.2 s)",
+        "Arbitrary MAXE % (1-4 s)", "Arbitrary RMSE % (1-4 s)",
+        "Disturbance max error (1.7-4 s)", "Recovery time (to 1.1 x own pre-disturbance max|e|)"]
+    assert "PID: float64 reference" in study.caption
+
+
+@pytest.mark.parametrize("metric", ["Settling time", "Steady-state RMSE", "Sinusoid MAXE", "Sinusoid RMSE",
+                                    "Arbitrary MAXE", "Arbitrary RMSE"])
+def test_table1_dsmc_better_on_tracking(study, metric):
+    """Plant (5), the model the DSMC is derived from: the law is dead-beat there, so it
+    beats the PID on every tracking metric (the paper's Table 1 shape holds)."""
+    _, pid, dsmc, imp = _row(study, metric)
+    assert dsmc < pid and imp > 50.0
+
+
+def test_table1_numbers_match_investigation(study):
+    """The C reproduces bench/investigate_closed_loop.py finding 5 (float reference)."""
+    assert _row(study, "Settling")[1:3] == pytest.approx((0.348, 0.0), abs=1e-9)
+    assert _row(study, "Sinusoid MAXE")[2] == pytest.approx(0.17, abs=0.01)
+    assert _row(study, "Sinusoid MAXE")[1] == pytest.approx(17.1, abs=0.1)
+
+
+def test_disturbance_peak_is_larger_for_dsmc_on_discrete_plant(study):
+    """Does NOT hold (paper: Emax 27.67 um PID vs 4.75 um DSMC). On (5) the force step
+    deflects the plant fully within one sample, before the one-step-delayed perturbation
+    estimate (7) can act: DSMC peak = p/kbar = 8.24 um. The PID's own lagging tracking
+    error (-1.3 um at 1.7 s) offsets the push: 6.93 um. Recovery to each controller's own
+    pre-disturbance accuracy is slower for the DSMC too (its band is 100x tighter)."""
+    _, pid, dsmc, _ = _row(study, "Disturbance max error")
+    assert dsmc > pid
+    assert dsmc == pytest.approx(8.24, abs=0.05) and pid == pytest.approx(6.93, abs=0.05)
+    _, pid_r, dsmc_r, _ = _row(study, "Recovery time")
+    assert dsmc_r > pid_r
+
+
+def test_dsmc2_diverges_on_linear_zoh(controllers):
+    """Does NOT hold on the exact ZOH model of (30): DSMC #2 has a closed-loop pole at
+    z = -1.357 (the plant's gain near Nyquist is 3.3x what (5) predicts), so the sinusoid
+    run ends on the +-10 V clamp; PID #2 diverges too. DSMC #1 stays stable (77 % overshoot)."""
+    res = S.run_experiment("sinusoid", "zoh", "f32", controllers=controllers)
+    assert S.diverged(res.dsmc) and S.diverged(res.pid)
+    assert all(r[2] == "diverged" for r in S.table_rows([res]))
+    res1 = S.run_experiment("setpoint", "zoh", "f32", controllers=controllers)
+    assert not S.diverged(res1.dsmc)
+
+
+# --- format study ---------------------------------------------------------------------
+
+def test_format_study_band_inside_prediction(controllers):
+    """Measured QSD band (max |s| after entering the band) inside eq. (26) for f64 on
+    plant (5); for q15 inside the quantised prediction (report.qsd_analysis)."""
+    fmts = ["f64", "f32"] + (["q15"] if _fixed_available("q15") else [])
+    rows, _ = S.format_study(fmts, controllers=controllers)
+    by = {r.fmt: r for r in rows}
+    r64 = by["f64"]
+    assert r64.band_predicted_um == pytest.approx(31 * 1e4 / 6037200.0)
+    assert r64.band_measured_um <= r64.band_predicted_um
+    assert by["f32"].band_measured_um <= by["f32"].band_predicted_um
+    if "q15" in by:
+        q = by["q15"]
+        if math.isnan(q.band_predicted_um):
+            pytest.xfail(f"q15: quantised prediction unavailable ({q.prediction})")
+        assert q.band_eq26_um < q.band_measured_um <= q.band_predicted_um
+
+
+# --- CLI ------------------------------------------------------------------------------
+
+def _parse(argv):
+    p = argparse.ArgumentParser()
+    S.add_parser(p.add_subparsers(dest="command"))
+    return p.parse_args(["simulate", *argv])
+
+
+def test_cli_writes_outputs(tmp_path, capsys):
+    out = tmp_path / "sim"
+    a = _parse(["--experiments", "setpoint,sinusoid", "--formats", "f64,f32", "--out", str(out), "--no-plots"])
+    assert S.cmd_simulate(a) == 0
+    text = capsys.readouterr().out
+    assert "PID: float64 reference" in text and "Format study" in text
+    for name in ("table1.md", "table1.csv", "formats.md", "formats.csv"):
+        assert (out / name).is_file()
+    assert (out / "table1.csv").read_text().count("\n") == 1 + 4
+
+
+def test_cli_plots_or_skip_line(tmp_path, capsys):
+    a = _parse(["--experiments", "setpoint", "--out", str(tmp_path)])
+    assert S.cmd_simulate(a) == 0
+    text = capsys.readouterr().out
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError:
+        assert "plots skipped: pip install matplotlib (or '.[plot]')" in text
+    else:
+        assert (tmp_path / "setpoint.png").is_file()
+
+
+def test_cli_csv_reference(tmp_path):
+    f = tmp_path / "ref.csv"
+    f.write_text("time,position\n" + "".join(f"{t * 0.01:.2f},{math.sin(t * 0.05):.6f}\n" for t in range(301)))
+    a = _parse(["--experiments", "setpoint", "--csv", str(f), "--out", str(tmp_path / "o"), "--no-plots",
+                "--ideal-io"])
+    assert S.cmd_simulate(a) == 0
+    assert "ref MAXE" in (tmp_path / "o" / "table1.csv").read_text()
+
+
+@pytest.mark.parametrize("argv", [["--experiments", "nope"], ["--formats", "f16"], ["--sensor-noise", "-1"]])
+def test_cli_bad_input_raises_dsmc_error(tmp_path, argv):
+    a = _parse([*argv, "--out", str(tmp_path)])
+    with pytest.raises(DsmcError):
+        S.cmd_simulate(a)
+
+
+def test_full_study_is_fast():
+    """All experiments, the PID, formats f64,f32 (+q31,q15 when available) in < 30 s."""
+    fmts = ["f32", "f64"] + [f for f in ("q31", "q15") if _fixed_available(f)]
+    st = S.run_study(S.EXPERIMENTS, "discrete", fmts)
+    assert st.seconds < 30.0
+    assert len(st.format_rows) == len(fmts)
+
+
+def test_setpoint_default_design_untouched():
+    """design_for only swaps the gain presets."""
+    d = S.design_for("dsmc2")
+    assert d.plant == Design().plant and d.gains.lambda_p == 0.5 and d.pid.kp == 0.032
+    assert len(setpoint_step(d.T)) == 1001
