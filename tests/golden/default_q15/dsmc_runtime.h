@@ -1,0 +1,18 @@
+/* dsmc_runtime.h -- part of the dsmc-codegen runtime; do not edit (regenerate instead).
+ *
+ * Common definitions shared by every generated controller, whatever its prefix or
+ * number format.
+ */
+#ifndef DSMC_RUNTIME_H
+#define DSMC_RUNTIME_H
+
+#include <stdint.h>
+
+/* Bumped whenever the generated code and the runtime stop fitting each other.
+ * Every generated .c checks it, so a stale runtime header fails at compile time. */
+#define DSMC_RUNTIME_ABI 1
+
+/* C99 has no static_assert; a negative array size fails the build instead. */
+#define DSMC_STATIC_ASSERT(cond, name) typedef char dsmc_static_assert_##name[(cond) ? 1 : -1]
+
+#endif /* DSMC_RUNTIME_H */

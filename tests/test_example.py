@@ -1,0 +1,28 @@
+"""The example a user copies into their repository passes on freshly generated files,
+and fails on tampered ones."""
+
+import os
+import subprocess
+import sys
+
+from conftest import REPO
+
+
+def _run(gen_dir):
+    env = {**os.environ, "DSMC_GENERATED_DIR": str(gen_dir), "PYTHONPATH": str(REPO)}
+    return subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
+                           str(REPO / "examples" / "test_generated_controller.py")],
+                          capture_output=True, text=True, env=env)
+
+
+def test_example_passes_then_catches_a_change(tmp_path):
+    gen = tmp_path / "generated"
+    r = subprocess.run([sys.executable, "-m", "dsmc_codegen.cli", "--out", str(gen), "--no-verify"],
+                       capture_output=True, text=True, env={**os.environ, "PYTHONPATH": str(REPO)})
+    assert r.returncode == 0, r.stderr
+    r = _run(gen)
+    assert r.returncode == 0 and "1 passed" in r.stdout, r.stdout + r.stderr
+    c = gen / "dsmc.c"
+    c.write_text(c.read_text().replace("#define DSMC_K_D ((int16_t)22193)", "#define DSMC_K_D ((int16_t)22194)"))
+    r = _run(gen)
+    assert r.returncode == 1 and "differs from the integer reference" in r.stdout

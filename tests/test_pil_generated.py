@@ -1,0 +1,36 @@
+"""The generated step on simulated processors: bit-exact against the integer reference
+where int is 16 bits (AVR) and on a Cortex-M0. The full matrix is bench/pil_table.py."""
+
+from __future__ import annotations
+
+import os
+
+import pytest
+
+from dsmc_codegen.model import GAIN_PRESETS, Design
+from dsmc_codegen.pil import TARGETS
+from dsmc_codegen.pil_verify import verify_on_target
+
+
+def _need(target):
+    t = TARGETS[target]
+    if not t.available():
+        if os.environ.get("CI"):
+            pytest.fail(f"{target} toolchain missing in CI: {t.missing()}")
+        pytest.skip(f"{target} toolchain missing: {t.missing()} (bash .ci/install-pil-toolchains)")
+
+
+@pytest.mark.parametrize("target", ["avr", "cortex-m0"])
+@pytest.mark.parametrize("fmt, gains", [("q15", "dsmc1"), ("q15", "dsmc2"), ("q31", "dsmc1"), ("Q0.7", "dsmc2")])
+def test_generated_step_bit_exact_on_target(generate, target, fmt, gains):
+    _need(target)
+    d = generate(Design(gains=GAIN_PRESETS[gains]), fmt)
+    res = verify_on_target(d, target, n=600)
+    assert res.exact and res.n_steps >= 590
+    assert res.count_median > 0 and res.step_code_bytes and res.state_ram_bytes > 0
+
+
+def test_float_on_avr_within_tolerance(generate):
+    _need("avr")
+    res = verify_on_target(generate(Design(), "f32"), "avr", n=300)
+    assert not res.exact and res.worst_error <= 1e-2
