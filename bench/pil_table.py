@@ -52,6 +52,9 @@ def main() -> int:
             label = f"{fmt}/{acc}" if acc else fmt
             ratio = (f"{r.count_median / EXPERT_Q15[target]:.2f}x" if fmt == "q15" and acc == 32
                      and target in EXPERT_Q15 else "")
+            if r.count_median is None:
+                print(f"{target:10} {label:9} {r.count_kind:12} > 65535 per step (16-bit timer overflow)")
+                continue
             print(f"{target:10} {label:9} {r.count_kind:12} {r.count_min:6} {r.count_median:7g} {r.count_max:6} "
                   f"{ratio:>9} {r.step_code_bytes or 0:7} {r.flash_bytes or 0:8} {r.state_ram_bytes:7} "
                   f"{r.stack_bytes or 0:7}")

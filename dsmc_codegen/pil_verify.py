@@ -26,9 +26,9 @@ class TargetResult:
     exact: bool
     worst_error: float
     count_kind: str
-    count_min: int
-    count_median: float
-    count_max: int
+    count_min: int | None  # None: every step overflowed the target's 16-bit timer (> 65535)
+    count_median: float | None
+    count_max: int | None
     call_overhead: int | None
     step_code_bytes: int | None
     flash_bytes: int | None
@@ -39,7 +39,7 @@ class TargetResult:
     def summary(self) -> str:
         how = "bit-exact" if self.exact else f"within tolerance (worst {self.worst_error:.3g} V)"
         return (f"{self.target} {self.format}: {self.n_steps} steps {how}; {self.count_kind} per step "
-                f"min/median/max {self.count_min}/{self.count_median:g}/{self.count_max}; step code "
+                f"min/median/max {self.count_min}/{self.count_median}/{self.count_max}; step code "
                 f"{self.step_code_bytes} B, flash {self.flash_bytes} B, state {self.state_ram_bytes} B, stack "
                 f"{self.stack_bytes} B")
 
@@ -88,6 +88,7 @@ def verify_on_target(c_dir, target: str, prefix: str | None = None, *, n: int = 
             raise VerificationError(f"{target}: {prefix}_step ({fmt.name}) is off the reference by {worst:.3g} V "
                                     f"(tolerance {tol:.3g} V)")
     counts = [c for c in res.cycles if c is not None]
-    return TargetResult(target, fmt.name, len(got), fmt.is_fixed, worst, res.count_kind, min(counts),
-                        statistics.median(counts), max(counts), res.call_overhead, res.step_code_bytes,
+    return TargetResult(target, fmt.name, len(got), fmt.is_fixed, worst, res.count_kind, min(counts, default=None),
+                        statistics.median(counts) if counts else None, max(counts, default=None),
+                        res.call_overhead, res.step_code_bytes,
                         res.flash_bytes, res.state_ram_bytes, res.stack_bytes, res.count_note)
