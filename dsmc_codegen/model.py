@@ -141,9 +141,10 @@ class Gains:
 class PidGains:
     """PID of eq. (31), u = Kp e + Ki sum(e) + Kd (e_k - e_k-1), e = xd - x.
 
-    Convention chosen here (the paper does not state one): Ki and Kd are per second
-    quantities of a continuous PID, discretised as Ki*T*sum(e) and Kd/T*(e_k - e_k-1)...
-    see ``discretise.pid_coefficients`` for the exact mapping in use.
+    Convention chosen here (the paper does not state one): the integral term is
+    Ki*T*sum(e) (Ki in 1/s) and the derivative term Kd*(e_k - e_k-1) per sample; the
+    alternatives are selectable in ``pid_reference.PidReference`` (Ki per sample as
+    printed diverges on every plant simulated, see bench/investigate_closed_loop.py).
     """
 
     kp: float
