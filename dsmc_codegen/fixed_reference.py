@@ -99,14 +99,30 @@ class FixedReference:
         return np.array([self.step(a, b) for a, b in zip(x_meas, x_ref)], dtype=np.int64)
 
 
+def phys_to_q(v: float, scale: float, lo: int, hi: int) -> int:
+    """The header's P_X_FROM_PHYS in Python, for one value: saturate, else round half
+    away from zero, in the same double arithmetic as the C macro (``int()`` truncates
+    toward zero like the C cast). ``scale`` is LSB per physical unit."""
+    y = v * scale
+    if y >= hi:
+        return hi
+    if y <= lo:
+        return lo
+    return int(y + 0.5) if v >= 0.0 else int(y - 0.5)
+
+
 def x_from_phys(values, fmt, x_fullscale: float) -> np.ndarray:
-    """The header's P_X_FROM_PHYS in Python: saturate, then round half away from zero,
-    in the same double arithmetic as the C macro."""
-    v = np.asarray(values, dtype=np.float64)
-    scaled = v * (2.0**fmt.frac_bits / x_fullscale)
-    q = np.where(scaled >= 0, np.floor(scaled + 0.5), np.ceil(scaled - 0.5))
-    q = np.where(scaled >= fmt.max_int, fmt.max_int, np.where(scaled <= fmt.min_int, fmt.min_int, q))
-    return q.astype(np.int64)
+    """:func:`phys_to_q` over an array of physical values (um, or V with u_fullscale)."""
+    scale = 2.0**fmt.frac_bits / x_fullscale
+    return np.array([phys_to_q(v, scale, fmt.min_int, fmt.max_int) for v in np.asarray(values, dtype=float).tolist()],
+                    dtype=np.int64)
+
+
+def fixed_inputs(design, fmt, vs):
+    """A physical vector set as the fixed-point step sees it: (x_meas, x_ref, x0, u0)."""
+    sc = design.scaling
+    return (x_from_phys(vs.x_meas, fmt, sc.x_fullscale), x_from_phys(vs.x_ref, fmt, sc.x_fullscale),
+            int(x_from_phys([vs.x0], fmt, sc.x_fullscale)[0]), int(x_from_phys([vs.u0], fmt, sc.u_fullscale)[0]))
 
 
 def plan_from_output(design, fmt, output: dict) -> FixedPlan:
@@ -122,10 +138,7 @@ def verify_fixed(design, fmt, output: dict, vs, ctrl):
     from .verify import VerifyResult
 
     plan = plan_from_output(design, fmt, output)
-    xm = x_from_phys(vs.x_meas, fmt, design.scaling.x_fullscale)
-    xr = x_from_phys(vs.x_ref, fmt, design.scaling.x_fullscale)
-    x0 = int(x_from_phys([vs.x0], fmt, design.scaling.x_fullscale)[0])
-    u0 = int(x_from_phys([vs.u0], fmt, design.scaling.u_fullscale)[0])
+    xm, xr, x0, u0 = fixed_inputs(design, fmt, vs)
     got = ctrl.run(xm, xr, x0, u0).astype(np.int64)
     want = FixedReference(plan).run(xm.tolist(), xr.tolist(), x0, u0)
     bad = np.flatnonzero(got != want)

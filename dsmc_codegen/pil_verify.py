@@ -15,7 +15,7 @@ from .build import read_io_types
 from .errors import VerificationError
 from .formats import parse_format
 from .verify import find_prefix, read_config
-from .vectors import make_vectors
+from .vectors import proof_vectors
 
 
 @dataclass(frozen=True)
@@ -49,7 +49,7 @@ class TargetResult:
 
 def verify_on_target(c_dir, target: str, prefix: str | None = None, *, n: int = 2000, seed: int = 0,
                      timeout: float = 120.0, fpu: bool = False) -> TargetResult:
-    from .fixed_reference import FixedReference, plan_from_output, x_from_phys
+    from .fixed_reference import FixedReference, fixed_inputs, plan_from_output
     from .pil import run_on_target
     from .reference import DsmcReference
 
@@ -58,11 +58,9 @@ def verify_on_target(c_dir, target: str, prefix: str | None = None, *, n: int = 
     design, output = read_config(c_dir, prefix)
     fmt = parse_format(output.get("format", "q15"))
     x_type, u_type = read_io_types((c_dir / f"{prefix}.h").read_text(), prefix)
-    x_range = design.scaling.x_fullscale * 2.0 ** (fmt.int_bits if fmt.is_fixed else 0)
-    vs = make_vectors(design, n=n, seed=seed, x_range=x_range)
+    vs = proof_vectors(design, fmt, n=n, seed=seed)
     if fmt.is_fixed:
-        xm = x_from_phys(vs.x_meas, fmt, design.scaling.x_fullscale).tolist()
-        xr = x_from_phys(vs.x_ref, fmt, design.scaling.x_fullscale).tolist()
+        xm, xr = (a.tolist() for a in fixed_inputs(design, fmt, vs)[:2])
     else:
         xm, xr = vs.x_meas.tolist(), vs.x_ref.tolist()
     res = run_on_target(target, c_dir, prefix=prefix, x_type=x_type, u_type=u_type, x0=0, u0=0,

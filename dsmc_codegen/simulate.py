@@ -58,6 +58,7 @@ from .build import build
 from .discretise import discretise, qsd_width
 from .emit import emit
 from .errors import DsmcError
+from .fixed_reference import phys_to_q
 from .formats import parse_format
 from .model import GAIN_PRESETS, PID_PRESETS, Design
 from .pid_reference import PidReference
@@ -73,16 +74,6 @@ PID_CAPTION = "PID: float64 reference (Ki*T, Kd per sample, aligned error); DSMC
 # ----------------------------------------------------------------------------------------
 # The compiled controller in physical units
 # ----------------------------------------------------------------------------------------
-
-def _to_fixed(v: float, scale: float, lo: int, hi: int) -> int:
-    """The header's X_FROM_PHYS: saturate, else round half away from zero."""
-    y = v * scale
-    if y >= hi:
-        return hi
-    if y <= lo:
-        return lo
-    return int(y + 0.5) if v >= 0.0 else int(y - 0.5)  # int() truncates toward 0, like the C cast
-
 
 @dataclass
 class SObserver:
@@ -130,7 +121,7 @@ class CController:
     # conversions ---------------------------------------------------------------------
     def x_to_c(self, x_um: float):
         if self.fmt.is_fixed:
-            return _to_fixed(x_um, self.x_scale, self._lo, self._hi)
+            return phys_to_q(x_um, self.x_scale, self._lo, self._hi)
         return float(x_um)
 
     def x_seen(self, x_c) -> float:
@@ -139,7 +130,7 @@ class CController:
 
     def u_to_c(self, u_V: float):
         if self.fmt.is_fixed:
-            return _to_fixed(u_V, self.u_scale, self._lo, self._hi)
+            return phys_to_q(u_V, self.u_scale, self._lo, self._hi)
         return float(u_V)
 
     def u_from_c(self, u_c) -> float:

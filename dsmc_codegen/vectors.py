@@ -73,3 +73,10 @@ def make_vectors(design: Design, n: int = 20_000, seed: int = 0, x_range: float 
     xm, xr = closed_loop_trajectory(design, m, rng)
     add(xm, xr)
     return VectorSet(np.concatenate(parts_m), np.concatenate(parts_r))
+
+
+def proof_vectors(design: Design, fmt, n: int = 20_000, seed: int = 0) -> VectorSet:
+    """:func:`make_vectors` over all that the format's inputs can carry: a Qm.n input
+    reaches 2^m full scales, and the extremes of that range are part of the proof."""
+    x_range = design.scaling.x_fullscale * 2.0 ** (fmt.int_bits if fmt.is_fixed else 0)
+    return make_vectors(design, n=n, seed=seed, x_range=x_range)

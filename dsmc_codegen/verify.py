@@ -27,7 +27,7 @@ from .errors import DsmcError, VerificationError
 from .formats import FloatFormat, parse_format
 from .model import Design
 from .reference import run_traced
-from .vectors import VectorSet, make_vectors
+from .vectors import VectorSet, proof_vectors
 
 
 @dataclass(frozen=True)
@@ -96,7 +96,7 @@ def float_error_bound(design: Design, fmt: FloatFormat, vs: VectorSet, trace) ->
     xm, xr = np.asarray(vs.x_meas, float), np.asarray(vs.x_ref, float)
     x2 = np.concatenate(([vs.x0], xm[:-1]))
     x3 = np.concatenate(([vs.x0, vs.x0], xm[:-2]))[: len(xm)]
-    e, eps, s = np.asarray(trace.e), np.asarray(trace.eps), np.asarray(trace.s)
+    e, eps = np.asarray(trace.e), np.asarray(trace.eps)
     u = np.asarray(trace.u)
     u_prev = np.concatenate(([vs.u0], u[:-1]))
     d_e = uf * np.abs(e)
@@ -122,9 +122,7 @@ def verify(c_dir: str | Path, prefix: str | None = None, *, design: Design | Non
     file_design, output = read_config(c_dir, prefix)
     design = design or file_design
     fmt = parse_format(output.get("format", "f32"))
-    # Fixed-point inputs can carry 2^m full scales (Qm.n): cover all of it, to the extremes.
-    x_range = design.scaling.x_fullscale * 2.0 ** (fmt.int_bits if fmt.is_fixed else 0)
-    vs = vectors or make_vectors(design, n=n, seed=seed, x_range=x_range)
+    vs = vectors or proof_vectors(design, fmt, n=n, seed=seed)
     ctrl = controller or build(c_dir, prefix, sanitize=sanitize)
     if fmt.is_fixed:
         from .fixed_reference import verify_fixed

@@ -52,13 +52,17 @@ def _ctl(cache, gains, fmt, **kw):
 # --- the adapter ----------------------------------------------------------------------
 
 def test_to_fixed_matches_header_rule():
-    """Saturate first, then round half away from zero (the header's X_FROM_PHYS)."""
-    assert S._to_fixed(0.5, 1.0, -8, 7) == 1
-    assert S._to_fixed(-0.5, 1.0, -8, 7) == -1
-    assert S._to_fixed(1.49, 1.0, -8, 7) == 1
-    assert S._to_fixed(-2.5, 1.0, -8, 7) == -3
-    assert S._to_fixed(6.6, 1.0, -8, 7) == 7 and S._to_fixed(7.0, 1.0, -8, 7) == 7
-    assert S._to_fixed(-9.0, 1.0, -8, 7) == -8 and S._to_fixed(-7.6, 1.0, -8, 7) == -8
+    """Saturate first, then round half away from zero (the header's X_FROM_PHYS); the
+    simulator's adapter uses this one rule, fixed_reference.phys_to_q."""
+    from dsmc_codegen.fixed_reference import phys_to_q
+
+    assert S.phys_to_q is phys_to_q
+    assert phys_to_q(0.5, 1.0, -8, 7) == 1
+    assert phys_to_q(-0.5, 1.0, -8, 7) == -1
+    assert phys_to_q(1.49, 1.0, -8, 7) == 1
+    assert phys_to_q(-2.5, 1.0, -8, 7) == -3
+    assert phys_to_q(6.6, 1.0, -8, 7) == 7 and phys_to_q(7.0, 1.0, -8, 7) == 7
+    assert phys_to_q(-9.0, 1.0, -8, 7) == -8 and phys_to_q(-7.6, 1.0, -8, 7) == -8
 
 
 @pytest.mark.parametrize("fmt", FORMATS)
