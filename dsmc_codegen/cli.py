@@ -7,6 +7,7 @@ or verification.
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import tempfile
 from pathlib import Path
@@ -155,7 +156,7 @@ def cmd_generate(a) -> int:
                           rounding=a.rounding or output.get("rounding", "nearest"),
                           grouping=a.grouping or output.get("grouping"))
         files = emit(design, fmt, prefix, plan=plan)
-        extra_lines = report_summary_lines(plan)
+        extra_lines = report_summary_lines(plan, r=json.loads(files[f"{prefix}_report.json"]))
     else:
         files = emit(design, fmt, prefix)
     check_writable(out_dir, files, a.force)

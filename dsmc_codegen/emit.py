@@ -121,7 +121,7 @@ def _guard(prefix: str, suffix: str) -> str:
     return f"{prefix.upper()}_{suffix}"
 
 
-def _header(design: Design, prefix: str, fmt_name: str, *, x_ctype: str, u_ctype: str, x_doc: str, u_doc: str,
+def _header(design: Design, prefix: str, *, x_ctype: str, u_ctype: str, x_doc: str, u_doc: str,
             state_fields: list[StateField], x_from_phys: str, u_to_phys: str, x_conv_doc: str,
             phys_lit, banner_text: str) -> str:
     width = max(len(f"{f.ctype} {f.name};") for f in state_fields)
@@ -149,7 +149,7 @@ def emit_float(design: Design, fmt: FloatFormat, prefix: str = "dsmc") -> dict[s
     g = design.gains
     text = banner(design, fmt.name, prefix, "DSMC step")
     header = _header(
-        design, prefix, fmt.name, x_ctype=ct, u_ctype=ct,
+        design, prefix, x_ctype=ct, u_ctype=ct,
         x_doc="position in um, as a plain " + ct + ".", u_doc="voltage in V, as a plain " + ct + ".",
         state_fields=[StateField(f"{prefix}_x_t", "x2", "x_k-2, um"),
                       StateField(f"{prefix}_x_t", "x3", "x_k-3, um"),

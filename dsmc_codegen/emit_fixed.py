@@ -70,15 +70,16 @@ def emit_fixed(design: Design, fmt: FixedFormat, prefix: str = "dsmc", *, acc_bi
                report: bool = True) -> dict[str, str]:
     check_prefix(prefix)
     plan = plan or plan_fixed(design, fmt, acc_bits=acc_bits, rounding=rounding, grouping=grouping)
-    from .report import report_json, report_markdown, report_summary_lines  # the report reads the plan too
+    from .report import report_dict, report_json, report_markdown, report_summary_lines
 
     ops = step_ops(plan)
     PU = prefix.upper()
     extra = {"acc": plan.acc_bits, "rounding": plan.rounding, "grouping": plan.grouping}
-    text = banner(design, fmt.name, prefix, "DSMC step", report_summary_lines(plan, short=True), extra)
+    r = report_dict(plan, prefix)  # re-plans the alternatives: compute it once
+    text = banner(design, fmt.name, prefix, "DSMC step", report_summary_lines(plan, short=True, r=r), extra)
     n = fmt.frac_bits
     header = _header(
-        design, prefix, fmt.name, x_ctype=fmt.ctype, u_ctype=fmt.ctype,
+        design, prefix, x_ctype=fmt.ctype, u_ctype=fmt.ctype,
         x_doc=f"{fmt.name}, x_q = x / {design.scaling.x_fullscale!r} um * 2^{n} ({plan.x_lsb:.6g} um per LSB).",
         u_doc=f"{fmt.name}, u_q = u / {design.scaling.u_fullscale!r} V * 2^{n} ({plan.u_lsb:.6g} V per LSB).",
         state_fields=[StateField(f"{prefix}_x_t", "x2", "x_k-2, input LSB"),
@@ -134,6 +135,6 @@ def emit_fixed(design: Design, fmt: FixedFormat, prefix: str = "dsmc", *, acc_bi
     for name in RUNTIME_FILES_FIXED:
         files[name] = read_runtime(name)
     if report:
-        files[f"{prefix}_report.md"] = report_markdown(plan, prefix)
-        files[f"{prefix}_report.json"] = report_json(plan, prefix)
+        files[f"{prefix}_report.md"] = report_markdown(plan, prefix, r)
+        files[f"{prefix}_report.json"] = report_json(plan, prefix, r)
     return files

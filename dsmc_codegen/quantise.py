@@ -25,7 +25,7 @@ import math
 from dataclasses import dataclass, field
 from fractions import Fraction
 
-from .discretise import discretise, law_coefficients
+from .discretise import law_coefficients
 from .errors import DsmcError, RepresentationError
 from .formats import FixedFormat, c_int_type
 from .model import Design
@@ -78,7 +78,7 @@ class QCoef:
     def product_bound(self) -> int:
         return abs(self.mantissa) * self.input_bound
 
-    def term_bound(self, rounding: str) -> int:
+    def term_bound(self) -> int:
         """|shr_round(M * v, shift)| for |v| <= input_bound."""
         return (self.product_bound >> self.shift) + 1
 
@@ -200,7 +200,7 @@ def plan_fixed(design: Design, fmt: FixedFormat, *, acc_bits: int | None = None,
                                         hint="use --acc 64; eps must reach (phi + lambda_p |e|max) / lambda_i "
                                              "before sat() saturates, so a small lambda_i needs a wide eps"), "eps"))
     sw_terms = [t for t in sw_terms if t[0].mantissa != 0 or t[0].real != 0]
-    sw_pre_bound = sum(q.term_bound(rounding) for q, _ in sw_terms)
+    sw_pre_bound = sum(q.term_bound() for q, _ in sw_terms)
     if sw_pre_bound > (1 << (acc_bits - 1)) - 1:
         raise RepresentationError(f"{where}: the sliding function overflows the accumulator; got a bound of "
                                   f"{sw_pre_bound}; expected < 2^{acc_bits - 1}. hint: --acc 64")
@@ -242,7 +242,7 @@ def plan_fixed(design: Design, fmt: FixedFormat, *, acc_bits: int | None = None,
         u_terms.append((_quantise_coef(name, doc, K, bound, mant_bits, acc_bits, rounding, k, unit, where), sig))
     u_min_acc = math.ceil(Fraction(lim.u_min) / Fraction(sc.u_fullscale) * 2**f_u)
     u_max_acc = math.floor(Fraction(lim.u_max) / Fraction(sc.u_fullscale) * 2**f_u)
-    acc_bound = max(abs(u_min_acc), abs(u_max_acc)) + sum(q.term_bound(rounding) for q, _ in u_terms)
+    acc_bound = max(abs(u_min_acc), abs(u_max_acc)) + sum(q.term_bound() for q, _ in u_terms)
     if acc_bound > (1 << (acc_bits - 1)) - 1 and not saturating:
         raise AssertionError("range analysis: bound exceeds the accumulator after choosing f_u")  # a bug, not input
     for q, _ in u_terms:

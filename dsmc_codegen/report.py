@@ -141,12 +141,13 @@ def report_dict(plan: FixedPlan, prefix: str) -> dict:
     }
 
 
-def report_json(plan: FixedPlan, prefix: str) -> str:
-    return json.dumps(report_dict(plan, prefix), indent=2, sort_keys=True) + "\n"
+def report_json(plan: FixedPlan, prefix: str, r: dict | None = None) -> str:
+    """``r``: the plan's :func:`report_dict`, if the caller already has it."""
+    return json.dumps(r or report_dict(plan, prefix), indent=2, sort_keys=True) + "\n"
 
 
-def report_summary_lines(plan: FixedPlan, short: bool = False) -> list[str]:
-    r = report_dict(plan, "")
+def report_summary_lines(plan: FixedPlan, short: bool = False, r: dict | None = None) -> list[str]:
+    r = r or report_dict(plan, "")
     q = r["qsd"]
     lines = [f"fixed point: {plan.fmt.name} I/O, {plan.acc_bits}-bit accumulator, u_prev in Q.{plan.f_u} "
              f"({plan.out_shift} guard bits), rounding {plan.rounding}, grouping {plan.grouping}",
@@ -168,8 +169,8 @@ def report_summary_lines(plan: FixedPlan, short: bool = False) -> list[str]:
     return lines
 
 
-def report_markdown(plan: FixedPlan, prefix: str) -> str:
-    r = report_dict(plan, prefix)
+def report_markdown(plan: FixedPlan, prefix: str, r: dict | None = None) -> str:
+    r = r or report_dict(plan, prefix)
     d = plan.design
     q = r["qsd"]
     out = [f"<!-- {r['_generator']} -->", f"# Quantisation report: `{prefix}` in {plan.fmt.name}", "",
