@@ -139,7 +139,7 @@ def _arm(name, desc, machine, mcpu_flags, clk_hz):
         tool_prefix="arm-none-eabi-",
         cflags=mcpu_flags + _COMMON_CFLAGS + ["-ffreestanding"],
         ldflags=mcpu_flags + _ARM_LD,
-        port="port_arm.h", extra_sources=["arm_startup.c"],
+        port="port_arm.h", extra_sources=["arm_startup.c", "freestanding.c"],
         sizeof_double=8, count_kind="instructions",
         count_note=(f"QEMU {machine} with -icount shift={_ICOUNT_SHIFT_ARM}: "
                     f"SysTick on the {clk_hz/1e6:g} MHz core clock advances "

@@ -70,16 +70,4 @@ const void *const pil_vectors[16] = {
     (const void *)Fault_Handler, (const void *)Fault_Handler,
 };
 
-/* gcc may emit calls to these even with -ffreestanding */
-__attribute__((weak)) void *memcpy(void *d, const void *s, size_t n)
-{
-    unsigned char *dd = d; const unsigned char *ss = s;
-    while (n--) *dd++ = *ss++;
-    return d;
-}
-__attribute__((weak)) void *memset(void *d, int c, size_t n)
-{
-    unsigned char *dd = d;
-    while (n--) *dd++ = (unsigned char)c;
-    return d;
-}
+/* memcpy/memset, which gcc may call even with -ffreestanding, are in freestanding.c. */
