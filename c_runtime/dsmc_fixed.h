@@ -38,6 +38,17 @@
 #define DSMC_FIXED_CHECK(cond) ((void)0)
 #endif
 
+/* Cores without a barrel shifter (AVR, STM8, MSP430) shift a 32-bit value one bit per
+ * pass over its four bytes, so a shift that crosses the 16-bit boundary is done on the
+ * halves instead (see dsmc_impl_ushr_u32). Define DSMC_SHIFT_BY_WORDS to 0 or 1 to choose. */
+#ifndef DSMC_SHIFT_BY_WORDS
+#if defined(__AVR__) || defined(__SDCC) || defined(__MSP430__)
+#define DSMC_SHIFT_BY_WORDS 1
+#else
+#define DSMC_SHIFT_BY_WORDS 0
+#endif
+#endif
+
 /* ---------------------------------------------------------------- saturation */
 
 /* Contract: x is any int32 value; returns x clamped into [INT8_MIN, INT8_MAX] = [-128, 127].
@@ -209,26 +220,61 @@ static inline int64_t dsmc_mul_i32_i16(int32_t a, int16_t b)
 
 /* ------------------------------------------------------------------ shifts */
 
+/* Implementation helper, not a primitive (proved through the shifts that use it):
+ * v is any uint32 value, 0 <= n <= 31; returns floor(v / 2^n), unsigned. With
+ * DSMC_SHIFT_BY_WORDS, n >= 16 shifts only the high half, and n = 15 doubles the high
+ * half and adds the top bit of the low one: word moves and a one-bit shift instead of
+ * fifteen passes over four bytes. n is a constant at every call in generated code, so
+ * the compiler keeps one branch. */
+static inline uint32_t dsmc_impl_ushr_u32(uint32_t v, unsigned n)
+{
+    DSMC_FIXED_CHECK(n <= 31u);
+#if DSMC_SHIFT_BY_WORDS
+    if (n >= 16u) return (uint32_t)(uint16_t)((uint16_t)(v >> 16) >> (n - 16u));
+    if (n == 15u) return (uint32_t)(uint16_t)(v >> 16) * 2u + (uint32_t)((uint16_t)v >> 15);
+#endif
+    return v >> n;
+}
+
 /* Contract: x is any int32 value; precondition 0 <= n <= 31; returns floor(x / 2^n).
  * Rounding: floor (toward minus infinity); n = 0 returns x.
  * Scaling and overflow: removes n fraction bits; the magnitude only shrinks, so it
- * cannot overflow; a negative x is shifted as ~(~x >> n), never as a negative value. */
+ * cannot overflow. No negative value is shifted: a negative x as ~(~x >> n), which
+ * 32-bit compilers turn into one arithmetic shift; with DSMC_SHIFT_BY_WORDS x goes to
+ * offset binary, (uint32_t)x ^ 2^31 = x + 2^31 in [0, 2^32), is shifted as unsigned
+ * (by words) and 2^(31 - n) is taken off again -- every intermediate in range. */
 static inline int32_t dsmc_shr_floor_i32(int32_t x, unsigned n)
 {
     DSMC_FIXED_CHECK(n <= 31u);
+#if DSMC_SHIFT_BY_WORDS
+    if (n == 0u) return x;
+    return (int32_t)dsmc_impl_ushr_u32((uint32_t)x ^ UINT32_C(0x80000000), n) - (int32_t)(UINT32_C(0x80000000) >> n);
+#else
     return x < 0 ? ~(~x >> n) : x >> n;
+#endif
 }
 
 /* Contract: x is any int32 value; precondition 0 <= n <= 31; returns floor(x / 2^n + 1/2).
  * Rounding: to nearest, ties toward plus infinity (round half up); n = 0 returns x.
  * Scaling and overflow: removes n fraction bits; cannot overflow, since for n >= 1 the
  * rounding bit (bit n - 1 of x, read through the well-defined conversion to uint32_t) is
- * added to floor(x / 2^n), which is at most INT32_MAX / 2. */
+ * added to floor(x / 2^n), which is at most INT32_MAX / 2. With DSMC_SHIFT_BY_WORDS the
+ * half is added in offset binary instead (one shift, not two); where that sum would
+ * pass 2^32, x >= 2^31 - 2^(n-1) and the result is 2^(31 - n), returned directly. */
 static inline int32_t dsmc_shr_nearest_i32(int32_t x, unsigned n)
 {
     DSMC_FIXED_CHECK(n <= 31u);
     if (n == 0u) return x;
+#if DSMC_SHIFT_BY_WORDS
+    {
+        const uint32_t half = UINT32_C(1) << (n - 1u);
+        const uint32_t v = (uint32_t)x ^ UINT32_C(0x80000000);
+        if (v >= UINT32_C(0xFFFFFFFF) - half + 1u) return (int32_t)(UINT32_C(0x80000000) >> n);
+        return (int32_t)dsmc_impl_ushr_u32(v + half, n) - (int32_t)(UINT32_C(0x80000000) >> n);
+    }
+#else
     return (x < 0 ? ~(~x >> n) : x >> n) + (int32_t)(((uint32_t)x >> (n - 1u)) & 1u);
+#endif
 }
 
 /* Contract: x is any int64 value; precondition 0 <= n <= 63; returns floor(x / 2^n).

@@ -48,7 +48,33 @@ def x_from_phys_expr(prefix: str, fmt: FixedFormat, x_fullscale: float) -> str:
             f"({t}){c_int_literal(lo, fmt.ctype)} : ({t})((v) * {scale} + ((v) >= 0.0 ? 0.5 : -0.5)))")
 
 
-def fixed_asserts(plan: FixedPlan) -> list[dict]:
+def _signals_asserts(plan: FixedPlan, prefix: str) -> list[dict]:
+    """Grouping sig: each bound as an expression of the mantissas, so the compiler
+    re-derives it, and the zero sum of the per-signal mantissas (exact zero at rest)."""
+    A, W = plan.acc_bits, plan.fmt.word
+    lim = f"INT{A}_MAX"
+    L = (lambda v: f"{v}L") if A == 32 else (lambda v: f"INT64_C({v})")
+    PU = prefix.upper()
+    dbound, xbound = (1 << W) - 1, 1 << (W - 1)
+    terms = {sig: q for q, sig in plan.sw_terms}
+    out = [{"cond": f"{L(abs(terms['e'].mantissa))} * {L(dbound)} <= {lim}", "name": "k_sp_fits"}]
+    if "eps_i" in terms:
+        mi = abs(terms["eps_i"].mantissa)
+        out.append({"cond": f"{L(mi)} * ({L(plan.eps_bound)} + {L(dbound)}) <= {lim}", "name": "eps_i_fits"})
+    out.append({"cond": f"{L(abs(terms['e'].mantissa))} * {L(dbound)} + {L(plan.eps_i_bound)} <= {lim}",
+                "name": "s_fits"})
+    mags = " + ".join(L(abs(q.mantissa)) for q, _ in plan.u_terms)
+    out.append({"cond": f"({mags}) * {L(xbound)} <= {lim}", "name": "lin_fits"})
+    zero = " + ".join(f"({'(long)' if A == 32 else '(int64_t)'}{PU}_{q.name})" for q, _ in plan.u_terms)
+    out.append({"cond": f"{zero} == 0", "name": "lin_sums_to_zero"})
+    out.append({"cond": f"{L(max(abs(plan.u_min_acc), abs(plan.u_max_acc)))} + (({mags}) * {L(xbound)} >> "
+                        f"{plan.lin_shift}) + 1 + {L(plan.sw_clamp)} <= {lim}", "name": "sum_fits"})
+    return out
+
+
+def fixed_asserts(plan: FixedPlan, prefix: str = "dsmc") -> list[dict]:
+    if plan.layout == "signals":
+        return _signals_asserts(plan, prefix)
     A = plan.acc_bits
     lim = f"INT{A}_MAX"
     c = "INT64_C" if A == 64 else "INT32_C"
@@ -86,7 +112,10 @@ def emit_fixed(design: Design, fmt: FixedFormat, prefix: str = "dsmc", *, acc_bi
                       StateField(f"{prefix}_x_t", "x3", "x_k-3, input LSB"),
                       StateField(f"{prefix}_x_t", "xd_prev", "xd_k-1, input LSB"),
                       StateField(plan.acc_ctype, "u_prev", f"u_k-1 as clamped, Q.{plan.f_u} of u_fullscale"),
-                      StateField(plan.diff_ctype, "eps", f"eps, input LSB, |eps| <= {plan.eps_bound}")],
+                      (StateField(plan.acc_ctype, "eps_i", f"M_SI eps (the integral part of the switching "
+                                  f"term), |eps_i| <= {plan.eps_i_bound}")
+                       if plan.layout == "signals" else
+                       StateField(plan.diff_ctype, "eps", f"eps, input LSB, |eps| <= {plan.eps_bound}"))],
         x_from_phys=x_from_phys_expr(prefix, fmt, design.scaling.x_fullscale),
         u_to_phys=f"((double)(q) * {_double_literal(design.scaling.u_fullscale * 2.0**-n)})",
         x_conv_doc=", rounded to nearest (half away from zero) and saturated",
@@ -115,15 +144,27 @@ def emit_fixed(design: Design, fmt: FixedFormat, prefix: str = "dsmc", *, acc_bi
         return rows
 
     ct = plan.acc_ctype
-    law = ("u = u_prev + c_d (xd - xd_prev) - c_i e - c_b (x2 - x1) - c_m (x3 - x2) - c_s sat(s)"
-           if plan.grouping == "di" else
-           "u = u_prev + c_e e + c_d (xd - x1) - c_b (x2 - x1) - c_m (x3 - x2) - c_s sat(s)")
+    sig_terms = []
+    if plan.layout == "signals":
+        sig_terms = [{"signal": {"x_ref": "x_ref", "xd_prev": "st->xd_prev", "x_meas": "x_meas", "x2": "st->x2",
+                                 "x3": "st->x3"}[sig], "macro": f"{PU}_{q.name}", "doc": q.doc}
+                     for q, sig in plan.u_terms]
+        w = max(len(t["signal"]) + len(t["macro"]) for t in sig_terms)
+        for t in sig_terms:
+            t["pad"] = w + 1 - len(t["signal"]) - len(t["macro"])
+    law = {"di": "u = u_prev + c_d (xd - xd_prev) - c_i e - c_b (x2 - x1) - c_m (x3 - x2) - c_s sat(s)",
+           "ed": "u = u_prev + c_e e + c_d (xd - x1) - c_b (x2 - x1) - c_m (x3 - x2) - c_s sat(s)",
+           "sig": "u = u_prev + c_d xd + (c_i - c_d) xd_prev + (c_b - c_i) x1 + (c_m - c_b) x2 - c_m x3\n"
+                  " *       + clamp(-(c_s / phi) (lambda_p e + lambda_i eps), -c_s, c_s)"}[plan.grouping]
     body = _env().get_template("fixed.c.j2").render(
         banner=text, P=prefix, PU=PU, abi=RUNTIME_ABI, fmt=fmt.name, acc_bits=plan.acc_bits,
         coefficients=coefs, eps_max=c_int_literal(plan.eps_bound, plan.diff_ctype),
         eps_doc=f"{plan.eps_bound * plan.x_lsb:.6g} um", sw_one=c_int_literal(1 << plan.swf, ct), swf=plan.swf,
         u_min_acc=c_int_literal(plan.u_min_acc, ct), u_max_acc=c_int_literal(plan.u_max_acc, ct), f_u=plan.f_u,
-        out_shift=plan.out_shift, asserts=fixed_asserts(plan), ops=ops, xfs=f"{design.scaling.x_fullscale:g}",
+        out_shift=plan.out_shift, asserts=fixed_asserts(plan, prefix), ops=ops, layout=plan.layout,
+        lin_shift=plan.lin_shift, sw_shift=plan.sw_shift, sw_clamp=c_int_literal(plan.sw_clamp, ct),
+        eps_i_max=c_int_literal(plan.eps_i_bound, ct), sig_terms=sig_terms,
+        has_eps_i=any(sig == "eps_i" for _, sig in plan.sw_terms), xfs=f"{design.scaling.x_fullscale:g}",
         x_lsb=f"{plan.x_lsb:.6g}", ufs=f"{design.scaling.u_fullscale:g}", acc_lsb=f"{plan.acc_lsb:.3g}",
         guard=plan.out_shift,
         sum_doc=("the increment sum saturates (its range could not be proved);" if plan.saturating else ""),

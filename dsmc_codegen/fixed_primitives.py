@@ -236,7 +236,10 @@ def dsmc_shr_floor_i32(x, n):
     """Contract: x is any int32 value; precondition 0 <= n <= 31; returns floor(x / 2^n).
     Rounding: floor (toward minus infinity); n = 0 returns x.
     Scaling and overflow: removes n fraction bits; the magnitude only shrinks, so it
-    cannot overflow; a negative x is shifted as ~(~x >> n), never as a negative value.
+    cannot overflow. No negative value is shifted: a negative x as ~(~x >> n), which
+    32-bit compilers turn into one arithmetic shift; with DSMC_SHIFT_BY_WORDS x goes to
+    offset binary, (uint32_t)x ^ 2^31 = x + 2^31 in [0, 2^32), is shifted as unsigned
+    (by words) and 2^(31 - n) is taken off again -- every intermediate in range.
     """
     assert _is_i32(x) and _is_count(n, 0, 31), (x, n)
     return x >> n
@@ -247,7 +250,9 @@ def dsmc_shr_nearest_i32(x, n):
     Rounding: to nearest, ties toward plus infinity (round half up); n = 0 returns x.
     Scaling and overflow: removes n fraction bits; cannot overflow, since for n >= 1 the
     rounding bit (bit n - 1 of x, read through the well-defined conversion to uint32_t) is
-    added to floor(x / 2^n), which is at most INT32_MAX / 2.
+    added to floor(x / 2^n), which is at most INT32_MAX / 2. With DSMC_SHIFT_BY_WORDS the
+    half is added in offset binary instead (one shift, not two); where that sum would
+    pass 2^32, x >= 2^31 - 2^(n-1) and the result is 2^(31 - n), returned directly.
     """
     assert _is_i32(x) and _is_count(n, 0, 31), (x, n)
     return (x + (1 << n >> 1)) >> n

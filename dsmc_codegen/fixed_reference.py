@@ -31,6 +31,7 @@ class StepOps:
     out: str  # narrow u_prev to the output word
     shl_sat: str  # u0 into the accumulator scale
     narrow_sw: str  # sw (|sw| <= 2^30 after its clamp) into the difference type, or "" if it is that type
+    mul_x: str = ""  # grouping sig: exact product of an input word and a mantissa
 
 
 def step_ops(plan: FixedPlan) -> StepOps:
@@ -46,7 +47,9 @@ def step_ops(plan: FixedPlan) -> StepOps:
     return StepOps(wsub=wsub, add_in=f"dsmc_add_i{diff}", clamp_acc=f"dsmc_clamp_i{A}",
                    clamp_diff=f"dsmc_clamp_i{diff}", mul=mul, shr=f"dsmc_shr_{r}_i{A}",
                    add=f"dsmc_add_sat_i{A}" if plan.saturating else f"dsmc_add_i{A}", out=out,
-                   shl_sat=f"dsmc_shl_sat_i{A}", narrow_sw="dsmc_sat_i32" if (A, diff) == (64, 32) else "")
+                   shl_sat=f"dsmc_shl_sat_i{A}",
+                   narrow_sw="dsmc_sat_i32" if (A, diff) == (64, 32) and plan.layout == "terms" else "",
+                   mul_x=({32: "dsmc_mul_i16_i16", 64: "dsmc_mul_i32_i32"}[A] if plan.layout == "signals" else ""))
 
 
 class FixedReference:
@@ -69,6 +72,8 @@ class FixedReference:
         self.eps = 0
 
     def step(self, x_meas: int, x_ref: int) -> int:
+        if self.plan.layout == "signals":
+            return self._step_signals(int(x_meas), int(x_ref))
         p, f = self.plan, self._f
         x_meas, x_ref = int(x_meas), int(x_ref)
         signals = {
@@ -90,6 +95,33 @@ class FixedReference:
         acc = self.u_prev
         for q, sig in p.u_terms:
             acc = f["add"](acc, f["shr"](f["mul"](signals[sig], q.mantissa), q.shift))
+        self.u_prev = f["clamp_acc"](acc, p.u_min_acc, p.u_max_acc)
+        self.x3, self.x2, self.xd_prev = self.x2, x_meas, x_ref
+        return f["out"](self.u_prev, p.out_shift)
+
+    @property
+    def eps_lsb(self) -> int:
+        """eps in input LSB, whichever form the state keeps it in."""
+        if self.plan.layout == "signals":
+            m = next((q.mantissa for q, sig in self.plan.sw_terms if sig == "eps_i"), 0)
+            return self.eps // m if m else 0  # exact: eps_i is always M_SI eps
+        return self.eps
+
+    def _step_signals(self, x_meas: int, x_ref: int) -> int:
+        """Grouping sig (quantise's docstring); ``self.eps`` holds eps_i = M_SI eps."""
+        p, f = self.plan, self._f
+        e = f["wsub"](x_meas, self.xd_prev)
+        terms = dict((sig, q) for q, sig in p.sw_terms)
+        if "eps_i" in terms:
+            self.eps = f["clamp_acc"](f["add"](self.eps, f["mul"](e, terms["eps_i"].mantissa)),
+                                      -p.eps_i_bound, p.eps_i_bound)
+        acc = f["add"](f["mul"](e, terms["e"].mantissa), self.eps)
+        self.sw = f["clamp_acc"](f["shr"](acc, p.sw_shift), -p.sw_clamp, p.sw_clamp)
+        signals = {"x_ref": x_ref, "xd_prev": self.xd_prev, "x_meas": x_meas, "x2": self.x2, "x3": self.x3}
+        lin = 0
+        for q, sig in p.u_terms:
+            lin = f["add"](lin, f["mul_x"](signals[sig], q.mantissa))
+        acc = f["add"](f["add"](self.u_prev, f["shr"](lin, p.lin_shift)), self.sw)
         self.u_prev = f["clamp_acc"](acc, p.u_min_acc, p.u_max_acc)
         self.x3, self.x2, self.xd_prev = self.x2, x_meas, x_ref
         return f["out"](self.u_prev, p.out_shift)

@@ -17,6 +17,24 @@ The step it plans (integers; all names are C variables of the generated step):
 
 with each T(v) = shr_round(M * v, sh): an exact widening product by the mantissa M
 followed by one right shift with the chosen rounding.
+
+Grouping ``sig`` (the default wherever its range proof holds) plans the same law for
+small cores, where every product is a library call and every shift a loop:
+
+    e      = x_meas - xd_prev
+    eps_i  = clamp(eps_i + M_SI e, -M_SI E, M_SI E)  = M_SI eps, exactly (eps_i is the state)
+    sws    = clamp(shr_round(M_SP e + eps_i, n_s), -C_S, C_S)      = -c_s sat(s/phi)
+    lin    = M_XR x_ref + M_XP xd_prev + M_X1 x_meas + M_X2 x2 + M_X3 x3   (sum of M = 0)
+    u_acc  = u_prev + shr_round(lin, n_l) + sws
+
+The increment is written per signal, so every product is W x W bits (the differences
+of the other groupings need W + 1); the mantissas share one shift and sum to exactly
+zero, so the increment at rest is exactly zero. The switching gain c_s moves into the
+clamp (c_s sat(s/phi) = clamp(c_s s/phi, -c_s, c_s)), which saves the third product of
+the sliding path, and eps is carried already multiplied by its mantissa, so the 22-bit
+eps is never multiplied. Seven products and three shifts per step in place of nine
+products and nine shifts; the price is that small coefficients share the common scale
+(their absolute error stays below 2^-n_l accumulator LSB per input LSB, see the report).
 """
 
 from __future__ import annotations
@@ -31,7 +49,8 @@ from .formats import FixedFormat, c_int_type
 from .model import Design
 
 ROUNDINGS = ("nearest", "floor")
-GROUPINGS = ("ed", "di")  # ed: c_e e + c_d (xd - x1);  di: c_d (xd - xd_prev) - c_i e
+GROUPINGS = ("sig", "ed", "di")  # sig: per signal, one scale (above); ed: c_e e + c_d (xd - x1);
+#                                 di: c_d (xd - xd_prev) - c_i e
 MIN_SIGNIFICANT_BITS = 8  # a coefficient keeping fewer bits than this is refused
 MIN_GUARD_BITS = 4  # u_prev keeps at least this many bits below the output LSB
 
@@ -106,6 +125,20 @@ class FixedPlan:
     sw_pre_bound: int
     saturating: bool  # the increment sum needs saturating adds (no proof of range)
     notes: tuple[str, ...] = field(default=())
+    # grouping "sig" only: the common shifts, the switching clamp and eps_i's bound
+    lin_shift: int = 0  # n_l: shift of the per-signal sum
+    sw_shift: int = 0  # n_s: shift of M_SP e + eps_i
+    sw_clamp: int = 0  # C_S = c_s in accumulator LSB
+    eps_i_bound: int = 0  # |M_SI| E
+
+    @property
+    def layout(self) -> str:
+        return "signals" if self.grouping == "sig" else "terms"
+
+    @property
+    def eps_state_bound(self) -> int:
+        """The anti-windup bound of the eps state as stored (eps_i = M_SI eps for sig)."""
+        return self.eps_i_bound if self.layout == "signals" else self.eps_bound
 
     @property
     def out_shift(self) -> int:
@@ -163,8 +196,20 @@ def plan_fixed(design: Design, fmt: FixedFormat, *, acc_bits: int | None = None,
         raise DsmcError(f"--acc: a 32-bit accumulator cannot hold the 33-bit differences of {fmt.name} "
                         "inputs; got --acc 32; expected --acc 64 for 32-bit words")
     if grouping is None:
-        return min((plan_fixed(design, fmt, acc_bits=acc_bits, rounding=rounding, grouping=g) for g in GROUPINGS),
-                   key=lambda p: predicted_step_error(p))
+        # With a 32-bit accumulator (the small-core path) sig wherever it can be proved: it
+        # is the fast one on every target. With 64 bits the products are 64-bit whatever
+        # the grouping, so the most exact one; sig only where the others cannot be planned.
+        plans, refusals = [], []
+        for g in GROUPINGS:
+            try:
+                plans.append(plan_fixed(design, fmt, acc_bits=acc_bits, rounding=rounding, grouping=g))
+            except RepresentationError as exc:
+                refusals.append(exc)
+            if plans and plans[0].grouping == "sig" and acc_bits == 32:
+                return plans[0]
+        if not plans:
+            raise refusals[-1]
+        return min(plans, key=lambda p: (predicted_step_error(p), p.grouping == "sig"))
     if grouping not in GROUPINGS:
         raise DsmcError(f"--grouping: unknown grouping; got {grouping!r}; expected one of {', '.join(GROUPINGS)}")
     sc, lim, g = design.scaling, design.limits, design.gains
@@ -191,6 +236,8 @@ def plan_fixed(design: Design, fmt: FixedFormat, *, acc_bits: int | None = None,
         eps_bound = min(math.ceil(eps_real / x_lsb), (1 << (diff_bits - 1)) - 1 - dbound)
     else:
         eps_bound = 0
+    if grouping == "sig":
+        return _plan_signals(design, fmt, acc_bits, rounding, eps_bound, dbound, mant_bits, diff_bits, where)
     k_sw = x_lsb / g.phi * 2**swf
     sw_terms = [(_quantise_coef("K_P", "lambda_p x_lsb 2^swf / phi: e to sw", g.lambda_p * k_sw, dbound, mant_bits,
                                 acc_bits, rounding, g.lambda_p, "", where), "e")]
@@ -256,6 +303,131 @@ def plan_fixed(design: Design, fmt: FixedFormat, *, acc_bits: int | None = None,
                      saturating=saturating, notes=tuple(notes))
 
 
+def _fits(v: int, bits: int) -> bool:
+    return v <= (1 << (bits - 1)) - 1
+
+
+def _sum_to_zero(reals: list[Fraction], rounding: str) -> list[int]:
+    """Round each exact value by the constant rule, then move the fewest mantissas by one,
+    those whose rounding left them farthest from their value, until the sum is zero.
+    The values sum to exactly zero, so at most len(reals) - 1 moves are needed; the
+    choice minimises the sum of |mantissa - value| among integer vectors with zero sum."""
+    m = [round_rule(v, rounding) for v in reals]
+    r = sum(m)
+    step = -1 if r > 0 else 1
+    while r != 0:
+        # the cost of moving m_i by `step`; ties: the earlier signal
+        i = min(range(len(m)), key=lambda j: (abs(m[j] + step - reals[j]) - abs(m[j] - reals[j]), j))
+        m[i] += step
+        r += step
+    return m
+
+
+def _plan_signals(design: Design, fmt: FixedFormat, acc_bits: int, rounding: str, eps_bound: int, dbound: int,
+                  mant_bits: int, diff_bits: int, where: str) -> FixedPlan:
+    """Grouping ``sig``: see the module docstring. Raises RepresentationError where the
+    range cannot be proved with a common scale (the caller then falls back to ed/di)."""
+    sc, lim, g = design.scaling, design.limits, design.gains
+    W, n = fmt.word, fmt.frac_bits
+    x_lsb = sc.x_fullscale * 2.0**-n
+    u_lsb = sc.u_fullscale * 2.0**-n
+    xbound = 1 << (W - 1)  # |x| of an input word
+    top = (1 << (acc_bits - 1)) - 1
+    m_max = (1 << (mant_bits - 1)) - 1
+    c = law_coefficients(design)
+    # increment = c_d (xd - xdp) - c_i (x1 - xdp) - c_b (x2 - x1) - c_m (x3 - x2), per signal (V/um)
+    cd, ci, cb, cm = (Fraction(v) for v in (c.c_d, c.c_i, c.c_b, c.c_m))
+    lin_specs = [("K_XR", "c_d: x_ref (xd_k)", cd, "x_ref"),
+                 ("K_XP", "c_i - c_d: xd_prev (xd_k-1)", ci - cd, "xd_prev"),
+                 ("K_X1", "c_b - c_i: x_meas (x_k-1)", cb - ci, "x_meas"),
+                 ("K_X2", "c_m - c_b: x2 (x_k-2)", cm - cb, "x2"),
+                 ("K_X3", "-c_m: x3 (x_k-3)", -cm, "x3")]
+    c_s = Fraction(c.c_s)
+
+    # u_prev's fraction bits: the most that keep |u| + |increment| + c_s below 2^(A-1),
+    # and let the largest per-signal coefficient fit the mantissa at shift 0.
+    real_bound = (max(abs(lim.u_min), abs(lim.u_max)) + sum(abs(float(k)) for _, _, k, _ in lin_specs) * x_lsb
+                  * xbound + abs(float(c_s))) / sc.u_fullscale
+    f_u = math.floor(math.log2((top - 64) / real_bound))
+    kmax = max(abs(float(k)) for _, _, k, _ in lin_specs)
+    if kmax:
+        f_u = min(f_u, math.floor(math.log2(m_max * sc.u_fullscale / (kmax * x_lsb))))
+    f_u = min(f_u, acc_bits - 2)
+    if f_u < n + MIN_GUARD_BITS:
+        raise RepresentationError(f"{where}: grouping sig cannot keep {MIN_GUARD_BITS} guard bits below the output "
+                                  f"LSB; got {f_u - n}; expected at least {MIN_GUARD_BITS}. hint: --grouping di "
+                                  "or --acc 64")
+    to_acc = Fraction(x_lsb) * 2**f_u / Fraction(sc.u_fullscale)  # V/um -> accumulator LSB per input LSB
+    K_lin = [k * to_acc for _, _, k, _ in lin_specs]
+
+    # n_l: the largest common shift at which every mantissa fits and the sum is provable
+    def lin_at(shift):
+        return _sum_to_zero([k * 2**shift for k in K_lin], rounding)
+
+    n_l = 0
+    while n_l < acc_bits - 2:
+        m = lin_at(n_l + 1)
+        if max(map(abs, m)) > m_max or not _fits(sum(map(abs, m)) * xbound, acc_bits):
+            break
+        n_l += 1
+    m_lin = lin_at(n_l)
+    if max(map(abs, m_lin)) > m_max or not _fits(sum(map(abs, m_lin)) * xbound, acc_bits):
+        raise RepresentationError(f"{where}: grouping sig: the per-signal sum does not fit {acc_bits} bits; got "
+                                  f"sum |M| x |x| = {sum(map(abs, m_lin)) * xbound}; expected < 2^{acc_bits - 1}. "
+                                  "hint: --grouping di")
+    mant_ct = c_int_type(mant_bits)
+    u_terms = tuple((QCoef(name, doc, float(K), mm, n_l, mant_ct, xbound, float(k), "V/um"), sig)
+                    for (name, doc, k, sig), K, mm in zip(lin_specs, K_lin, m_lin))
+
+    # The switching term in accumulator LSB: -c_s sat(s/phi) = clamp(-(c_s/phi) s, -c_s, c_s).
+    sw_clamp = round_rule(abs(c_s) * 2**f_u / Fraction(sc.u_fullscale), "nearest")
+    kp_real = -c_s * Fraction(g.lambda_p) / Fraction(g.phi) * to_acc
+    ki_real = -c_s * Fraction(g.lambda_i) / Fraction(g.phi) * to_acc
+    E = eps_bound if g.lambda_i > 0 else 0
+
+    def sw_at(shift):
+        mp = round_rule(kp_real * 2**shift, rounding)
+        mi = round_rule(ki_real * 2**shift, rounding) if E else 0
+        ok = (abs(mp) <= m_max and abs(mi) <= m_max and _fits(abs(mi) * (E + dbound), acc_bits)
+              and _fits(abs(mp) * dbound + abs(mi) * E, acc_bits))
+        return mp, mi, ok
+
+    n_s = 0
+    while n_s < acc_bits - 2 and sw_at(n_s + 1)[2]:
+        n_s += 1
+    mp, mi, ok = sw_at(n_s)
+    hint = "use --acc 64 (or --grouping di)"
+    if not ok:
+        raise RepresentationError(f"{where}: grouping sig: the sliding path does not fit {acc_bits} bits; got "
+                                  f"|M_SP| = {abs(mp)}, |M_SI| (E + |e|) = {abs(mi) * (E + dbound)}; expected "
+                                  f"< 2^{acc_bits - 1}. hint: {hint}")
+    sw_terms = [(QCoef("K_SP", "-c_s lambda_p / phi: e to the switching term", float(kp_real), mp, n_s, mant_ct,
+                       dbound, -float(c_s) * g.lambda_p / g.phi, "V/um"), "e")]
+    if E:
+        sw_terms.append((QCoef("K_SI", "-c_s lambda_i / phi: eps to the switching term", float(ki_real), mi, n_s,
+                               mant_ct, E, -float(c_s) * g.lambda_i / g.phi, "V/um"), "eps_i"))
+    for q, _ in sw_terms:
+        if q.real and q.significant_bits < MIN_SIGNIFICANT_BITS:
+            raise RepresentationError(
+                f"{where}: coefficient {q.name} = {q.unit_real:.6g} {q.unit} keeps {q.significant_bits} significant "
+                f"bits; got mantissa {q.mantissa} >> {q.shift}; expected at least {MIN_SIGNIFICANT_BITS}. hint: "
+                f"{hint}; eps must reach (phi + lambda_p |e|max) / lambda_i before sat() saturates")
+    eps_i_bound = abs(mi) * E
+    sw_pre_bound = abs(mp) * dbound + eps_i_bound
+    u_min_acc = math.ceil(Fraction(lim.u_min) / Fraction(sc.u_fullscale) * 2**f_u)
+    u_max_acc = math.floor(Fraction(lim.u_max) / Fraction(sc.u_fullscale) * 2**f_u)
+    acc_bound = (max(abs(u_min_acc), abs(u_max_acc)) + (sum(map(abs, m_lin)) * xbound >> n_l) + 1 + sw_clamp)
+    if not _fits(acc_bound, acc_bits):
+        raise RepresentationError(f"{where}: grouping sig: the increment does not fit {acc_bits} bits; got "
+                                  f"{acc_bound}; expected < 2^{acc_bits - 1}. hint: --grouping di")
+    return FixedPlan(design=design, fmt=fmt, acc_bits=acc_bits, rounding=rounding, grouping="sig",
+                     diff_ctype=c_int_type(diff_bits), acc_ctype=c_int_type(acc_bits), mant_ctype=mant_ct,
+                     x_lsb=x_lsb, u_lsb=u_lsb, f_u=f_u, swf=0, eps_bound=E, u_min_acc=u_min_acc,
+                     u_max_acc=u_max_acc, sw_terms=tuple(sw_terms), u_terms=u_terms, acc_bound=acc_bound,
+                     sw_pre_bound=sw_pre_bound, saturating=False, lin_shift=n_l, sw_shift=n_s, sw_clamp=sw_clamp,
+                     eps_i_bound=eps_i_bound)
+
+
 def predicted_step_error(plan: FixedPlan, include_output: bool = True) -> float:
     """Bound on |u_fixed - u_float| for one step from the same state, V.
 
@@ -266,6 +438,15 @@ def predicted_step_error(plan: FixedPlan, include_output: bool = True) -> float:
     """
     r = 0.5 if plan.rounding == "nearest" else 1.0
     acc_lsb = plan.acc_lsb
+    if plan.layout == "signals":
+        # |sum_i (M_i 2^-n_l - K_i) x_i| <= sum_i |..| |x|max, one rounding of the sum; the
+        # clamp is 1-Lipschitz, so the switching term errs by at most its argument's error
+        # (coefficients x input bounds, one rounding) plus the rounding of C_S itself.
+        lin = sum(q.abs_error * q.input_bound for q, _ in plan.u_terms) + r
+        cs_exact = abs(law_coefficients(plan.design).c_s) / acc_lsb
+        sw = min(sum(q.abs_error * q.input_bound for q, _ in plan.sw_terms) + r, 2.0 * plan.sw_clamp)
+        err = (lin + sw + abs(plan.sw_clamp - cs_exact)) * acc_lsb
+        return err + (r * plan.u_lsb if include_output else 0.0)
     sw_err = sum(q.abs_error * q.input_bound for q, _ in plan.sw_terms) + r * len(plan.sw_terms)
     err = 0.0
     for q, sig in plan.u_terms:

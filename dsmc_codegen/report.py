@@ -94,6 +94,41 @@ def sub_lsb_terms(plan: FixedPlan) -> list[dict]:
     return out
 
 
+def _signal_rows(plan: FixedPlan) -> list[dict]:
+    d, W = plan.design, plan.fmt.word
+    rows = [{"signal": "x_meas, x_ref, x2, x3, xd_prev", "type": plan.fmt.ctype, "format": plan.fmt.name,
+             "lsb": f"{plan.x_lsb:.6g} um", "range": f"+-{plan.x_range:.6g} um"}]
+    if plan.layout == "signals":
+        rows += [
+            {"signal": "e", "type": plan.diff_ctype, "format": "input LSB", "lsb": f"{plan.x_lsb:.6g} um",
+             "range": f"+-{(1 << W) - 1} LSB (+-{2 * plan.x_range:.6g} um)"},
+            {"signal": "eps_i = K_SI eps (state)", "type": plan.acc_ctype,
+             "format": f"accumulator LSB x 2^{plan.sw_shift}, saturating", "lsb": f"{plan.acc_lsb:.3g} V / 2^"
+             f"{plan.sw_shift}", "range": f"+-{plan.eps_i_bound} (eps +-{plan.eps_bound * plan.x_lsb:.6g} um)"},
+            {"signal": "switching term -c_s sat(s/phi)", "type": plan.acc_ctype, "format": f"Q.{plan.f_u} of "
+             f"{d.scaling.u_fullscale:g} V", "lsb": f"{plan.acc_lsb:.3g} V",
+             "range": f"[-{plan.sw_clamp}, {plan.sw_clamp}]; before the shift |.| <= {plan.sw_pre_bound}"},
+            {"signal": "per-signal sum", "type": plan.acc_ctype, "format": f"accumulator LSB x 2^{plan.lin_shift}",
+             "lsb": f"{plan.acc_lsb:.3g} V / 2^{plan.lin_shift}",
+             "range": f"+-{sum(abs(q.mantissa) for q, _ in plan.u_terms) << (W - 1)}"}]
+    else:
+        rows += [
+            {"signal": "e and the differences", "type": plan.diff_ctype, "format": "input LSB",
+             "lsb": f"{plan.x_lsb:.6g} um", "range": f"+-{(1 << W) - 1} LSB (+-{2 * plan.x_range:.6g} um)"},
+            {"signal": "eps (state)", "type": plan.diff_ctype, "format": "input LSB, saturating",
+             "lsb": f"{plan.x_lsb:.6g} um",
+             "range": f"+-{plan.eps_bound} LSB (+-{plan.eps_bound * plan.x_lsb:.6g} um)"},
+            {"signal": "sw = sat(s/phi)", "type": plan.acc_ctype, "format": f"Q.{plan.swf}",
+             "lsb": f"2^-{plan.swf}", "range": f"[-1, 1]; before the clamp |.| <= {plan.sw_pre_bound}"}]
+    rows += [
+        {"signal": "u_prev (state), accumulator", "type": plan.acc_ctype, "format": f"Q.{plan.f_u} of "
+         f"{d.scaling.u_fullscale:g} V", "lsb": f"{plan.acc_lsb:.3g} V",
+         "range": f"[{plan.u_min_acc}, {plan.u_max_acc}]; sum |.| <= {plan.acc_bound}"},
+        {"signal": "u (output)", "type": plan.fmt.ctype, "format": plan.fmt.name, "lsb": f"{plan.u_lsb:.6g} V",
+         "range": f"[{d.limits.u_min:g}, {d.limits.u_max:g}] V"}]
+    return rows
+
+
 def report_dict(plan: FixedPlan, prefix: str) -> dict:
     d = plan.design
     coefs = [{"name": q.name, "meaning": q.doc, "real_value": q.unit_real, "unit": q.unit,
@@ -103,22 +138,12 @@ def report_dict(plan: FixedPlan, prefix: str) -> dict:
                   (plan.acc_bits - 1) - math.log2(max(q.product_bound, 1))}
              for q, _ in plan.sw_terms + plan.u_terms]
     W = plan.fmt.word
-    signals = [
-        {"signal": "x_meas, x_ref, x2, x3, xd_prev", "type": plan.fmt.ctype, "format": plan.fmt.name,
-         "lsb": f"{plan.x_lsb:.6g} um", "range": f"+-{plan.x_range:.6g} um"},
-        {"signal": "e and the differences", "type": plan.diff_ctype, "format": "input LSB",
-         "lsb": f"{plan.x_lsb:.6g} um", "range": f"+-{(1 << W) - 1} LSB (+-{2 * plan.x_range:.6g} um)"},
-        {"signal": "eps (state)", "type": plan.diff_ctype, "format": "input LSB, saturating",
-         "lsb": f"{plan.x_lsb:.6g} um", "range": f"+-{plan.eps_bound} LSB (+-{plan.eps_bound * plan.x_lsb:.6g} um)"},
-        {"signal": "sw = sat(s/phi)", "type": plan.acc_ctype, "format": f"Q.{plan.swf}",
-         "lsb": f"2^-{plan.swf}", "range": f"[-1, 1]; before the clamp |.| <= {plan.sw_pre_bound}"},
-        {"signal": "u_prev (state), accumulator", "type": plan.acc_ctype, "format": f"Q.{plan.f_u} of "
-         f"{d.scaling.u_fullscale:g} V", "lsb": f"{plan.acc_lsb:.3g} V",
-         "range": f"[{plan.u_min_acc}, {plan.u_max_acc}]; sum |.| <= {plan.acc_bound}"},
-        {"signal": "u (output)", "type": plan.fmt.ctype, "format": plan.fmt.name, "lsb": f"{plan.u_lsb:.6g} V",
-         "range": f"[{d.limits.u_min:g}, {d.limits.u_max:g}] V"},
-    ]
-    sat_ops = ["eps += e: held at +-EPS_MAX (anti-windup)", "sw: clamped to [-1, 1] (eq. 29)",
+    signals = _signal_rows(plan)
+    sat_ops = (["eps_i += K_SI e: held at +-EPS_I_MAX = K_SI E (anti-windup)",
+                "switching term: clamped to [-c_s, c_s] (eq. 29 as clamp(c_s s/phi, -c_s, c_s))"]
+               if plan.layout == "signals" else
+               ["eps += e: held at +-EPS_MAX (anti-windup)", "sw: clamped to [-1, 1] (eq. 29)"])
+    sat_ops += [
                "u: clamped to [u_min, u_max], and stored clamped",
                f"output: rounded to {plan.fmt.name} and saturated (only the top LSB can be cut)"]
     if plan.saturating:
@@ -130,6 +155,10 @@ def report_dict(plan: FixedPlan, prefix: str) -> dict:
         "_generator": f"{MARKER} {__version__} -- do not edit; regenerate instead",
         "prefix": prefix, "format": plan.fmt.name, "word_bits": W, "acc_bits": plan.acc_bits,
         "rounding": plan.rounding, "grouping": plan.grouping, "signals": signals, "coefficients": coefs,
+        "shifts": ({"switching_path": plan.sw_shift, "per_signal_sum": plan.lin_shift, "output": plan.out_shift}
+                   if plan.layout == "signals" else
+                   {"per_term": {q.name: q.shift for q, _ in plan.sw_terms + plan.u_terms},
+                    "output": plan.out_shift}),
         "accumulator": {"bound": plan.acc_bound, "headroom_bits": (plan.acc_bits - 1) - math.log2(plan.acc_bound),
                         "guard_bits_below_output_lsb": plan.out_shift, "saturating_sum": plan.saturating},
         "saturating_operations": sat_ops, "sub_lsb_terms": sub_lsb_terms(plan),
@@ -175,7 +204,9 @@ def report_markdown(plan: FixedPlan, prefix: str, r: dict | None = None) -> str:
     q = r["qsd"]
     out = [f"<!-- {r['_generator']} -->", f"# Quantisation report: `{prefix}` in {plan.fmt.name}", "",
            f"{plan.fmt.word}-bit I/O, {plan.acc_bits}-bit accumulator, rounding **{plan.rounding}**, grouping "
-           f"**{plan.grouping}** (`ed`: c_e e + c_d (xd - x1); `di`: c_d (xd - xd_prev) - c_i e).", "",
+           f"**{plan.grouping}** (`sig`: one product per input word, mantissas on a common scale summing to "
+           "zero, c_s in the clamp -- seven W x W-bit products, three shifts; `ed`: c_e e + c_d (xd - x1); "
+           "`di`: c_d (xd - xd_prev) - c_i e -- per-coefficient shifts).", "",
            "## Signals and states", "", "| signal | C type | format | LSB | range |", "|---|---|---|---|---|"]
     out += [f"| {s['signal']} | `{s['type']}` | {s['format']} | {s['lsb']} | {s['range']} |" for s in r["signals"]]
     out += ["", "## Coefficients", "",

@@ -14,7 +14,7 @@ from dsmc_codegen.errors import DsmcError, RepresentationError
 from dsmc_codegen.fixed_reference import FixedReference, x_from_phys
 from dsmc_codegen.formats import parse_fixed
 from dsmc_codegen.model import GAIN_PRESETS, Design, Gains, Limits, Plant, Scaling
-from dsmc_codegen.quantise import plan_fixed, predicted_step_error
+from dsmc_codegen.quantise import GROUPINGS, plan_fixed, predicted_step_error
 from dsmc_codegen.reference import DsmcReference
 from dsmc_codegen.vectors import make_vectors
 from dsmc_codegen.verify import verify
@@ -31,6 +31,17 @@ def test_paper_configurations_bit_exact(generate, gains, fmt, acc, rounding):
     d = generate(Design(gains=GAIN_PRESETS[gains]), fmt, acc_bits=acc, rounding=rounding)
     res = verify(d, n=12_000)
     assert res.exact and res.n_steps > 11_000
+
+
+@pytest.mark.parametrize("gains", ["dsmc1", "dsmc2"])
+@pytest.mark.parametrize("grouping", [g for g in GROUPINGS if g != "sig"])
+@pytest.mark.parametrize("fmt, acc, rounding", [("q15", None, "nearest"), ("q15", None, "floor"),
+                                                ("q31", None, "nearest"), ("Q0.7", None, "nearest")])
+def test_per_coefficient_groupings_bit_exact(generate, gains, grouping, fmt, acc, rounding):
+    """The groupings with per-coefficient shifts stay available (--grouping ed|di) and proved."""
+    d = generate(Design(gains=GAIN_PRESETS[gains]), fmt, acc_bits=acc, rounding=rounding, grouping=grouping)
+    res = verify(d, n=6_000)
+    assert res.exact and res.n_steps > 5_000
 
 
 @pytest.mark.parametrize("gains", ["dsmc1", "dsmc2"])
@@ -53,7 +64,7 @@ def test_long_run_default_q15(generate, gains):
     hit = False
     for a, b in zip(xm[: len(xm) // 2].tolist(), xr[: len(xr) // 2].tolist()):
         ref.step(a, b)
-        hit |= abs(ref.eps) == plan.eps_bound
+        hit |= abs(ref.eps) == plan.eps_state_bound
     assert hit
 
 
@@ -80,19 +91,21 @@ def test_random_designs_bit_exact(tmp_path_factory, design, fmt, rounding, seed)
     verify(d, design=design, n=4000, seed=seed)
 
 
-@pytest.mark.parametrize("fmt, acc", [("q15", None), ("q31", None), ("Q0.7", None), ("q15", 64)])
-def test_ubsan_and_precondition_checks_stay_silent(generate, fmt, acc):
+@pytest.mark.parametrize("fmt, acc, grouping", [("q15", None, None), ("q31", None, None), ("Q0.7", None, None),
+                                                ("q15", 64, None), ("q15", None, "di"), ("q31", None, "sig")])
+def test_ubsan_and_precondition_checks_stay_silent(generate, fmt, acc, grouping):
     """UBSan with -fno-wrapv, and every primitive's precondition checked at run time:
     the range proof holds on the vectors, extremes included."""
-    d = generate(Design(), fmt, acc_bits=acc)
+    d = generate(Design(), fmt, acc_bits=acc, grouping=grouping)
     ctrl = build(d, sanitize=True, extra_cflags=("-DDSMC_FIXED_CHECK(c)=((c) ? (void)0 : __builtin_trap())",))
     verify(d, controller=ctrl, n=20_000)
 
 
-@pytest.mark.parametrize("fmt", ["q15", "q31", "Q0.7"])
+@pytest.mark.parametrize("fmt, grouping", [("q15", None), ("q31", None), ("Q0.7", None), ("q15", "di"),
+                                           ("q31", "sig"), ("q15", "ed")])
 @pytest.mark.parametrize("gains", ["dsmc1", "dsmc2"])
-def test_at_rest_the_increment_is_exactly_zero(generate, fmt, gains):
-    d = generate(Design(gains=GAIN_PRESETS[gains]), fmt)
+def test_at_rest_the_increment_is_exactly_zero(generate, fmt, grouping, gains):
+    d = generate(Design(gains=GAIN_PRESETS[gains]), fmt, grouping=grouping)
     ctrl = build(d)
     f = parse_fixed(fmt)
     for x in (0, 1, -1, f.max_int, f.min_int, f.max_int // 3):
@@ -101,11 +114,12 @@ def test_at_rest_the_increment_is_exactly_zero(generate, fmt, gains):
             assert np.all(u == u0)
 
 
-def test_per_step_error_prediction_holds(generate):
+@pytest.mark.parametrize("grouping", GROUPINGS)
+def test_per_step_error_prediction_holds(grouping):
     """|u_fixed - u_float| from the same state stays within the report's per-step bound."""
     for gains in ("dsmc1", "dsmc2"):
         design = Design(gains=GAIN_PRESETS[gains])
-        plan = plan_fixed(design, parse_fixed("q15"))
+        plan = plan_fixed(design, parse_fixed("q15"), grouping=grouping)
         bound = predicted_step_error(plan)
         fx = FixedReference(plan)
         fl = DsmcReference(design)
@@ -118,7 +132,7 @@ def test_per_step_error_prediction_holds(generate):
             fl.init(0.0, 0.0)
             s = fl.state
             s.x2, s.x3, s.xd_prev = fx.x2 * plan.x_lsb, fx.x3 * plan.x_lsb, fx.xd_prev * plan.x_lsb
-            s.u_prev, s.eps = fx.u_prev * plan.acc_lsb, fx.eps * plan.x_lsb
+            s.u_prev, s.eps = fx.u_prev * plan.acc_lsb, fx.eps_lsb * plan.x_lsb
             u_float = fl.step(a * plan.x_lsb, b * plan.x_lsb)
             u_fixed = fx.step(a, b) * plan.u_lsb
             worst = max(worst, abs(u_fixed - u_float))
@@ -128,16 +142,29 @@ def test_per_step_error_prediction_holds(generate):
 
 def test_default_q15_numbers():
     plan = plan_fixed(Design(), parse_fixed("q15"))
-    assert plan.acc_bits == 32 and plan.out_shift >= 14
-    # the switching term survives: well below one output LSB, yet represented
-    k_s = next(q for q, s in plan.u_terms if s == "sw")
-    assert abs(k_s.stored) * 2**plan.swf * plan.acc_lsb < plan.u_lsb
+    assert plan.acc_bits == 32 and plan.out_shift >= 14 and plan.grouping == "sig"
+    # the switching term survives: well below one output LSB, yet represented to 13+ bits
+    assert plan.sw_clamp * plan.acc_lsb < plan.u_lsb and plan.sw_clamp >= 1 << 13
+    assert all(q.significant_bits >= 9 for q, _ in plan.sw_terms)
+    assert sum(q.mantissa for q, _ in plan.u_terms) == 0  # exact zero at rest, by construction
+    assert predicted_step_error(plan, include_output=False) < 0.6 * plan.u_lsb
+    # the per-coefficient-shift grouping keeps more bits, for 2-3x the cycles on 8-bit cores
+    di = plan_fixed(Design(), parse_fixed("q15"), grouping="di")
+    k_s = next(q for q, s in di.u_terms if s == "sw")
+    assert abs(k_s.stored) * 2**di.swf * di.acc_lsb < di.u_lsb
     assert k_s.significant_bits >= 15
-    assert predicted_step_error(plan, include_output=False) < 0.4 * plan.u_lsb
+    assert predicted_step_error(di, include_output=False) < 0.4 * di.u_lsb
+
+
+def test_acc64_default_is_the_most_exact_grouping():
+    plans = {g: plan_fixed(Design(), parse_fixed("q31"), grouping=g) for g in GROUPINGS}
+    best = min(plans.values(), key=predicted_step_error)
+    assert plan_fixed(Design(), parse_fixed("q31")).grouping == best.grouping
 
 
 @pytest.mark.parametrize("fmt, kwargs, match", [
-    ("Q7.0", {}, r"coefficient K_P .* too large for this format"),
+    ("Q7.0", {"grouping": "di"}, r"coefficient K_P .* too large for this format"),
+    ("q15", {"grouping": "xy"}, r"--grouping: unknown grouping; got 'xy'; expected one of sig, ed, di"),
     ("q31", {"acc_bits": 32}, r"--acc: a 32-bit accumulator cannot hold the 33-bit differences"),
     ("q15", {"rounding": "up"}, r"--rounding: unknown mode; got 'up'"),
 ])
@@ -166,17 +193,25 @@ def test_report_reads_like_one(generate):
     assert "c_s sat(s) (switching term)" in md and "0.287 LSB" in md
     data = json.loads((d / "dsmc_report.json").read_text())
     assert data["format"] == "q15" and data["acc_bits"] == 32
-    assert {c["name"] for c in data["coefficients"]} >= {"K_P", "K_I", "K_D", "K_B", "K_M", "K_S"}
+    assert {c["name"] for c in data["coefficients"]} == {"K_SP", "K_SI", "K_XR", "K_XP", "K_X1", "K_X2", "K_X3"}
+    assert data["grouping"] == "sig" and data["shifts"]["output"] == 15
     q = data["qsd"]
     assert q["qsd_quantised_um"] > q["qsd_sampling_um"] > 0
     assert data["suggested_min_word_bits"] in range(8, 33)
-    assert set(data["alternatives_per_step_error_V"]) == {"grouping ed", "grouping di", "acc 64"}
+    assert set(data["alternatives_per_step_error_V"]) == {"grouping sig", "grouping ed", "grouping di", "acc 64"}
+    d2 = generate(Design(), "q15", grouping="di")
+    data = json.loads((d2 / "dsmc_report.json").read_text())
+    assert {c["name"] for c in data["coefficients"]} >= {"K_P", "K_I", "K_D", "K_B", "K_M", "K_S"}
 
 
 @pytest.mark.parametrize("cc", ["gcc", "clang"])
-@pytest.mark.parametrize("fmt, acc", [("q15", None), ("q15", 64), ("q31", None), ("Q0.7", None), ("Q2.13", None)])
-def test_warning_free_under_strict_flags(generate, cc, fmt, acc):
+@pytest.mark.parametrize("fmt, acc, grouping", [("q15", None, None), ("q15", 64, None), ("q31", None, None),
+                                                ("Q0.7", None, None), ("Q2.13", None, None), ("q15", None, "di"),
+                                                ("q31", None, "sig")])
+@pytest.mark.parametrize("words", ["0", "1"])
+def test_warning_free_under_strict_flags(generate, cc, fmt, acc, grouping, words):
+    """Both shift paths of the runtime (DSMC_SHIFT_BY_WORDS, chosen per target) compile clean."""
     if not have(cc):
         pytest.skip(f"{cc} not installed (CI installs it)")
-    d = generate(Design(gains=GAIN_PRESETS["dsmc2"]), fmt, acc_bits=acc)
-    check_strict(d / "dsmc.c", d, cc=cc, extra=("-ffreestanding",))
+    d = generate(Design(gains=GAIN_PRESETS["dsmc2"]), fmt, acc_bits=acc, grouping=grouping)
+    check_strict(d / "dsmc.c", d, cc=cc, extra=("-ffreestanding", f"-DDSMC_SHIFT_BY_WORDS={words}"))

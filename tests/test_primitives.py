@@ -151,17 +151,19 @@ class CLib:
         return int(getattr(self.lib, name)(*args))
 
 
-@pytest.fixture(scope="session")
-def clib(tmp_path_factory) -> CLib:
+@pytest.fixture(scope="session", params=["0", "1"], ids=["shifts", "shifts-by-words"])
+def clib(request, tmp_path_factory) -> CLib:
+    """The header compiled both ways: as on 32-bit cores, and with DSMC_SHIFT_BY_WORDS as
+    on AVR/STM8/MSP430, so the host proves both code paths the targets take."""
     import cffi
 
     work = tmp_path_factory.mktemp("dsmc_fixed_cffi")
-    modname = "_dsmc_fixed_primitives_test"
+    modname = f"_dsmc_fixed_primitives_test_{request.param}"
     ffi = cffi.FFI()
     ffi.cdef(cdef())
     # cffi's own glue is not held to -Wconversion; test_header_strict checks this same source.
     ffi.set_source(modname, batch_source(), include_dirs=[str(RUNTIME)],
-                   extra_compile_args=["-std=c99", "-O2", "-fno-wrapv"])
+                   extra_compile_args=["-std=c99", "-O2", "-fno-wrapv", f"-DDSMC_SHIFT_BY_WORDS={request.param}"])
     so = ffi.compile(tmpdir=str(work), verbose=False)
     spec = importlib.util.spec_from_file_location(modname, so)
     module = importlib.util.module_from_spec(spec)
@@ -225,7 +227,8 @@ def test_avr_split_product_needs_no_64bit(tmp_path):
 def test_registry_matches_header():
     text = HEADER.read_text(encoding="utf-8")
     declared = {m.group(2): f"{m.group(1)} {m.group(2)}({m.group(3)})"
-                for m in re.finditer(r"^static inline (\w+) (\w+)\(([^)]*)\)", text, re.M)}
+                for m in re.finditer(r"^static inline (\w+) (\w+)\(([^)]*)\)", text, re.M)
+                if not m.group(2).startswith("dsmc_impl_")}  # helpers, proved through their callers
     assert declared == {n: p.c_signature for n, p in PRIMITIVES.items()}
     for name, p in PRIMITIVES.items():
         assert p.py.__name__ == name and getattr(fp, name) is p.py
@@ -534,11 +537,16 @@ def ubsan_program(rows_by_name: dict[str, list[tuple[int, ...]]]) -> str:
 
 
 def _ubsan_compilers():
-    out = [pytest.param(("gcc", []), id="gcc", marks=pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc absent"))]
-    # clang also flags implicit value-changing conversions and unsigned wrap-around; trap
-    # mode needs no sanitizer runtime library (a report is then a SIGILL, not a message).
-    out.append(pytest.param(("clang", ["-fsanitize=integer,implicit-conversion", "-fsanitize-trap=all"]), id="clang",
-                            marks=pytest.mark.skipif(shutil.which("clang") is None, reason="clang absent")))
+    out = []
+    for w in ("0", "1"):
+        out.append(pytest.param(("gcc", [f"-DDSMC_SHIFT_BY_WORDS={w}"]), id=f"gcc-words{w}",
+                                marks=pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc absent")))
+        # clang also flags implicit value-changing conversions and unsigned wrap-around (the
+        # offset-binary shifts must never rely on it); trap mode needs no sanitizer runtime
+        # library (a report is then a SIGILL, not a message).
+        out.append(pytest.param(("clang", ["-fsanitize=integer,implicit-conversion", "-fsanitize-trap=all",
+                                           f"-DDSMC_SHIFT_BY_WORDS={w}"]), id=f"clang-words{w}",
+                                marks=pytest.mark.skipif(shutil.which("clang") is None, reason="clang absent")))
     return out
 
 
@@ -546,7 +554,7 @@ def _ubsan_compilers():
 def ubsan_exe(request, tmp_path_factory):
     cc, extra = request.param
     rows = {name: cases(name, seed=51, k_random=0) for name in PRIMITIVES}
-    work = tmp_path_factory.mktemp(f"ubsan_{cc}")
+    work = tmp_path_factory.mktemp(f"ubsan_{cc}_{len(extra)}")
     src = work / "ub.c"
     src.write_text(ubsan_program(rows))
     exe = work / "ub"
