@@ -13,6 +13,7 @@ from .api import check_prefix
 from .fixed_reference import step_ops
 from .formats import FixedFormat
 from .model import Design
+from .profiles import profile
 from .quantise import FixedPlan, plan_fixed
 from .resources import read_runtime
 
@@ -93,15 +94,20 @@ def fixed_asserts(plan: FixedPlan, prefix: str = "dsmc") -> list[dict]:
 
 def emit_fixed(design: Design, fmt: FixedFormat, prefix: str = "dsmc", *, acc_bits: int | None = None,
                rounding: str = "nearest", grouping: str | None = None, plan: FixedPlan | None = None,
-               report: bool = True) -> dict[str, str]:
+               report: bool = True, target: str | None = None) -> dict[str, str]:
+    """``target``: a profile name (profiles.PROFILES); the report then says what the format
+    costs there, and a core without a barrel shifter gets the word-shift runtime path."""
     check_prefix(prefix)
+    prof = profile(target)
     plan = plan or plan_fixed(design, fmt, acc_bits=acc_bits, rounding=rounding, grouping=grouping)
     from .report import report_dict, report_json, report_markdown, report_summary_lines
 
     ops = step_ops(plan)
     PU = prefix.upper()
     extra = {"acc": plan.acc_bits, "rounding": plan.rounding, "grouping": plan.grouping}
-    r = report_dict(plan, prefix)  # re-plans the alternatives: compute it once
+    if prof is not None:
+        extra["target"] = prof.name
+    r = report_dict(plan, prefix, target=prof)  # re-plans the alternatives: compute it once
     text = banner(design, fmt.name, prefix, "DSMC step", report_summary_lines(plan, short=True, r=r), extra)
     n = fmt.frac_bits
     header = _header(
@@ -164,6 +170,7 @@ def emit_fixed(design: Design, fmt: FixedFormat, prefix: str = "dsmc", *, acc_bi
         out_shift=plan.out_shift, asserts=fixed_asserts(plan, prefix), ops=ops, layout=plan.layout,
         lin_shift=plan.lin_shift, sw_shift=plan.sw_shift, sw_clamp=c_int_literal(plan.sw_clamp, ct),
         eps_i_max=c_int_literal(plan.eps_i_bound, ct), sig_terms=sig_terms,
+        shift_by_words=(prof is not None and not prof.barrel_shifter), target=prof.name if prof else "",
         has_eps_i=any(sig == "eps_i" for _, sig in plan.sw_terms), xfs=f"{design.scaling.x_fullscale:g}",
         x_lsb=f"{plan.x_lsb:.6g}", ufs=f"{design.scaling.u_fullscale:g}", acc_lsb=f"{plan.acc_lsb:.3g}",
         guard=plan.out_shift,

@@ -23,6 +23,7 @@ import json
 import math
 
 from .discretise import discretise, law_coefficients, qsd_width
+from .profiles import advice
 from .quantise import GROUPINGS, FixedPlan, plan_fixed, predicted_step_error
 from .errors import DsmcError
 
@@ -129,7 +130,8 @@ def _signal_rows(plan: FixedPlan) -> list[dict]:
     return rows
 
 
-def report_dict(plan: FixedPlan, prefix: str) -> dict:
+def report_dict(plan: FixedPlan, prefix: str, target=None) -> dict:
+    """``target``: a profiles.TargetProfile, or None (no target named)."""
     d = plan.design
     coefs = [{"name": q.name, "meaning": q.doc, "real_value": q.unit_real, "unit": q.unit,
               "K_real": q.real, "mantissa": q.mantissa, "shift": q.shift, "K_stored": q.stored,
@@ -167,6 +169,8 @@ def report_dict(plan: FixedPlan, prefix: str) -> dict:
         "alternatives_per_step_error_V": _alternatives(plan),
         "qsd": qsd_analysis(plan), "suggested_min_word_bits": suggest_word_length(plan),
         "notes": list(plan.notes),
+        "target": ({"name": target.name, "description": target.description,
+                    "advice": advice(target, plan.fmt.name, plan.acc_bits)} if target else None),
     }
 
 
@@ -185,6 +189,8 @@ def report_summary_lines(plan: FixedPlan, short: bool = False, r: dict | None = 
              f"{r['per_step_error_bound_without_output_rounding_V']:.3g} V before output rounding)",
              f"QSD: {q['qsd_sampling_um']:.4g} um (eq. 26) + {q['widening_um']:.4g} um from quantisation = "
              f"{q['qsd_quantised_um']:.4g} um"]
+    if r.get("target"):
+        lines += [f"target {r['target']['name']}: {a}" for a in r["target"]["advice"]]
     if not short:
         worst = min(r["coefficients"], key=lambda c: c["significant_bits"])
         lines.append(f"coefficients: fewest bits {worst['significant_bits']} ({worst['name']}), largest rel. error "
@@ -252,6 +258,9 @@ def report_markdown(plan: FixedPlan, prefix: str, r: dict | None = None) -> str:
     if r["suggested_min_word_bits"]:
         out.append(f"- smallest word whose quantisation part stays below the sampling part (LSB terms): "
                    f"~{r['suggested_min_word_bits']} bits")
+    if r.get("target"):
+        t = r["target"]
+        out += ["", f"## Target: {t['name']}", "", f"{t['description']}.", ""] + [f"- {a}" for a in t["advice"]]
     if r["notes"]:
         out += ["", "## Notes", ""] + [f"- {n}" for n in r["notes"]]
     return "\n".join(out) + "\n"
