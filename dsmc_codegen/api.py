@@ -34,6 +34,16 @@ FUNCTIONS = (
               "ahead); returns u_k clamped to [u_min, u_max]."),
 )
 
+# The PID baseline (``--controller pid``): the same prototypes, so one cdef and one
+# firmware call site fit both controllers; only the documentation differs.
+PID_FUNCTIONS = (
+    CFunction(FUNCTIONS[0].ret, "init", FUNCTIONS[0].params,
+              "Reset the PID: xd_k-1 = x0, e_k-1 = 0, integral preset so that the output is u0 at zero error."),
+    CFunction(FUNCTIONS[1].ret, "step", FUNCTIONS[1].params,
+              "One control period: x_meas = newest measurement, x_ref = target one sample ahead (kept for the "
+              "next call; the error is e = xd_k-1 - x_meas); returns u clamped to [u_min, u_max]."),
+)
+
 
 def prototype(fn: CFunction, prefix: str) -> str:
     params = ", ".join(f"{t}{'' if t.endswith('*') else ' '}{n}" for t, n in fn.params)

@@ -17,6 +17,7 @@ from . import __version__
 from .api import FUNCTIONS, check_prefix, prototype
 from .config import design_to_json
 from .discretise import discretise, law_coefficients, qsd_width
+from .errors import DsmcError
 from .formats import FixedFormat, FloatFormat
 from .model import Design
 from .resources import read_runtime, read_template
@@ -82,23 +83,29 @@ def output_options(fmt_name: str, prefix: str, extra: dict | None = None) -> dic
     return {"format": fmt_name, "prefix": prefix, **(extra or {})}
 
 
+DSMC_DESCRIPTION = ("discrete-time sliding mode controller of Q. Xu, IET Control Theory Appl. 2013,",
+                    "7(18):2153-2163, eqs. (12)-(14), (20), (29); call convention of DSMC-SPEC.md.")
+
+
 def banner(design: Design, fmt_name: str, prefix: str, what: str, extra_lines: list[str] = (),
-           extra: dict | None = None) -> str:
+           extra: dict | None = None, *, description: tuple[str, str] = DSMC_DESCRIPTION,
+           inputs: list[str] | None = None, derived: list[str] | None = None) -> str:
     """The header comment: what made the file, from which inputs, and what they imply.
 
     The ``config:`` line is the exact input as JSON (the TOML file's schema), so that
     ``dsmc-codegen verify DIR`` can rebuild the reference from the files alone.
+    ``description``, ``inputs`` and ``derived`` default to the DSMC's (the PID passes its own).
     """
     config = design_to_json(design, output_options(fmt_name, prefix, extra))
     digest = hashlib.sha256(f"{__version__}\n{config}".encode()).hexdigest()[:16]
     lines = [f"/* {MARKER} {__version__} -- do not edit; regenerate instead.",
-             f" * {what}: discrete-time sliding mode controller of Q. Xu, IET Control Theory Appl. 2013,",
-             " * 7(18):2153-2163, eqs. (12)-(14), (20), (29); call convention of DSMC-SPEC.md.",
+             f" * {what}: {description[0]}",
+             f" * {description[1]}",
              f" * format: {fmt_name}; prefix: {prefix}; inputs digest: {digest}",
              " * inputs:"]
-    lines += [f" *   {line}" for line in design_summary(design)]
+    lines += [f" *   {line}" for line in (design_summary(design) if inputs is None else inputs)]
     lines.append(" * derived:")
-    lines += [f" *   {line}" for line in derived_summary(design)]
+    lines += [f" *   {line}" for line in (derived_summary(design) if derived is None else derived)]
     lines += [f" *   {line}" for line in extra_lines]
     lines.append(CONFIG_TAG + config)
     lines.append(" */")
@@ -123,7 +130,7 @@ def _guard(prefix: str, suffix: str) -> str:
 
 def _header(design: Design, prefix: str, *, x_ctype: str, u_ctype: str, x_doc: str, u_doc: str,
             state_fields: list[StateField], x_from_phys: str, u_to_phys: str, x_conv_doc: str,
-            phys_lit, banner_text: str) -> str:
+            phys_lit, banner_text: str, functions=FUNCTIONS) -> str:
     width = max(len(f"{f.ctype} {f.name};") for f in state_fields)
     fields = [StateField(f.ctype, f.name, f.doc, width - len(f"{f.ctype} {f.name};") + 1) for f in state_fields]
     return _env().get_template("controller.h.j2").render(
@@ -133,7 +140,7 @@ def _header(design: Design, prefix: str, *, x_ctype: str, u_ctype: str, x_doc: s
         ufs_lit=phys_lit(design.scaling.u_fullscale), umin_lit=phys_lit(design.limits.u_min),
         umax_lit=phys_lit(design.limits.u_max), x_from_phys=x_from_phys, u_to_phys=u_to_phys,
         x_conv_doc=x_conv_doc,
-        functions=[{"doc": fn.doc, "proto": prototype(fn, prefix)} for fn in FUNCTIONS],
+        functions=[{"doc": fn.doc, "proto": prototype(fn, prefix)} for fn in functions],
     )
 
 
@@ -187,7 +194,15 @@ def emit_float(design: Design, fmt: FloatFormat, prefix: str = "dsmc") -> dict[s
 
 
 def emit(design: Design, fmt: FloatFormat | FixedFormat, prefix: str = "dsmc", **options) -> dict[str, str]:
-    """All files of one controller: ``{filename: text}``."""
+    """All files of one controller: ``{filename: text}``. ``controller="pid"`` (an option)
+    emits the PID baseline of eq. (31) instead of the DSMC (see emit_pid)."""
+    controller = options.pop("controller", "dsmc")
+    if controller == "pid":
+        from .emit_pid import emit_pid
+
+        return emit_pid(design, fmt, prefix, **options)
+    if controller != "dsmc":
+        raise DsmcError(f"--controller: unknown controller; got {controller!r}; expected dsmc or pid")
     if isinstance(fmt, FloatFormat):
         return emit_float(design, fmt, prefix)
     from .emit_fixed import emit_fixed  # fixed point has its own stage (quantise)

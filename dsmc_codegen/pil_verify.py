@@ -66,8 +66,15 @@ def verify_on_target(c_dir, target: str, prefix: str | None = None, *, n: int = 
     res = run_on_target(target, c_dir, prefix=prefix, x_type=x_type, u_type=u_type, x0=0, u0=0,
                         vectors=list(zip(xm, xr)), timeout=timeout, fpu=fpu)
     got = np.asarray(res.outputs)
+    is_pid = output.get("controller", "dsmc") == "pid"
     if fmt.is_fixed:
-        want = FixedReference(plan_from_output(design, fmt, output)).run(xm, xr)
+        if is_pid:
+            from .pid_fixed import PidFixedReference, plan_pid_fixed
+
+            want = PidFixedReference(plan_pid_fixed(design, fmt, acc_bits=output.get("acc"),
+                                                    rounding=output.get("rounding", "nearest"))).run(xm, xr)
+        else:
+            want = FixedReference(plan_from_output(design, fmt, output)).run(xm, xr)
         bad = np.flatnonzero(got != want)
         if bad.size:
             k = int(bad[0])
@@ -79,7 +86,15 @@ def verify_on_target(c_dir, target: str, prefix: str | None = None, *, n: int = 
         # Float on targets: the target's own float (sdcc's is not correctly rounded;
         # AVR's double is 4 bytes), so a tolerance, not bits: 1e-3 of full scale.
         seen = np.asarray(xm, dtype=np.float32 if (fmt.name == "f32" or res.sizeof_x == 4) else np.float64)
-        ref = DsmcReference(design).run(seen.astype(float), np.asarray(xr, dtype=seen.dtype).astype(float))
+        if is_pid:
+            from .pid_reference import PidReference
+
+            pref = PidReference(design)
+            pref.init(0.0, 0.0)
+            ref = [pref.step(a, b) for a, b in zip(seen.astype(float).tolist(),
+                                                    np.asarray(xr, dtype=seen.dtype).astype(float).tolist())]
+        else:
+            ref = DsmcReference(design).run(seen.astype(float), np.asarray(xr, dtype=seen.dtype).astype(float))
         worst = float(np.max(np.abs(got - np.asarray(ref))))
         tol = 1e-3 * design.scaling.u_fullscale
         if worst > tol:

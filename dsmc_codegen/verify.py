@@ -7,6 +7,9 @@ them and through the reference, and compares every output of every step:
 * float: against the float64 reference of eq. (20), within a bound derived per step by a
   running first-order error analysis of both computations (see :func:`float_error_bound`).
 
+A PID directory (``--controller pid``, ``"controller": "pid"`` in the config line) is
+proved the same way against the PID's references, in :mod:`dsmc_codegen.pid_verify`.
+
 The design is read back from the ``config:`` line that every generated header carries,
 so the files alone are enough (or pass ``design=`` explicitly).
 """
@@ -124,6 +127,14 @@ def verify(c_dir: str | Path, prefix: str | None = None, *, design: Design | Non
     fmt = parse_format(output.get("format", "f32"))
     vs = vectors or proof_vectors(design, fmt, n=n, seed=seed)
     ctrl = controller or build(c_dir, prefix, sanitize=sanitize)
+    kind = output.get("controller", "dsmc")
+    if kind == "pid":
+        from .pid_verify import verify_pid
+
+        return verify_pid(design, fmt, output, vs, ctrl)
+    if kind != "dsmc":
+        raise DsmcError(f"verify: {prefix}.h names an unknown controller; got {kind!r}; expected dsmc or pid. "
+                        "hint: regenerate the files")
     if fmt.is_fixed:
         from .fixed_reference import verify_fixed
 

@@ -28,7 +28,8 @@ def wheel(tmp_path_factory) -> Path:
 def test_wheel_contains_templates_and_runtime(wheel):
     names = set(zipfile.ZipFile(wheel).namelist())
     for f in ("dsmc_codegen/templates/controller.h.j2", "dsmc_codegen/templates/float.c.j2",
-              "dsmc_codegen/templates/fixed.c.j2", "dsmc_codegen/c_runtime/dsmc_runtime.h",
+              "dsmc_codegen/templates/fixed.c.j2", "dsmc_codegen/templates/pid_float.c.j2",
+              "dsmc_codegen/templates/pid_fixed.c.j2", "dsmc_codegen/c_runtime/dsmc_runtime.h",
               "dsmc_codegen/c_runtime/dsmc_fixed.h"):
         assert f in names, f
 

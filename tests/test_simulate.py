@@ -106,7 +106,7 @@ def test_table1_shape(study):
         "Sinusoid MAXE % (2.4-3.2 s)", "Sinusoid RMSE % (2.4-3.2 s)",
         "Arbitrary MAXE % (1-4 s)", "Arbitrary RMSE % (1-4 s)",
         "Disturbance max error (1.7-4 s)", "Recovery time (to 1.1 x own pre-disturbance max|e|)"]
-    assert "PID: float64 reference" in study.caption
+    assert "PID: generated C" in study.caption and "DSMC and PID in f32 C" in study.caption
 
 
 @pytest.mark.parametrize("metric", ["Settling time", "Steady-state RMSE", "Sinusoid MAXE", "Sinusoid RMSE",
@@ -181,7 +181,7 @@ def test_cli_writes_outputs(tmp_path, capsys):
     a = _parse(["--experiments", "setpoint,sinusoid", "--formats", "f64,f32", "--out", str(out), "--no-plots"])
     assert S.cmd_simulate(a) == 0
     text = capsys.readouterr().out
-    assert "PID: float64 reference" in text and "Format study" in text
+    assert "PID: generated C" in text and "Format study" in text
     for name in ("table1.md", "table1.csv", "formats.md", "formats.csv"):
         assert (out / name).is_file()
     assert (out / "table1.csv").read_text().count("\n") == 1 + 4

@@ -1,0 +1,147 @@
+"""Proving a generated PID (``--controller pid``) against its references.
+
+* fixed point: bit for bit against :class:`~dsmc_codegen.pid_fixed.PidFixedReference`,
+  every output of every step;
+* float: against the float64 :class:`~dsmc_codegen.pid_reference.PidReference` (the law the
+  C implements), within the bound of :func:`pid_float_error_bound`, derived per step.
+
+:func:`dsmc_codegen.verify.verify` dispatches here when the header's ``config:`` line says
+``"controller": "pid"``; the vector set is the DSMC's (``vectors.proof_vectors``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import VerificationError
+from .formats import FixedFormat, FloatFormat
+from .model import Design
+from .pid_reference import PidReference
+from .vectors import VectorSet
+
+
+@dataclass(frozen=True)
+class PidTrace:
+    """The float64 reference's intermediates, per step."""
+
+    u: np.ndarray  # output, clamped
+    e: np.ndarray
+    de: np.ndarray  # e - e_prev
+    s_old: np.ndarray  # integral before the step
+    s_new: np.ndarray  # integral after it
+    u_held: np.ndarray  # output without e in the sum (before the clamp)
+    u_raw: np.ndarray  # output before the clamp
+
+
+def run_pid_traced(design: Design, x_meas, x_ref, x0: float, u0: float) -> PidTrace:
+    ref = PidReference(design)
+    ref.init(x0, u0)
+    n = len(x_meas)
+    cols = {k: np.empty(n) for k in ("u", "e", "de", "s_old", "s_new", "u_held", "u_raw")}
+    st = ref.state
+    for j, (a, b) in enumerate(zip(np.asarray(x_meas, float).tolist(), np.asarray(x_ref, float).tolist())):
+        s_old, e_prev = st.integral, st.e_prev
+        cols["u"][j] = ref.step(a, b)
+        e = st.e_prev
+        pd = ref.kp * e + ref.kd_s * (e - e_prev)
+        cols["e"][j], cols["de"][j], cols["s_old"][j], cols["s_new"][j] = e, e - e_prev, s_old, st.integral
+        cols["u_held"][j] = pd + ref.ki_s * s_old
+        cols["u_raw"][j] = pd + ref.ki_s * st.integral
+    return PidTrace(**cols)
+
+
+def pid_float_error_bound(design: Design, fmt: FloatFormat, vs: VectorSet, tr: PidTrace) -> np.ndarray:
+    """Per-step bound on |u_C - u_ref| for a float PID step against the float64 reference.
+
+    Running first-order (Wilkinson) analysis with the unit roundoffs uf of the C format and
+    u64 of the reference (both compute from the same inputs, the ones the C saw), w = uf + u64:
+
+    * e = xd_prev - x_meas: |de_e| <= w|e|, and its sign is exact in both (a rounded
+      difference of two floats has the sign of the exact one); e_prev carries the previous
+      step's error, de = e - e_prev adds w|de|;
+    * every coefficient literal is off by uf relative; each product and sum rounds once, so
+      pd and the output of Kp e + Kd de + Ki' S are off by the propagated input errors plus
+      5 w (Kp|e| + Kd|de| + Ki'|S|);
+    * the integral S carries its own error dS: +dE + w|S| whenever e is taken;
+    * the branch: when the reference's u_held lies within 2 d(u_held) + uf |limit| of the
+      limit it tests (and e points beyond it) the C may decide the other way, so the
+      integrals may differ by e: dS grows by |e| + dE there (this covers both outcomes);
+    * init: S0 = u0 / Ki' is off by 2 w |S0|;
+    * the clamp is 1-Lipschitz; its limit literal adds uf |limit| when either side clamps.
+
+    The result is doubled to cover the neglected second-order terms.
+    """
+    uf, u64 = fmt.unit_roundoff, 2.0**-53
+    w = uf + u64
+    ref = PidReference(design)
+    kp, ki, kd = abs(ref.kp), abs(ref.ki_s), abs(ref.kd_s)
+    lim = design.limits
+    n = len(tr.u)
+    e, de, s_old, s_new = (np.abs(a) for a in (tr.e, tr.de, tr.s_old, tr.s_new))
+    d_e = w * e
+    d_ep = np.concatenate(([0.0], d_e[:-1]))
+    d_de = d_e + d_ep + w * de
+    d_pd = kp * d_e + kd * d_de + 5 * w * (kp * e + kd * de)
+    s0 = float(s_old[0]) if n else 0.0
+    d_s = 2 * w * s0  # integral error before step 0
+    sign_e = np.sign(tr.e)
+    uh, ur = tr.u_held.tolist(), tr.u_raw.tolist()
+    taken = (tr.s_new != tr.s_old).tolist()
+    out = np.empty(n)
+    for j in range(n):
+        d_uh = d_pd[j] + ki * d_s + 5 * w * ki * s_old[j]
+        window = 2 * d_uh
+        ambiguous = ((sign_e[j] > 0 and abs(uh[j] - lim.u_max) <= window + uf * abs(lim.u_max))
+                     or (sign_e[j] < 0 and abs(uh[j] - lim.u_min) <= window + uf * abs(lim.u_min)))
+        if ambiguous:
+            d_s = d_s + e[j] + d_e[j] + w * (s_old[j] + s_new[j] + e[j])
+        elif taken[j]:
+            d_s = d_s + d_e[j] + w * s_new[j]
+        d_u = d_pd[j] + ki * d_s + 5 * w * ki * s_new[j]
+        near = ur[j] >= lim.u_max - d_u or ur[j] <= lim.u_min + d_u
+        out[j] = d_u + (uf * max(abs(lim.u_max), abs(lim.u_min)) if near else 0.0)
+    return 2.0 * out
+
+
+def verify_pid(design: Design, fmt: FloatFormat | FixedFormat, output: dict, vs: VectorSet, ctrl):
+    """Every output of every step of the compiled PID against its reference."""
+    from .verify import VerifyResult
+
+    prefix = ctrl.prefix
+    if fmt.is_fixed:
+        from .fixed_reference import fixed_inputs
+        from .pid_fixed import PidFixedReference, plan_pid_fixed
+
+        plan = plan_pid_fixed(design, fmt, acc_bits=output.get("acc"), rounding=output.get("rounding", "nearest"))
+        xm, xr, x0, u0 = fixed_inputs(design, fmt, vs)
+        got = ctrl.run(xm, xr, x0, u0).astype(np.int64)
+        want = PidFixedReference(plan).run(xm.tolist(), xr.tolist(), x0, u0)
+        bad = np.flatnonzero(got != want)
+        if bad.size:
+            k = int(bad[0])
+            raise VerificationError(
+                f"{prefix}.c (PID, {fmt.name}) differs from the integer reference at step {k}: x_meas={int(xm[k])}, "
+                f"x_ref={int(xr[k])}; C gave {int(got[k])}, reference {int(want[k])} ({bad.size} of {len(got)} steps "
+                "differ)")
+        return VerifyResult(fmt.name, len(got), True, 0.0, 0, 0.0, 0.0)
+    dt = ctrl.x_dtype
+    xm, xr = np.asarray(vs.x_meas, dt), np.asarray(vs.x_ref, dt)  # the inputs as the C sees them
+    x0, u0 = dt(vs.x0), ctrl.u_dtype(vs.u0)
+    got = ctrl.run(xm, xr, x0, u0).astype(float)
+    seen = VectorSet(xm.astype(float), xr.astype(float), float(x0), float(u0))
+    tr = run_pid_traced(design, seen.x_meas, seen.x_ref, seen.x0, seen.u0)
+    bound = pid_float_error_bound(design, fmt, seen, tr)
+    err = np.abs(got - tr.u)
+    bad = np.flatnonzero(~(err <= bound))
+    if bad.size:
+        k = int(bad[0])
+        raise VerificationError(
+            f"{prefix}.c (PID, {fmt.name}) disagrees with the reference at step {k}: x_meas={seen.x_meas[k]!r} um, "
+            f"x_ref={seen.x_ref[k]!r} um; C gave {got[k]!r} V, reference {tr.u[k]!r} V; |error| {err[k]:.3g} V "
+            f"exceeds the derived bound {bound[k]:.3g} V")
+    ratio = np.divide(err, bound, out=np.zeros_like(err), where=bound > 0)
+    k = int(np.argmax(ratio)) if len(ratio) else 0
+    return VerifyResult(fmt.name, len(xm), False, float(err.max(initial=0.0)), k,
+                        float(ratio[k]) if len(ratio) else 0.0, float(bound[k]) if len(bound) else 0.0)
