@@ -23,6 +23,8 @@ def test_example_passes_then_catches_a_change(tmp_path):
     r = _run(gen)
     assert r.returncode == 0 and "1 passed" in r.stdout, r.stdout + r.stderr
     c = gen / "dsmc.c"
-    c.write_text(c.read_text().replace("#define DSMC_K_D ((int16_t)22193)", "#define DSMC_K_D ((int16_t)22194)"))
+    old = "#define DSMC_K_SP ((int16_t)(-11293))"
+    assert old in c.read_text()
+    c.write_text(c.read_text().replace(old, "#define DSMC_K_SP ((int16_t)(-11294))"))
     r = _run(gen)
     assert r.returncode == 1 and "differs from the integer reference" in r.stdout

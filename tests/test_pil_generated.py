@@ -34,3 +34,22 @@ def test_float_on_avr_within_tolerance(generate):
     _need("avr")
     res = verify_on_target(generate(Design(), "f32"), "avr", n=300)
     assert not res.exact and res.worst_error <= 1e-2
+
+
+@pytest.mark.parametrize("target", ["avr", "cortex-m0"])
+def test_per_coefficient_grouping_bit_exact_on_target(generate, target):
+    """--grouping di (per-coefficient shifts, the other runtime shift path) holds too."""
+    _need(target)
+    res = verify_on_target(generate(Design(), "q15", grouping="di"), target, n=400)
+    assert res.exact
+
+
+def test_stm8_sdcc_bit_exact_and_slow_steps_still_timed(generate):
+    """A second compiler with 16-bit int; a 64-bit step beyond TIM1's 65535 cycles is
+    timed again with the timer divided by 256 instead of reported as an overflow."""
+    _need("stm8")
+    res = verify_on_target(generate(Design(), "q15", target="stm8"), "stm8", n=300)
+    assert res.exact and res.count_median < 65535
+    slow = verify_on_target(generate(Design(), "q15", acc_bits=64), "stm8", n=6, timeout=300)
+    assert slow.exact and slow.count_median is not None and slow.count_median > 65535
+    assert slow.count_min % 256 == 0 and "divided by 256" in slow.count_note

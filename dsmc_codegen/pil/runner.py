@@ -664,6 +664,25 @@ def run_on_target(target: str, c_dir, *, prefix: str = "dsmc",
     Artifacts (ELF, .su, sim.log, map) stay in ``build_dir`` when given;
     otherwise a temporary directory is used and removed unless ``keep``."""
     name = _ALIASES.get(target, target)
+    if name == "stm8" and not any("PIL_TIM1_PSC" in f for f in extra_cflags):
+        # TIM1 is 16 bits at one tick per cycle; a step beyond 65535 cycles (64-bit
+        # arithmetic under sdcc) is timed again with the timer divided by 256.
+        res = run_on_target(target, c_dir, prefix=prefix, x_type=x_type, u_type=u_type, x0=x0, u0=u0,
+                            vectors=vectors, timeout=timeout, build_dir=build_dir, sources=sources,
+                            extra_cflags=(*extra_cflags, "-DPIL_TIM1_PSC=0u"), fpu=fpu, keep=keep,
+                            cycle_model=cycle_model)
+        if res.cycles and all(c is None for c in res.cycles):
+            slow = run_on_target(target, c_dir, prefix=prefix, x_type=x_type, u_type=u_type, x0=x0, u0=u0,
+                                 vectors=vectors, timeout=timeout, build_dir=build_dir, sources=sources,
+                                 extra_cflags=(*extra_cflags, "-DPIL_TIM1_PSC=255u"), fpu=fpu, keep=keep,
+                                 cycle_model=cycle_model)
+            if slow.raw_outputs != res.raw_outputs:
+                raise PilError("stm8: outputs changed with the timer prescaler")
+            res.cycles = [None if c is None else c * 256 for c in slow.cycles]
+            res.call_overhead = None if slow.call_overhead is None else slow.call_overhead * 256
+            res.count_note = (f"{res.count_note}; this step exceeds 65535 cycles, so TIM1 ran divided by "
+                              "256: counts are multiples of 256 cycles (+-256)")
+        return res
     if fpu:
         if name != "cortex-m4":
             raise ValueError("fpu=True only applies to cortex-m4")

@@ -1,6 +1,7 @@
 /* STM8S208 port for sdcc + ucsim (sstm8): output through the ucsim
  * simulator interface (simif, enabled with -I if=rom[0x7fff],out=FILE),
- * TIM1 at prescaler 1 on fMASTER = fCPU = 16 MHz HSI counts cycles. */
+ * TIM1 at prescaler 1 on fMASTER = fCPU = 16 MHz HSI counts cycles
+ * (PIL_TIM1_PSC = p - 1 divides by p, for steps beyond 65535 cycles). */
 #ifndef PIL_PORT_H
 #define PIL_PORT_H
 #include <stdint.h>
@@ -35,8 +36,11 @@ static volatile uint8_t pil_h0, pil_l0, pil_h1, pil_l1;
 static void pil_init(void)
 {
     CLK_CKDIVR = 0;             /* HSI 16 MHz, CPU = master clock */
-    TIM1_PSCRH = 0;
-    TIM1_PSCRL = 0;
+#ifndef PIL_TIM1_PSC
+#define PIL_TIM1_PSC 0u
+#endif
+    TIM1_PSCRH = (uint8_t)((PIL_TIM1_PSC) >> 8);
+    TIM1_PSCRL = (uint8_t)((PIL_TIM1_PSC) & 0xffu);
     TIM1_ARRH = 0xff;
     TIM1_ARRL = 0xff;
     TIM1_CR1 = 1;               /* CEN */
