@@ -18,6 +18,7 @@ from .emit import derived_summary, design_summary, emit
 from .errors import BuildError, DsmcError, VerificationError
 from .formats import parse_fixed, parse_float
 from .model import GAIN_PRESETS, PID_PRESETS
+from .profiles import PROFILES, profile
 
 SUBCOMMANDS = ("generate", "verify", "simulate")
 DEFAULT_FORMAT = "q15"
@@ -116,6 +117,8 @@ def _parser() -> argparse.ArgumentParser:
                    "the smallest bound); see the report")
     g.add_argument("--controller", metavar="dsmc|pid", help="dsmc (default): the sliding mode controller; pid: "
                    "the PID baseline of eq. (31) with the [pid] gains (--pid pid1|pid2, --kp --ki --kd)")
+    g.add_argument("--target", help="the processor the files are for: " + ", ".join(PROFILES) + "; shapes the "
+                   "runtime's shift path and says in the report which format is the faster choice there")
     g.add_argument("--prefix", help="prefix of every C symbol and the file names (default dsmc, or pid for "
                    "--controller pid)")
     g.add_argument("--out", metavar="DIR", help="output directory (default: the current directory)")
@@ -161,6 +164,8 @@ def cmd_generate(a) -> int:
     out_dir = Path(a.out or output.get("out", "."))
     err = sys.stderr
     extra_lines: list[str] = []
+    target = a.target or output.get("target")
+    profile(target)  # an unknown name is refused before anything else happens
     if controller == "pid":
         return _generate_pid(a, design, output, fmt, prefix, out_dir)
     if fmt.is_fixed:
@@ -170,10 +175,17 @@ def cmd_generate(a) -> int:
         plan = plan_fixed(design, fmt, acc_bits=a.acc or output.get("acc"),
                           rounding=a.rounding or output.get("rounding", "nearest"),
                           grouping=a.grouping or output.get("grouping"))
-        files = emit(design, fmt, prefix, plan=plan)
+        files = emit(design, fmt, prefix, plan=plan, target=target)
         extra_lines = report_summary_lines(plan, r=json.loads(files[f"{prefix}_report.json"]))
     else:
-        files = emit(design, fmt, prefix)
+        if a.acc or a.rounding or a.grouping:
+            raise DsmcError(f"--{'acc' if a.acc else 'rounding' if a.rounding else 'grouping'}: a fixed-point "
+                            f"option; got it with --float {fmt.name}; expected --fixed FMT, or no such option")
+        files = emit(design, fmt, prefix, target=target)
+        if target:
+            from .profiles import advice
+
+            extra_lines = [f"target {target}: {line}" for line in advice(profile(target), fmt.name, None)]
     check_writable(out_dir, files, a.force)
     print(f"dsmc-codegen {__version__}: DSMC step, {fmt.name}, prefix {prefix}", file=err)
     for line in design_summary(design) + derived_summary(design) + extra_lines:

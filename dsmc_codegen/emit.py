@@ -148,13 +148,19 @@ def _double_literal(v: float) -> str:
     return c_float_literal(v, FloatFormat("f64"))
 
 
-def emit_float(design: Design, fmt: FloatFormat, prefix: str = "dsmc") -> dict[str, str]:
+def emit_float(design: Design, fmt: FloatFormat, prefix: str = "dsmc", target: str | None = None) -> dict[str, str]:
+    """``target``: a profile name; the header then says what this format costs there."""
+    from .profiles import advice, profile
+
     check_prefix(prefix)
+    prof = profile(target)
     ct = fmt.ctype
     PU = prefix.upper()
     c = law_coefficients(design)
     g = design.gains
-    text = banner(design, fmt.name, prefix, "DSMC step")
+    text = banner(design, fmt.name, prefix, "DSMC step",
+                  [f"target {prof.name}: {a}" for a in advice(prof, fmt.name, None)] if prof else (),
+                  {"target": prof.name} if prof else None)
     header = _header(
         design, prefix, x_ctype=ct, u_ctype=ct,
         x_doc="position in um, as a plain " + ct + ".", u_doc="voltage in V, as a plain " + ct + ".",
@@ -204,7 +210,10 @@ def emit(design: Design, fmt: FloatFormat | FixedFormat, prefix: str = "dsmc", *
     if controller != "dsmc":
         raise DsmcError(f"--controller: unknown controller; got {controller!r}; expected dsmc or pid")
     if isinstance(fmt, FloatFormat):
-        return emit_float(design, fmt, prefix)
+        if set(options) - {"target"}:
+            raise DsmcError(f"--{sorted(set(options) - {'target'})[0].replace('_bits', '')}: a fixed-point "
+                            f"option; got it with {fmt.name}; expected --fixed FMT")
+        return emit_float(design, fmt, prefix, target=options.get("target"))
     from .emit_fixed import emit_fixed  # fixed point has its own stage (quantise)
 
     return emit_fixed(design, fmt, prefix, **options)

@@ -41,6 +41,8 @@ def test_default_run_writes_the_files(tmp_path):
     (["--float", "f16"], "--float: unknown float format; got 'f16'"),
     (["--fixed", "q12"], "--fixed: q12 is not a word length"),
     (["--b", "1"], "plant: incomplete model"),
+    (["--target", "pic"], "--target: unknown target; got 'pic'; expected one of host, avr"),
+    (["--float", "f32", "--acc", "64"], "--acc: a fixed-point option; got it with --float f32"),
 ])
 def test_bad_input_one_line_exit_2_nothing_written(tmp_path, args, match):
     r = run("--out", str(tmp_path / "out"), *args)
@@ -133,3 +135,13 @@ def test_determinism_across_processes_and_hash_seeds(tmp_path):
         assert r.returncode == 0, r.stderr
         outs.append({p.name: p.read_bytes() for p in sorted(d.iterdir())})
     assert outs[0] == outs[1]
+
+
+def test_target_shapes_the_files(tmp_path):
+    r = run("--target", "avr", "--out", str(tmp_path), "--vectors", "2000")
+    assert r.returncode == 0, r.stderr
+    assert "#define DSMC_SHIFT_BY_WORDS 1" in (tmp_path / "dsmc.c").read_text()
+    assert "target avr: on avr q15/acc32 is the fastest measured" in r.stderr
+    r = run("--float", "f32", "--target", "cortex-m4f", "--out", str(tmp_path / "m4f"), "--vectors", "2000")
+    assert r.returncode == 0 and "f32 is the fastest measured" in r.stderr, r.stderr
+    assert '"target":"cortex-m4f"' in (tmp_path / "m4f" / "dsmc.h").read_text()
