@@ -8,14 +8,15 @@ import json
 import statistics
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 
 from .build import read_io_types
 from .errors import VerificationError
 from .formats import parse_format
-from .verify import find_prefix, read_config
-from .vectors import proof_vectors
+from .verify import find_prefix, float_error_bound, read_config
+from .vectors import VectorSet, proof_vectors
 
 
 @dataclass(frozen=True)
@@ -51,7 +52,7 @@ def verify_on_target(c_dir, target: str, prefix: str | None = None, *, n: int = 
                      timeout: float = 120.0, fpu: bool = False) -> TargetResult:
     from .fixed_reference import FixedReference, fixed_inputs, plan_from_output
     from .pil import run_on_target
-    from .reference import DsmcReference
+    from .reference import run_traced
 
     c_dir = Path(c_dir)
     prefix = prefix or find_prefix(c_dir)
@@ -83,23 +84,32 @@ def verify_on_target(c_dir, target: str, prefix: str | None = None, *, n: int = 
                                     f"{int(want[k])} ({bad.size} of {len(got)} steps differ)")
         worst = 0.0
     else:
-        # Float on targets: the target's own float (sdcc's is not correctly rounded;
-        # AVR's double is 4 bytes), so a tolerance, not bits: 1e-3 of full scale.
-        seen = np.asarray(xm, dtype=np.float32 if (fmt.name == "f32" or res.sizeof_x == 4) else np.float64)
+        # Float on targets: the same derived per-step bound as on the host, with the unit
+        # roundoff of the target's float: binary32 where the type has 4 bytes (AVR's double
+        # too). avr-libc, libgcc and the ARM/RISC-V soft float round correctly (test_pil
+        # checks a float step bit for bit there); sdcc's float library does not, so on stm8
+        # each operation is allowed 4 units in the last place, 8 times IEEE's half unit.
+        single = fmt.name == "f32" or res.sizeof_x == 4
+        dt = np.float32 if single else np.float64
+        seen = VectorSet(np.asarray(xm, dt).astype(float), np.asarray(xr, dt).astype(float), 0.0, 0.0)
+        uf = (2.0**-24 if single else 2.0**-53) * (8.0 if target == "stm8" else 1.0)
+        fmt_t = SimpleNamespace(name=fmt.name, unit_roundoff=uf)
         if is_pid:
-            from .pid_reference import PidReference
+            from .pid_verify import pid_float_error_bound, run_pid_traced
 
-            pref = PidReference(design)
-            pref.init(0.0, 0.0)
-            ref = [pref.step(a, b) for a, b in zip(seen.astype(float).tolist(),
-                                                    np.asarray(xr, dtype=seen.dtype).astype(float).tolist())]
+            tr = run_pid_traced(design, seen.x_meas, seen.x_ref, 0.0, 0.0)
+            bound = pid_float_error_bound(design, fmt_t, seen, tr)
         else:
-            ref = DsmcReference(design).run(seen.astype(float), np.asarray(xr, dtype=seen.dtype).astype(float))
-        worst = float(np.max(np.abs(got - np.asarray(ref))))
-        tol = 1e-3 * design.scaling.u_fullscale
-        if worst > tol:
-            raise VerificationError(f"{target}: {prefix}_step ({fmt.name}) is off the reference by {worst:.3g} V "
-                                    f"(tolerance {tol:.3g} V)")
+            tr = run_traced(design, seen.x_meas, seen.x_ref, 0.0, 0.0)
+            bound = float_error_bound(design, fmt_t, seen, tr)
+        err = np.abs(got - np.asarray(tr.u))
+        worst = float(err.max(initial=0.0))
+        bad = np.flatnonzero(~(err <= bound))
+        if bad.size:
+            k = int(bad[0])
+            raise VerificationError(f"{target}: {prefix}_step ({fmt.name}) is off the reference at step {k} by "
+                                    f"{err[k]:.3g} V, beyond the derived bound {bound[k]:.3g} V "
+                                    f"({bad.size} of {len(got)} steps)")
     counts = [c for c in res.cycles if c is not None]
     return TargetResult(target, fmt.name, len(got), fmt.is_fixed, worst, res.count_kind, min(counts, default=None),
                         statistics.median(counts) if counts else None, max(counts, default=None),

@@ -7,6 +7,7 @@ import os
 
 import pytest
 
+from dsmc_codegen.errors import VerificationError
 from dsmc_codegen.model import GAIN_PRESETS, Design
 from dsmc_codegen.pil import TARGETS
 from dsmc_codegen.pil_verify import verify_on_target
@@ -53,3 +54,19 @@ def test_stm8_sdcc_bit_exact_and_slow_steps_still_timed(generate):
     slow = verify_on_target(generate(Design(), "q15", acc_bits=64), "stm8", n=6, timeout=300)
     assert slow.exact and slow.count_median is not None and slow.count_median > 65535
     assert slow.count_min % 256 == 0 and "divided by 256" in slow.count_note
+
+
+def test_float_on_target_is_held_to_the_derived_bound(generate):
+    """The target's float is compared with the host's derived per-step bound, not a fixed
+    tolerance: a coefficient off by 1e-4 relative is caught on the AVR."""
+    _need("avr")
+    d = generate(Design(), "f32")
+    res = verify_on_target(d, "avr", n=300)
+    assert res.worst_error < 1e-4
+    c = d / "dsmc.c"
+    text = c.read_text()
+    line = next(ln for ln in text.splitlines() if ln.startswith("#define DSMC_C_D "))
+    value = float(line.split()[2].rstrip("f"))
+    c.write_text(text.replace(line, f"#define DSMC_C_D {value * (1 + 1e-4)!r}f"))
+    with pytest.raises(VerificationError, match=r"avr: dsmc_step \(f32\) is off the reference .* derived bound"):
+        verify_on_target(d, "avr", n=300)
