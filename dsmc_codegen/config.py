@@ -1,7 +1,8 @@
 """Reading a design from a TOML file and/or flags; writing it back as a mapping.
 
 The file has the sections ``[plant]``, ``[sampling]``, ``[gains]``, ``[limits]``,
-``[scaling]``, ``[pid]`` and ``[output]`` (see ``examples/plant.toml``). Flags
+``[scaling]``, ``[pid]`` and ``[output]`` (see ``examples/plant.toml``), and for the
+simulator ``[hysteresis]`` (Bouc-Wen) and ``[creep]``, which generation ignores. Flags
 override the file key by key. The same mapping, serialised as JSON, is embedded in
 every generated header, so ``dsmc-codegen verify DIR`` can rebuild the reference
 from the files alone.
@@ -27,6 +28,9 @@ SCHEMA: dict[str, tuple[str, ...]] = {
     "scaling": ("x_fullscale", "u_fullscale"),
     "pid": ("preset", "kp", "ki", "kd"),
     "output": ("format", "prefix", "out", "acc", "rounding", "grouping", "target", "controller"),
+    # for `dsmc-codegen simulate` only (the plant simulator, not the controller)
+    "hysteresis": ("alpha", "beta", "gamma", "normalise_gain"),
+    "creep": ("fraction", "tau"),
 }
 _PLANT_FORMS = (("b", "k", "d"), ("M", "B", "K", "D"), ("num", "den"))
 

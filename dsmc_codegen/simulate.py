@@ -60,6 +60,7 @@ import numpy as np
 
 from . import metrics as M
 from .build import build
+from .config import load_toml
 from .discretise import discretise, qsd_width
 from .emit import emit
 from .errors import DsmcError
@@ -67,7 +68,7 @@ from .fixed_reference import phys_to_q
 from .formats import parse_format
 from .model import GAIN_PRESETS, PID_PRESETS, Design
 from .pid_reference import PidReference
-from .plant_sim import BoucWen, Dac, DiscretePlant, ForceStep, Sensor, ZohPlant, run_closed_loop
+from .plant_sim import BoucWen, Creep, Dac, DiscretePlant, ForceStep, Sensor, ZohPlant, run_closed_loop
 from .reference import DsmcReference
 from .trajectories import Reference, arbitrary_motion, load_csv, setpoint_step, sinusoid
 
@@ -195,19 +196,47 @@ IDEAL_IO = Io(0.0, 0.0, 0)
 HARDWARE_IO = Io()
 
 
-def design_for(gains: str, base: Design | None = None) -> Design:
+def design_for(gains: str, base: Design | None = None, own: tuple[bool, bool] = (False, False)) -> Design:
+    """The design of one experiment: the paper's pairing (DSMC #1 with PID #1 for the
+    set-point, #2 with #2 for tracking) on ``base``'s plant, sampling, limits and scaling,
+    unless ``own`` = (DSMC gains given, PID gains given) says to keep the user's."""
     base = base or Design()
     pid = "pid1" if gains == "dsmc1" else "pid2"
-    return base.with_(gains=GAIN_PRESETS[gains], pid=PID_PRESETS[pid])
+    return base.with_(gains=base.gains if own[0] else GAIN_PRESETS[gains],
+                      pid=base.pid if own[1] else PID_PRESETS[pid])
 
 
-def make_plant(kind: str, design: Design, perturbation=None):
+@dataclass(frozen=True)
+class PlantOptions:
+    """The simulator's [hysteresis] and [creep] (config sections): Bouc-Wen parameters for
+    --plant hysteresis, and creep (off unless fraction > 0) for the ZOH plants."""
+
+    hysteresis: dict = field(default_factory=dict)
+    creep: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        for section, body in (("hysteresis", self.hysteresis), ("creep", self.creep)):
+            for k, v in body.items():
+                want_bool = k == "normalise_gain"
+                if (isinstance(v, bool) != want_bool) or not isinstance(v, (int, float)):
+                    raise DsmcError(f"{section}.{k}: wrong type; got {v!r}; expected "
+                                    + ("true or false" if want_bool else "a number"))
+
+    def bouc_wen(self) -> BoucWen:
+        return BoucWen(**self.hysteresis)
+
+    def creep_element(self) -> Optional[Creep]:
+        return Creep(**self.creep) if self.creep.get("fraction", 0.0) else None
+
+
+def make_plant(kind: str, design: Design, perturbation=None, options: PlantOptions | None = None):
+    opts = options or PlantOptions()
     if kind == "discrete":
         return DiscretePlant(design, perturbation)
     if kind == "zoh":
-        return ZohPlant(design, perturbation)
+        return ZohPlant(design, perturbation, creep=opts.creep_element())
     if kind == "hysteresis":
-        return ZohPlant(design, perturbation, hysteresis=BoucWen())
+        return ZohPlant(design, perturbation, hysteresis=opts.bouc_wen(), creep=opts.creep_element())
     raise DsmcError(f"--plant: unknown plant; got {kind!r}; expected one of {', '.join(PLANTS)}")
 
 
@@ -219,6 +248,9 @@ class ExperimentResult:
     pid: object  # Trace
     dsmc: object  # Trace
     rows: list = field(default_factory=list)  # (metric, unit, pid, dsmc)
+    design: Design | None = None  # the experiment's design (gains included)
+    fmt_name: str = "f32"
+    io: object = None  # Io
 
 
 def _finite_or_inf(v: float) -> float:
@@ -254,10 +286,13 @@ def _metrics(name: str, ref: Reference, tr) -> dict:
 
 def run_experiment(name: str, plant_kind: str = "discrete", fmt_name: str = "f32", *, io: Io = HARDWARE_IO,
                    base: Design | None = None, csv_ref: Reference | None = None,
-                   controllers: dict | None = None) -> ExperimentResult:
+                   controllers: dict | None = None, own: tuple[bool, bool] = (False, False),
+                   plant_options: PlantOptions | None = None) -> ExperimentResult:
     """One experiment of section 4.3: the C PID and the C DSMC, same format, on one plant."""
     gains = "dsmc1" if name == "setpoint" else "dsmc2"
-    design = design_for(gains, base)
+    design = design_for(gains, base, own)
+    if own[0]:
+        gains = "own"
     T = design.T
     perturbation = None
     if name == "setpoint":
@@ -288,11 +323,13 @@ def run_experiment(name: str, plant_kind: str = "discrete", fmt_name: str = "f32
         if controllers is not None:
             controllers[pkey] = pid
     sensor, dac = io.sensor(), io.dac()
-    tr_d = run_closed_loop(ctl, make_plant(plant_kind, design, perturbation), ref, sensor=sensor, dac=dac)
-    tr_p = run_closed_loop(pid, make_plant(plant_kind, design, perturbation), ref, sensor=sensor, dac=dac)
+    tr_d = run_closed_loop(ctl, make_plant(plant_kind, design, perturbation, plant_options), ref, sensor=sensor,
+                           dac=dac)
+    tr_p = run_closed_loop(pid, make_plant(plant_kind, design, perturbation, plant_options), ref, sensor=sensor,
+                           dac=dac)
     md, mp = _metrics(name if name != "csv" else ref.name, ref, tr_d), _metrics(name if name != "csv" else ref.name,
                                                                                ref, tr_p)
-    res = ExperimentResult(name, gains, ref, tr_p, tr_d)
+    res = ExperimentResult(name, gains, ref, tr_p, tr_d, design=design, fmt_name=fmt_name, io=io)
     for k, (unit, vd) in md.items():
         res.rows.append((k, unit, mp[k][1], vd))
     return res
@@ -354,22 +391,25 @@ class FormatRow:
 
 
 def format_study(formats, plant_kind: str = "discrete", io: Io = IDEAL_IO, base: Design | None = None,
-                 controllers: dict | None = None) -> tuple[list[FormatRow], dict]:
-    """Set-point, DSMC #1, one run per format; returns the rows and {fmt: Trace}."""
-    design = design_for("dsmc1", base)
+                 controllers: dict | None = None, own: tuple[bool, bool] = (False, False),
+                 plant_options: PlantOptions | None = None) -> tuple[list[FormatRow], dict]:
+    """Set-point, DSMC #1 (or the user's gains), one run per format; returns the rows and {fmt: Trace}."""
+    design = design_for("dsmc1", base, own)
     ref = setpoint_step(design.T)
     traces = {}
     for f in formats:
-        key = ("dsmc1", f, id(base))
+        key = ("own" if own[0] else "dsmc1", f, id(base))
         ctl = (controllers or {}).get(key)
         if ctl is None:
             ctl = CController(design, f)
             if controllers is not None:
                 controllers[key] = ctl
-        traces[f] = run_closed_loop(ctl, make_plant(plant_kind, design), ref, sensor=io.sensor(), dac=io.dac())
+        traces[f] = run_closed_loop(ctl, make_plant(plant_kind, design, None, plant_options), ref,
+                                    sensor=io.sensor(), dac=io.dac())
     if "f64" not in traces:
         ctl = CController(design, "f64")
-        traces_f64 = run_closed_loop(ctl, make_plant(plant_kind, design), ref, sensor=io.sensor(), dac=io.dac())
+        traces_f64 = run_closed_loop(ctl, make_plant(plant_kind, design, None, plant_options), ref,
+                                     sensor=io.sensor(), dac=io.dac())
     else:
         traces_f64 = traces["f64"]
     r64 = M.rmse(traces_f64.t, traces_f64.e, (1.0, float(ref.t[-1])))
@@ -408,7 +448,8 @@ def table_rows(results: list[ExperimentResult]) -> list[tuple]:
             imp = M.improvement_pct(p, d) if (math.isfinite(d) and not (pdiv or ddiv)) else math.nan
             p = "diverged" if pdiv else p
             d = "diverged" if ddiv else d
-            out.append((f"{metric} [{unit}] ({'DSMC #1/PID #1' if r.gains == 'dsmc1' else 'DSMC #2/PID #2'})",
+            pair = {"dsmc1": "DSMC #1/PID #1", "dsmc2": "DSMC #2/PID #2"}.get(r.gains, "given gains")
+            out.append((f"{metric} [{unit}] ({pair})",
                         p, d, imp))
     return out
 
@@ -459,7 +500,9 @@ def format_markdown(rows: list[FormatRow], caption: str) -> str:
 
 
 def plot(results: list[ExperimentResult], out: Path) -> list[Path]:
-    """PNG per experiment: reference & position, error, control, s with the QSD band."""
+    """PNG per experiment in the manner of the paper's Figs. 4-10: reference and position,
+    error, control action, s_k with the predicted QSD band (eq. 26, and with the
+    quantisation widening of the format and the I/O), and its change s_k - s_k-1."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -467,9 +510,9 @@ def plot(results: list[ExperimentResult], out: Path) -> list[Path]:
 
     paths = []
     for r in results:
-        design = design_for(r.gains)
-        band = qsd_width(design, None, 0.0)
-        fig, ax = plt.subplots(4, 1, figsize=(8, 10), sharex=True)
+        design = r.design or design_for(r.gains)
+        band, pred, _ = predicted_band(design, r.fmt_name, r.io or HARDWARE_IO)
+        fig, ax = plt.subplots(5, 1, figsize=(8, 12), sharex=True)
         t = r.dsmc.t
         ax[0].plot(t, r.reference.x, "k--", label="reference")
         ax[0].plot(t, r.pid.x, label="PID")
@@ -484,12 +527,19 @@ def plot(results: list[ExperimentResult], out: Path) -> list[Path]:
         ax[2].set_ylabel("u (V)")
         if r.dsmc.s is not None:
             ax[3].plot(t, r.dsmc.s, label="s (DSMC)")
-        ax[3].axhline(band, color="r", ls=":", label="QSD +-lambda_a lambda_s/kbar")
+        ax[3].axhline(band, color="r", ls=":", label="QSD eq. 26: +-lambda_a lambda_s/kbar")
         ax[3].axhline(-band, color="r", ls=":")
+        if math.isfinite(pred) and pred != band:
+            ax[3].axhline(pred, color="m", ls="--", label=f"QSD predicted with {r.fmt_name} and I/O quantisation")
+            ax[3].axhline(-pred, color="m", ls="--")
         ax[3].set_ylabel("s (um)")
-        ax[3].set_xlabel("t (s)")
-        ax[3].legend()
-        fig.suptitle(f"{r.name}: {PID_CAPTION}")
+        ax[3].legend(fontsize=7)
+        if r.dsmc.s is not None:
+            ax[4].plot(t[1:], np.diff(r.dsmc.s), label="s_k - s_k-1")
+        ax[4].set_ylabel("ds (um)")
+        ax[4].set_xlabel("t (s)")
+        ax[4].legend(fontsize=7)
+        fig.suptitle(f"{r.name}: DSMC and PID as generated {r.fmt_name} C on the simulated plant", fontsize=10)
         p = out / f"{r.name}.png"
         fig.savefig(p, dpi=90)
         plt.close(fig)
@@ -512,37 +562,50 @@ class Study:
 
 
 def run_study(experiments=EXPERIMENTS, plant_kind: str = "discrete", formats=("f32",), *, io: Io = HARDWARE_IO,
-              csv_ref: Reference | None = None, format_io: Io | None = None) -> Study:
+              csv_ref: Reference | None = None, format_io: Io | None = None, base: Design | None = None,
+              own: tuple[bool, bool] = (False, False), plant_options: PlantOptions | None = None) -> Study:
+    """``base``: plant, sampling, limits and scaling of every experiment (default the
+    paper's); ``own``: keep base's DSMC / PID gains instead of the paper's pairing."""
     t0 = time.perf_counter()
     controllers: dict = {}
     formats = [parse_format(f).name for f in formats]
     if not formats:
         raise DsmcError("--formats: empty; expected e.g. f32 or f64,f32,q31,q15")
     exps = list(experiments) + (["csv"] if csv_ref is not None else [])
-    results = [run_experiment(e, plant_kind, formats[0], io=io, csv_ref=csv_ref, controllers=controllers)
-               for e in exps]
+    results = [run_experiment(e, plant_kind, formats[0], io=io, csv_ref=csv_ref, controllers=controllers,
+                              base=base, own=own, plant_options=plant_options) for e in exps]
     io_txt = (f"sensor {io.sensor_resolution * 1e3:g} nm" if io.sensor_resolution else "ideal sensor") + \
         (f" + noise {io.sensor_noise:g} um" if io.sensor_noise else "") + \
         (f", {io.dac_bits}-bit +-10 V DAC" if io.dac_bits else ", ideal DAC")
-    caption = (f"Table 1 (simulated): plant {plant_kind}, {io_txt}, DSMC and PID in {formats[0]} C. {PID_CAPTION}. "
-               "Improvement = 100 (PID - DSMC) / PID.")
+    who = ("gains: " + ("the given DSMC gains" if own[0] else "DSMC #1 (set-point) / #2 (tracking)") + ", "
+           + ("the given PID gains" if own[1] else "PID #1 / #2") + ("" if base is None else ", the given model"))
+    caption = (f"Table 1 (simulated): plant {plant_kind}, {io_txt}, DSMC and PID in {formats[0]} C; {who}. "
+               f"{PID_CAPTION}. Improvement = 100 (PID - DSMC) / PID.")
     fio = format_io if format_io is not None else IDEAL_IO
-    frows, _ = format_study(formats, "discrete" if fio == IDEAL_IO else plant_kind, fio, controllers=controllers)
-    fcap = ("Format study: set-point 20 um at 1 s, DSMC #1, plant (5) (discrete), ideal I/O (only the "
+    frows, _ = format_study(formats, "discrete" if fio == IDEAL_IO else plant_kind, fio, controllers=controllers,
+                            base=base, own=own, plant_options=plant_options)
+    dsmc_g = "the given DSMC gains" if own[0] else "DSMC #1"
+    fcap = (f"Format study: set-point 20 um at 1 s, {dsmc_g}, plant (5) (discrete), ideal I/O (only the "
             "format quantises); 'inf' = |s| never inside the predicted band after the step; the ratio to "
             "f64 is against f64's rounding-level RMSE" if fio == IDEAL_IO else
-            f"Format study: set-point 20 um at 1 s, DSMC #1, plant {plant_kind}, {io_txt}")
+            f"Format study: set-point 20 um at 1 s, {dsmc_g}, plant {plant_kind}, {io_txt}")
     return Study(results, table_rows(results), caption, frows, fcap, time.perf_counter() - t0)
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
+    from .cli import _add_design_flags
+
     p = subparsers.add_parser("simulate", help="closed-loop simulation of the generated C against the PID "
-                              "(paper section 4.3, Table 1) and the number-format study")
+                              "(paper section 4.3, Table 1) and the number-format study",
+                              description="Without design flags: the paper's actuator and gain pairing. With "
+                              "--config or model/gain flags: that plant (and those gains, if given, in every "
+                              "experiment).")
+    _add_design_flags(p)
     p.add_argument("--experiments", default=",".join(EXPERIMENTS),
                    help=f"comma-separated subset of {','.join(EXPERIMENTS)} (default all)")
     p.add_argument("--plant", default="discrete", choices=PLANTS,
                    help="discrete: eq. (5); zoh: exact ZOH of (30); hysteresis: ZOH + Bouc-Wen (default discrete)")
-    p.add_argument("--formats", default="f32",
+    p.add_argument("--formats", default=None,
                    help="comma-separated number formats, e.g. f64,f32,q31,q15; the first is the DSMC's and the "
                         "PID's of the table (both generated C), all go into the format study (default f32)")
     p.add_argument("--out", default="simulation", metavar="DIR", help="output directory (default simulation/)")
@@ -564,15 +627,26 @@ def cmd_simulate(args) -> int:
                             f"{','.join(EXPERIMENTS)}")
     if args.plant not in PLANTS:
         raise DsmcError(f"--plant: unknown plant; got {args.plant!r}; expected one of {', '.join(PLANTS)}")
-    formats = [f.strip() for f in str(args.formats).split(",") if f.strip()]
     noise = float(getattr(args, "sensor_noise", 0.0) or 0.0)
     if not (math.isfinite(noise) and noise >= 0.0):
         raise DsmcError(f"--sensor-noise: must be >= 0; got {noise!r}; expected a standard deviation in um")
     io = Io(0.0, noise, 0) if args.ideal_io else Io(0.025, noise, 16)
-    csv_ref = load_csv(args.csv, Design().T) if getattr(args, "csv", None) else None
+    from .cli import _design_and_output, _flags_mapping
+
+    flags = _flags_mapping(args)
+    cfg = load_toml(args.config) if args.config else {}  # which sections the user gave
+    base, output = _design_and_output(args)
+    custom = bool(args.config) or any(flags[k] for k in ("plant", "sampling", "limits", "scaling"))
+    own = (bool(flags["gains"] or cfg.get("gains")), bool(flags["pid"] or cfg.get("pid")))
+    if not custom and not any(own):
+        base = None
+    formats = [f.strip() for f in str(args.formats or output.get("format", "f32")).split(",") if f.strip()]
+    csv_ref = load_csv(args.csv, (base or Design()).T) if getattr(args, "csv", None) else None
     if not exps and csv_ref is None:
         raise DsmcError("--experiments: empty; expected e.g. setpoint,sinusoid")
-    st = run_study(exps, args.plant, formats, io=io, csv_ref=csv_ref)
+    popts = PlantOptions(dict(cfg.get("hysteresis", {})), dict(cfg.get("creep", {})))
+    popts.bouc_wen(), popts.creep_element()  # bad parameters fail here, before any run
+    st = run_study(exps, args.plant, formats, io=io, csv_ref=csv_ref, base=base, own=own, plant_options=popts)
     out = Path(args.out)
     try:
         out.mkdir(parents=True, exist_ok=True)

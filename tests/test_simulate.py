@@ -187,16 +187,59 @@ def test_cli_writes_outputs(tmp_path, capsys):
     assert (out / "table1.csv").read_text().count("\n") == 1 + 4
 
 
-def test_cli_plots_or_skip_line(tmp_path, capsys):
-    a = _parse(["--experiments", "setpoint", "--out", str(tmp_path)])
+def test_cli_plots(tmp_path, capsys):
+    """matplotlib is in the test extra, so CI draws the figures: one PNG per experiment."""
+    pytest.importorskip("matplotlib", reason="pip install '.[test]' brings matplotlib")
+    a = _parse(["--experiments", "setpoint,disturbance", "--formats", "q15", "--out", str(tmp_path)])
     assert S.cmd_simulate(a) == 0
     text = capsys.readouterr().out
-    try:
-        import matplotlib  # noqa: F401
-    except ImportError:
-        assert "plots skipped: pip install matplotlib (or '.[plot]')" in text
-    else:
-        assert (tmp_path / "setpoint.png").is_file()
+    for name in ("setpoint", "disturbance"):
+        png = tmp_path / f"{name}.png"
+        assert f"wrote {png}" in text
+        data = png.read_bytes()
+        assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000  # a real figure, not an empty canvas
+
+
+def test_cli_without_matplotlib_says_how_to_get_plots(tmp_path, capsys, monkeypatch):
+    import builtins
+
+    real = builtins.__import__
+
+    def no_mpl(name, *args, **kwargs):
+        if name.startswith("matplotlib"):
+            raise ImportError(name)
+        return real(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", no_mpl)
+    a = _parse(["--experiments", "setpoint", "--out", str(tmp_path)])
+    assert S.cmd_simulate(a) == 0
+    assert "plots skipped: pip install matplotlib (or '.[plot]')" in capsys.readouterr().out
+    assert (tmp_path / "table1.md").is_file() and not (tmp_path / "setpoint.png").exists()
+
+
+def test_cli_takes_the_users_design(tmp_path, capsys):
+    cfg = tmp_path / "p.toml"
+    cfg.write_text("[plant]\nb = 150.0\nk = 5.0e6\nd = 1.0e8\n[gains]\npreset = \"dsmc1\"\n"
+                   "[hysteresis]\nalpha = 0.3\nbeta = 0.05\ngamma = 0.01\n")
+    a = _parse(["--config", str(cfg), "--plant", "hysteresis", "--experiments", "setpoint,sinusoid",
+                "--out", str(tmp_path / "o"), "--no-plots"])
+    assert S.cmd_simulate(a) == 0
+    text = capsys.readouterr().out
+    assert "the given DSMC gains" in text and "the given model" in text and "(given gains)" in text
+    # the same run on the paper's actuator gives other numbers: the design really changed
+    a = _parse(["--plant", "hysteresis", "--experiments", "setpoint,sinusoid", "--out", str(tmp_path / "p"),
+                "--no-plots"])
+    S.cmd_simulate(a)
+    assert (tmp_path / "o" / "table1.csv").read_text() != (tmp_path / "p" / "table1.csv").read_text()
+
+
+def test_cli_bad_hysteresis_parameter(tmp_path):
+    cfg = tmp_path / "p.toml"
+    cfg.write_text("[hysteresis]\nalpha = 1.5\n")
+    a = _parse(["--config", str(cfg), "--plant", "hysteresis", "--out", str(tmp_path / "o")])
+    with pytest.raises(DsmcError, match=r"hysteresis.alpha: out of range; got 1.5"):
+        S.cmd_simulate(a)
+    assert not (tmp_path / "o").exists()
 
 
 def test_cli_csv_reference(tmp_path):
