@@ -3,8 +3,12 @@
     python bench/pil_table.py [--vectors N] [--targets avr,cortex-m0,...] [--json FILE]
 
 Prints a table for q15/q31/f32 with 32- and 64-bit accumulators (default configuration:
-the paper's model, DSMC #1, 64 um / 10 V) beside the expert hand-written q15 reference
-figures quoted in the PIL issue. Medians are over the vector set of one run.
+the paper's model, DSMC #1, 64 um / 10 V), the q15 step with per-coefficient shifts
+(--grouping di) and the PID baseline in q15, beside the expert hand-written q15 figures
+quoted in the PIL issue, and the AVR's f32/q15 ratio. Every run is also a proof: a step
+that differs from the Python reference fails the bench. Medians are over the proof
+vectors of one run; on STM8 the 64-bit steps run on at most 100 vectors (each takes
+~275 000 simulated cycles).
 """
 
 from __future__ import annotations
@@ -24,7 +28,10 @@ from dsmc_codegen.pil import TARGETS  # noqa: E402
 from dsmc_codegen.pil_verify import verify_on_target  # noqa: E402
 
 EXPERT_Q15 = {"avr": 461, "cortex-m0": 113, "cortex-m4": 98, "rv32": 102}
-CONFIGS = [("q15", 32), ("q15", 64), ("q31", 64), ("f32", None)]
+# (label, format, emit options)
+CONFIGS = [("q15/32", "q15", {"acc_bits": 32}), ("q15/32 di", "q15", {"acc_bits": 32, "grouping": "di"}),
+           ("q15/64", "q15", {"acc_bits": 64}), ("q31/64", "q31", {"acc_bits": 64}), ("f32", "f32", {}),
+           ("pid q15", "q15", {"controller": "pid"})]
 
 
 def main() -> int:
@@ -34,31 +41,32 @@ def main() -> int:
     ap.add_argument("--json")
     a = ap.parse_args()
     rows = []
-    print(f"{'target':10} {'format':9} {'count':12} {'min':>6} {'median':>7} {'max':>6} {'vs expert':>9} "
+    print(f"{'target':10} {'config':10} {'count':12} {'min':>6} {'median':>7} {'max':>6} {'vs expert':>9} "
           f"{'code B':>7} {'flash B':>8} {'state B':>7} {'stack B':>7}")
     for target in a.targets.split(","):
         name = "cortex-m4" if target == "cortex-m4f" else target
         if not TARGETS[target].available():
             print(f"{target:10} skipped: {TARGETS[target].missing()}")
             continue
-        for fmt, acc in CONFIGS:
+        medians = {}
+        for label, fmt, opts in CONFIGS:
             if target == "cortex-m4f" and fmt != "f32":
                 continue
+            n = min(a.vectors, 100) if target == "stm8" and opts.get("acc_bits") == 64 else a.vectors
             with tempfile.TemporaryDirectory() as tmp:
-                opts = {"acc_bits": acc} if acc else {}
-                for n, text in emit(Design(), parse_format(fmt), "dsmc", **opts).items():
-                    Path(tmp, n).write_text(text)
-                r = verify_on_target(tmp, name, n=a.vectors, fpu=(target == "cortex-m4f"), timeout=300)
-            label = f"{fmt}/{acc}" if acc else fmt
-            ratio = (f"{r.count_median / EXPERT_Q15[target]:.2f}x" if fmt == "q15" and acc == 32
-                     and target in EXPERT_Q15 else "")
-            if r.count_median is None:
-                print(f"{target:10} {label:9} {r.count_kind:12} > 65535 per step (16-bit timer overflow)")
-                continue
-            print(f"{target:10} {label:9} {r.count_kind:12} {r.count_min:6} {r.count_median:7g} {r.count_max:6} "
+                prefix = "pid" if opts.get("controller") == "pid" else "dsmc"
+                for fname, text in emit(Design(), parse_format(fmt), prefix, **opts).items():
+                    Path(tmp, fname).write_text(text)
+                r = verify_on_target(tmp, name, prefix, n=n, fpu=(target == "cortex-m4f"), timeout=900)
+            ratio = (f"{r.count_median / EXPERT_Q15[target]:.2f}x" if label == "q15/32" and target in EXPERT_Q15
+                     else "")
+            medians[label] = r.count_median
+            print(f"{target:10} {label:10} {r.count_kind:12} {r.count_min:6} {r.count_median:7g} {r.count_max:6} "
                   f"{ratio:>9} {r.step_code_bytes or 0:7} {r.flash_bytes or 0:8} {r.state_ram_bytes:7} "
                   f"{r.stack_bytes or 0:7}")
-            rows.append({"target": target, "config": label, **json.loads(r.to_json())})
+            rows.append({"target": target, "config": label, "vectors": n, **json.loads(r.to_json())})
+        if medians.get("f32") and medians.get("q15/32"):
+            print(f"{target:10} f32 / q15 = {medians['f32'] / medians['q15/32']:.2f}")
     if a.json:
         Path(a.json).write_text(json.dumps(rows, indent=2))
     return 0

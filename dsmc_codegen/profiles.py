@@ -49,15 +49,15 @@ PROFILES = {
 }
 
 # Medians per step of the default design (paper model, DSMC #1, 64 um / 10 V), measured by
-# bench/pil_table.py with dsmc-codegen 0.1.0 on 2026-12-12 (one run, 500 proof vectors):
-# (format, accumulator bits or None) -> median count.
+# bench/pil_table.py with dsmc-codegen 0.1.0 on 2026-12-12 (one run, 1000 proof vectors; 100
+# for STM8's 64-bit steps): (format, accumulator bits or None) -> median count.
 MEASURED = {
-    "avr": {("q15", 32): 738, ("q15", 64): 4174, ("q31", 64): 5433, ("f32", None): 2443},
-    "stm8": {("q15", 32): 1573},
-    "cortex-m0": {("q15", 32): 85, ("q15", 64): 537, ("q31", 64): 589, ("f32", None): 1535},
-    "cortex-m4": {("q15", 32): 70, ("q15", 64): 136, ("q31", 64): 180, ("f32", None): 841},
+    "avr": {("q15", 32): 736, ("q15", 64): 4173, ("q31", 64): 5432, ("f32", None): 2445},
+    "stm8": {("q15", 32): 1573, ("q15", 64): 275200, ("q31", 64): 268288, ("f32", None): 8664},
+    "cortex-m0": {("q15", 32): 85, ("q15", 64): 537, ("q31", 64): 587, ("f32", None): 1498},
+    "cortex-m4": {("q15", 32): 70, ("q15", 64): 136, ("q31", 64): 180, ("f32", None): 803},
     "cortex-m4f": {("q15", 32): 70, ("f32", None): 50},
-    "rv32": {("q15", 32): 76, ("q15", 64): 168, ("q31", 64): 217, ("f32", None): 1481},
+    "rv32": {("q15", 32): 76, ("q15", 64): 166, ("q31", 64): 216, ("f32", None): 1457},
 }
 MEASURED_BY = "bench/pil_table.py, dsmc-codegen 0.1.0, 2026-12-12"
 
