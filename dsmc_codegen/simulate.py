@@ -90,6 +90,29 @@ class SObserver:
     xd_prev: float = 0.0
 
 
+def parse_format_spec(spec: str) -> tuple[object, dict, str]:
+    """``FMT[/accNN][/GROUPING]`` (e.g. q15, q15/acc64, q15/di, q31/acc64/sig) -> (format,
+    emit options, canonical label), so the format study can put accumulator widths and
+    groupings side by side."""
+    parts = [p.strip() for p in str(spec).split("/")]
+    fmt = parse_format(parts[0])
+    opts: dict = {}
+    for p in parts[1:]:
+        low = p.lower()
+        if not fmt.is_fixed:
+            raise DsmcError(f"--formats: {p!r} applies to fixed point only; got {spec!r}; expected e.g. q15/acc64")
+        if low in ("acc32", "acc64", "32", "64"):
+            opts["acc_bits"] = int(low[-2:])
+        elif low in ("sig", "ed", "di"):
+            opts["grouping"] = low
+        else:
+            raise DsmcError(f"--formats: unknown option {p!r} in {spec!r}; expected acc32, acc64, sig, ed or di "
+                            "(e.g. q15/acc64/di)")
+    label = fmt.name + (f"/acc{opts['acc_bits']}" if "acc_bits" in opts else "") + \
+        (f"/{opts['grouping']}" if "grouping" in opts else "")
+    return fmt, opts, label
+
+
 class CController:
     """The generated C step for ``design`` in ``fmt_name`` (f32, f64, q15, q31, ...);
     ``controller="pid"`` for the PID baseline of eq. (31) instead of the DSMC."""
@@ -99,11 +122,12 @@ class CController:
     def __init__(self, design: Design, fmt_name: str, prefix: str = "sim", *, reference: bool = False,
                  controller: str = "dsmc"):
         self.design = design
-        self.fmt = parse_format(fmt_name)
-        self.fmt_name = self.fmt.name
+        self.fmt, opts, self.fmt_name = parse_format_spec(fmt_name)
         self.prefix = prefix
         self.controller = controller
-        files = emit(design, self.fmt, prefix, controller=controller)
+        if controller == "pid":
+            opts.pop("grouping", None)  # the PID has one grouping
+        files = emit(design, self.fmt, prefix, controller=controller, **opts)
         with tempfile.TemporaryDirectory(prefix="dsmc-sim-") as tmp:
             for name, text in files.items():
                 (Path(tmp) / name).write_text(text, encoding="utf-8")
@@ -353,13 +377,13 @@ def predicted_band(design: Design, fmt_name: str, io: Io) -> tuple[float, float,
     base = qsd_width(design, dm, 0.0)
     ksum = abs(dm.mbar) + abs(dm.bbar) + abs(dm.kbar)
     dac_lsb = Dac(bits=io.dac_bits).lsb if io.dac_bits else 0.0
-    fmt = parse_format(fmt_name)
+    fmt, opts, _ = parse_format_spec(fmt_name)
     if fmt.is_fixed:
         try:
             from .quantise import plan_fixed
             from .report import qsd_analysis
 
-            qa = qsd_analysis(plan_fixed(design, fmt), sensor_resolution=io.sensor_resolution or None)
+            qa = qsd_analysis(plan_fixed(design, fmt, **opts), sensor_resolution=io.sensor_resolution or None)
             pred = qa["qsd_quantised_um"] + la / abs(dm.kbar) * abs(dm.dbar) * dac_lsb / 2
             return base, pred, "qsd_quantised (report.qsd_analysis) + DAC"
         except Exception as exc:  # noqa: BLE001 -- prediction unavailable: say so, keep the row
@@ -417,7 +441,7 @@ def format_study(formats, plant_kind: str = "discrete", io: Io = IDEAL_IO, base:
     for f, tr in traces.items():
         r = M.rmse(tr.t, tr.e, (1.0, float(ref.t[-1])))
         base_w, pred, what = predicted_band(design, f, io)
-        rows.append(FormatRow(parse_format(f).name, r, r / r64 if r64 > 0 else (1.0 if r == 0 else math.inf),
+        rows.append(FormatRow(parse_format_spec(f)[2], r, r / r64 if r64 > 0 else (1.0 if r == 0 else math.inf),
                               measured_band(tr, pred, ref.events["step"]), base_w, pred, what,
                               float(np.max(np.abs(tr.u_cmd - traces_f64.u_cmd)))))
     return rows, traces
@@ -478,11 +502,12 @@ def write_csv(path: Path, header, rows) -> None:
 
 
 def format_text(rows: list[FormatRow]) -> str:
-    head = (f"{'format':<7} {'RMSE um':>10} {'/f64':>8} {'|s| meas':>10} {'eq26':>10} {'predicted':>10}  "
+    w = max([7] + [len(r.fmt) for r in rows])
+    head = (f"{'format':<{w}} {'RMSE um':>10} {'/f64':>8} {'|s| meas':>10} {'eq26':>10} {'predicted':>10}  "
             f"{'max|du| vs f64 V':>16}  prediction")
     lines = [head]
     for r in rows:
-        lines.append(f"{r.fmt:<7} {_fmt(r.rmse_um):>10} {_fmt(r.ratio_f64):>8} {_fmt(r.band_measured_um):>10} "
+        lines.append(f"{r.fmt:<{w}} {_fmt(r.rmse_um):>10} {_fmt(r.ratio_f64):>8} {_fmt(r.band_measured_um):>10} "
                      f"{_fmt(r.band_eq26_um):>10} {_fmt(r.band_predicted_um):>10}  {_fmt(r.max_du_vs_f64_V):>16}  "
                      f"{r.prediction}")
     return "\n".join(lines)
@@ -568,7 +593,7 @@ def run_study(experiments=EXPERIMENTS, plant_kind: str = "discrete", formats=("f
     paper's); ``own``: keep base's DSMC / PID gains instead of the paper's pairing."""
     t0 = time.perf_counter()
     controllers: dict = {}
-    formats = [parse_format(f).name for f in formats]
+    formats = [parse_format_spec(f)[2] for f in formats]
     if not formats:
         raise DsmcError("--formats: empty; expected e.g. f32 or f64,f32,q31,q15")
     exps = list(experiments) + (["csv"] if csv_ref is not None else [])
@@ -606,8 +631,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--plant", default="discrete", choices=PLANTS,
                    help="discrete: eq. (5); zoh: exact ZOH of (30); hysteresis: ZOH + Bouc-Wen (default discrete)")
     p.add_argument("--formats", default=None,
-                   help="comma-separated number formats, e.g. f64,f32,q31,q15; the first is the DSMC's and the "
-                        "PID's of the table (both generated C), all go into the format study (default f32)")
+                   help="comma-separated number formats, e.g. f64,f32,q31,q15,q15/acc64,q15/di (fixed point: "
+                        "/acc32|/acc64 and /sig|/ed|/di); the first is the DSMC's and the PID's of the table (both "
+                        "generated C), all go into the format study (default f32)")
     p.add_argument("--out", default="simulation", metavar="DIR", help="output directory (default simulation/)")
     p.add_argument("--sensor-noise", type=float, default=0.0, metavar="STD",
                    help="Gaussian sensor noise, um standard deviation (default 0)")

@@ -168,6 +168,29 @@ def test_format_study_band_inside_prediction(controllers):
         assert q.band_eq26_um < q.band_measured_um <= q.band_predicted_um
 
 
+def test_format_study_accumulators_and_groupings_side_by_side(controllers):
+    """--formats takes FMT/accNN/GROUPING; each variant is its own generated C, and for
+    each the measured band lies inside its own quantised prediction."""
+    specs = ["q15", "q15/acc64", "q15/di", "q31/acc64/sig"]
+    if not all(_fixed_available(s.split("/")[0]) for s in specs):
+        pytest.skip("fixed-point build unavailable")
+    rows, traces = S.format_study(specs, controllers=controllers)
+    assert [r.fmt for r in rows] == specs
+    for r in rows:
+        assert r.band_measured_um <= r.band_predicted_um, r
+    # acc64 keeps more bits: its predicted band is the narrower, and its C differs from acc32's
+    by = {r.fmt: r for r in rows}
+    assert by["q15/acc64"].band_predicted_um < by["q15"].band_predicted_um
+    assert not np.array_equal(traces["q15"].u_cmd, traces["q15/acc64"].u_cmd)
+
+
+@pytest.mark.parametrize("spec, match", [("q15/acc48", "unknown option 'acc48'"),
+                                         ("f32/acc64", "applies to fixed point only")])
+def test_format_spec_refusals(spec, match):
+    with pytest.raises(DsmcError, match=match):
+        S.parse_format_spec(spec)
+
+
 # --- CLI ------------------------------------------------------------------------------
 
 def _parse(argv):
