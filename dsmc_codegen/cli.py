@@ -152,9 +152,6 @@ def _resolve_format(a, output: dict):
 
 
 def cmd_generate(a) -> int:
-    from .verify import verify
-    from .writer import check_writable, write_files
-
     design, output = _design_and_output(a)
     fmt = _resolve_format(a, output)
     controller = a.controller or output.get("controller", "dsmc")
@@ -162,7 +159,6 @@ def cmd_generate(a) -> int:
         raise DsmcError(f"--controller: unknown controller; got {controller!r}; expected dsmc or pid")
     prefix = a.prefix or output.get("prefix", controller)
     out_dir = Path(a.out or output.get("out", "."))
-    err = sys.stderr
     extra_lines: list[str] = []
     target = a.target or output.get("target")
     profile(target)  # an unknown name is refused before anything else happens
@@ -186,9 +182,20 @@ def cmd_generate(a) -> int:
             from .profiles import advice
 
             extra_lines = [f"target {target}: {line}" for line in advice(profile(target), fmt.name, None)]
+    return _prove_and_write(a, design, files, prefix, out_dir, f"DSMC step, {fmt.name}, prefix {prefix}",
+                            design_summary(design) + derived_summary(design) + extra_lines)
+
+
+def _prove_and_write(a, design, files: dict, prefix: str, out_dir: Path, what: str, summary: list[str]) -> int:
+    """Check the destination, print the summary, prove the files through cffi (unless
+    --no-verify), and only then write them: a failed proof writes nothing."""
+    from .verify import verify
+    from .writer import check_writable, write_files
+
+    err = sys.stderr
     check_writable(out_dir, files, a.force)
-    print(f"dsmc-codegen {__version__}: DSMC step, {fmt.name}, prefix {prefix}", file=err)
-    for line in design_summary(design) + derived_summary(design) + extra_lines:
+    print(f"dsmc-codegen {__version__}: {what}", file=err)
+    for line in summary:
         print(f"  {line}", file=err)
     if not a.no_verify:
         with tempfile.TemporaryDirectory(prefix="dsmc-verify-") as tmp:
@@ -204,13 +211,10 @@ def cmd_generate(a) -> int:
 def _generate_pid(a, design, output: dict, fmt, prefix: str, out_dir: Path) -> int:
     """``--controller pid``: the PID baseline of eq. (31), same formats, same proof."""
     from .emit_pid import emit_pid, pid_derived_summary, pid_design_summary
-    from .verify import verify
-    from .writer import check_writable, write_files
 
     if a.grouping or output.get("grouping"):
         raise DsmcError(f"--grouping: a DSMC option; got {a.grouping or output.get('grouping')!r} with --controller "
                         "pid; expected no --grouping (the PID has one grouping)")
-    err = sys.stderr
     extra_lines: list[str] = []
     if fmt.is_fixed:
         from .pid_fixed import plan_pid_fixed, plan_summary_lines
@@ -221,19 +225,8 @@ def _generate_pid(a, design, output: dict, fmt, prefix: str, out_dir: Path) -> i
         extra_lines = plan_summary_lines(plan)
     else:
         files = emit_pid(design, fmt, prefix)
-    check_writable(out_dir, files, a.force)
-    print(f"dsmc-codegen {__version__}: PID step (eq. 31), {fmt.name}, prefix {prefix}", file=err)
-    for line in pid_design_summary(design) + pid_derived_summary(design) + extra_lines:
-        print(f"  {line}", file=err)
-    if not a.no_verify:
-        with tempfile.TemporaryDirectory(prefix="dsmc-verify-") as tmp:
-            for name, text in files.items():
-                Path(tmp, name).write_text(text, encoding="utf-8")
-            result = verify(tmp, prefix, design=design, n=a.vectors)
-        print(f"  proof: {result.summary()}", file=err)
-    for path in write_files(out_dir, files, a.force):
-        print(f"wrote {path}", file=err)
-    return 0
+    return _prove_and_write(a, design, files, prefix, out_dir, f"PID step (eq. 31), {fmt.name}, prefix {prefix}",
+                            pid_design_summary(design) + pid_derived_summary(design) + extra_lines)
 
 
 def cmd_verify(a) -> int:

@@ -132,7 +132,6 @@ def _signal_rows(plan: FixedPlan) -> list[dict]:
 
 def report_dict(plan: FixedPlan, prefix: str, target=None) -> dict:
     """``target``: a profiles.TargetProfile, or None (no target named)."""
-    d = plan.design
     coefs = [{"name": q.name, "meaning": q.doc, "real_value": q.unit_real, "unit": q.unit,
               "K_real": q.real, "mantissa": q.mantissa, "shift": q.shift, "K_stored": q.stored,
               "rel_error": q.rel_error, "significant_bits": q.significant_bits, "input_bound": q.input_bound,
