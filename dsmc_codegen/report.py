@@ -217,7 +217,9 @@ def report_markdown(plan: FixedPlan, prefix: str, r: dict | None = None) -> str:
     out += ["", "## Coefficients", "",
             "K is in output units per input unit (accumulator LSB per input LSB, or per sw LSB); stored as "
             "mantissa x 2^-shift, rounded once by the rule " +
-            ("floor(v + 1/2)." if plan.rounding == "nearest" else "floor(v)."), "",
+            ("floor(v + 1/2)" if plan.rounding == "nearest" else "floor(v)") +
+            ("; then the fewest per-signal mantissas (K_X*) are moved by one toward their values until they "
+             "sum to exactly zero." if plan.layout == "signals" else "."), "",
             "| name | meaning | real value | K real | mantissa | shift | K stored | rel. error | bits | headroom |",
             "|---|---|---|---|---|---|---|---|---|---|"]
     for c in r["coefficients"]:

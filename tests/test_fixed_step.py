@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 
 import numpy as np
 import pytest
@@ -215,3 +216,24 @@ def test_warning_free_under_strict_flags(generate, cc, fmt, acc, grouping, words
         pytest.skip(f"{cc} not installed (CI installs it)")
     d = generate(Design(gains=GAIN_PRESETS["dsmc2"]), fmt, acc_bits=acc, grouping=grouping)
     check_strict(d / "dsmc.c", d, cc=cc, extra=("-ffreestanding", f"-DDSMC_SHIFT_BY_WORDS={words}"))
+
+
+@settings(max_examples=200)
+@given(vals=st.lists(st.fractions(min_value=-40000, max_value=40000, max_denominator=997), min_size=1,
+                     max_size=5), rounding=st.sampled_from(["nearest", "floor"]))
+def test_sig_mantissas_sum_to_zero_at_least_cost(vals, rounding):
+    """The per-signal mantissas: integers summing to exactly zero, each within 1 of its
+    value, and no zero-sum integer vector is closer in sum |m - v| (brute force)."""
+    import itertools
+
+    from dsmc_codegen.quantise import _sum_to_zero
+
+    reals = list(vals) + [-sum(vals)]  # the per-signal coefficients sum to zero exactly
+    m = _sum_to_zero(reals, rounding)
+    assert sum(m) == 0 and all(abs(a - v) < 1 for a, v in zip(m, reals))
+    cost = sum(abs(a - v) for a, v in zip(m, reals))
+    floors = [math.floor(v) for v in reals]
+    for bits in itertools.product((0, 1), repeat=len(reals)):
+        cand = [f + b for f, b in zip(floors, bits)]
+        if sum(cand) == 0:
+            assert cost <= sum(abs(a - v) for a, v in zip(cand, reals))
