@@ -237,3 +237,14 @@ def test_sig_mantissas_sum_to_zero_at_least_cost(vals, rounding):
         cand = [f + b for f, b in zip(floors, bits)]
         if sum(cand) == 0:
             assert cost <= sum(abs(a - v) for a, v in zip(cand, reals))
+
+
+def test_default_falls_back_when_sig_cannot_be_planned(generate):
+    """lambda_p / lambda_i = 200: sig's K_SI keeps 7 bits (refused), di's K_I 8 -- the
+    default then plans di, says so in the config, and the C is still proved."""
+    design = Design(gains=Gains(40, 0.2, 1e4, 100))
+    with pytest.raises(RepresentationError, match=r"K_SI .* keeps 7 significant bits"):
+        plan_fixed(design, parse_fixed("q15"), grouping="sig")
+    assert plan_fixed(design, parse_fixed("q15")).grouping == "di"
+    d = generate(design, "q15")
+    assert '"grouping":"di"' in (d / "dsmc.h").read_text() and verify(d, n=3000).exact
