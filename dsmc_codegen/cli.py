@@ -131,11 +131,14 @@ def _parser() -> argparse.ArgumentParser:
                        "exit 1 on a mismatch.")
     v.add_argument("dir", metavar="DIR")
     v.add_argument("--prefix", help="which controller in DIR (default: the only one)")
-    v.add_argument("--vectors", type=int, default=100_000, help="number of vectors (default 100000)")
+    v.add_argument("--vectors", type=int, help="number of vectors (default 100000 on the host, 2000 on a "
+                   "simulated processor)")
     v.add_argument("--seed", type=int, default=0)
     v.add_argument("--sanitize", action="store_true", help="build with -fsanitize=undefined")
     v.add_argument("--target", default="host", help="run on a simulated processor: host, avr, cortex-m0, "
                    "cortex-m4, cortex-m4f, rv32, stm8 (default host, through cffi)")
+    v.add_argument("--json", metavar="FILE", help="with --target: also write the result (counts, bytes, stack) "
+                   "as JSON")
     from .simulate import add_parser as add_simulate
 
     add_simulate(sub)
@@ -232,12 +235,30 @@ def _generate_pid(a, design, output: dict, fmt, prefix: str, out_dir: Path) -> i
 def cmd_verify(a) -> int:
     from .verify import verify
 
+    if a.vectors is not None and a.vectors < 1:
+        raise DsmcError(f"--vectors: must be at least 1; got {a.vectors}; expected e.g. 2000")
     if a.target != "host":
+        from .pil import TARGETS
+        from .pil.runner import PilError
         from .pil_verify import verify_on_target
 
-        print(verify_on_target(a.dir, a.target, a.prefix, n=min(a.vectors, 2000), seed=a.seed).summary())
+        names = [t for t in TARGETS if t != "host"]
+        if a.target not in names:
+            raise DsmcError(f"--target: unknown target; got {a.target!r}; expected host or one of {', '.join(names)}")
+        missing = TARGETS[a.target].missing()
+        if missing:
+            raise BuildError(f"--target {a.target}: toolchain not installed ({', '.join(missing)}); install it with "
+                             "bash .ci/install-pil-toolchains (Debian 12)")
+        try:
+            res = verify_on_target(a.dir, a.target, a.prefix, n=a.vectors or 2000, seed=a.seed)
+        except PilError as exc:
+            raise BuildError(f"--target {a.target}: {str(exc).splitlines()[0]}") from None
+        print(res.summary())
+        print(f"counts: {res.count_note}")
+        if a.json:
+            Path(a.json).write_text(res.to_json() + "\n", encoding="utf-8")
         return 0
-    result = verify(a.dir, a.prefix, n=a.vectors, seed=a.seed, sanitize=a.sanitize)
+    result = verify(a.dir, a.prefix, n=a.vectors or 100_000, seed=a.seed, sanitize=a.sanitize)
     print(result.summary())
     return 0
 

@@ -70,3 +70,27 @@ def test_float_on_target_is_held_to_the_derived_bound(generate):
     c.write_text(text.replace(line, f"#define DSMC_C_D {value * (1 + 1e-4)!r}f"))
     with pytest.raises(VerificationError, match=r"avr: dsmc_step \(f32\) is off the reference .* derived bound"):
         verify_on_target(d, "avr", n=300)
+
+
+def test_cli_verify_on_target_json_and_errors(generate, tmp_path):
+    import json
+    import subprocess
+    import sys
+
+    from conftest import REPO
+
+    _need("avr")
+    d = generate(Design(), "q15")
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+
+    def run(*args):
+        return subprocess.run([sys.executable, "-m", "dsmc_codegen.cli", "verify", str(d), *args],
+                              capture_output=True, text=True, env=env)
+
+    r = run("--target", "avr", "--vectors", "200", "--json", str(tmp_path / "avr.json"))
+    assert r.returncode == 0 and "steps bit-exact" in r.stdout and r.stdout.startswith("avr q15:"), r.stdout + r.stderr
+    data = json.loads((tmp_path / "avr.json").read_text())
+    assert data["exact"] and 190 <= data["n_steps"] <= 200 and data["count_kind"] == "cycles" and data["stack_bytes"]
+    r = run("--target", "pic")
+    assert r.returncode == 2 and r.stderr.count("\n") == 1 and "--target: unknown target; got 'pic'" in r.stderr
+    assert "Traceback" not in r.stderr
