@@ -166,7 +166,7 @@ def cmd_generate(a) -> int:
     target = a.target or output.get("target")
     profile(target)  # an unknown name is refused before anything else happens
     if controller == "pid":
-        return _generate_pid(a, design, output, fmt, prefix, out_dir)
+        return _generate_pid(a, design, output, fmt, prefix, out_dir, target)
     if fmt.is_fixed:
         from .quantise import plan_fixed
         from .report import report_summary_lines
@@ -186,12 +186,14 @@ def cmd_generate(a) -> int:
 
             extra_lines = [f"target {target}: {line}" for line in advice(profile(target), fmt.name, None)]
     return _prove_and_write(a, design, files, prefix, out_dir, f"DSMC step, {fmt.name}, prefix {prefix}",
-                            design_summary(design) + derived_summary(design) + extra_lines)
+                            design_summary(design) + derived_summary(design) + extra_lines, target)
 
 
-def _prove_and_write(a, design, files: dict, prefix: str, out_dir: Path, what: str, summary: list[str]) -> int:
+def _prove_and_write(a, design, files: dict, prefix: str, out_dir: Path, what: str, summary: list[str],
+                     target: str | None = None) -> int:
     """Check the destination, print the summary, prove the files through cffi (unless
-    --no-verify), and only then write them: a failed proof writes nothing."""
+    --no-verify) and, with --target T, on T's simulator too where its toolchain is
+    installed; only then write them: a failed proof writes nothing."""
     from .verify import verify
     from .writer import check_writable, write_files
 
@@ -205,13 +207,33 @@ def _prove_and_write(a, design, files: dict, prefix: str, out_dir: Path, what: s
             for name, text in files.items():
                 Path(tmp, name).write_text(text, encoding="utf-8")
             result = verify(tmp, prefix, design=design, n=a.vectors)
-        print(f"  proof: {result.summary()}", file=err)
+            print(f"  proof: {result.summary()}", file=err)
+            if target and target != "host":
+                _prove_on_target(tmp, prefix, target, min(a.vectors, 2000), err)
     for path in write_files(out_dir, files, a.force):
         print(f"wrote {path}", file=err)
     return 0
 
 
-def _generate_pid(a, design, output: dict, fmt, prefix: str, out_dir: Path) -> int:
+def _prove_on_target(c_dir: str, prefix: str, target: str, n: int, err) -> None:
+    """The PIL proof at generation time, when the target's simulator is installed."""
+    from .pil import TARGETS
+    from .pil.runner import PilError
+    from .pil_verify import verify_on_target
+
+    missing = TARGETS[target].missing()
+    if missing:
+        print(f"  proof on {target}: skipped, toolchain not installed ({', '.join(missing)}; "
+              "bash .ci/install-pil-toolchains)", file=err)
+        return
+    try:
+        res = verify_on_target(c_dir, target, prefix, n=n)
+    except PilError as exc:
+        raise BuildError(f"--target {target}: {str(exc).splitlines()[0]}") from None
+    print(f"  proof on {target}: {res.summary()}", file=err)
+
+
+def _generate_pid(a, design, output: dict, fmt, prefix: str, out_dir: Path, target: str | None = None) -> int:
     """``--controller pid``: the PID baseline of eq. (31), same formats, same proof."""
     from .emit_pid import emit_pid, pid_derived_summary, pid_design_summary
 
@@ -229,7 +251,7 @@ def _generate_pid(a, design, output: dict, fmt, prefix: str, out_dir: Path) -> i
     else:
         files = emit_pid(design, fmt, prefix)
     return _prove_and_write(a, design, files, prefix, out_dir, f"PID step (eq. 31), {fmt.name}, prefix {prefix}",
-                            pid_design_summary(design) + pid_derived_summary(design) + extra_lines)
+                            pid_design_summary(design) + pid_derived_summary(design) + extra_lines, target)
 
 
 def cmd_verify(a) -> int:

@@ -38,7 +38,7 @@ class TargetResult:
     count_note: str
 
     def summary(self) -> str:
-        how = "bit-exact" if self.exact else f"within tolerance (worst {self.worst_error:.3g} V)"
+        how = "bit-exact" if self.exact else f"within the derived float bound (worst {self.worst_error:.3g} V)"
         return (f"{self.target} {self.format}: {self.n_steps} steps {how}; {self.count_kind} per step "
                 f"min/median/max {self.count_min}/{self.count_median}/{self.count_max}; step code "
                 f"{self.step_code_bytes} B, flash {self.flash_bytes} B, state {self.state_ram_bytes} B, stack "

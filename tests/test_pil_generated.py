@@ -94,3 +94,20 @@ def test_cli_verify_on_target_json_and_errors(generate, tmp_path):
     r = run("--target", "pic")
     assert r.returncode == 2 and r.stderr.count("\n") == 1 and "--target: unknown target; got 'pic'" in r.stderr
     assert "Traceback" not in r.stderr
+
+
+def test_generate_with_target_proves_on_the_simulator(tmp_path):
+    """--target avr at generation: the host proof, then the same files on simavr."""
+    import subprocess
+    import sys
+
+    from conftest import REPO
+
+    _need("avr")
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    r = subprocess.run([sys.executable, "-m", "dsmc_codegen.cli", "--target", "avr", "--vectors", "1200",
+                        "--out", str(tmp_path / "g")], capture_output=True, text=True, env=env)
+    assert r.returncode == 0, r.stderr
+    line = next(ln for ln in r.stderr.splitlines() if "proof on avr:" in ln)
+    assert "bit-exact" in line and "cycles per step" in line
+    assert (tmp_path / "g" / "dsmc.c").is_file()
