@@ -43,15 +43,9 @@ from . import fixed_primitives as fp
 from .errors import DsmcError, RepresentationError
 from .formats import FixedFormat, c_int_type
 from .model import Design
+from .quantise import MIN_SIGNIFICANT_BITS, ROUNDINGS, round_rule  # one constant rule for both controllers
 
-ROUNDINGS = ("nearest", "floor")
-MIN_SIGNIFICANT_BITS = 8  # as the DSMC: a coefficient keeping fewer bits is refused
 PID_CONVENTION = "ki_T"  # the only convention generated as C (PidReference's default)
-
-
-def round_rule(value: Fraction, rounding: str) -> int:
-    """nearest = floor(v + 1/2) (ties up, as the C shifts), floor = floor(v); exact."""
-    return math.floor(value + Fraction(1, 2)) if rounding == "nearest" else math.floor(value)
 
 
 @dataclass(frozen=True)
