@@ -125,16 +125,18 @@ def test_version_and_help():
     assert r.returncode == 0 and "um/(V s^2)" in r.stdout and "--fixed" in r.stdout
 
 
-def test_determinism_across_processes_and_hash_seeds(tmp_path):
+@pytest.mark.parametrize("args", [[], ["--target", "avr", "--grouping", "di"], ["--controller", "pid"],
+                                  ["--fixed", "q31", "--target", "cortex-m4f"]])
+def test_determinism_across_processes_and_hash_seeds(tmp_path, args):
     outs = []
     for seed in ("1", "12345"):
         d = tmp_path / seed
         env = {**os.environ, "PYTHONPATH": str(REPO), "PYTHONHASHSEED": seed}
-        r = subprocess.run([sys.executable, "-m", "dsmc_codegen.cli", "--out", str(d), "--no-verify"],
+        r = subprocess.run([sys.executable, "-m", "dsmc_codegen.cli", *args, "--out", str(d), "--no-verify"],
                            capture_output=True, text=True, env=env)
         assert r.returncode == 0, r.stderr
         outs.append({p.name: p.read_bytes() for p in sorted(d.iterdir())})
-    assert outs[0] == outs[1]
+    assert outs[0] == outs[1] and len(outs[0]) >= 3
 
 
 def test_target_shapes_the_files(tmp_path):
