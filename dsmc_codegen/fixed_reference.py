@@ -166,17 +166,10 @@ def plan_from_output(design, fmt, output: dict) -> FixedPlan:
 
 def verify_fixed(design, fmt, output: dict, vs, ctrl):
     """Every output of every step of the C equals the integer reference's."""
-    from .errors import VerificationError
-    from .verify import VerifyResult
+    from .verify import check_bit_exact
 
     plan = plan_from_output(design, fmt, output)
     xm, xr, x0, u0 = fixed_inputs(design, fmt, vs)
-    got = ctrl.run(xm, xr, x0, u0).astype(np.int64)
+    got = ctrl.run(xm, xr, x0, u0)
     want = FixedReference(plan).run(xm.tolist(), xr.tolist(), x0, u0)
-    bad = np.flatnonzero(got != want)
-    if bad.size:
-        k = int(bad[0])
-        raise VerificationError(
-            f"{ctrl.prefix}.c ({fmt.name}) differs from the integer reference at step {k}: x_meas={int(xm[k])}, "
-            f"x_ref={int(xr[k])}; C gave {int(got[k])}, reference {int(want[k])} ({bad.size} of {len(got)} steps differ)")
-    return VerifyResult(fmt.name, len(got), True, 0.0, 0, 0.0, 0.0)
+    return check_bit_exact(f"{ctrl.prefix}.c ({fmt.name})", fmt.name, xm, xr, got, want)

@@ -43,68 +43,10 @@ from . import fixed_primitives as fp
 from .errors import DsmcError, RepresentationError
 from .formats import FixedFormat, c_int_type
 from .model import Design
-from .quantise import MIN_SIGNIFICANT_BITS, ROUNDINGS, round_rule  # one constant rule for both controllers
+from .quantise import ROUNDINGS, QCoef, quantise_coef  # one constant rule for both controllers
 
 PID_CONVENTION = "ki_T"  # the only convention generated as C (PidReference's default)
-
-
-@dataclass(frozen=True)
-class PidCoef:
-    """A coefficient K (accumulator LSB per input LSB) stored as M * 2^-shift."""
-
-    name: str
-    doc: str
-    real: Fraction  # K, exact
-    mantissa: int
-    shift: int
-    input_bound: int  # |input| <= this, proved
-    unit_real: float  # the physical gain it stands for
-    unit: str
-
-    @property
-    def stored(self) -> Fraction:
-        return Fraction(self.mantissa, 1 << self.shift)
-
-    @property
-    def rel_error(self) -> float:
-        return float(abs(self.stored - self.real) / self.real) if self.real else 0.0
-
-    @property
-    def significant_bits(self) -> int:
-        return abs(self.mantissa).bit_length()
-
-    @property
-    def product_bound(self) -> int:
-        return abs(self.mantissa) * self.input_bound
-
-    def term_bound(self) -> int:
-        """|shr_round(M v, shift)| for |v| <= input_bound (either rounding)."""
-        return (self.product_bound >> self.shift) + 1
-
-
-def quantise_coef(name: str, doc: str, K: Fraction, input_bound: int, mant_bits: int, acc_bits: int,
-                  rounding: str, unit_real: float, unit: str, where: str) -> PidCoef:
-    """The largest shift such that |M| fits the mantissa type and |M| * input_bound fits
-    the accumulator (the most significant bits the accumulator's headroom allows)."""
-    m_max = (1 << (mant_bits - 1)) - 1
-    m_lim = min(m_max, ((1 << (acc_bits - 1)) - 1) // max(input_bound, 1))
-    if K == 0:
-        return PidCoef(name, doc, K, 0, 0, input_bound, unit_real, unit)
-    if m_lim < 1 or abs(K) > m_lim:
-        raise RepresentationError(
-            f"{where}: PID coefficient {name} = {unit_real:.6g} {unit} is too large for this format; got "
-            f"{float(abs(K)):.6g} accumulator LSB per input LSB, expected at most {m_lim}. hint: raise "
-            "--u-fullscale, lower --x-fullscale, or use --acc 64")
-    shift = 0
-    while shift < acc_bits - 2 and abs(round_rule(K * 2 ** (shift + 1), rounding)) <= m_lim:
-        shift += 1
-    q = PidCoef(name, doc, K, round_rule(K * 2**shift, rounding), shift, input_bound, unit_real, unit)
-    if q.significant_bits < MIN_SIGNIFICANT_BITS:
-        raise RepresentationError(
-            f"{where}: PID coefficient {name} = {unit_real:.6g} {unit} keeps {q.significant_bits} significant bits; "
-            f"got mantissa {q.mantissa} >> {shift} (its input needs {input_bound.bit_length()} bits); expected at "
-            f"least {MIN_SIGNIFICANT_BITS}. hint: --acc 64 or a wider word (--fixed q31)")
-    return q
+_PID = {"what": "PID coefficient", "hint": "--acc 64 or a wider word (--fixed q31)"}
 
 
 @dataclass(frozen=True)
@@ -120,10 +62,10 @@ class PidFixedPlan:
     u_lsb: float
     f_u: int  # fraction bits of the accumulator (of u_fullscale)
     dbound: int  # |e| <= dbound
-    kp: PidCoef  # e -> acc
-    kd: PidCoef  # de -> acc
-    ki: PidCoef | None  # S -> acc (None: no integral term, Ki = 0)
-    kinv: PidCoef | None  # u0 (output LSB) -> S, the bumpless preset of init
+    kp: QCoef  # e -> acc
+    kd: QCoef  # de -> acc
+    ki: QCoef | None  # S -> acc (None: no integral term, Ki = 0)
+    kinv: QCoef | None  # u0 (output LSB) -> S, the bumpless preset of init
     s_max: int  # |S| <= s_max
     s_star: int  # S >= s_star cannot grow (and <= -s_star cannot shrink)
     hold_target: int  # floor(M_I s_star / 2^sh) >= hold_target = pd_bound + max(U_MAX, -U_MIN, 0)
@@ -141,7 +83,7 @@ class PidFixedPlan:
     def acc_lsb(self) -> float:
         return self.design.scaling.u_fullscale * 2.0**-self.f_u
 
-    def coefficients(self) -> list[PidCoef]:
+    def coefficients(self) -> list[QCoef]:
         return [q for q in (self.kp, self.kd, self.ki, self.kinv) if q is not None]
 
 
@@ -208,16 +150,16 @@ def plan_pid_fixed(design: Design, fmt: FixedFormat, *, acc_bits: int | None = N
         acc_lsb = Fraction(sc.u_fullscale) * Fraction(1, 1 << f_u)
         xl = Fraction(x_lsb)
         qp = quantise_coef("K_P", "Kp x_lsb / acc_lsb: e to u", Fraction(kp) * xl / acc_lsb, DB, mant_bits, acc_bits,
-                           rounding, kp, "V/um", where)
+                           rounding, kp, "V/um", where, **_PID)
         qd = quantise_coef("K_D", "Kd x_lsb / acc_lsb: e_k - e_k-1 to u", Fraction(kd_s) * xl / acc_lsb, 2 * DB,
-                           mant_bits, acc_bits, rounding, kd_s, "V/um", where)
+                           mant_bits, acc_bits, rounding, kd_s, "V/um", where, **_PID)
         pd_bound = sum(q.term_bound() for q in (qp, qd) if q.mantissa)
         u_min_acc = math.ceil(Fraction(lim.u_min) / Fraction(sc.u_fullscale) * 2**f_u)
         u_max_acc = math.floor(Fraction(lim.u_max) / Fraction(sc.u_fullscale) * 2**f_u)
         hold_target = pd_bound + max(u_max_acc, -u_min_acc, 0)
         if ki_s > 0:
             qi = quantise_coef("K_I", "Ki T x_lsb / acc_lsb: sum of e to u", Fraction(ki_s) * xl / acc_lsb, s_guess,
-                               mant_bits, acc_bits, rounding, ki_s, "V/um", where)
+                               mant_bits, acc_bits, rounding, ki_s, "V/um", where, **_PID)
             # smallest S* with floor(M_I S* / 2^sh) >= hold_target
             s_star = -((-hold_target << qi.shift) // qi.mantissa)
             s_max = s_guess
@@ -226,9 +168,9 @@ def plan_pid_fixed(design: Design, fmt: FixedFormat, *, acc_bits: int | None = N
                 continue
             i_bound = qi.term_bound()
             # bumpless preset of init: S0 = u0 2^out_shift / K_I (stored K_I), from the output word
-            kinv = Fraction(1 << (f_u - n)) / qi.stored
+            kinv = Fraction(1 << (f_u - n)) / Fraction(qi.mantissa, 1 << qi.shift)
             qinv = quantise_coef("K_INV", "2^out_shift / K_I: u0 to the integral (init)", kinv, 1 << (W - 1),
-                                 mant_bits, acc_bits, rounding, 1.0 / ki_s, "um/V", where)
+                                 mant_bits, acc_bits, rounding, 1.0 / ki_s, "um/V", where, **_PID)
         else:
             qi = qinv = None
             s_star = s_max = i_bound = 0
@@ -306,7 +248,7 @@ class PidFixedReference:
         self.xd_prev = 0
         self.held = False  # whether the last step held the integral (for tests)
 
-    def _term(self, mul, v: int, q: PidCoef | None) -> int:
+    def _term(self, mul, v: int, q: QCoef | None) -> int:
         if q is None or q.mantissa == 0:
             return 0
         return self._f["shr"](mul(v, q.mantissa), q.shift)

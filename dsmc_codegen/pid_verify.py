@@ -15,7 +15,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import VerificationError
 from .formats import FixedFormat, FloatFormat
 from .model import Design
 from .pid_reference import PidReference
@@ -107,7 +106,7 @@ def pid_float_error_bound(design: Design, fmt: FloatFormat, vs: VectorSet, tr: P
 
 def verify_pid(design: Design, fmt: FloatFormat | FixedFormat, output: dict, vs: VectorSet, ctrl):
     """Every output of every step of the compiled PID against its reference."""
-    from .verify import VerifyResult
+    from .verify import check_bit_exact, check_within_bound
 
     prefix = ctrl.prefix
     if fmt.is_fixed:
@@ -116,32 +115,14 @@ def verify_pid(design: Design, fmt: FloatFormat | FixedFormat, output: dict, vs:
 
         plan = plan_pid_fixed(design, fmt, acc_bits=output.get("acc"), rounding=output.get("rounding", "nearest"))
         xm, xr, x0, u0 = fixed_inputs(design, fmt, vs)
-        got = ctrl.run(xm, xr, x0, u0).astype(np.int64)
+        got = ctrl.run(xm, xr, x0, u0)
         want = PidFixedReference(plan).run(xm.tolist(), xr.tolist(), x0, u0)
-        bad = np.flatnonzero(got != want)
-        if bad.size:
-            k = int(bad[0])
-            raise VerificationError(
-                f"{prefix}.c (PID, {fmt.name}) differs from the integer reference at step {k}: x_meas={int(xm[k])}, "
-                f"x_ref={int(xr[k])}; C gave {int(got[k])}, reference {int(want[k])} ({bad.size} of {len(got)} steps "
-                "differ)")
-        return VerifyResult(fmt.name, len(got), True, 0.0, 0, 0.0, 0.0)
+        return check_bit_exact(f"{prefix}.c (PID, {fmt.name})", fmt.name, xm, xr, got, want)
     dt = ctrl.x_dtype
     xm, xr = np.asarray(vs.x_meas, dt), np.asarray(vs.x_ref, dt)  # the inputs as the C sees them
     x0, u0 = dt(vs.x0), ctrl.u_dtype(vs.u0)
     got = ctrl.run(xm, xr, x0, u0).astype(float)
     seen = VectorSet(xm.astype(float), xr.astype(float), float(x0), float(u0))
     tr = run_pid_traced(design, seen.x_meas, seen.x_ref, seen.x0, seen.u0)
-    bound = pid_float_error_bound(design, fmt, seen, tr)
-    err = np.abs(got - tr.u)
-    bad = np.flatnonzero(~(err <= bound))
-    if bad.size:
-        k = int(bad[0])
-        raise VerificationError(
-            f"{prefix}.c (PID, {fmt.name}) disagrees with the reference at step {k}: x_meas={seen.x_meas[k]!r} um, "
-            f"x_ref={seen.x_ref[k]!r} um; C gave {got[k]!r} V, reference {tr.u[k]!r} V; |error| {err[k]:.3g} V "
-            f"exceeds the derived bound {bound[k]:.3g} V")
-    ratio = np.divide(err, bound, out=np.zeros_like(err), where=bound > 0)
-    k = int(np.argmax(ratio)) if len(ratio) else 0
-    return VerifyResult(fmt.name, len(xm), False, float(err.max(initial=0.0)), k,
-                        float(ratio[k]) if len(ratio) else 0.0, float(bound[k]) if len(bound) else 0.0)
+    return check_within_bound(f"{prefix}.c (PID, {fmt.name})", fmt.name, seen, got, tr.u,
+                              pid_float_error_bound(design, fmt, seen, tr))

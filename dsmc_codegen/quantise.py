@@ -154,29 +154,32 @@ class FixedPlan:
         return self.x_lsb * (1 << (self.fmt.word - 1))
 
 
-def _quantise_coef(name: str, doc: str, K: float, input_bound: int, mant_bits: int, acc_bits: int,
-                   rounding: str, unit_real: float, unit: str, where: str,
-                   hint: str = "use a wider word (--fixed q31), --acc 64, or a smaller --u-fullscale") -> QCoef:
+def quantise_coef(name: str, doc: str, K: float | Fraction, input_bound: int, mant_bits: int, acc_bits: int,
+                  rounding: str, unit_real: float, unit: str, where: str,
+                  hint: str = "use a wider word (--fixed q31), --acc 64, or a smaller --u-fullscale",
+                  what: str = "coefficient") -> QCoef:
     """Largest shift such that |M| fits the mantissa type and |M| * input_bound fits the
-    accumulator: the most significant bits within the accumulator's headroom."""
+    accumulator: the most significant bits within the accumulator's headroom. ``K`` is
+    taken exactly (a float is its exact binary value; a Fraction stays exact); the DSMC
+    and the PID (``what="PID coefficient"``) share this one rule."""
     m_max = (1 << (mant_bits - 1)) - 1
     m_lim = min(m_max, ((1 << (acc_bits - 1)) - 1) // max(input_bound, 1))
     exact = Fraction(K)
-    if K == 0.0:
-        return QCoef(name, doc, K, 0, 0, c_int_type(mant_bits), input_bound, unit_real, unit)
+    if exact == 0:
+        return QCoef(name, doc, 0.0, 0, 0, c_int_type(mant_bits), input_bound, unit_real, unit)
     if m_lim < 1 or abs(exact) > m_lim:
         raise RepresentationError(
-            f"{where}: coefficient {name} = {unit_real:.6g} {unit} is too large for this format; got "
-            f"{abs(K):.6g} output units per input unit, expected at most {m_lim}. hint: raise "
+            f"{where}: {what} {name} = {unit_real:.6g} {unit} is too large for this format; got "
+            f"{float(abs(exact)):.6g} output units per input unit, expected at most {m_lim}. hint: raise "
             "--u-fullscale, lower --x-fullscale, or use --acc 64")
     shift = 0
     while shift < acc_bits - 2 and abs(round_rule(exact * 2 ** (shift + 1), rounding)) <= m_lim:
         shift += 1
     mantissa = round_rule(exact * 2**shift, rounding)
-    q = QCoef(name, doc, K, mantissa, shift, c_int_type(mant_bits), input_bound, unit_real, unit)
+    q = QCoef(name, doc, float(exact), mantissa, shift, c_int_type(mant_bits), input_bound, unit_real, unit)
     if q.significant_bits < MIN_SIGNIFICANT_BITS:
         raise RepresentationError(
-            f"{where}: coefficient {name} = {unit_real:.6g} {unit} keeps {q.significant_bits} significant "
+            f"{where}: {what} {name} = {unit_real:.6g} {unit} keeps {q.significant_bits} significant "
             f"bits; got mantissa {mantissa} >> {shift} (its input needs {input_bound.bit_length()} bits); expected at "
             f"least {MIN_SIGNIFICANT_BITS}. hint: {hint}")
     return q
@@ -239,10 +242,10 @@ def plan_fixed(design: Design, fmt: FixedFormat, *, acc_bits: int | None = None,
     if grouping == "sig":
         return _plan_signals(design, fmt, acc_bits, rounding, eps_bound, dbound, mant_bits, diff_bits, where)
     k_sw = x_lsb / g.phi * 2**swf
-    sw_terms = [(_quantise_coef("K_P", "lambda_p x_lsb 2^swf / phi: e to sw", g.lambda_p * k_sw, dbound, mant_bits,
+    sw_terms = [(quantise_coef("K_P", "lambda_p x_lsb 2^swf / phi: e to sw", g.lambda_p * k_sw, dbound, mant_bits,
                                 acc_bits, rounding, g.lambda_p, "", where), "e")]
     if eps_bound:
-        sw_terms.append((_quantise_coef("K_I", "lambda_i x_lsb 2^swf / phi: eps to sw", g.lambda_i * k_sw,
+        sw_terms.append((quantise_coef("K_I", "lambda_i x_lsb 2^swf / phi: eps to sw", g.lambda_i * k_sw,
                                         eps_bound, mant_bits, acc_bits, rounding, g.lambda_i, "", where,
                                         hint="use --acc 64; eps must reach (phi + lambda_p |e|max) / lambda_i "
                                              "before sat() saturates, so a small lambda_i needs a wide eps"), "eps"))
@@ -286,7 +289,7 @@ def plan_fixed(design: Design, fmt: FixedFormat, *, acc_bits: int | None = None,
     u_terms = []
     for name, doc, k, sig, bound, unit in u_specs:
         K = k * per_unit[unit] / acc_lsb
-        u_terms.append((_quantise_coef(name, doc, K, bound, mant_bits, acc_bits, rounding, k, unit, where), sig))
+        u_terms.append((quantise_coef(name, doc, K, bound, mant_bits, acc_bits, rounding, k, unit, where), sig))
     u_min_acc = math.ceil(Fraction(lim.u_min) / Fraction(sc.u_fullscale) * 2**f_u)
     u_max_acc = math.floor(Fraction(lim.u_max) / Fraction(sc.u_fullscale) * 2**f_u)
     acc_bound = max(abs(u_min_acc), abs(u_max_acc)) + sum(q.term_bound() for q, _ in u_terms)

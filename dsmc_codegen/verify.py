@@ -146,16 +146,33 @@ def verify(c_dir: str | Path, prefix: str | None = None, *, design: Design | Non
     seen = VectorSet(xm.astype(float), xr.astype(float), float(x0), float(u0))
     trace = run_traced(design, seen.x_meas, seen.x_ref, seen.x0, seen.u0)
     want = np.asarray(trace.u)
-    bound = float_error_bound(design, fmt, seen, trace)
-    err = np.abs(got - want)
+    return check_within_bound(f"{prefix}.c ({fmt.name})", fmt.name, seen, got, want,
+                              float_error_bound(design, fmt, seen, trace))
+
+
+def check_within_bound(what: str, fmt_name: str, seen: VectorSet, got, want, bound) -> VerifyResult:
+    """Float C against a reference: every step within its derived bound (DSMC and PID)."""
+    err = np.abs(np.asarray(got, float) - np.asarray(want, float))
     bad = np.flatnonzero(~(err <= bound))
     if bad.size:
         k = int(bad[0])
         raise VerificationError(
-            f"{prefix}.c ({fmt.name}) disagrees with the reference at step {k}: x_meas={seen.x_meas[k]!r} um, "
+            f"{what} disagrees with the reference at step {k}: x_meas={seen.x_meas[k]!r} um, "
             f"x_ref={seen.x_ref[k]!r} um; C gave {got[k]!r} V, reference {want[k]!r} V; |error| {err[k]:.3g} V "
             f"exceeds the derived bound {bound[k]:.3g} V")
     ratio = np.divide(err, bound, out=np.zeros_like(err), where=bound > 0)
     k = int(np.argmax(ratio)) if len(ratio) else 0
-    return VerifyResult(fmt.name, len(xm), False, float(err.max(initial=0.0)), k,
+    return VerifyResult(fmt_name, len(err), False, float(err.max(initial=0.0)), k,
                         float(ratio[k]) if len(ratio) else 0.0, float(bound[k]) if len(bound) else 0.0)
+
+
+def check_bit_exact(what: str, fmt_name: str, xm, xr, got, want) -> VerifyResult:
+    """Fixed-point C against an integer reference: every output of every step equal."""
+    got, want = np.asarray(got, np.int64), np.asarray(want, np.int64)
+    bad = np.flatnonzero(got != want)
+    if bad.size:
+        k = int(bad[0])
+        raise VerificationError(
+            f"{what} differs from the integer reference at step {k}: x_meas={int(xm[k])}, x_ref={int(xr[k])}; "
+            f"C gave {int(got[k])}, reference {int(want[k])} ({bad.size} of {len(got)} steps differ)")
+    return VerifyResult(fmt_name, len(got), True, 0.0, 0, 0.0, 0.0)
