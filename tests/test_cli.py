@@ -147,3 +147,16 @@ def test_target_shapes_the_files(tmp_path):
     r = run("--float", "f32", "--target", "cortex-m4f", "--out", str(tmp_path / "m4f"), "--vectors", "2000")
     assert r.returncode == 0 and "f32 is the fastest measured" in r.stderr, r.stderr
     assert '"target":"cortex-m4f"' in (tmp_path / "m4f" / "dsmc.h").read_text()
+
+
+def test_generate_ignores_the_simulator_sections(tmp_path):
+    cfg = tmp_path / "p.toml"
+    cfg.write_text("[hysteresis]\nalpha = 0.3\n[creep]\nfraction = 0.05\ntau = 2.0\n")
+    a, b = tmp_path / "a", tmp_path / "b"
+    r = run("--config", str(cfg), "--out", str(a), "--no-verify")
+    assert r.returncode == 0, r.stderr
+    assert run("--out", str(b), "--no-verify").returncode == 0
+    assert (a / "dsmc.c").read_text() == (b / "dsmc.c").read_text()
+    cfg.write_text("[hysteresis]\nalfa = 0.3\n")
+    r = run("--config", str(cfg), "--out", str(tmp_path / "c"))
+    assert r.returncode == 2 and "did you mean 'alpha'" in r.stderr
