@@ -398,6 +398,17 @@ def _plan_signals(design: Design, fmt: FixedFormat, acc_bits: int, rounding: str
     n_s = 0
     while n_s < acc_bits - 2 and sw_at(n_s + 1)[2]:
         n_s += 1
+    # A byte-aligned shift costs nothing on 8-bit cores (bytes move, no bit passes): with a
+    # 32-bit accumulator (the small-core path) take the multiple of 8 below n_s where the
+    # sliding mantissas still hold their gains to 2^-9 relative (what 9 significant bits
+    # guarantee at worst); barrel shifters do not care.
+    n8 = n_s - n_s % 8
+    if acc_bits == 32 and n8 >= 8 and n8 != n_s:
+        mp8, mi8, ok8 = sw_at(n8)
+        close = all(abs(Fraction(m, 1 << n8) - k) <= abs(k) / 512 for m, k in ((mp8, kp_real), (mi8, ki_real))
+                    if k != 0)
+        if ok8 and close:
+            n_s = n8
     mp, mi, ok = sw_at(n_s)
     hint = "use --acc 64 (or --grouping di)"
     if not ok:
@@ -409,8 +420,8 @@ def _plan_signals(design: Design, fmt: FixedFormat, acc_bits: int, rounding: str
     if E:
         sw_terms.append((QCoef("K_SI", "-c_s lambda_i / phi: eps to the switching term", float(ki_real), mi, n_s,
                                mant_ct, E, -float(c_s) * g.lambda_i / g.phi, "V/um"), "eps_i"))
-    for q, _ in sw_terms:
-        if q.real and q.significant_bits < MIN_SIGNIFICANT_BITS:
+    for q, _ in sw_terms:  # few bits are refused unless the gain is still held to 2^-9 (byte shift above)
+        if q.real and q.significant_bits < MIN_SIGNIFICANT_BITS and q.rel_error > 2.0**-9:
             raise RepresentationError(
                 f"{where}: coefficient {q.name} = {q.unit_real:.6g} {q.unit} keeps {q.significant_bits} significant "
                 f"bits; got mantissa {q.mantissa} >> {q.shift}; expected at least {MIN_SIGNIFICANT_BITS}. hint: "

@@ -23,8 +23,9 @@ def test_example_passes_then_catches_a_change(tmp_path):
     r = _run(gen)
     assert r.returncode == 0 and "1 passed" in r.stdout, r.stdout + r.stderr
     c = gen / "dsmc.c"
-    old = "#define DSMC_K_SP ((int16_t)(-11293))"
-    assert old in c.read_text()
-    c.write_text(c.read_text().replace(old, "#define DSMC_K_SP ((int16_t)(-11294))"))
+    text = c.read_text()
+    old = next(ln for ln in text.splitlines() if ln.startswith("#define DSMC_K_SP "))
+    mantissa = int(old.split("(int16_t)")[1].strip("() ").split(")")[0])
+    c.write_text(text.replace(old, old.replace(f"{mantissa}", f"{mantissa - 1}", 1)))
     r = _run(gen)
     assert r.returncode == 1 and "differs from the integer reference" in r.stdout

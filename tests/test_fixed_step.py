@@ -146,7 +146,8 @@ def test_default_q15_numbers():
     assert plan.acc_bits == 32 and plan.out_shift >= 14 and plan.grouping == "sig"
     # the switching term survives: well below one output LSB, yet represented to 13+ bits
     assert plan.sw_clamp * plan.acc_lsb < plan.u_lsb and plan.sw_clamp >= 1 << 13
-    assert all(q.significant_bits >= 9 for q, _ in plan.sw_terms)
+    # the sliding path's shift is byte-aligned (free on 8-bit cores) and its gains held to 2^-9
+    assert plan.sw_shift % 8 == 0 and all(q.rel_error <= 2**-9 for q, _ in plan.sw_terms)
     assert sum(q.mantissa for q, _ in plan.u_terms) == 0  # exact zero at rest, by construction
     assert predicted_step_error(plan, include_output=False) < 0.6 * plan.u_lsb
     # the per-coefficient-shift grouping keeps more bits, for 2-3x the cycles on 8-bit cores

@@ -14,8 +14,8 @@
  *        c_b = bbar/dbar = -0.00137336 V/um, c_m = mbar/dbar = 0.000547765 V/um, c_s = lambda_s/dbar = 8.76424e-05 V
  *   QSD width (eq. 26, perturbation-free part): 0.0513483 um
  *   fixed point: q15 I/O, 32-bit accumulator, u_prev in Q.30 (15 guard bits), rounding nearest, grouping sig
- *   per-step |u_fixed - u_float| <= 0.000321 V (1.05 output LSB; 0.000169 V before output rounding)
- *   QSD: 0.05135 um (eq. 26) + 0.2196 um from quantisation = 0.2709 um
+ *   per-step |u_fixed - u_float| <= 0.000322 V (1.06 output LSB; 0.000169 V before output rounding)
+ *   QSD: 0.05135 um (eq. 26) + 0.2201 um from quantisation = 0.2714 um
  * config: {"gains":{"lambda_i":1.0,"lambda_p":30.0,"lambda_s":10000.0,"phi":100.0},"limits":{"u_max":10.0,"u_min":-10.0},"output":{"acc":32,"format":"q15","grouping":"sig","prefix":"dsmc","rounding":"nearest"},"pid":{"kd":0.0002,"ki":0.534,"kp":0.017},"plant":{"b":126.8,"d":114100000.0,"k":5943000.0},"sampling":{"T":0.004},"scaling":{"u_fullscale":10.0,"x_fullscale":64.0}}
  */
 #include "dsmc.h"
@@ -27,26 +27,26 @@
 /* Coefficients: mantissas M in accumulator LSB per input LSB, times 2^DSMC_SW_SHIFT
  * (the switching path) or 2^DSMC_LIN_SHIFT (the per-signal sum); see dsmc_report.md
  * for real value, error and bits. */
-#define DSMC_K_SP ((int16_t)(-11293))  /* -c_s lambda_p / phi: e to the switching term = -2.62927e-05 V/um; K = -5.5141602, rel err 3.2e-05, 14 bits */
-#define DSMC_K_SI ((int16_t)(-376))  /* -c_s lambda_i / phi: eps to the switching term = -8.76424e-07 V/um; K = -0.18359375, rel err 1.1e-03, 9 bits */
+#define DSMC_K_SP ((int16_t)(-1412))  /* -c_s lambda_p / phi: e to the switching term = -2.62927e-05 V/um; K = -5.515625, rel err 3.0e-04, 11 bits */
+#define DSMC_K_SI ((int16_t)(-47))  /* -c_s lambda_i / phi: eps to the switching term = -8.76424e-07 V/um; K = -0.18359375, rel err 1.1e-03, 6 bits */
 #define DSMC_K_XR ((int16_t)22193)  /* c_d: x_ref (xd_k) = 0.0529115 V/um; K = 11096.5, rel err 1.4e-05, 15 bits */
 #define DSMC_K_XP ((int16_t)(-21477))  /* c_i - c_d: xd_prev (xd_k-1) = -0.0512047 V/um; K = -10738.5, rel err 9.7e-06, 15 bits */
 #define DSMC_K_X1 ((int16_t)(-1292))  /* c_b - c_i: x_meas (x_k-1) = -0.00308018 V/um; K = -646, rel err 6.1e-05, 11 bits */
 #define DSMC_K_X2 ((int16_t)806)  /* c_m - c_b: x2 (x_k-2) = 0.00192112 V/um; K = 403, rel err 2.8e-04, 10 bits */
 #define DSMC_K_X3 ((int16_t)(-230))  /* -c_m: x3 (x_k-3) = -0.000547765 V/um; K = -115, rel err 1.1e-03, 8 bits */
-#define DSMC_SW_SHIFT 11u  /* scale of K_SP, K_SI and eps_i */
+#define DSMC_SW_SHIFT 8u  /* scale of K_SP, K_SI and eps_i */
 #define DSMC_LIN_SHIFT 1u  /* scale of K_XR .. K_X3 */
 
-#define DSMC_EPS_I_MAX ((int32_t)INT32_C(758497280))  /* anti-windup bound of eps_i = K_SI eps: eps at 3940 um */
+#define DSMC_EPS_I_MAX ((int32_t)INT32_C(94812160))  /* anti-windup bound of eps_i = K_SI eps: eps at 3940 um */
 #define DSMC_SW_CLAMP ((int32_t)INT32_C(9411))  /* c_s in u_prev's Q.30: the switching term's bound */
 #define DSMC_U_MIN_ACC ((int32_t)INT32_C(-1073741824))  /* u_min in u_prev's Q.30 of u_fullscale */
 #define DSMC_U_MAX_ACC ((int32_t)INT32_C(1073741824))  /* u_max in u_prev's Q.30 of u_fullscale */
 #define DSMC_OUT_SHIFT 15u  /* u_prev to the q15 output */
 
 /* What the generator proved (range analysis), checked again by the compiler. */
-DSMC_STATIC_ASSERT(11293L * 65535L <= INT32_MAX, dsmc_k_sp_fits);
-DSMC_STATIC_ASSERT(376L * (2017280L + 65535L) <= INT32_MAX, dsmc_eps_i_fits);
-DSMC_STATIC_ASSERT(11293L * 65535L + 758497280L <= INT32_MAX, dsmc_s_fits);
+DSMC_STATIC_ASSERT(1412L * 65535L <= INT32_MAX, dsmc_k_sp_fits);
+DSMC_STATIC_ASSERT(47L * (2017280L + 65535L) <= INT32_MAX, dsmc_eps_i_fits);
+DSMC_STATIC_ASSERT(1412L * 65535L + 94812160L <= INT32_MAX, dsmc_s_fits);
 DSMC_STATIC_ASSERT((22193L + 21477L + 1292L + 806L + 230L) * 32768L <= INT32_MAX, dsmc_lin_fits);
 DSMC_STATIC_ASSERT(((long)DSMC_K_XR) + ((long)DSMC_K_XP) + ((long)DSMC_K_X1) + ((long)DSMC_K_X2) + ((long)DSMC_K_X3) == 0, dsmc_lin_sums_to_zero);
 DSMC_STATIC_ASSERT(1073741824L + ((22193L + 21477L + 1292L + 806L + 230L) * 32768L >> 1) + 1 + 9411L <= INT32_MAX, dsmc_sum_fits);

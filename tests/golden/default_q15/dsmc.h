@@ -14,8 +14,8 @@
  *        c_b = bbar/dbar = -0.00137336 V/um, c_m = mbar/dbar = 0.000547765 V/um, c_s = lambda_s/dbar = 8.76424e-05 V
  *   QSD width (eq. 26, perturbation-free part): 0.0513483 um
  *   fixed point: q15 I/O, 32-bit accumulator, u_prev in Q.30 (15 guard bits), rounding nearest, grouping sig
- *   per-step |u_fixed - u_float| <= 0.000321 V (1.05 output LSB; 0.000169 V before output rounding)
- *   QSD: 0.05135 um (eq. 26) + 0.2196 um from quantisation = 0.2709 um
+ *   per-step |u_fixed - u_float| <= 0.000322 V (1.06 output LSB; 0.000169 V before output rounding)
+ *   QSD: 0.05135 um (eq. 26) + 0.2201 um from quantisation = 0.2714 um
  * config: {"gains":{"lambda_i":1.0,"lambda_p":30.0,"lambda_s":10000.0,"phi":100.0},"limits":{"u_max":10.0,"u_min":-10.0},"output":{"acc":32,"format":"q15","grouping":"sig","prefix":"dsmc","rounding":"nearest"},"pid":{"kd":0.0002,"ki":0.534,"kp":0.017},"plant":{"b":126.8,"d":114100000.0,"k":5943000.0},"sampling":{"T":0.004},"scaling":{"u_fullscale":10.0,"x_fullscale":64.0}}
  */
 #ifndef DSMC_H
@@ -40,7 +40,7 @@ typedef struct {
     dsmc_x_t x3;      /* x_k-3, input LSB */
     dsmc_x_t xd_prev; /* xd_k-1, input LSB */
     int32_t u_prev;   /* u_k-1 as clamped, Q.30 of u_fullscale */
-    int32_t eps_i;    /* M_SI eps (the integral part of the switching term), |eps_i| <= 758497280 */
+    int32_t eps_i;    /* M_SI eps (the integral part of the switching term), |eps_i| <= 94812160 */
 } dsmc_state_t;
 
 #define DSMC_T_S          0.004  /* sampling time, s */
