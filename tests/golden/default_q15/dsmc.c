@@ -81,6 +81,7 @@ dsmc_u_t dsmc_step(dsmc_state_t *st, dsmc_x_t x_meas, dsmc_x_t x_ref)
     const int32_t e = dsmc_wsub_i16(x_meas, st->xd_prev);  /* e_k-1 = x_k-1 - xd_k-1 */
     int32_t sws;
     int32_t lin;
+    int32_t u;
 
     st->eps_i = dsmc_clamp_i32(dsmc_add_i32(st->eps_i, dsmc_mul_fit_i32_i16(e, DSMC_K_SI)), -DSMC_EPS_I_MAX, DSMC_EPS_I_MAX);
     sws = dsmc_add_i32(dsmc_mul_fit_i32_i16(e, DSMC_K_SP), st->eps_i);  /* -(c_s / phi) s_k-1, scaled */
@@ -90,8 +91,8 @@ dsmc_u_t dsmc_step(dsmc_state_t *st, dsmc_x_t x_meas, dsmc_x_t x_ref)
     lin = dsmc_add_i32(lin, dsmc_mul_i16_i16(x_meas, DSMC_K_X1));      /* c_b - c_i: x_meas (x_k-1) */
     lin = dsmc_add_i32(lin, dsmc_mul_i16_i16(st->x2, DSMC_K_X2));      /* c_m - c_b: x2 (x_k-2) */
     lin = dsmc_add_i32(lin, dsmc_mul_i16_i16(st->x3, DSMC_K_X3));      /* -c_m: x3 (x_k-3) */
-    lin = dsmc_add_i32(dsmc_add_i32(st->u_prev, dsmc_shr_nearest_i32(lin, DSMC_LIN_SHIFT)), sws);
-    st->u_prev = dsmc_clamp_i32(lin, DSMC_U_MIN_ACC, DSMC_U_MAX_ACC);
+    u = dsmc_add_i32(dsmc_add_i32(st->u_prev, dsmc_shr_nearest_i32(lin, DSMC_LIN_SHIFT)), sws);  /* u_k, eq. (20) */
+    st->u_prev = dsmc_clamp_i32(u, DSMC_U_MIN_ACC, DSMC_U_MAX_ACC);
     st->x3 = st->x2;
     st->x2 = x_meas;
     st->xd_prev = x_ref;
