@@ -162,14 +162,3 @@ def plan_from_output(design, fmt, output: dict) -> FixedPlan:
 
     return plan_fixed(design, fmt, acc_bits=output.get("acc"), rounding=output.get("rounding", "nearest"),
                       grouping=output.get("grouping"))
-
-
-def verify_fixed(design, fmt, output: dict, vs, ctrl):
-    """Every output of every step of the C equals the integer reference's."""
-    from .verify import check_bit_exact
-
-    plan = plan_from_output(design, fmt, output)
-    xm, xr, x0, u0 = fixed_inputs(design, fmt, vs)
-    got = ctrl.run(xm, xr, x0, u0)
-    want = FixedReference(plan).run(xm.tolist(), xr.tolist(), x0, u0)
-    return check_bit_exact(f"{ctrl.prefix}.c ({fmt.name})", fmt.name, xm, xr, got, want)

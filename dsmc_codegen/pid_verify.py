@@ -5,8 +5,9 @@
 * float: against the float64 :class:`~dsmc_codegen.pid_reference.PidReference` (the law the
   C implements), within the bound of :func:`pid_float_error_bound`, derived per step.
 
-:func:`dsmc_codegen.verify.verify` dispatches here when the header's ``config:`` line says
-``"controller": "pid"``; the vector set is the DSMC's (``vectors.proof_vectors``).
+:func:`dsmc_codegen.verify.verify` (host) and :func:`dsmc_codegen.pil_verify.verify_on_target`
+use these through ``verify.float_reference`` / ``verify.integer_reference`` when the header's
+``config:`` line says ``"controller": "pid"``; the vector set is the DSMC's.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .formats import FixedFormat, FloatFormat
+from .formats import FloatFormat
 from .model import Design
 from .pid_reference import PidReference
 from .vectors import VectorSet
@@ -102,27 +103,3 @@ def pid_float_error_bound(design: Design, fmt: FloatFormat, vs: VectorSet, tr: P
         near = ur[j] >= lim.u_max - d_u or ur[j] <= lim.u_min + d_u
         out[j] = d_u + (uf * max(abs(lim.u_max), abs(lim.u_min)) if near else 0.0)
     return 2.0 * out
-
-
-def verify_pid(design: Design, fmt: FloatFormat | FixedFormat, output: dict, vs: VectorSet, ctrl):
-    """Every output of every step of the compiled PID against its reference."""
-    from .verify import check_bit_exact, check_within_bound
-
-    prefix = ctrl.prefix
-    if fmt.is_fixed:
-        from .fixed_reference import fixed_inputs
-        from .pid_fixed import PidFixedReference, plan_pid_fixed
-
-        plan = plan_pid_fixed(design, fmt, acc_bits=output.get("acc"), rounding=output.get("rounding", "nearest"))
-        xm, xr, x0, u0 = fixed_inputs(design, fmt, vs)
-        got = ctrl.run(xm, xr, x0, u0)
-        want = PidFixedReference(plan).run(xm.tolist(), xr.tolist(), x0, u0)
-        return check_bit_exact(f"{prefix}.c (PID, {fmt.name})", fmt.name, xm, xr, got, want)
-    dt = ctrl.x_dtype
-    xm, xr = np.asarray(vs.x_meas, dt), np.asarray(vs.x_ref, dt)  # the inputs as the C sees them
-    x0, u0 = dt(vs.x0), ctrl.u_dtype(vs.u0)
-    got = ctrl.run(xm, xr, x0, u0).astype(float)
-    seen = VectorSet(xm.astype(float), xr.astype(float), float(x0), float(u0))
-    tr = run_pid_traced(design, seen.x_meas, seen.x_ref, seen.x0, seen.u0)
-    return check_within_bound(f"{prefix}.c (PID, {fmt.name})", fmt.name, seen, got, tr.u,
-                              pid_float_error_bound(design, fmt, seen, tr))

@@ -13,9 +13,8 @@ from types import SimpleNamespace
 import numpy as np
 
 from .build import read_io_types
-from .errors import VerificationError
 from .formats import parse_format
-from .verify import find_prefix, float_error_bound, read_config
+from .verify import check_bit_exact, check_within_bound, find_prefix, float_reference, integer_reference, read_config
 from .vectors import VectorSet, proof_vectors
 
 
@@ -50,9 +49,8 @@ class TargetResult:
 
 def verify_on_target(c_dir, target: str, prefix: str | None = None, *, n: int = 2000, seed: int = 0,
                      timeout: float = 120.0, fpu: bool = False) -> TargetResult:
-    from .fixed_reference import FixedReference, fixed_inputs, plan_from_output
+    from .fixed_reference import fixed_inputs
     from .pil import run_on_target
-    from .reference import run_traced
 
     c_dir = Path(c_dir)
     prefix = prefix or find_prefix(c_dir)
@@ -67,21 +65,10 @@ def verify_on_target(c_dir, target: str, prefix: str | None = None, *, n: int = 
     res = run_on_target(target, c_dir, prefix=prefix, x_type=x_type, u_type=u_type, x0=0, u0=0,
                         vectors=list(zip(xm, xr)), timeout=timeout, fpu=fpu)
     got = np.asarray(res.outputs)
-    is_pid = output.get("controller", "dsmc") == "pid"
+    kind = output.get("controller", "dsmc")
+    what = f"{target}: {prefix}_step ({fmt.name})"
     if fmt.is_fixed:
-        if is_pid:
-            from .pid_fixed import PidFixedReference, plan_pid_fixed
-
-            want = PidFixedReference(plan_pid_fixed(design, fmt, acc_bits=output.get("acc"),
-                                                    rounding=output.get("rounding", "nearest"))).run(xm, xr)
-        else:
-            want = FixedReference(plan_from_output(design, fmt, output)).run(xm, xr)
-        bad = np.flatnonzero(got != want)
-        if bad.size:
-            k = int(bad[0])
-            raise VerificationError(f"{target}: {prefix}_step differs from the integer reference at step {k}: "
-                                    f"x_meas={xm[k]}, x_ref={xr[k]}; target gave {int(got[k])}, reference "
-                                    f"{int(want[k])} ({bad.size} of {len(got)} steps differ)")
+        check_bit_exact(what, fmt.name, xm, xr, got, integer_reference(design, fmt, output).run(xm, xr))
         worst = 0.0
     else:
         # Float on targets: the same derived per-step bound as on the host, with the unit
@@ -93,23 +80,8 @@ def verify_on_target(c_dir, target: str, prefix: str | None = None, *, n: int = 
         dt = np.float32 if single else np.float64
         seen = VectorSet(np.asarray(xm, dt).astype(float), np.asarray(xr, dt).astype(float), 0.0, 0.0)
         uf = (2.0**-24 if single else 2.0**-53) * (8.0 if target == "stm8" else 1.0)
-        fmt_t = SimpleNamespace(name=fmt.name, unit_roundoff=uf)
-        if is_pid:
-            from .pid_verify import pid_float_error_bound, run_pid_traced
-
-            tr = run_pid_traced(design, seen.x_meas, seen.x_ref, 0.0, 0.0)
-            bound = pid_float_error_bound(design, fmt_t, seen, tr)
-        else:
-            tr = run_traced(design, seen.x_meas, seen.x_ref, 0.0, 0.0)
-            bound = float_error_bound(design, fmt_t, seen, tr)
-        err = np.abs(got - np.asarray(tr.u))
-        worst = float(err.max(initial=0.0))
-        bad = np.flatnonzero(~(err <= bound))
-        if bad.size:
-            k = int(bad[0])
-            raise VerificationError(f"{target}: {prefix}_step ({fmt.name}) is off the reference at step {k} by "
-                                    f"{err[k]:.3g} V, beyond the derived bound {bound[k]:.3g} V "
-                                    f"({bad.size} of {len(got)} steps)")
+        want, bound = float_reference(design, SimpleNamespace(name=fmt.name, unit_roundoff=uf), seen, kind)
+        worst = check_within_bound(what, fmt.name, seen, got, want, bound).worst_error
     counts = [c for c in res.cycles if c is not None]
     return TargetResult(target, fmt.name, len(got), fmt.is_fixed, worst, res.count_kind, min(counts, default=None),
                         statistics.median(counts) if counts else None, max(counts, default=None),

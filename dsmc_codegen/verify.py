@@ -8,7 +8,8 @@ them and through the reference, and compares every output of every step:
   running first-order error analysis of both computations (see :func:`float_error_bound`).
 
 A PID directory (``--controller pid``, ``"controller": "pid"`` in the config line) is
-proved the same way against the PID's references, in :mod:`dsmc_codegen.pid_verify`.
+proved the same way against the PID's references (:func:`integer_reference`,
+:func:`float_reference`; the PID's float bound is in :mod:`dsmc_codegen.pid_verify`).
 
 The design is read back from the ``config:`` line that every generated header carries,
 so the files alone are enough (or pass ``design=`` explicitly).
@@ -128,26 +129,48 @@ def verify(c_dir: str | Path, prefix: str | None = None, *, design: Design | Non
     vs = vectors or proof_vectors(design, fmt, n=n, seed=seed)
     ctrl = controller or build(c_dir, prefix, sanitize=sanitize)
     kind = output.get("controller", "dsmc")
-    if kind == "pid":
-        from .pid_verify import verify_pid
-
-        return verify_pid(design, fmt, output, vs, ctrl)
-    if kind != "dsmc":
+    if kind not in ("dsmc", "pid"):
         raise DsmcError(f"verify: {prefix}.h names an unknown controller; got {kind!r}; expected dsmc or pid. "
                         "hint: regenerate the files")
+    what = f"{prefix}.c ({'PID, ' if kind == 'pid' else ''}{fmt.name})"
     if fmt.is_fixed:
-        from .fixed_reference import verify_fixed
+        from .fixed_reference import fixed_inputs
 
-        return verify_fixed(design, fmt, output, vs, ctrl)
+        xm, xr, x0, u0 = fixed_inputs(design, fmt, vs)
+        want = integer_reference(design, fmt, output).run(xm.tolist(), xr.tolist(), x0, u0)
+        return check_bit_exact(what, fmt.name, xm, xr, ctrl.run(xm, xr, x0, u0), want)
     dt = ctrl.x_dtype
     xm, xr = np.asarray(vs.x_meas, dt), np.asarray(vs.x_ref, dt)  # the inputs as the C sees them
     x0, u0 = dt(vs.x0), ctrl.u_dtype(vs.u0)
     got = ctrl.run(xm, xr, x0, u0).astype(float)
     seen = VectorSet(xm.astype(float), xr.astype(float), float(x0), float(u0))
+    want, bound = float_reference(design, fmt, seen, kind)
+    return check_within_bound(what, fmt.name, seen, got, want, bound)
+
+
+def integer_reference(design: Design, fmt, output: dict):
+    """The integer-only reference of a fixed-point directory's controller, planned from
+    its config line (``run(x_meas, x_ref, x0, u0)`` gives every output)."""
+    if output.get("controller", "dsmc") == "pid":
+        from .pid_fixed import PidFixedReference, plan_pid_fixed
+
+        return PidFixedReference(plan_pid_fixed(design, fmt, acc_bits=output.get("acc"),
+                                                rounding=output.get("rounding", "nearest")))
+    from .fixed_reference import FixedReference, plan_from_output
+
+    return FixedReference(plan_from_output(design, fmt, output))
+
+
+def float_reference(design: Design, fmt, seen: VectorSet, controller: str = "dsmc") -> tuple[np.ndarray, np.ndarray]:
+    """(float64 reference outputs, derived per-step bound) for float C fed ``seen``.
+    ``fmt`` needs only ``unit_roundoff`` (a target's own float may pass its own)."""
+    if controller == "pid":
+        from .pid_verify import pid_float_error_bound, run_pid_traced
+
+        tr = run_pid_traced(design, seen.x_meas, seen.x_ref, seen.x0, seen.u0)
+        return np.asarray(tr.u), pid_float_error_bound(design, fmt, seen, tr)
     trace = run_traced(design, seen.x_meas, seen.x_ref, seen.x0, seen.u0)
-    want = np.asarray(trace.u)
-    return check_within_bound(f"{prefix}.c ({fmt.name})", fmt.name, seen, got, want,
-                              float_error_bound(design, fmt, seen, trace))
+    return np.asarray(trace.u), float_error_bound(design, fmt, seen, trace)
 
 
 def check_within_bound(what: str, fmt_name: str, seen: VectorSet, got, want, bound) -> VerifyResult:

@@ -68,7 +68,7 @@ def test_float_on_target_is_held_to_the_derived_bound(generate):
     line = next(ln for ln in text.splitlines() if ln.startswith("#define DSMC_C_D "))
     value = float(line.split()[2].rstrip("f"))
     c.write_text(text.replace(line, f"#define DSMC_C_D {value * (1 + 1e-4)!r}f"))
-    with pytest.raises(VerificationError, match=r"avr: dsmc_step \(f32\) is off the reference .* derived bound"):
+    with pytest.raises(VerificationError, match=r"avr: dsmc_step \(f32\) disagrees with the reference at step \d+.* exceeds the derived bound"):
         verify_on_target(d, "avr", n=300)
 
 
