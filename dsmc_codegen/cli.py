@@ -85,8 +85,10 @@ def _flags_mapping(a: argparse.Namespace) -> dict:
     return out
 
 
-def _design_and_output(a: argparse.Namespace):
-    file_data = load_toml(a.config) if a.config else {}
+def _design_and_output(a: argparse.Namespace, file_data: dict | None = None):
+    """The design and the [output] section from --config (or ``file_data``, the file
+    already read) and the flags, which override the file key by key."""
+    file_data = dict(file_data if file_data is not None else (load_toml(a.config) if a.config else {}))
     output = dict(file_data.pop("output", {}))
     flags = _flags_mapping(a)
     data = merge(file_data, flags)

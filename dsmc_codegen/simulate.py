@@ -660,8 +660,8 @@ def cmd_simulate(args) -> int:
     from .cli import _design_and_output, _flags_mapping
 
     flags = _flags_mapping(args)
-    cfg = load_toml(args.config) if args.config else {}  # which sections the user gave
-    base, output = _design_and_output(args)
+    cfg = load_toml(args.config) if args.config else {}  # read once: design, and which sections were given
+    base, output = _design_and_output(args, cfg)
     custom = bool(args.config) or any(flags[k] for k in ("plant", "sampling", "limits", "scaling"))
     own = (bool(flags["gains"] or cfg.get("gains")), bool(flags["pid"] or cfg.get("pid")))
     if not custom and not any(own):

@@ -357,28 +357,25 @@ def _sym_sizes(t: Target, elf: Path, cwd: Path) -> Dict[str, int]:
     return out
 
 
-def _flash_bytes(t: Target, elf: Path, cwd: Path) -> Optional[int]:
+def _size_row(t: Target, path: Path, cwd: Path) -> Optional[List[int]]:
+    """text, data, bss of ``path`` from the toolchain's ``size -B`` (None without it)."""
     size = t.tool_prefix + "size"
     if shutil.which(size) is None:
         return None
-    p = _run([size, "-B", str(elf)], cwd, 30, "size")
-    lines = p.stdout.strip().splitlines()
+    lines = _run([size, "-B", str(path)], cwd, 30, "size").stdout.strip().splitlines()
     if len(lines) < 2:
         return None
-    text, data = lines[1].split()[:2]
-    return int(text) + int(data)
+    return [int(v) for v in lines[1].split()[:3]]
+
+
+def _flash_bytes(t: Target, elf: Path, cwd: Path) -> Optional[int]:
+    row = _size_row(t, elf, cwd)
+    return None if row is None else row[0] + row[1]  # text + initialised data
 
 
 def _obj_ram(t: Target, obj: Path, cwd: Path) -> Optional[int]:
-    size = t.tool_prefix + "size"
-    if shutil.which(size) is None:
-        return None
-    p = _run([size, "-B", str(obj)], cwd, 30, "size")
-    lines = p.stdout.strip().splitlines()
-    if len(lines) < 2:
-        return None
-    f = lines[1].split()
-    return int(f[1]) + int(f[2])
+    row = _size_row(t, obj, cwd)
+    return None if row is None else row[1] + row[2]  # data + bss
 
 
 def _stack_usage(su: Path, func: str) -> Tuple[Optional[int], Optional[str]]:
