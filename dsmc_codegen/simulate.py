@@ -245,6 +245,7 @@ class PlantOptions:
                 if (isinstance(v, bool) != want_bool) or not isinstance(v, (int, float)):
                     raise DsmcError(f"{section}.{k}: wrong type; got {v!r}; expected "
                                     + ("true or false" if want_bool else "a number"))
+        self.bouc_wen(), self.creep_element()  # out-of-range values fail here, before any run
 
     def bouc_wen(self) -> BoucWen:
         return BoucWen(**self.hysteresis)
@@ -671,7 +672,6 @@ def cmd_simulate(args) -> int:
     if not exps and csv_ref is None:
         raise DsmcError("--experiments: empty; expected e.g. setpoint,sinusoid")
     popts = PlantOptions(dict(cfg.get("hysteresis", {})), dict(cfg.get("creep", {})))
-    popts.bouc_wen(), popts.creep_element()  # bad parameters fail here, before any run
     st = run_study(exps, args.plant, formats, io=io, csv_ref=csv_ref, base=base, own=own, plant_options=popts)
     out = Path(args.out)
     try:

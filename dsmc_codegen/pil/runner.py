@@ -106,6 +106,9 @@ class Target:
     max_table_bytes: Optional[int] = None   # flash budget of the vectors
     kind: str = "gcc"                 # "gcc" | "sdcc"
     sim_output: Optional[str] = None  # harness output file (else stdout/err)
+    # (the define that divides the step timer, the divisor): a run whose every step
+    # overflows the 16-bit timer is timed again with it instead of reported as overflow
+    slow_timer: Optional[Tuple[str, int]] = None
 
     def missing(self) -> List[str]:
         return [n for n in self.needs if shutil.which(n) is None]
@@ -196,6 +199,7 @@ TARGETS: Dict[str, Target] = {
                    "-I", "if=rom[0x7fff],out={out}", "{elf}"],
         needs=["sdcc", "sstm8"], apt=["sdcc", "sdcc-ucsim"],
         link_libgcc=lambda t: [], max_table_bytes=24000, kind="sdcc",
+        slow_timer=("PIL_TIM1_PSC=255u", 256),
         sim_output="sif.out", harness_std="--std-c99",
     ),
     "cortex-m0": _arm("cortex-m0", "Cortex-M0 (nRF51, QEMU microbit)",
@@ -661,24 +665,23 @@ def run_on_target(target: str, c_dir, *, prefix: str = "dsmc",
     Artifacts (ELF, .su, sim.log, map) stay in ``build_dir`` when given;
     otherwise a temporary directory is used and removed unless ``keep``."""
     name = _ALIASES.get(target, target)
-    if name == "stm8" and not any("PIL_TIM1_PSC" in f for f in extra_cflags):
-        # TIM1 is 16 bits at one tick per cycle; a step beyond 65535 cycles (64-bit
-        # arithmetic under sdcc) is timed again with the timer divided by 256.
-        res = run_on_target(target, c_dir, prefix=prefix, x_type=x_type, u_type=u_type, x0=x0, u0=u0,
-                            vectors=vectors, timeout=timeout, build_dir=build_dir, sources=sources,
-                            extra_cflags=(*extra_cflags, "-DPIL_TIM1_PSC=0u"), fpu=fpu, keep=keep,
-                            cycle_model=cycle_model)
+    slow = TARGETS[name].slow_timer if name in TARGETS else None
+    if slow and not any(f.startswith("-D" + slow[0].split("=")[0] + "=") for f in extra_cflags):
+        # The step timer is 16 bits at one tick per cycle; a step beyond 65535 cycles (64-bit
+        # arithmetic under sdcc) is timed again with the timer divided.
+        define, div = slow
+        zero = "-D" + define.split("=")[0] + "=0u"
+        again = dict(prefix=prefix, x_type=x_type, u_type=u_type, x0=x0, u0=u0, vectors=vectors, timeout=timeout,
+                     build_dir=build_dir, sources=sources, fpu=fpu, keep=keep, cycle_model=cycle_model)
+        res = run_on_target(target, c_dir, extra_cflags=(*extra_cflags, zero), **again)
         if res.cycles and all(c is None for c in res.cycles):
-            slow = run_on_target(target, c_dir, prefix=prefix, x_type=x_type, u_type=u_type, x0=x0, u0=u0,
-                                 vectors=vectors, timeout=timeout, build_dir=build_dir, sources=sources,
-                                 extra_cflags=(*extra_cflags, "-DPIL_TIM1_PSC=255u"), fpu=fpu, keep=keep,
-                                 cycle_model=cycle_model)
-            if slow.raw_outputs != res.raw_outputs:
-                raise PilError("stm8: outputs changed with the timer prescaler")
-            res.cycles = [None if c is None else c * 256 for c in slow.cycles]
-            res.call_overhead = None if slow.call_overhead is None else slow.call_overhead * 256
-            res.count_note = (f"{res.count_note}; this step exceeds 65535 cycles, so TIM1 ran divided by "
-                              "256: counts are multiples of 256 cycles (+-256)")
+            res2 = run_on_target(target, c_dir, extra_cflags=(*extra_cflags, "-D" + define), **again)
+            if res2.raw_outputs != res.raw_outputs:
+                raise PilError(f"{name}: outputs changed with the timer prescaler")
+            res.cycles = [None if c is None else c * div for c in res2.cycles]
+            res.call_overhead = None if res2.call_overhead is None else res2.call_overhead * div
+            res.count_note = (f"{res.count_note}; this step exceeds 65535 cycles, so the timer ran divided by "
+                              f"{div}: counts are multiples of {div} cycles (+-{div})")
         return res
     if fpu:
         if name != "cortex-m4":
