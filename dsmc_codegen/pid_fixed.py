@@ -43,14 +43,14 @@ from . import fixed_primitives as fp
 from .errors import DsmcError, RepresentationError
 from .formats import FixedFormat, c_int_type
 from .model import Design
-from .quantise import ROUNDINGS, QCoef, quantise_coef  # one constant rule for both controllers
+from .quantise import ROUNDINGS, AccumulatorScale, QCoef, quantise_coef  # one constant rule for both controllers
 
 PID_CONVENTION = "ki_T"  # the only convention generated as C (PidReference's default)
 _PID = {"what": "PID coefficient", "hint": "--acc 64 or a wider word (--fixed q31)"}
 
 
 @dataclass(frozen=True)
-class PidFixedPlan:
+class PidFixedPlan(AccumulatorScale):
     design: Design
     fmt: FixedFormat
     acc_bits: int
@@ -74,14 +74,6 @@ class PidFixedPlan:
     pd_bound: int  # |pd| <= this
     acc_bound: int  # |pd + I(S)| <= this
     notes: tuple[str, ...] = field(default=())
-
-    @property
-    def out_shift(self) -> int:
-        return self.f_u - self.fmt.frac_bits
-
-    @property
-    def acc_lsb(self) -> float:
-        return self.design.scaling.u_fullscale * 2.0**-self.f_u
 
     def coefficients(self) -> list[QCoef]:
         return [q for q in (self.kp, self.kd, self.ki, self.kinv) if q is not None]

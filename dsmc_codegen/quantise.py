@@ -102,8 +102,21 @@ class QCoef:
         return (self.product_bound >> self.shift) + 1
 
 
+class AccumulatorScale:
+    """What a plan with ``design``, ``fmt`` and ``f_u`` (u's fraction bits of u_fullscale)
+    implies for the output shift and the accumulator LSB (the DSMC's and the PID's plans)."""
+
+    @property
+    def out_shift(self) -> int:
+        return self.f_u - self.fmt.frac_bits
+
+    @property
+    def acc_lsb(self) -> float:
+        return self.design.scaling.u_fullscale * 2.0**-self.f_u
+
+
 @dataclass(frozen=True)
-class FixedPlan:
+class FixedPlan(AccumulatorScale):
     design: Design
     fmt: FixedFormat
     acc_bits: int  # 32 or 64
@@ -139,14 +152,6 @@ class FixedPlan:
     def eps_state_bound(self) -> int:
         """The anti-windup bound of the eps state as stored (eps_i = M_SI eps for sig)."""
         return self.eps_i_bound if self.layout == "signals" else self.eps_bound
-
-    @property
-    def out_shift(self) -> int:
-        return self.f_u - self.fmt.frac_bits
-
-    @property
-    def acc_lsb(self) -> float:
-        return self.design.scaling.u_fullscale * 2.0**-self.f_u
 
     @property
     def x_range(self) -> float:
