@@ -40,10 +40,10 @@ from fractions import Fraction
 import numpy as np
 
 from . import fixed_primitives as fp
-from .errors import DsmcError, RepresentationError
+from .errors import RepresentationError
 from .formats import FixedFormat, c_int_type
 from .model import Design
-from .quantise import ROUNDINGS, AccumulatorScale, QCoef, quantise_coef  # one constant rule for both controllers
+from .quantise import AccumulatorScale, QCoef, fixed_options, quantise_coef  # one constant rule for both controllers
 
 PID_CONVENTION = "ki_T"  # the only convention generated as C (PidReference's default)
 _PID = {"what": "PID coefficient", "hint": "--acc 64 or a wider word (--fixed q31)"}
@@ -88,16 +88,8 @@ def per_sample_gains(design: Design) -> tuple[float, float, float]:
 def plan_pid_fixed(design: Design, fmt: FixedFormat, *, acc_bits: int | None = None,
                    rounding: str = "nearest") -> PidFixedPlan:
     """Scale, quantise and prove the fixed-point PID step for ``design`` in ``fmt``."""
-    if rounding not in ROUNDINGS:
-        raise DsmcError(f"--rounding: unknown mode; got {rounding!r}; expected nearest or floor")
+    acc_bits = fixed_options(fmt, acc_bits, rounding)
     W, n = fmt.word, fmt.frac_bits
-    if acc_bits is None:
-        acc_bits = 64 if W == 32 else 32
-    if acc_bits not in (32, 64):
-        raise DsmcError(f"--acc: unsupported accumulator width; got {acc_bits}; expected 32 or 64")
-    if W == 32 and acc_bits == 32:
-        raise DsmcError(f"--acc: a 32-bit accumulator cannot hold the 33-bit differences of {fmt.name} "
-                        "inputs; got --acc 32; expected --acc 64 for 32-bit words")
     sc, lim = design.scaling, design.limits
     x_lsb = sc.x_fullscale * 2.0**-n
     u_lsb = sc.u_fullscale * 2.0**-n

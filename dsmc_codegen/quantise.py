@@ -190,19 +190,26 @@ def quantise_coef(name: str, doc: str, K: float | Fraction, input_bound: int, ma
     return q
 
 
+def fixed_options(fmt: FixedFormat, acc_bits: int | None, rounding: str) -> int:
+    """Check --acc and --rounding for a fixed-point format (DSMC and PID alike); returns
+    the accumulator width, defaulting to 32 bits for 8/16-bit words, 64 for 32-bit ones."""
+    if rounding not in ROUNDINGS:
+        raise DsmcError(f"--rounding: unknown mode; got {rounding!r}; expected nearest or floor")
+    if acc_bits is None:
+        acc_bits = 64 if fmt.word == 32 else 32
+    if acc_bits not in (32, 64):
+        raise DsmcError(f"--acc: unsupported accumulator width; got {acc_bits}; expected 32 or 64")
+    if fmt.word == 32 and acc_bits == 32:
+        raise DsmcError(f"--acc: a 32-bit accumulator cannot hold the 33-bit differences of {fmt.name} "
+                        "inputs; got --acc 32; expected --acc 64 for 32-bit words")
+    return acc_bits
+
+
 def plan_fixed(design: Design, fmt: FixedFormat, *, acc_bits: int | None = None, rounding: str = "nearest",
                grouping: str | None = None) -> FixedPlan:
     """Scale, quantise and prove the fixed-point step for ``design`` in ``fmt``."""
-    if rounding not in ROUNDINGS:
-        raise DsmcError(f"--rounding: unknown mode; got {rounding!r}; expected nearest or floor")
+    acc_bits = fixed_options(fmt, acc_bits, rounding)
     W = fmt.word
-    if acc_bits is None:
-        acc_bits = 64 if W == 32 else 32
-    if acc_bits not in (32, 64):
-        raise DsmcError(f"--acc: unsupported accumulator width; got {acc_bits}; expected 32 or 64")
-    if W == 32 and acc_bits == 32:
-        raise DsmcError(f"--acc: a 32-bit accumulator cannot hold the 33-bit differences of {fmt.name} "
-                        "inputs; got --acc 32; expected --acc 64 for 32-bit words")
     if grouping is None:
         # With a 32-bit accumulator (the small-core path) sig wherever it can be proved: it
         # is the fast one on every target. With 64 bits the products are 64-bit whatever
