@@ -112,14 +112,14 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from dsmc_codegen import metrics as M  # noqa: E402
-from dsmc_codegen.discretise import discretise  # noqa: E402
-from dsmc_codegen.model import GAIN_PRESETS, PID_PRESETS, Design, Limits, Plant  # noqa: E402
-from dsmc_codegen.pid_reference import PidReference, PidState  # noqa: E402
-from dsmc_codegen.plant_sim import (BoucWen, Dac, DiscretePlant, ForceStep, Sensor, ZohPlant,  # noqa: E402
+from dsmc_codegen.sim import metrics as M  # noqa: E402
+from dsmc_codegen.design.discretise import discretise  # noqa: E402
+from dsmc_codegen.design.model import GAIN_PRESETS, PID_PRESETS, Design, Limits, Plant  # noqa: E402
+from dsmc_codegen.controllers.pid.reference import PidReference, PidState  # noqa: E402
+from dsmc_codegen.sim.plants import (BoucWen, Dac, DiscretePlant, ForceStep, Sensor, ZohPlant,  # noqa: E402
                                     run_closed_loop, zoh_matrices)
-from dsmc_codegen.reference import DsmcReference, DsmcState  # noqa: E402
-from dsmc_codegen.trajectories import arbitrary_motion, setpoint_step, sinusoid  # noqa: E402
+from dsmc_codegen.controllers.dsmc.reference import DsmcReference, DsmcState  # noqa: E402
+from dsmc_codegen.sim.trajectories import arbitrary_motion, setpoint_step, sinusoid  # noqa: E402
 
 T = 0.004
 D1 = Design(gains=GAIN_PRESETS["dsmc1"], pid=PID_PRESETS["pid1"])

@@ -21,11 +21,11 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from dsmc_codegen.emit import emit  # noqa: E402
-from dsmc_codegen.formats import parse_format  # noqa: E402
-from dsmc_codegen.model import Design  # noqa: E402
-from dsmc_codegen.pil import TARGETS  # noqa: E402
-from dsmc_codegen.pil_verify import verify_on_target  # noqa: E402
+from dsmc_codegen.api import Options, emit  # noqa: E402
+from dsmc_codegen.fixed.formats import parse_format  # noqa: E402
+from dsmc_codegen.design.model import Design  # noqa: E402
+from dsmc_codegen.prove.pil import TARGETS  # noqa: E402
+from dsmc_codegen.prove.on_target import verify_on_target  # noqa: E402
 
 EXPERT_Q15 = {"avr": 461, "cortex-m0": 113, "cortex-m4": 98, "rv32": 102}
 # (label, format, emit options)
@@ -55,7 +55,7 @@ def main() -> int:
             n = min(a.vectors, 100) if target == "stm8" and opts.get("acc_bits") == 64 else a.vectors
             with tempfile.TemporaryDirectory() as tmp:
                 prefix = "pid" if opts.get("controller") == "pid" else "dsmc"
-                for fname, text in emit(Design(), parse_format(fmt), prefix, **opts).items():
+                for fname, text in emit(Design(), Options(parse_format(fmt), prefix=prefix, **opts)).items():
                     Path(tmp, fname).write_text(text)
                 r = verify_on_target(tmp, name, prefix, n=n, fpu=(target == "cortex-m4f"), timeout=900)
             ratio = (f"{r.count_median / EXPERT_Q15[target]:.2f}x" if label == "q15/32" and target in EXPERT_Q15

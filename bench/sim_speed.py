@@ -18,11 +18,11 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from dsmc_codegen import simulate as S  # noqa: E402
-from dsmc_codegen.pid_reference import PidReference  # noqa: E402
-from dsmc_codegen.plant_sim import DiscretePlant, run_closed_loop  # noqa: E402
-from dsmc_codegen.reference import DsmcReference  # noqa: E402
-from dsmc_codegen.trajectories import setpoint_step  # noqa: E402
+from dsmc_codegen.sim import study as S  # noqa: E402
+from dsmc_codegen.controllers.pid.reference import PidReference  # noqa: E402
+from dsmc_codegen.sim.plants import DiscretePlant, run_closed_loop  # noqa: E402
+from dsmc_codegen.controllers.dsmc.reference import DsmcReference  # noqa: E402
+from dsmc_codegen.sim.trajectories import setpoint_step  # noqa: E402
 
 
 def per_step(ctl, design, ref, runs: int) -> float:

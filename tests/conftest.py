@@ -16,9 +16,9 @@ settings.register_profile("dev", derandomize=True, database=None, deadline=None,
                           suppress_health_check=[HealthCheck.too_slow])
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "dev"))
 
-from dsmc_codegen.emit import emit  # noqa: E402
-from dsmc_codegen.formats import parse_format  # noqa: E402
-from dsmc_codegen.model import Design  # noqa: E402
+from dsmc_codegen.api import Options, emit  # noqa: E402
+from dsmc_codegen.fixed.formats import parse_format  # noqa: E402
+from dsmc_codegen.design.model import Design  # noqa: E402
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -36,7 +36,7 @@ def generate(tmp_path):
     counter = iter(range(10_000))
 
     def _gen(design: Design | None = None, fmt: str = "f32", prefix: str = "dsmc", **options) -> Path:
-        files = emit(design or Design(), parse_format(fmt), prefix, **options)
+        files = emit(design or Design(), Options(parse_format(fmt), prefix=prefix, **options))
         return write(files, tmp_path / f"gen{next(counter)}")
 
     return _gen

@@ -9,15 +9,16 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from dsmc_codegen.build import build, check_strict
-from dsmc_codegen.emit import emit
+from dsmc_codegen.prove.build import build, check_strict
+from dsmc_codegen.api import Options, emit
 from dsmc_codegen.errors import DsmcError, RepresentationError
-from dsmc_codegen.fixed_reference import FixedReference, x_from_phys
-from dsmc_codegen.formats import parse_fixed
-from dsmc_codegen.model import GAIN_PRESETS, Design, Gains, Limits, Plant, Scaling
-from dsmc_codegen.quantise import GROUPINGS, plan_fixed, predicted_step_error
-from dsmc_codegen.reference import DsmcReference
-from dsmc_codegen.vectors import make_vectors
+from dsmc_codegen.controllers.dsmc.integer import FixedReference
+from dsmc_codegen.fixed.io import x_from_phys
+from dsmc_codegen.fixed.formats import parse_fixed
+from dsmc_codegen.design.model import GAIN_PRESETS, Design, Gains, Limits, Plant, Scaling
+from dsmc_codegen.controllers.dsmc.plan import GROUPINGS, plan_fixed, predicted_step_error
+from dsmc_codegen.controllers.dsmc.reference import DsmcReference
+from dsmc_codegen.prove.vectors import make_vectors
 from dsmc_codegen.verify import verify
 
 from conftest import have, write
@@ -85,7 +86,7 @@ fixed_designs = st.builds(
        rounding=st.sampled_from(["nearest", "floor"]), seed=st.integers(0, 1000))
 def test_random_designs_bit_exact(tmp_path_factory, design, fmt, rounding, seed):
     try:
-        files = emit(design, parse_fixed(fmt), "dsmc", rounding=rounding)
+        files = emit(design, Options(parse_fixed(fmt), rounding=rounding))
     except RepresentationError:
         return  # refused with a message (tested below); nothing to prove
     d = write(files, tmp_path_factory.mktemp("fx"))
@@ -227,7 +228,7 @@ def test_sig_mantissas_sum_to_zero_at_least_cost(vals, rounding):
     value, and no zero-sum integer vector is closer in sum |m - v| (brute force)."""
     import itertools
 
-    from dsmc_codegen.quantise import _sum_to_zero
+    from dsmc_codegen.controllers.dsmc.plan import _sum_to_zero
 
     reals = list(vals) + [-sum(vals)]  # the per-signal coefficients sum to zero exactly
     m = _sum_to_zero(reals, rounding)

@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from dsmc_codegen.build import STRICT_CFLAGS, build, check_strict
+from dsmc_codegen.prove.build import STRICT_CFLAGS, build, check_strict
 from dsmc_codegen.errors import VerificationError
-from dsmc_codegen.model import GAIN_PRESETS, Design, Gains, Limits, Plant, Scaling
-from dsmc_codegen.reference import DsmcReference
-from dsmc_codegen.vectors import VectorSet, make_vectors
+from dsmc_codegen.design.model import GAIN_PRESETS, Design, Gains, Limits, Plant, Scaling
+from dsmc_codegen.controllers.dsmc.reference import DsmcReference
+from dsmc_codegen.prove.vectors import VectorSet, make_vectors
 from dsmc_codegen.verify import verify
 
 from conftest import have
@@ -40,10 +40,10 @@ def test_paper_gains_long_run(generate, fmt, gains):
 @given(design=designs, fmt=st.sampled_from(["f32", "f64"]), seed=st.integers(0, 2**16))
 def test_random_designs_open_loop(tmp_path_factory, design, fmt, seed):
     from conftest import write
-    from dsmc_codegen.emit import emit
-    from dsmc_codegen.formats import parse_format
+    from dsmc_codegen.api import Options, emit
+    from dsmc_codegen.fixed.formats import parse_format
 
-    d = write(emit(design, parse_format(fmt)), tmp_path_factory.mktemp("h"))
+    d = write(emit(design, Options(parse_format(fmt))), tmp_path_factory.mktemp("h"))
     verify(d, design=design, n=5000, seed=seed)
 
 
@@ -52,7 +52,7 @@ def test_closed_loop_on_discrete_plant_with_perturbation(generate, fmt):
     """The C drives plant (5) with a perturbation; the inputs it saw are then replayed
     through the reference and every output compared within the derived bound."""
     design = Design()
-    from dsmc_codegen.discretise import discretise
+    from dsmc_codegen.design.discretise import discretise
 
     dm = discretise(design)
     ctrl = build(generate(design, fmt))

@@ -8,16 +8,16 @@ from pathlib import Path
 
 import pytest
 
-from dsmc_codegen.emit import emit
-from dsmc_codegen.formats import parse_format
-from dsmc_codegen.model import Design
+from dsmc_codegen.api import Options, emit
+from dsmc_codegen.fixed.formats import parse_format
+from dsmc_codegen.design.model import Design
 
 GOLDEN = Path(__file__).parent / "golden"
 
 
 @pytest.mark.parametrize("fmt", ["q15", "f32"])
 def test_default_configuration_matches_golden(fmt):
-    files = emit(Design(), parse_format(fmt))
+    files = emit(Design(), Options(parse_format(fmt)))
     where = GOLDEN / f"default_{fmt}"
     if os.environ.get("DSMC_REGEN_GOLDEN"):
         where.mkdir(parents=True, exist_ok=True)

@@ -1,5 +1,5 @@
-"""Metrics (dsmc_codegen.metrics) on synthetic signals with known answers, and the
-reference trajectories and CSV loader (dsmc_codegen.trajectories)."""
+"""Metrics (dsmc_codegen.sim.metrics) on synthetic signals with known answers, and the
+reference trajectories and CSV loader (dsmc_codegen.sim.trajectories)."""
 
 from __future__ import annotations
 
@@ -8,9 +8,9 @@ import math
 import numpy as np
 import pytest
 
-from dsmc_codegen import metrics as M
+from dsmc_codegen.sim import metrics as M
 from dsmc_codegen.errors import DsmcError
-from dsmc_codegen.trajectories import arbitrary_motion, load_csv, setpoint_step, sinusoid
+from dsmc_codegen.sim.trajectories import arbitrary_motion, load_csv, setpoint_step, sinusoid
 
 T = 0.004
 t = np.arange(1001) * T  # 0..4 s

@@ -2,10 +2,10 @@ import math
 
 import pytest
 
-from dsmc_codegen.config import design_from_mapping
-from dsmc_codegen.discretise import discretise, law_coefficients, qsd_width
+from dsmc_codegen.design.config import design_from_mapping
+from dsmc_codegen.design.discretise import discretise, law_coefficients, qsd_width
 from dsmc_codegen.errors import DsmcError
-from dsmc_codegen.model import PAPER_PLANT, Design, Gains, Limits, Plant, Scaling
+from dsmc_codegen.design.model import PAPER_PLANT, Design, Gains, Limits, Plant, Scaling
 
 
 def test_model_forms_agree():
@@ -78,7 +78,7 @@ def test_qsd_width_eq26():
 
 
 def test_mapping_round_trip_and_unknown_keys():
-    from dsmc_codegen.config import design_to_mapping
+    from dsmc_codegen.design.config import design_to_mapping
 
     d = Design(delta_p=3.0)
     assert design_from_mapping(design_to_mapping(d)) == d

@@ -16,17 +16,18 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from dsmc_codegen import simulate as S
-from dsmc_codegen.build import build, check_strict
-from dsmc_codegen.emit import CONFIG_TAG, emit
+from dsmc_codegen.sim import study as S
+from dsmc_codegen.prove.build import build, check_strict
+from dsmc_codegen.api import Options, emit
+from dsmc_codegen.contract import CONFIG_TAG
 from dsmc_codegen.errors import BuildError, DsmcError, RepresentationError, VerificationError
-from dsmc_codegen.fixed_reference import x_from_phys
-from dsmc_codegen.formats import parse_fixed, parse_format
-from dsmc_codegen.model import PID_PRESETS, Design, Limits, PidGains, Scaling
-from dsmc_codegen.pid_fixed import PidFixedReference, plan_pid_fixed
-from dsmc_codegen.plant_sim import DiscretePlant, run_closed_loop
-from dsmc_codegen.trajectories import sinusoid
-from dsmc_codegen.vectors import make_vectors
+from dsmc_codegen.fixed.io import x_from_phys
+from dsmc_codegen.fixed.formats import parse_fixed, parse_format
+from dsmc_codegen.design.model import PID_PRESETS, Design, Limits, PidGains, Scaling
+from dsmc_codegen.controllers.pid.fixed import PidFixedReference, plan_pid_fixed
+from dsmc_codegen.sim.plants import DiscretePlant, run_closed_loop
+from dsmc_codegen.sim.trajectories import sinusoid
+from dsmc_codegen.prove.vectors import make_vectors
 from dsmc_codegen.verify import verify
 
 from conftest import REPO, have, write
@@ -45,7 +46,7 @@ def gen(tmp_path):
     counter = iter(range(10_000))
 
     def _gen(design: Design | None = None, fmt: str = "f32", prefix: str = "pid", **options):
-        files = emit(design or pid_design(), parse_format(fmt), prefix, controller="pid", **options)
+        files = emit(design or pid_design(), Options(parse_format(fmt), "pid", prefix, **options))
         return write(files, tmp_path / f"pid{next(counter)}")
 
     return _gen
@@ -97,7 +98,7 @@ designs = st.builds(
 @settings(max_examples=10)
 @given(design=designs, fmt=st.sampled_from(["f32", "f64"]), seed=st.integers(0, 2**16))
 def test_float_random_designs(tmp_path_factory, design, fmt, seed):
-    d = write(emit(design, parse_format(fmt), "pid", controller="pid"), tmp_path_factory.mktemp("pf"))
+    d = write(emit(design, Options(parse_format(fmt), "pid")), tmp_path_factory.mktemp("pf"))
     res = verify(d, n=5000, seed=seed)
     assert res.worst_ratio <= 1.0
 
@@ -199,7 +200,7 @@ fixed_designs = st.builds(
 @given(design=fixed_designs, fmt=st.sampled_from(["q15", "q31", "Q2.13", "Q0.7"]),
        acc=st.sampled_from([None, 64]), rounding=st.sampled_from(["nearest", "floor"]), seed=st.integers(0, 1000))
 def test_fixed_random_designs_bit_exact(tmp_path_factory, design, fmt, acc, rounding, seed):
-    d = write(emit(design, parse_fixed(fmt), "pid", controller="pid", acc_bits=acc, rounding=rounding),
+    d = write(emit(design, Options(parse_fixed(fmt), "pid", acc_bits=acc, rounding=rounding)),
               tmp_path_factory.mktemp("px"))
     assert verify(d, n=4000, seed=seed).exact
 
@@ -246,7 +247,7 @@ def test_refusals_are_one_line_errors():
     with pytest.raises(RepresentationError, match="PID integral needs"):  # tiny ki: the integral outgrows 32 bits
         plan_pid_fixed(Design(pid=PidGains(0.017, 1e-6, 0.0002)), parse_fixed("q15"))
     with pytest.raises(DsmcError, match="--controller: unknown controller; got 'lqr'"):
-        emit(pid_design(), parse_format("q15"), "pid", controller="lqr")
+        emit(pid_design(), Options(parse_format("q15"), "lqr"))
 
 
 # --- the C as firmware sees it -------------------------------------------------------------
@@ -254,7 +255,7 @@ def test_refusals_are_one_line_errors():
 @pytest.mark.parametrize("fmt", ["q15", "f32"])
 def test_same_interface_as_the_dsmc(gen, fmt):
     h = (gen(pid_design(), fmt, prefix="ctl") / "ctl.h").read_text()
-    dsmc = emit(Design(), parse_format(fmt), "ctl")["ctl.h"]
+    dsmc = emit(Design(), Options(parse_format(fmt), prefix="ctl"))["ctl.h"]
     for token in ("typedef", "ctl_x_t;", "ctl_u_t;", "ctl_state_t;", "CTL_T_S", "CTL_X_FULLSCALE", "CTL_U_FULLSCALE",
                   "CTL_U_MIN", "CTL_U_MAX", "CTL_X_FROM_PHYS(v)", "CTL_U_TO_PHYS(q)",
                   "void ctl_init(ctl_state_t *st, ctl_x_t x0, ctl_u_t u0);",
@@ -371,8 +372,8 @@ def test_c_pid_tracks_float_reference_in_closed_loop(fmt, tol):
 def test_pid_on_target(gen, target, fmt):
     """The PID directory runs on the simulated processors like the DSMC's: fixed point bit
     for bit against the integer reference (16-bit int on AVR), float within 1e-3 FS."""
-    from dsmc_codegen.pil import TARGETS
-    from dsmc_codegen.pil_verify import verify_on_target
+    from dsmc_codegen.prove.pil import TARGETS
+    from dsmc_codegen.prove.on_target import verify_on_target
 
     t = TARGETS[target]
     if not t.available():

@@ -1,6 +1,6 @@
 """Processor-in-the-loop tests: toy controllers with the generated-code
 contract (P.h / P.c, P_init / P_step) run on simulated MCUs through
-dsmc_codegen.pil and are compared bit-exactly with a Python model.
+dsmc_codegen.prove.pil and are compared bit-exactly with a Python model.
 
 A target is skipped only when its toolchain is absent; under CI=true the
 targets in PIL_REQUIRE (default "avr cortex-m0") must be present.
@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from dsmc_codegen.pil import (PilError, PilTimeout, TARGETS, decode, encode,
+from dsmc_codegen.prove.pil import (PilError, PilTimeout, TARGETS, decode, encode,
                               run_on_target)
 
 ALL = ["host", "avr", "cortex-m0", "cortex-m4", "cortex-m4f", "rv32", "stm8"]

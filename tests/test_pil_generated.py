@@ -8,9 +8,9 @@ import os
 import pytest
 
 from dsmc_codegen.errors import VerificationError
-from dsmc_codegen.model import GAIN_PRESETS, Design
-from dsmc_codegen.pil import TARGETS
-from dsmc_codegen.pil_verify import verify_on_target
+from dsmc_codegen.design.model import GAIN_PRESETS, Design
+from dsmc_codegen.prove.pil import TARGETS
+from dsmc_codegen.prove.on_target import verify_on_target
 
 
 def _need(target):

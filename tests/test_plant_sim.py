@@ -1,5 +1,5 @@
-"""Plant simulators, the closed-loop runner and the PID baseline (dsmc_codegen.plant_sim,
-dsmc_codegen.pid_reference). Every tolerance is stated with where it comes from."""
+"""Plant simulators, the closed-loop runner and the PID baseline (dsmc_codegen.sim.plants,
+dsmc_codegen.controllers.pid.reference). Every tolerance is stated with where it comes from."""
 
 from __future__ import annotations
 
@@ -9,14 +9,14 @@ import time
 import numpy as np
 import pytest
 
-from dsmc_codegen.discretise import discretise, qsd_width
+from dsmc_codegen.design.discretise import discretise, qsd_width
 from dsmc_codegen.errors import DsmcError
-from dsmc_codegen.model import GAIN_PRESETS, PAPER_PLANT, PID_PRESETS, Design, Limits
-from dsmc_codegen.pid_reference import PidConvention, PidReference
-from dsmc_codegen.plant_sim import (BoucWen, Creep, Dac, DiscretePlant, ForceStep, Sensor, ZohPlant, expm,
+from dsmc_codegen.design.model import GAIN_PRESETS, PAPER_PLANT, PID_PRESETS, Design, Limits
+from dsmc_codegen.controllers.pid.reference import PidConvention, PidReference
+from dsmc_codegen.sim.plants import (BoucWen, Creep, Dac, DiscretePlant, ForceStep, Sensor, ZohPlant, expm,
                                     run_closed_loop, state_matrices, zoh_matrices)
-from dsmc_codegen.reference import DsmcReference, sat
-from dsmc_codegen.trajectories import setpoint_step, sinusoid
+from dsmc_codegen.controllers.dsmc.reference import DsmcReference, sat
+from dsmc_codegen.sim.trajectories import setpoint_step, sinusoid
 
 T = 0.004
 D1 = Design(gains=GAIN_PRESETS["dsmc1"], pid=PID_PRESETS["pid1"])
@@ -64,7 +64,7 @@ def test_zoh_poles_are_the_sampled_continuous_poles():
 
 @pytest.mark.parametrize("plant_kw", [dict(), dict(b=5000.0, k=1e6, d=1e7), dict(b=126.8, k=0.0, d=1.141e8)])
 def test_zoh_plant_matches_fine_rk4(plant_kw):
-    from dsmc_codegen.model import Plant
+    from dsmc_codegen.design.model import Plant
     plant = Plant(**plant_kw) if plant_kw else PAPER_PLANT
     design = Design(plant=plant)
     rng = np.random.default_rng(1)
@@ -383,7 +383,7 @@ def test_pid_bumpless_init_and_anti_windup():
 
 
 def test_pid1_on_discrete_plant_matches_spec_quick_check():
-    from dsmc_codegen.metrics import settling_time
+    from dsmc_codegen.sim.metrics import settling_time
     ref = setpoint_step(T)
     tr = run_closed_loop(PidReference(D1), DiscretePlant(D1), ref)
     ts = settling_time(tr.t, tr.x, t_step=1.0, x_start=0.0, x_final=20.0)

@@ -31,8 +31,8 @@ import pytest
 from hypothesis import assume, example, given, settings
 from hypothesis import strategies as st
 
-from dsmc_codegen import fixed_primitives as fp
-from dsmc_codegen.fixed_primitives import C_INT_RANGE, PRIMITIVES, parse_signature
+from dsmc_codegen.fixed import primitives as fp
+from dsmc_codegen.fixed.primitives import C_INT_RANGE, PRIMITIVES, parse_signature
 
 ROOT = Path(__file__).resolve().parents[1]
 RUNTIME = ROOT / "c_runtime"

@@ -6,10 +6,10 @@ import json
 
 import pytest
 
-from dsmc_codegen.build import check_strict
+from dsmc_codegen.prove.build import check_strict
 from dsmc_codegen.errors import DsmcError
-from dsmc_codegen.model import Design
-from dsmc_codegen.profiles import MEASURED, PROFILES, advice, profile
+from dsmc_codegen.design.model import Design
+from dsmc_codegen.design.profiles import MEASURED, PROFILES, advice, profile
 from dsmc_codegen.verify import verify
 
 from conftest import have

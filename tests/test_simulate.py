@@ -12,13 +12,13 @@ import math
 import numpy as np
 import pytest
 
-from dsmc_codegen import simulate as S
+from dsmc_codegen.sim import study as S
 from dsmc_codegen.errors import DsmcError
-from dsmc_codegen.formats import parse_format
-from dsmc_codegen.model import Design
-from dsmc_codegen.plant_sim import DiscretePlant, run_closed_loop
-from dsmc_codegen.reference import DsmcReference
-from dsmc_codegen.trajectories import setpoint_step, sinusoid
+from dsmc_codegen.fixed.formats import parse_format
+from dsmc_codegen.design.model import Design
+from dsmc_codegen.sim.plants import DiscretePlant, run_closed_loop
+from dsmc_codegen.controllers.dsmc.reference import DsmcReference
+from dsmc_codegen.sim.trajectories import setpoint_step, sinusoid
 
 
 def _fixed_available(name: str) -> bool:
@@ -53,8 +53,8 @@ def _ctl(cache, gains, fmt, **kw):
 
 def test_to_fixed_matches_header_rule():
     """Saturate first, then round half away from zero (the header's X_FROM_PHYS); the
-    simulator's adapter uses this one rule, fixed_reference.phys_to_q."""
-    from dsmc_codegen.fixed_reference import phys_to_q
+    simulator's adapter uses this one rule, fixed.io.phys_to_q."""
+    from dsmc_codegen.fixed.io import phys_to_q
 
     assert S.phys_to_q is phys_to_q
     assert phys_to_q(0.5, 1.0, -8, 7) == 1

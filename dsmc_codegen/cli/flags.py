@@ -1,0 +1,76 @@
+"""The design flags that ``generate`` and ``simulate`` share, and the merge of a TOML file
+with them (flags override the file key by key)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from ..design.config import design_from_mapping, load_toml, merge
+from ..design.model import GAIN_PRESETS, PID_PRESETS
+
+
+def add_design_flags(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--config", metavar="FILE", help="TOML file with [plant], [sampling], [gains], [limits], "
+                   "[scaling], [pid], [output] (see examples/plant.toml); flags override it")
+    m = p.add_argument_group("plant model (one form; default: the paper's actuator, eq. 30)")
+    m.add_argument("--b", type=float, help="damping b = B/M, 1/s")
+    m.add_argument("--k", type=float, help="stiffness k = K/M, 1/s^2")
+    m.add_argument("--d", type=float, help="input gain d = D/M, um/(V s^2)")
+    for name, doc in (("M", "mass"), ("B", "damping coefficient"), ("K", "stiffness"), ("D", "piezo coefficient")):
+        m.add_argument(f"--{name}", dest=f"big_{name}", type=float, help=f"{doc} of eq. (1)")
+    m.add_argument("--num", type=_float_list, help="transfer-function numerator, comma-separated: d")
+    m.add_argument("--den", type=_float_list, help="transfer-function denominator, comma-separated: a2,a1,a0")
+    s = p.add_argument_group("sampling, gains, limits, scaling")
+    s.add_argument("--T", type=float, help="sampling time, s (default 0.004)")
+    s.add_argument("--gains", choices=sorted(GAIN_PRESETS), help="gain preset (default dsmc1: the paper's DSMC #1)")
+    s.add_argument("--lambda-p", type=float, help="lambda_p of the sliding function (dimensionless)")
+    s.add_argument("--lambda-i", type=float, help="lambda_i of the sliding function (dimensionless)")
+    s.add_argument("--lambda-s", type=float, help="switching gain lambda_s, um (divided by dbar it is V)")
+    s.add_argument("--phi", type=float, help="boundary layer thickness phi, um")
+    s.add_argument("--delta-p", type=float, help="bound on the perturbation estimation error |p~|, for the QSD")
+    s.add_argument("--pid", choices=sorted(PID_PRESETS), help="PID baseline preset (default pid1)")
+    s.add_argument("--kp", type=float, help="PID proportional gain Kp, V/um (overrides the preset)")
+    s.add_argument("--ki", type=float, help="PID integral gain Ki, V/(um s): the term is Ki T sum(e)")
+    s.add_argument("--kd", type=float, help="PID derivative gain Kd, V/um per sample: the term is Kd (e_k - e_k-1)")
+    s.add_argument("--u-min", type=float, help="output lower limit, V (default -10)")
+    s.add_argument("--u-max", type=float, help="output upper limit, V (default 10)")
+    s.add_argument("--x-fullscale", type=float, help="position full scale, um (default 64)")
+    s.add_argument("--u-fullscale", type=float, help="voltage full scale, V (default 10)")
+
+
+def _float_list(text: str) -> list[float]:
+    try:
+        return [float(v) for v in text.replace(" ", "").split(",") if v]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a comma-separated list of numbers: {text!r}") from None
+
+
+def flags_mapping(a: argparse.Namespace) -> dict:
+    plant = {k: getattr(a, k) for k in ("b", "k", "d", "num", "den") if getattr(a, k) is not None}
+    plant.update({n: getattr(a, f"big_{n}") for n in "MBKD" if getattr(a, f"big_{n}") is not None})
+    gains = {k: getattr(a, k) for k in ("lambda_p", "lambda_i", "lambda_s", "phi", "delta_p")
+             if getattr(a, k) is not None}
+    if a.gains:
+        gains["preset"] = a.gains
+    out = {
+        "plant": plant,
+        "sampling": {"T": a.T} if a.T is not None else {},
+        "gains": gains,
+        "limits": {k: getattr(a, k) for k in ("u_min", "u_max") if getattr(a, k) is not None},
+        "scaling": {k: getattr(a, k) for k in ("x_fullscale", "u_fullscale") if getattr(a, k) is not None},
+        "pid": {**({"preset": a.pid} if a.pid else {}),
+                **{k: getattr(a, k) for k in ("kp", "ki", "kd") if getattr(a, k, None) is not None}},
+    }
+    return out
+
+
+def design_and_output(a: argparse.Namespace, file_data: dict | None = None):
+    """The design and the [output] section from --config (or ``file_data``, the file
+    already read) and the flags, which override the file key by key."""
+    file_data = dict(file_data if file_data is not None else (load_toml(a.config) if a.config else {}))
+    output = dict(file_data.pop("output", {}))
+    flags = flags_mapping(a)
+    data = merge(file_data, flags)
+    design = design_from_mapping(data, Path(a.config).name if a.config else "flags")
+    return design, output

@@ -1,0 +1,98 @@
+"""``dsmc-codegen simulate``: the closed-loop study of the generated C (sim.study)."""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+
+from ..design.config import load_toml
+from ..design.model import Design
+from ..errors import DsmcError
+from ..sim.study import (DEFAULT_FORMATS, EXPERIMENTS, PLANTS, Io, PlantOptions, diverged, format_markdown,
+                         format_text, plot, run_study, table_markdown, table_text, write_csv)
+from ..sim.trajectories import load_csv
+from .flags import add_design_flags, design_and_output, flags_mapping
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    p = subparsers.add_parser("simulate", help="closed-loop simulation of the generated C against the PID "
+                              "(paper section 4.3, Table 1) and the number-format study",
+                              description="Without design flags: the paper's actuator and gain pairing. With "
+                              "--config or model/gain flags: that plant (and those gains, if given, in every "
+                              "experiment).")
+    add_design_flags(p)
+    p.add_argument("--experiments", default=",".join(EXPERIMENTS),
+                   help=f"comma-separated subset of {','.join(EXPERIMENTS)} (default all)")
+    p.add_argument("--plant", default="discrete", choices=PLANTS,
+                   help="discrete: eq. (5); zoh: exact ZOH of (30); hysteresis: ZOH + Bouc-Wen (default discrete)")
+    p.add_argument("--formats", default=None,
+                   help="comma-separated number formats, e.g. f64,f32,q31,q15,q15/acc64,q15/di (fixed point: "
+                        "/acc32|/acc64 and /sig|/ed|/di); the first is the DSMC's and the PID's of the table (both "
+                        "generated C), all go into the format study (default f32)")
+    p.add_argument("--out", default="simulation", metavar="DIR", help="output directory (default simulation/)")
+    p.add_argument("--sensor-noise", type=float, default=0.0, metavar="STD",
+                   help="Gaussian sensor noise, um standard deviation (default 0)")
+    p.add_argument("--ideal-io", action="store_true",
+                   help="no sensor quantisation (default 25 nm) and no DAC (default 16 bit +-10 V)")
+    p.add_argument("--no-plots", action="store_true", help="do not write PNG plots")
+    p.add_argument("--csv", metavar="FILE", help="also run a reference trajectory from a time,position CSV")
+    p.set_defaults(command="simulate")
+    return p
+
+
+def cmd_simulate(args) -> int:
+    exps = [e.strip() for e in str(args.experiments).split(",") if e.strip()]
+    for e in exps:
+        if e not in EXPERIMENTS:
+            raise DsmcError(f"--experiments: unknown experiment; got {e!r}; expected a subset of "
+                            f"{','.join(EXPERIMENTS)}")
+    if args.plant not in PLANTS:
+        raise DsmcError(f"--plant: unknown plant; got {args.plant!r}; expected one of {', '.join(PLANTS)}")
+    noise = float(getattr(args, "sensor_noise", 0.0) or 0.0)
+    if not (math.isfinite(noise) and noise >= 0.0):
+        raise DsmcError(f"--sensor-noise: must be >= 0; got {noise!r}; expected a standard deviation in um")
+    io = Io(0.0, noise, 0) if args.ideal_io else Io(0.025, noise, 16)
+    flags = flags_mapping(args)
+    cfg = load_toml(args.config) if args.config else {}  # read once: design, and which sections were given
+    base, output = design_and_output(args, cfg)
+    custom = bool(args.config) or any(flags[k] for k in ("plant", "sampling", "limits", "scaling"))
+    own = (bool(flags["gains"] or cfg.get("gains")), bool(flags["pid"] or cfg.get("pid")))
+    if not custom and not any(own):
+        base = None
+    formats = [f.strip() for f in str(args.formats or output.get("format", DEFAULT_FORMATS)).split(",") if f.strip()]
+    csv_ref = load_csv(args.csv, (base or Design()).T) if getattr(args, "csv", None) else None
+    if not exps and csv_ref is None:
+        raise DsmcError("--experiments: empty; expected e.g. setpoint,sinusoid")
+    popts = PlantOptions(dict(cfg.get("hysteresis", {})), dict(cfg.get("creep", {})))
+    st = run_study(exps, args.plant, formats, io=io, csv_ref=csv_ref, base=base, own=own, plant_options=popts)
+    out = Path(args.out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise DsmcError(f"--out: cannot create the directory; got {exc}; expected a writable path") from None
+    print(table_text(st.table, st.caption))
+    print()
+    print(st.format_caption)
+    print(format_text(st.format_rows))
+    (out / "table1.md").write_text(table_markdown(st.table, st.caption), encoding="utf-8")
+    write_csv(out / "table1.csv", ("metric", "pid", "dsmc", "improvement_pct"), st.table)
+    (out / "formats.md").write_text(format_markdown(st.format_rows, st.format_caption), encoding="utf-8")
+    write_csv(out / "formats.csv", ("format", "rmse_um", "ratio_f64", "band_measured_um", "band_eq26_um",
+                                    "band_predicted_um", "prediction", "max_du_vs_f64_V"),
+              [tuple(vars(r).values()) for r in st.format_rows])
+    for r in st.results:
+        for tag, tr in (("pid", r.pid), ("dsmc", r.dsmc)):
+            if diverged(tr):
+                print(f"note: {r.name}: {tag.upper()} diverges on plant {args.plant} (|x| or u on the clamp)")
+    if not args.no_plots:
+        try:
+            import matplotlib  # noqa: F401
+        except ImportError:
+            print("plots skipped: pip install matplotlib (or '.[plot]')")
+        else:
+            for p in plot(st.results, out):
+                print(f"wrote {p}")
+    print(f"wrote {out / 'table1.md'}, {out / 'table1.csv'}, {out / 'formats.md'}, {out / 'formats.csv'} "
+          f"({st.seconds:.1f} s)")
+    return 0

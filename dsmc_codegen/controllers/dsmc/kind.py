@@ -1,0 +1,88 @@
+"""The DSMC of Xu (2013) as a controller kind: the one object the generic stages call."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+
+import numpy as np
+
+from ...contract import FUNCTIONS
+from ...design.model import Design
+from ..base import ControllerKind, Request
+from .bound import float_error_bound
+from .integer import FixedReference
+from .plan import GROUPINGS, FixedPlan, plan_fixed
+from .reference import DsmcReference, run_traced
+from .render import derived_summary, design_summary, render_fixed, render_float, target_lines
+from .report import report_summary_lines
+
+
+@dataclass
+class SlidingObserver:
+    """The sliding function recomputed from the inputs the C saw (the C keeps s internal):
+    s = lambda_p e + lambda_i eps with e = x_meas - xd_prev (DSMC-SPEC), in um."""
+
+    lambda_p: float
+    lambda_i: float
+    s: float = 0.0
+    eps: float = 0.0
+    xd_prev: float = 0.0
+
+    def init(self, x0: float) -> None:
+        self.s, self.eps, self.xd_prev = 0.0, 0.0, x0
+
+    def step(self, x_meas: float, x_ref: float) -> None:
+        e = x_meas - self.xd_prev
+        self.eps += e
+        self.s = self.lambda_p * e + self.lambda_i * self.eps
+        self.xd_prev = x_ref
+
+
+class Dsmc(ControllerKind):
+    name = "dsmc"
+    label = "DSMC step"
+    functions = FUNCTIONS
+    takes = frozenset({"acc_bits", "rounding", "grouping", "target"})
+    groupings = GROUPINGS
+
+    def plan(self, design: Design, req: Request) -> FixedPlan | None:
+        if not req.fmt.is_fixed:
+            return None
+        return plan_fixed(design, req.fmt, acc_bits=req.acc_bits, rounding=req.rounding, grouping=req.grouping)
+
+    def output(self, req: Request, plan: FixedPlan | None) -> dict:
+        out: dict = {"format": req.fmt.name, "prefix": req.prefix}
+        if plan is not None:
+            out.update(acc=plan.acc_bits, rounding=plan.rounding, grouping=plan.grouping)
+        if req.target is not None:
+            out["target"] = req.target.name
+        return out
+
+    def render(self, design: Design, req: Request, plan: FixedPlan | None, output: dict) -> dict[str, str]:
+        if plan is None:
+            return render_float(design, req.fmt, req.prefix, output, req.target)
+        return render_fixed(design, plan, req.prefix, output, req.target)
+
+    def summary(self, design: Design, req: Request, plan: FixedPlan | None, files: dict[str, str]) -> list[str]:
+        if plan is None:
+            extra = target_lines(req.target, req.fmt.name)
+        else:
+            extra = report_summary_lines(plan, r=json.loads(files[f"{req.prefix}_report.json"]))
+        return design_summary(design) + derived_summary(design) + extra
+
+    def integer_reference(self, plan: FixedPlan) -> FixedReference:
+        return FixedReference(plan)
+
+    def float_reference(self, design: Design, unit_roundoff: float, seen) -> tuple[np.ndarray, np.ndarray]:
+        trace = run_traced(design, seen.x_meas, seen.x_ref, seen.x0, seen.u0)
+        return np.asarray(trace.u), float_error_bound(design, unit_roundoff, seen, trace)
+
+    def float_model(self, design: Design) -> DsmcReference:
+        return DsmcReference(design)
+
+    def observer(self, design: Design) -> SlidingObserver:
+        return SlidingObserver(design.gains.lambda_p, design.gains.lambda_i)
+
+
+DSMC = Dsmc()

@@ -1,0 +1,378 @@
+"""The DSMC's fixed-point plan: scaling, coefficient quantisation and range analysis.
+
+From a validated design and a fixed-point format this builds a :class:`FixedPlan`:
+every signal's integer range, every coefficient as mantissa + shift, the accumulator
+format of u, and a proof that no operation overflows its type. Both the emitter and
+the integer reference consume the plan, so they cannot disagree on a constant.
+
+The step it plans (integers; all names are C variables of the generated step):
+
+    e      = x_meas - xd_prev                        x LSB, |e| <= 2^W - 1
+    eps    = clamp(eps + e, -E, E)                   x LSB (anti-windup bound E)
+    sw     = clamp(P(e) + I(eps), -2^SWF, 2^SWF)     sat(s/phi) in Q.SWF
+    u_acc  = u_prev + Te(e) + Td(x_ref - x_meas) + Tb(x2 - x_meas) + Tm(x3 - x2) + Ts(sw)
+             (or Td(x_ref - xd_prev) + Ti(e) in place of Te + Td: see GROUPINGS)
+    u_prev = clamp(u_acc, U_MIN, U_MAX)              u in Q.F_u of u_fullscale
+    return   sat_W(shr_round(u_prev, F_u - n))
+
+with each T(v) = shr_round(M * v, sh): an exact widening product by the mantissa M
+followed by one right shift with the chosen rounding.
+
+Grouping ``sig`` (the default wherever its range proof holds) plans the same law for
+small cores, where every product is a library call and every shift a loop:
+
+    e      = x_meas - xd_prev
+    eps_i  = clamp(eps_i + M_SI e, -M_SI E, M_SI E)  = M_SI eps, exactly (eps_i is the state)
+    sws    = clamp(shr_round(M_SP e + eps_i, n_s), -C_S, C_S)      = -c_s sat(s/phi)
+    lin    = M_XR x_ref + M_XP xd_prev + M_X1 x_meas + M_X2 x2 + M_X3 x3   (sum of M = 0)
+    u_acc  = u_prev + shr_round(lin, n_l) + sws
+
+The increment is written per signal, so every product is W x W bits (the differences
+of the other groupings need W + 1); the mantissas share one shift and sum to exactly
+zero, so the increment at rest is exactly zero. The switching gain c_s moves into the
+clamp (c_s sat(s/phi) = clamp(c_s s/phi, -c_s, c_s)), which saves the third product of
+the sliding path, and eps is carried already multiplied by its mantissa, so the 22-bit
+eps is never multiplied. Seven products and three shifts per step in place of nine
+products and nine shifts; the price is that small coefficients share the common scale
+(their absolute error stays below 2^-n_l accumulator LSB per input LSB, see the report).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from fractions import Fraction
+
+from ...design.discretise import law_coefficients
+from ...design.model import Design
+from ...errors import DsmcError, RepresentationError
+from ...fixed.formats import FixedFormat, c_int_type
+from ...fixed.quantise import (MIN_SIGNIFICANT_BITS, AccumulatorScale, QCoef, fixed_options, quantise_coef,
+                               round_rule)
+
+GROUPINGS = ("sig", "ed", "di")  # sig: per signal, one scale (above); ed: c_e e + c_d (xd - x1);
+#                                 di: c_d (xd - xd_prev) - c_i e
+MIN_GUARD_BITS = 4  # u_prev keeps at least this many bits below the output LSB
+
+
+@dataclass(frozen=True)
+class FixedPlan(AccumulatorScale):
+    design: Design
+    fmt: FixedFormat
+    acc_bits: int  # 32 or 64
+    rounding: str
+    grouping: str
+    diff_ctype: str  # type of e and the differences
+    acc_ctype: str  # type of u_prev, eps, products
+    mant_ctype: str
+    x_lsb: float  # um per input LSB
+    u_lsb: float  # V per output LSB
+    f_u: int  # fraction bits of u_prev (of u_fullscale)
+    swf: int  # fraction bits of sw
+    eps_bound: int  # E, in x LSB
+    u_min_acc: int
+    u_max_acc: int
+    sw_terms: tuple[tuple[QCoef, str], ...]  # (coefficient, signal) of sat's argument
+    u_terms: tuple[tuple[QCoef, str], ...]  # (coefficient, signal) of the increment
+    acc_bound: int  # |u_prev + sum of terms| <= this, proved
+    sw_pre_bound: int
+    saturating: bool  # the increment sum needs saturating adds (no proof of range)
+    notes: tuple[str, ...] = field(default=())
+    # grouping "sig" only: the common shifts, the switching clamp and eps_i's bound
+    lin_shift: int = 0  # n_l: shift of the per-signal sum
+    sw_shift: int = 0  # n_s: shift of M_SP e + eps_i
+    sw_clamp: int = 0  # C_S = c_s in accumulator LSB
+    eps_i_bound: int = 0  # |M_SI| E
+
+    @property
+    def layout(self) -> str:
+        return "signals" if self.grouping == "sig" else "terms"
+
+    @property
+    def eps_state_bound(self) -> int:
+        """The anti-windup bound of the eps state as stored (eps_i = M_SI eps for sig)."""
+        return self.eps_i_bound if self.layout == "signals" else self.eps_bound
+
+    @property
+    def x_range(self) -> float:
+        """The largest |x| an input can carry, um."""
+        return self.x_lsb * (1 << (self.fmt.word - 1))
+
+
+def plan_fixed(design: Design, fmt: FixedFormat, *, acc_bits: int | None = None, rounding: str = "nearest",
+               grouping: str | None = None) -> FixedPlan:
+    """Scale, quantise and prove the fixed-point step for ``design`` in ``fmt``."""
+    acc_bits = fixed_options(fmt, acc_bits, rounding)
+    W = fmt.word
+    if grouping is None:
+        # With a 32-bit accumulator (the small-core path) sig wherever it can be proved: it
+        # is the fast one on every target. With 64 bits the products are 64-bit whatever
+        # the grouping, so the most exact one; sig only where the others cannot be planned.
+        plans, refusals = [], []
+        for g in GROUPINGS:
+            try:
+                plans.append(plan_fixed(design, fmt, acc_bits=acc_bits, rounding=rounding, grouping=g))
+            except RepresentationError as exc:
+                refusals.append(exc)
+            if plans and plans[0].grouping == "sig" and acc_bits == 32:
+                return plans[0]
+        if not plans:
+            raise refusals[-1]
+        return min(plans, key=lambda p: (predicted_step_error(p), p.grouping == "sig"))
+    if grouping not in GROUPINGS:
+        raise DsmcError(f"--grouping: unknown grouping; got {grouping!r}; expected one of {', '.join(GROUPINGS)}")
+    sc, lim, g = design.scaling, design.limits, design.gains
+    n = fmt.frac_bits
+    x_lsb = sc.x_fullscale * 2.0**-n
+    u_lsb = sc.u_fullscale * 2.0**-n
+    u_top = (1 << (W - 1)) * u_lsb  # what the output word can carry, V
+    for where, v in (("limits.u_min", lim.u_min), ("limits.u_max", lim.u_max)):
+        if abs(v) > u_top:
+            raise RepresentationError(f"{where}: {v:g} V is outside what {fmt.name} can carry with u_fullscale = "
+                                      f"{sc.u_fullscale:g} V; got |{v:g}| V; expected at most {u_top:g} V. hint: "
+                                      "raise --u-fullscale")
+    c = law_coefficients(design)
+    diff_bits = 64 if W == 32 else 32
+    mant_bits = 16 if acc_bits == 32 else 32
+    dbound = (1 << W) - 1  # |difference of two W-bit inputs|
+    where = f"{fmt.name}/acc{acc_bits}"
+
+    # sat(s/phi) in Q.swf. Beyond |s| >= phi + lambda_p |e|max the switching term is
+    # saturated whatever e does, so eps is held there (anti-windup) - and eps then fits.
+    swf = 15 if acc_bits == 32 else 30
+    if g.lambda_i > 0:
+        eps_real = (g.phi + g.lambda_p * 2 * (1 << (W - 1)) * x_lsb) / g.lambda_i
+        eps_bound = min(math.ceil(eps_real / x_lsb), (1 << (diff_bits - 1)) - 1 - dbound)
+    else:
+        eps_bound = 0
+    if grouping == "sig":
+        return _plan_signals(design, fmt, acc_bits, rounding, eps_bound, dbound, mant_bits, diff_bits, where)
+    k_sw = x_lsb / g.phi * 2**swf
+    sw_terms = [(quantise_coef("K_P", "lambda_p x_lsb 2^swf / phi: e to sw", g.lambda_p * k_sw, dbound, mant_bits,
+                                acc_bits, rounding, g.lambda_p, "", where), "e")]
+    if eps_bound:
+        sw_terms.append((quantise_coef("K_I", "lambda_i x_lsb 2^swf / phi: eps to sw", g.lambda_i * k_sw,
+                                        eps_bound, mant_bits, acc_bits, rounding, g.lambda_i, "", where,
+                                        hint="use --acc 64; eps must reach (phi + lambda_p |e|max) / lambda_i "
+                                             "before sat() saturates, so a small lambda_i needs a wide eps"), "eps"))
+    sw_terms = [t for t in sw_terms if t[0].mantissa != 0 or t[0].real != 0]
+    sw_pre_bound = sum(q.term_bound() for q, _ in sw_terms)
+    if sw_pre_bound > (1 << (acc_bits - 1)) - 1:
+        raise RepresentationError(f"{where}: the sliding function overflows the accumulator; got a bound of "
+                                  f"{sw_pre_bound}; expected < 2^{acc_bits - 1}. hint: --acc 64")
+
+    # The increment, in V per input unit, with the signal each multiplies.
+    if grouping == "ed":
+        u_specs = [("K_E", "c_e = kbar lambda_p/(lambda_a dbar)", c.c_e, "e", dbound, "V/um"),
+                   ("K_D", "c_d = kbar/dbar", c.c_d, "d_ref", dbound, "V/um")]
+    else:
+        u_specs = [("K_D", "c_d = kbar/dbar", c.c_d, "d_refp", dbound, "V/um"),
+                   ("K_I_E", "-c_i = -kbar lambda_i/(lambda_a dbar)", -c.c_i, "e", dbound, "V/um")]
+    u_specs += [("K_B", "-c_b = -bbar/dbar", -c.c_b, "d_x2", dbound, "V/um"),
+                ("K_M", "-c_m = -mbar/dbar", -c.c_m, "d_x3", dbound, "V/um"),
+                ("K_S", "-c_s = -lambda_s/dbar", -c.c_s, "sw", 1 << swf, "V")]
+    # Real-valued bound of |u_prev| + sum |terms| in units of u_fullscale; the
+    # accumulator's fraction bits f_u are the most that keep it below 2^(acc-1).
+    per_unit = {"V/um": x_lsb, "V": 2.0**-swf}
+    real_bound = max(abs(lim.u_min), abs(lim.u_max)) / sc.u_fullscale + sum(
+        abs(k) * per_unit[unit] * bound / sc.u_fullscale for _, _, k, _, bound, unit in u_specs)
+    f_u = math.floor(math.log2(((1 << (acc_bits - 1)) - 64) / real_bound))
+    # ... and no more than lets every coefficient fit its mantissa with a shift >= 0.
+    m_max = (1 << (mant_bits - 1)) - 1
+    for _, _, k, _, bound, unit in u_specs:
+        if k:
+            f_u = min(f_u, math.floor(math.log2(min(m_max, ((1 << (acc_bits - 1)) - 1) // bound)
+                                                * sc.u_fullscale / (abs(k) * per_unit[unit]))))
+    f_u = min(f_u, acc_bits - 2)
+    saturating = False
+    notes = []
+    if f_u < n + MIN_GUARD_BITS:
+        f_u = n + MIN_GUARD_BITS
+        saturating = True
+        notes.append(f"the increment cannot be proved to fit {acc_bits} bits with {MIN_GUARD_BITS} guard bits; "
+                     "the sum saturates instead")
+    acc_lsb = sc.u_fullscale * 2.0**-f_u
+    u_terms = []
+    for name, doc, k, sig, bound, unit in u_specs:
+        K = k * per_unit[unit] / acc_lsb
+        u_terms.append((quantise_coef(name, doc, K, bound, mant_bits, acc_bits, rounding, k, unit, where), sig))
+    u_min_acc = math.ceil(Fraction(lim.u_min) / Fraction(sc.u_fullscale) * 2**f_u)
+    u_max_acc = math.floor(Fraction(lim.u_max) / Fraction(sc.u_fullscale) * 2**f_u)
+    acc_bound = max(abs(u_min_acc), abs(u_max_acc)) + sum(q.term_bound() for q, _ in u_terms)
+    if acc_bound > (1 << (acc_bits - 1)) - 1 and not saturating:
+        raise AssertionError("range analysis: bound exceeds the accumulator after choosing f_u")  # a bug, not input
+    for q, _ in u_terms:
+        if q.product_bound > (1 << (acc_bits - 1)) - 1:
+            raise AssertionError(f"range analysis: product {q.name} exceeds the accumulator")
+    return FixedPlan(design=design, fmt=fmt, acc_bits=acc_bits, rounding=rounding, grouping=grouping,
+                     diff_ctype=c_int_type(diff_bits), acc_ctype=c_int_type(acc_bits),
+                     mant_ctype=c_int_type(mant_bits), x_lsb=x_lsb, u_lsb=u_lsb, f_u=f_u, swf=swf,
+                     eps_bound=eps_bound, u_min_acc=u_min_acc, u_max_acc=u_max_acc, sw_terms=tuple(sw_terms),
+                     u_terms=tuple(u_terms), acc_bound=acc_bound, sw_pre_bound=sw_pre_bound,
+                     saturating=saturating, notes=tuple(notes))
+
+
+def _fits(v: int, bits: int) -> bool:
+    return v <= (1 << (bits - 1)) - 1
+
+
+def _sum_to_zero(reals: list[Fraction], rounding: str) -> list[int]:
+    """Round each exact value by the constant rule, then move the fewest mantissas by one,
+    those whose rounding left them farthest from their value, until the sum is zero.
+    The values sum to exactly zero, so at most len(reals) - 1 moves are needed; the
+    choice minimises the sum of |mantissa - value| among integer vectors with zero sum."""
+    m = [round_rule(v, rounding) for v in reals]
+    r = sum(m)
+    step = -1 if r > 0 else 1
+    while r != 0:
+        # the cost of moving m_i by `step`; ties: the earlier signal
+        i = min(range(len(m)), key=lambda j: (abs(m[j] + step - reals[j]) - abs(m[j] - reals[j]), j))
+        m[i] += step
+        r += step
+    return m
+
+
+def _plan_signals(design: Design, fmt: FixedFormat, acc_bits: int, rounding: str, eps_bound: int, dbound: int,
+                  mant_bits: int, diff_bits: int, where: str) -> FixedPlan:
+    """Grouping ``sig``: see the module docstring. Raises RepresentationError where the
+    range cannot be proved with a common scale (the caller then falls back to ed/di)."""
+    sc, lim, g = design.scaling, design.limits, design.gains
+    W, n = fmt.word, fmt.frac_bits
+    x_lsb = sc.x_fullscale * 2.0**-n
+    u_lsb = sc.u_fullscale * 2.0**-n
+    xbound = 1 << (W - 1)  # |x| of an input word
+    top = (1 << (acc_bits - 1)) - 1
+    m_max = (1 << (mant_bits - 1)) - 1
+    c = law_coefficients(design)
+    # increment = c_d (xd - xdp) - c_i (x1 - xdp) - c_b (x2 - x1) - c_m (x3 - x2), per signal (V/um)
+    cd, ci, cb, cm = (Fraction(v) for v in (c.c_d, c.c_i, c.c_b, c.c_m))
+    lin_specs = [("K_XR", "c_d: x_ref (xd_k)", cd, "x_ref"),
+                 ("K_XP", "c_i - c_d: xd_prev (xd_k-1)", ci - cd, "xd_prev"),
+                 ("K_X1", "c_b - c_i: x_meas (x_k-1)", cb - ci, "x_meas"),
+                 ("K_X2", "c_m - c_b: x2 (x_k-2)", cm - cb, "x2"),
+                 ("K_X3", "-c_m: x3 (x_k-3)", -cm, "x3")]
+    c_s = Fraction(c.c_s)
+
+    # u_prev's fraction bits: the most that keep |u| + |increment| + c_s below 2^(A-1),
+    # and let the largest per-signal coefficient fit the mantissa at shift 0.
+    real_bound = (max(abs(lim.u_min), abs(lim.u_max)) + sum(abs(float(k)) for _, _, k, _ in lin_specs) * x_lsb
+                  * xbound + abs(float(c_s))) / sc.u_fullscale
+    f_u = math.floor(math.log2((top - 64) / real_bound))
+    kmax = max(abs(float(k)) for _, _, k, _ in lin_specs)
+    if kmax:
+        f_u = min(f_u, math.floor(math.log2(m_max * sc.u_fullscale / (kmax * x_lsb))))
+    f_u = min(f_u, acc_bits - 2)
+    if f_u < n + MIN_GUARD_BITS:
+        raise RepresentationError(f"{where}: grouping sig cannot keep {MIN_GUARD_BITS} guard bits below the output "
+                                  f"LSB; got {f_u - n}; expected at least {MIN_GUARD_BITS}. hint: --grouping di "
+                                  "or --acc 64")
+    to_acc = Fraction(x_lsb) * 2**f_u / Fraction(sc.u_fullscale)  # V/um -> accumulator LSB per input LSB
+    K_lin = [k * to_acc for _, _, k, _ in lin_specs]
+
+    # n_l: the largest common shift at which every mantissa fits and the sum is provable
+    def lin_at(shift):
+        return _sum_to_zero([k * 2**shift for k in K_lin], rounding)
+
+    n_l = 0
+    while n_l < acc_bits - 2:
+        m = lin_at(n_l + 1)
+        if max(map(abs, m)) > m_max or not _fits(sum(map(abs, m)) * xbound, acc_bits):
+            break
+        n_l += 1
+    m_lin = lin_at(n_l)
+    if max(map(abs, m_lin)) > m_max or not _fits(sum(map(abs, m_lin)) * xbound, acc_bits):
+        raise RepresentationError(f"{where}: grouping sig: the per-signal sum does not fit {acc_bits} bits; got "
+                                  f"sum |M| x |x| = {sum(map(abs, m_lin)) * xbound}; expected < 2^{acc_bits - 1}. "
+                                  "hint: --grouping di")
+    mant_ct = c_int_type(mant_bits)
+    u_terms = tuple((QCoef(name, doc, float(K), mm, n_l, mant_ct, xbound, float(k), "V/um"), sig)
+                    for (name, doc, k, sig), K, mm in zip(lin_specs, K_lin, m_lin))
+
+    # The switching term in accumulator LSB: -c_s sat(s/phi) = clamp(-(c_s/phi) s, -c_s, c_s).
+    sw_clamp = round_rule(abs(c_s) * 2**f_u / Fraction(sc.u_fullscale), "nearest")
+    kp_real = -c_s * Fraction(g.lambda_p) / Fraction(g.phi) * to_acc
+    ki_real = -c_s * Fraction(g.lambda_i) / Fraction(g.phi) * to_acc
+    E = eps_bound if g.lambda_i > 0 else 0
+
+    def sw_at(shift):
+        mp = round_rule(kp_real * 2**shift, rounding)
+        mi = round_rule(ki_real * 2**shift, rounding) if E else 0
+        ok = (abs(mp) <= m_max and abs(mi) <= m_max and _fits(abs(mi) * (E + dbound), acc_bits)
+              and _fits(abs(mp) * dbound + abs(mi) * E, acc_bits))
+        return mp, mi, ok
+
+    n_s = 0
+    while n_s < acc_bits - 2 and sw_at(n_s + 1)[2]:
+        n_s += 1
+    # A byte-aligned shift costs nothing on 8-bit cores (bytes move, no bit passes): with a
+    # 32-bit accumulator (the small-core path) take the multiple of 8 below n_s where the
+    # sliding mantissas still hold their gains to 2^-9 relative (what 9 significant bits
+    # guarantee at worst); barrel shifters do not care.
+    n8 = n_s - n_s % 8
+    if acc_bits == 32 and n8 >= 8 and n8 != n_s:
+        mp8, mi8, ok8 = sw_at(n8)
+        close = all(abs(Fraction(m, 1 << n8) - k) <= abs(k) / 512 for m, k in ((mp8, kp_real), (mi8, ki_real))
+                    if k != 0)
+        if ok8 and close:
+            n_s = n8
+    mp, mi, ok = sw_at(n_s)
+    hint = "use --acc 64 (or --grouping di)"
+    if not ok:
+        raise RepresentationError(f"{where}: grouping sig: the sliding path does not fit {acc_bits} bits; got "
+                                  f"|M_SP| = {abs(mp)}, |M_SI| (E + |e|) = {abs(mi) * (E + dbound)}; expected "
+                                  f"< 2^{acc_bits - 1}. hint: {hint}")
+    sw_terms = [(QCoef("K_SP", "-c_s lambda_p / phi: e to the switching term", float(kp_real), mp, n_s, mant_ct,
+                       dbound, -float(c_s) * g.lambda_p / g.phi, "V/um"), "e")]
+    if E:
+        sw_terms.append((QCoef("K_SI", "-c_s lambda_i / phi: eps to the switching term", float(ki_real), mi, n_s,
+                               mant_ct, E, -float(c_s) * g.lambda_i / g.phi, "V/um"), "eps_i"))
+    for q, _ in sw_terms:  # few bits are refused unless the gain is still held to 2^-9 (byte shift above)
+        if q.real and q.significant_bits < MIN_SIGNIFICANT_BITS and q.rel_error > 2.0**-9:
+            raise RepresentationError(
+                f"{where}: coefficient {q.name} = {q.unit_real:.6g} {q.unit} keeps {q.significant_bits} significant "
+                f"bits; got mantissa {q.mantissa} >> {q.shift}; expected at least {MIN_SIGNIFICANT_BITS}. hint: "
+                f"{hint}; eps must reach (phi + lambda_p |e|max) / lambda_i before sat() saturates")
+    eps_i_bound = abs(mi) * E
+    sw_pre_bound = abs(mp) * dbound + eps_i_bound
+    u_min_acc = math.ceil(Fraction(lim.u_min) / Fraction(sc.u_fullscale) * 2**f_u)
+    u_max_acc = math.floor(Fraction(lim.u_max) / Fraction(sc.u_fullscale) * 2**f_u)
+    acc_bound = (max(abs(u_min_acc), abs(u_max_acc)) + (sum(map(abs, m_lin)) * xbound >> n_l) + 1 + sw_clamp)
+    if not _fits(acc_bound, acc_bits):
+        raise RepresentationError(f"{where}: grouping sig: the increment does not fit {acc_bits} bits; got "
+                                  f"{acc_bound}; expected < 2^{acc_bits - 1}. hint: --grouping di")
+    return FixedPlan(design=design, fmt=fmt, acc_bits=acc_bits, rounding=rounding, grouping="sig",
+                     diff_ctype=c_int_type(diff_bits), acc_ctype=c_int_type(acc_bits), mant_ctype=mant_ct,
+                     x_lsb=x_lsb, u_lsb=u_lsb, f_u=f_u, swf=0, eps_bound=E, u_min_acc=u_min_acc,
+                     u_max_acc=u_max_acc, sw_terms=tuple(sw_terms), u_terms=u_terms, acc_bound=acc_bound,
+                     sw_pre_bound=sw_pre_bound, saturating=False, lin_shift=n_l, sw_shift=n_s, sw_clamp=sw_clamp,
+                     eps_i_bound=eps_i_bound)
+
+
+def predicted_step_error(plan: FixedPlan, include_output: bool = True) -> float:
+    """Bound on |u_fixed - u_float| for one step from the same state, V.
+
+    Coefficient error times the largest input of each term, plus one rounding of each
+    shift (1/2 LSB nearest, 1 LSB floor) in the accumulator, plus the error of sw
+    (its coefficients and rounding) times c_s, plus the output rounding (1/2 or 1
+    output LSB) when ``include_output``.
+    """
+    r = 0.5 if plan.rounding == "nearest" else 1.0
+    acc_lsb = plan.acc_lsb
+    if plan.layout == "signals":
+        # |sum_i (M_i 2^-n_l - K_i) x_i| <= sum_i |..| |x|max, one rounding of the sum; the
+        # clamp is 1-Lipschitz, so the switching term errs by at most its argument's error
+        # (coefficients x input bounds, one rounding) plus the rounding of C_S itself.
+        lin = sum(q.abs_error * q.input_bound for q, _ in plan.u_terms) + r
+        cs_exact = abs(law_coefficients(plan.design).c_s) / acc_lsb
+        sw = min(sum(q.abs_error * q.input_bound for q, _ in plan.sw_terms) + r, 2.0 * plan.sw_clamp)
+        err = (lin + sw + abs(plan.sw_clamp - cs_exact)) * acc_lsb
+        return err + (r * plan.u_lsb if include_output else 0.0)
+    sw_err = sum(q.abs_error * q.input_bound for q, _ in plan.sw_terms) + r * len(plan.sw_terms)
+    err = 0.0
+    for q, sig in plan.u_terms:
+        err += (q.abs_error * q.input_bound + r) * acc_lsb
+        if sig == "sw":
+            err += abs(q.stored) * min(sw_err, 2.0 * 2**plan.swf) * acc_lsb
+    if include_output:
+        err += r * plan.u_lsb
+    return err

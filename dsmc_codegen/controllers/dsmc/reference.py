@@ -1,0 +1,106 @@
+"""Float64 reference of one DSMC step, written literally from eqs. (12)-(14), (20), (29).
+
+This is the ground truth the generated C is proven against. It deliberately uses the
+paper's own grouping of eq. (20), not the regrouped form the C uses, so that a slip in
+the algebra of ``discretise.law_coefficients`` cannot hide in both.
+
+Call convention (DSMC-SPEC.md): ``step(x_meas, x_ref)`` with x_meas = x_k-1 (newest
+measurement) and x_ref = xd_k (the target one sample ahead); returns u_k clamped to
+[u_min, u_max], and the clamped value is stored as u_k-1.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from ...design.discretise import discretise
+from ...design.model import Design
+
+
+def sat(s: float, phi: float) -> float:
+    """Eq. (29): sgn(s) outside the boundary layer |s| > phi, s/phi inside."""
+    if s > phi:
+        return 1.0
+    if s < -phi:
+        return -1.0
+    return s / phi
+
+
+@dataclass
+class DsmcState:
+    """What the controller carries between calls (all physical units, um and V)."""
+
+    x2: float  # x_k-2
+    x3: float  # x_k-3
+    xd_prev: float  # xd_k-1
+    u_prev: float  # u_k-1 (clamped)
+    eps: float  # eps_k-2 before the call, eps_k-1 after it
+    s: float = 0.0  # s_k-1 of the last call (for plots and the QSD check; not needed by the law)
+
+
+class DsmcReference:
+    """The DSMC step of Xu (2013) in float64."""
+
+    def __init__(self, design: Design):
+        self.design = design
+        self.dm = discretise(design)
+        self.state = DsmcState(0.0, 0.0, 0.0, 0.0, 0.0)
+
+    def init(self, x0: float, u0: float) -> None:
+        self.state = DsmcState(x2=float(x0), x3=float(x0), xd_prev=float(x0), u_prev=float(u0), eps=0.0)
+
+    def step(self, x_meas: float, x_ref: float) -> float:
+        g, dm, st = self.design.gains, self.dm, self.state
+        x1 = float(x_meas)
+        xd = float(x_ref)
+        e = x1 - st.xd_prev  # e_k-1 (eq. 12)
+        eps = e + st.eps  # eps_k-1 (eq. 13)
+        s = g.lambda_p * e + g.lambda_i * eps  # s_k-1
+        kl = dm.kbar / g.lambda_a
+        u = (st.u_prev
+             + (kl * s - kl * g.lambda_i * eps + dm.kbar * xd) / dm.dbar
+             - (dm.mbar * st.x3 + (dm.bbar - dm.mbar) * st.x2 + (dm.kbar - dm.bbar) * x1) / dm.dbar
+             - g.lambda_s / dm.dbar * sat(s, g.phi))  # eq. (20) with (29)
+        lim = self.design.limits
+        u = min(max(u, lim.u_min), lim.u_max)
+        st.x3, st.x2, st.xd_prev, st.u_prev, st.eps, st.s = st.x2, x1, xd, u, eps, s
+        return u
+
+    def run(self, x_meas, x_ref, x0: float = 0.0, u0: float = 0.0) -> list[float]:
+        """init(x0, u0), then one step per pair of inputs; the outputs as a list."""
+        self.init(x0, u0)
+        return [self.step(a, b) for a, b in zip(x_meas, x_ref)]
+
+
+@dataclass(frozen=True)
+class FloatTrace:
+    """Every intermediate of a reference run, for the error analysis of ``verify``."""
+
+    u: list[float]
+    e: list[float]
+    eps: list[float]
+    s: list[float]
+    literal_magnitude: list[float]  # sum of |terms| of eq. (20) before cancellation, V
+
+
+def run_traced(design: Design, x_meas, x_ref, x0: float = 0.0, u0: float = 0.0) -> FloatTrace:
+    """Like ``DsmcReference.run`` but recording what the float error bound needs."""
+    ref = DsmcReference(design)
+    ref.init(x0, u0)
+    g, dm = design.gains, ref.dm
+    kl = dm.kbar / g.lambda_a
+    out = FloatTrace([], [], [], [], [])
+    for a, b in zip(x_meas, x_ref):
+        st = ref.state
+        x3, x2, u_prev, e = st.x3, st.x2, st.u_prev, float(a) - st.xd_prev
+        u = ref.step(a, b)
+        st = ref.state
+        out.u.append(u)
+        out.e.append(e)
+        out.eps.append(st.eps)
+        out.s.append(st.s)
+        terms = (kl * st.s, kl * g.lambda_i * st.eps, dm.kbar * float(b), dm.mbar * x3,
+                 (dm.bbar - dm.mbar) * x2, (dm.kbar - dm.bbar) * float(a))
+        out.literal_magnitude.append(sum(abs(t) for t in terms) / abs(dm.dbar) + abs(u_prev)
+                                     + g.lambda_s / abs(dm.dbar))
+    return out

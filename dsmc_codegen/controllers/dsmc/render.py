@@ -1,0 +1,220 @@
+"""The DSMC rendered as C: float (``templates/float.c.j2``) and fixed point
+(``templates/fixed.c.j2``), with the report beside the fixed-point files.
+
+All arithmetic on constants was done in the plan (``plan.py``); this module only formats
+the plan's integers as C constants and picks the same primitives as the integer
+reference (through :func:`~dsmc_codegen.controllers.dsmc.integer.step_ops`), so the C and
+the reference cannot drift apart.
+"""
+
+from __future__ import annotations
+
+from ...contract import RUNTIME_ABI
+from ...design.discretise import discretise, law_coefficients, qsd_width
+from ...design.model import Design
+from ...design.profiles import TargetProfile, advice
+from ...fixed.formats import FixedFormat, FloatFormat
+from ...render.c_text import (Description, StateField, banner, c_float_literal, c_int_literal, controller_header, environment,
+                              file_set, fixed_coefficient, float_coefficients, rounding_doc)
+from .integer import step_ops
+from .plan import FixedPlan
+from .report import report_dict, report_json, report_markdown, report_summary_lines
+
+DESCRIPTION = Description("DSMC step", (
+    "discrete-time sliding mode controller of Q. Xu, IET Control Theory Appl. 2013,",
+    "7(18):2153-2163, eqs. (12)-(14), (20), (29); call convention of DSMC-SPEC.md."))
+
+
+def design_summary(design: Design) -> list[str]:
+    """The inputs, one line each, for the header comment and the CLI summary."""
+    p, g, lim, sc = design.plant, design.gains, design.limits, design.scaling
+    lines = [
+        f"plant:    b = {p.b!r} 1/s, k = {p.k!r} 1/s^2, d = {p.d!r} um/(V s^2)",
+        f"sampling: T = {design.T!r} s",
+        f"gains:    lambda_p = {g.lambda_p!r}, lambda_i = {g.lambda_i!r}, lambda_s = {g.lambda_s!r}, "
+        f"phi = {g.phi!r} um",
+        f"limits:   u_min = {lim.u_min!r} V, u_max = {lim.u_max!r} V",
+        f"scaling:  x_fullscale = {sc.x_fullscale!r} um, u_fullscale = {sc.u_fullscale!r} V",
+    ]
+    if design.delta_p is not None:
+        lines.append(f"delta_p:  {design.delta_p!r}")
+    return lines
+
+
+def derived_summary(design: Design) -> list[str]:
+    dm = discretise(design)
+    c = law_coefficients(design, dm)
+    lines = [
+        f"discrete (backward Euler, eq. 6): mbar = {dm.mbar:.7g}, bbar = {dm.bbar:.7g}, "
+        f"kbar = {dm.kbar:.7g}, dbar = {dm.dbar:.7g}",
+        f"law: c_e = kbar lambda_p/(lambda_a dbar) = {c.c_e:.6g} V/um, c_d = kbar/dbar = {c.c_d:.6g} V/um,",
+        f"     c_b = bbar/dbar = {c.c_b:.6g} V/um, c_m = mbar/dbar = {c.c_m:.6g} V/um, "
+        f"c_s = lambda_s/dbar = {c.c_s:.6g} V",
+        f"QSD width (eq. 26, perturbation-free part): {qsd_width(design, dm, 0.0):.6g} um",
+    ]
+    if design.delta_p:
+        lines.append(f"QSD width with delta_p = {design.delta_p:g}: {qsd_width(design, dm):.6g} um")
+    return lines
+
+
+def target_lines(prof: TargetProfile | None, fmt_name: str) -> list[str]:
+    return [f"target {prof.name}: {a}" for a in advice(prof, fmt_name, None)] if prof else []
+
+
+def render_float(design: Design, fmt: FloatFormat, prefix: str, output: dict,
+                 prof: TargetProfile | None) -> dict[str, str]:
+    """``prof``: the target's profile; the header then says what this format costs there."""
+    c = law_coefficients(design)
+    g = design.gains
+    text = banner(design, output, DESCRIPTION, design_summary(design),
+                  derived_summary(design) + target_lines(prof, fmt.name))
+    header = controller_header(
+        design, fmt, prefix,
+        [StateField(f"{prefix}_x_t", "x2", "x_k-2, um"),
+         StateField(f"{prefix}_x_t", "x3", "x_k-3, um"),
+         StateField(f"{prefix}_x_t", "xd_prev", "xd_k-1, um"),
+         StateField(f"{prefix}_u_t", "u_prev", "u_k-1 as clamped, V"),
+         StateField(fmt.ctype, "eps", "eps: sum of position errors, um")], text)
+    coefficients = [
+        ("LAMBDA_P", g.lambda_p, "lambda_p"),
+        ("LAMBDA_I", g.lambda_i, "lambda_i"),
+        ("PHI", g.phi, "phi, um"),
+        ("INV_PHI", c.inv_phi, "1/phi, 1/um"),
+        ("C_E", c.c_e, "kbar lambda_p / (lambda_a dbar), V/um"),
+        ("C_D", c.c_d, "kbar / dbar, V/um"),
+        ("C_B", c.c_b, "bbar / dbar, V/um"),
+        ("C_M", c.c_m, "mbar / dbar, V/um"),
+        ("C_S", c.c_s, "lambda_s / dbar, V"),
+        ("U_MIN_Q", design.limits.u_min, "u_min, V"),
+        ("U_MAX_Q", design.limits.u_max, "u_max, V"),
+    ]
+    body = environment().get_template("float.c.j2").render(
+        banner=text, P=prefix, PU=prefix.upper(), abi=RUNTIME_ABI, fmt=fmt.name, ctype=fmt.ctype,
+        zero=c_float_literal(0.0, fmt), one=c_float_literal(1.0, fmt),
+        coefficients=float_coefficients(prefix, fmt, coefficients))
+    return file_set(prefix, fmt, header, body)
+
+
+_SIGNALS = {  # name: (a, b, doc) of name = a - b
+    "e": ("x_meas", "st->xd_prev", "e_k-1 = x_k-1 - xd_k-1"),
+    "d_ref": ("x_ref", "x_meas", "xd_k - x_k-1"),
+    "d_refp": ("x_ref", "st->xd_prev", "xd_k - xd_k-1"),
+    "d_x2": ("st->x2", "x_meas", "x_k-2 - x_k-1"),
+    "d_x3": ("st->x3", "st->x2", "x_k-3 - x_k-2"),
+}
+_C_SIGNAL = {"eps": "st->eps", "sw": "sw"}
+
+
+def _signals_asserts(plan: FixedPlan, prefix: str) -> list[dict]:
+    """Grouping sig: each bound as an expression of the mantissas, so the compiler
+    re-derives it, and the zero sum of the per-signal mantissas (exact zero at rest)."""
+    A, W = plan.acc_bits, plan.fmt.word
+    lim = f"INT{A}_MAX"
+    L = (lambda v: f"{v}L") if A == 32 else (lambda v: f"INT64_C({v})")
+    PU = prefix.upper()
+    dbound, xbound = (1 << W) - 1, 1 << (W - 1)
+    terms = {sig: q for q, sig in plan.sw_terms}
+    out = [{"cond": f"{L(abs(terms['e'].mantissa))} * {L(dbound)} <= {lim}", "name": "k_sp_fits"}]
+    if "eps_i" in terms:
+        mi = abs(terms["eps_i"].mantissa)
+        out.append({"cond": f"{L(mi)} * ({L(plan.eps_bound)} + {L(dbound)}) <= {lim}", "name": "eps_i_fits"})
+    out.append({"cond": f"{L(abs(terms['e'].mantissa))} * {L(dbound)} + {L(plan.eps_i_bound)} <= {lim}",
+                "name": "s_fits"})
+    mags = " + ".join(L(abs(q.mantissa)) for q, _ in plan.u_terms)
+    out.append({"cond": f"({mags}) * {L(xbound)} <= {lim}", "name": "lin_fits"})
+    zero = " + ".join(f"({'(long)' if A == 32 else '(int64_t)'}{PU}_{q.name})" for q, _ in plan.u_terms)
+    out.append({"cond": f"{zero} == 0", "name": "lin_sums_to_zero"})
+    out.append({"cond": f"{L(max(abs(plan.u_min_acc), abs(plan.u_max_acc)))} + (({mags}) * {L(xbound)} >> "
+                        f"{plan.lin_shift}) + 1 + {L(plan.sw_clamp)} <= {lim}", "name": "sum_fits"})
+    return out
+
+
+def fixed_asserts(plan: FixedPlan, prefix: str = "dsmc") -> list[dict]:
+    if plan.layout == "signals":
+        return _signals_asserts(plan, prefix)
+    A = plan.acc_bits
+    lim = f"INT{A}_MAX"
+    c = "INT64_C" if A == 64 else "INT32_C"
+    out = []
+    for q, _ in plan.sw_terms + plan.u_terms:
+        if A == 32:
+            out.append({"cond": f"{abs(q.mantissa)}L * {q.input_bound}L <= {lim}", "name": f"{q.name.lower()}_fits"})
+        else:
+            out.append({"cond": f"{c}({abs(q.mantissa)}) <= {lim} / {c}({q.input_bound})",
+                        "name": f"{q.name.lower()}_fits"})
+    if not plan.saturating:
+        out.append({"cond": f"{c}({plan.acc_bound}) <= {lim}", "name": "sum_fits"})
+    out.append({"cond": f"{c}({plan.sw_pre_bound}) <= {lim}", "name": "sw_fits"})
+    return out
+
+
+def render_fixed(design: Design, plan: FixedPlan, prefix: str, output: dict,
+                 prof: TargetProfile | None) -> dict[str, str]:
+    """``prof``: the target's profile; the report then says what the format costs there,
+    and a core without a barrel shifter gets the word-shift runtime path."""
+    fmt = plan.fmt
+    ops = step_ops(plan)
+    PU = prefix.upper()
+    r = report_dict(plan, prefix, target=prof)  # re-plans the alternatives: compute it once
+    text = banner(design, output, DESCRIPTION, design_summary(design),
+                  derived_summary(design) + report_summary_lines(plan, short=True, r=r))
+    header = controller_header(
+        design, fmt, prefix,
+        [StateField(f"{prefix}_x_t", "x2", "x_k-2, input LSB"),
+         StateField(f"{prefix}_x_t", "x3", "x_k-3, input LSB"),
+         StateField(f"{prefix}_x_t", "xd_prev", "xd_k-1, input LSB"),
+         StateField(plan.acc_ctype, "u_prev", f"u_k-1 as clamped, Q.{plan.f_u} of u_fullscale"),
+         (StateField(plan.acc_ctype, "eps_i", f"M_SI eps (the integral part of the switching "
+                     f"term), |eps_i| <= {plan.eps_i_bound}")
+          if plan.layout == "signals" else
+          StateField(plan.diff_ctype, "eps", f"eps, input LSB, |eps| <= {plan.eps_bound}"))], text)
+
+    coefs = [fixed_coefficient(prefix, q, plan.mant_ctype) for q, _ in plan.sw_terms + plan.u_terms]
+    used = {s for _, s in plan.sw_terms + plan.u_terms} | {"e"}
+    names = [s for s in _SIGNALS if s in used]
+    width = max(len(f"const {plan.diff_ctype} {s} = {ops.wsub}({_SIGNALS[s][0]}, {_SIGNALS[s][1]});") for s in names)
+    signals = [{"name": s, "a": _SIGNALS[s][0], "b": _SIGNALS[s][1], "doc": _SIGNALS[s][2],
+                "pad": width + 1 - len(f"const {plan.diff_ctype} {s} = {ops.wsub}({_SIGNALS[s][0]}, {_SIGNALS[s][1]});")}
+               for s in names]
+
+    def term_list(terms):
+        rows = []
+        for q, sig in terms:
+            rows.append({"signal": _C_SIGNAL.get(sig, sig), "macro": f"{PU}_{q.name}", "doc": q.doc.split(":")[0]})
+        w = max(len(r["signal"]) + len(r["macro"]) * 2 for r in rows)
+        for r in rows:
+            r["pad"] = w + 1 - len(r["signal"]) - len(r["macro"]) * 2
+        return rows
+
+    ct = plan.acc_ctype
+    sig_terms = []
+    if plan.layout == "signals":
+        sig_terms = [{"signal": {"x_ref": "x_ref", "xd_prev": "st->xd_prev", "x_meas": "x_meas", "x2": "st->x2",
+                                 "x3": "st->x3"}[sig], "macro": f"{PU}_{q.name}", "doc": q.doc}
+                     for q, sig in plan.u_terms]
+        w = max(len(t["signal"]) + len(t["macro"]) for t in sig_terms)
+        for t in sig_terms:
+            t["pad"] = w + 1 - len(t["signal"]) - len(t["macro"])
+    law = {"di": "u = u_prev + c_d (xd - xd_prev) - c_i e - c_b (x2 - x1) - c_m (x3 - x2) - c_s sat(s)",
+           "ed": "u = u_prev + c_e e + c_d (xd - x1) - c_b (x2 - x1) - c_m (x3 - x2) - c_s sat(s)",
+           "sig": "u = u_prev + c_d xd + (c_i - c_d) xd_prev + (c_b - c_i) x1 + (c_m - c_b) x2 - c_m x3\n"
+                  " *       + clamp(-(c_s / phi) (lambda_p e + lambda_i eps), -c_s, c_s)"}[plan.grouping]
+    body = environment().get_template("fixed.c.j2").render(
+        banner=text, P=prefix, PU=PU, abi=RUNTIME_ABI, fmt=fmt.name, acc_bits=plan.acc_bits,
+        coefficients=coefs, eps_max=c_int_literal(plan.eps_bound, plan.diff_ctype),
+        eps_doc=f"{plan.eps_bound * plan.x_lsb:.6g} um", sw_one=c_int_literal(1 << plan.swf, ct), swf=plan.swf,
+        u_min_acc=c_int_literal(plan.u_min_acc, ct), u_max_acc=c_int_literal(plan.u_max_acc, ct), f_u=plan.f_u,
+        out_shift=plan.out_shift, asserts=fixed_asserts(plan, prefix), ops=ops, layout=plan.layout,
+        lin_shift=plan.lin_shift, sw_shift=plan.sw_shift, sw_clamp=c_int_literal(plan.sw_clamp, ct),
+        eps_i_max=c_int_literal(plan.eps_i_bound, ct), sig_terms=sig_terms,
+        shift_by_words=(prof is not None and not prof.barrel_shifter), target=prof.name if prof else "",
+        has_eps_i=any(sig == "eps_i" for _, sig in plan.sw_terms), xfs=f"{design.scaling.x_fullscale:g}",
+        x_lsb=f"{plan.x_lsb:.6g}", ufs=f"{design.scaling.u_fullscale:g}", acc_lsb=f"{plan.acc_lsb:.3g}",
+        guard=plan.out_shift,
+        sum_doc=("the increment sum saturates (its range could not be proved);" if plan.saturating else ""),
+        rounding=rounding_doc(plan.rounding), law_doc=law, signals=signals, diff_ctype=plan.diff_ctype, acc_ctype=ct,
+        sw_terms=term_list(plan.sw_terms), u_terms=term_list(plan.u_terms))
+    files = file_set(prefix, fmt, header, body)
+    files[f"{prefix}_report.md"] = report_markdown(plan, prefix, r)
+    files[f"{prefix}_report.json"] = report_json(plan, prefix, r)
+    return files

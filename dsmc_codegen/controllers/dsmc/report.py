@@ -1,0 +1,266 @@
+"""The quantisation report: what the chosen word lengths cost, in numbers.
+
+Written beside the C as ``P_report.md`` (for people) and ``P_report.json`` (for
+machines), and summarised on stderr. Everything is read from the
+:class:`~dsmc_codegen.controllers.dsmc.plan.FixedPlan`; nothing here changes the generated code.
+
+QSD widening. Eq. (26) bounds the quasi-sliding band by lambda_a lambda_s / kbar +
+(lambda_a / kbar) delta_p. Quantisation acts as an added bounded perturbation of the
+discrete model (5): an error du in the applied voltage enters as dbar du, and a
+position error nu (|nu| <= q_x / 2, q_x the position LSB) in each of the three
+positions of the one-step perturbation estimate (7) enters as
+(|mbar| + |bbar| + |kbar|) q_x / 2. Hence
+
+    QSD_q = QSD + (lambda_a / kbar) (|dbar| du + (|mbar| + |bbar| + |kbar|) q_x / 2)
+
+with du the per-step bound on |u_fixed - u_float| (coefficients, roundings and the
+output LSB).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+from ... import __version__
+from ...contract import MARKER
+from ...design.discretise import discretise, law_coefficients, qsd_width
+from ...design.profiles import advice
+from ...errors import DsmcError
+from .plan import GROUPINGS, FixedPlan, plan_fixed, predicted_step_error
+
+
+def qsd_analysis(plan: FixedPlan, sensor_resolution: float | None = None) -> dict:
+    d = plan.design
+    dm = discretise(d)
+    la = d.gains.lambda_a
+    base = qsd_width(d, dm, 0.0)
+    du = predicted_step_error(plan)
+    q_x = max(plan.x_lsb, sensor_resolution or 0.0)
+    dp_u = abs(dm.dbar) * du
+    dp_x = (abs(dm.mbar) + abs(dm.bbar) + abs(dm.kbar)) * q_x / 2
+    widening = la / abs(dm.kbar) * (dp_u + dp_x)
+    return {"qsd_sampling_um": base, "qsd_delta_p_um": qsd_width(d, dm) - base if d.delta_p else 0.0,
+            "du_per_step_V": du, "dp_from_u_um_per_s2": dp_u, "dp_from_x_um_per_s2": dp_x,
+            "widening_um": widening, "qsd_quantised_um": qsd_width(d, dm) + widening, "q_x_um": q_x}
+
+
+def suggest_word_length(plan: FixedPlan) -> int | None:
+    """Smallest word W (8..32) whose LSB-driven widening stays below the sampling part.
+
+    An estimate from the LSB terms alone (output rounding and position LSB, which
+    dominate for well-scaled coefficients); C types come in 8, 16 and 32 bits."""
+    d = plan.design
+    dm = discretise(d)
+    base = qsd_width(d, dm, 0.0)
+    r = 0.5 if plan.rounding == "nearest" else 1.0
+    for W in range(8, 33):
+        lsb_u = d.scaling.u_fullscale * 2.0 ** -(W - 1)
+        lsb_x = d.scaling.x_fullscale * 2.0 ** -(W - 1)
+        wid = d.gains.lambda_a / abs(dm.kbar) * (abs(dm.dbar) * 2 * r * lsb_u
+                                                  + (abs(dm.mbar) + abs(dm.bbar) + abs(dm.kbar)) * lsb_x / 2)
+        if wid < base:
+            return W
+    return None
+
+
+def _alternatives(plan: FixedPlan) -> dict:
+    out = {}
+    for g in GROUPINGS:
+        try:
+            p = plan_fixed(plan.design, plan.fmt, acc_bits=plan.acc_bits, rounding=plan.rounding, grouping=g)
+            out[f"grouping {g}"] = predicted_step_error(p, include_output=False)
+        except DsmcError as exc:
+            out[f"grouping {g}"] = str(exc)
+    for a in (32, 64):
+        if a == plan.acc_bits:
+            continue
+        try:
+            p = plan_fixed(plan.design, plan.fmt, acc_bits=a, rounding=plan.rounding, grouping=plan.grouping)
+            out[f"acc {a}"] = predicted_step_error(p, include_output=False)
+        except DsmcError as exc:
+            out[f"acc {a}"] = str(exc)
+    return out
+
+
+def sub_lsb_terms(plan: FixedPlan) -> list[dict]:
+    """Terms whose largest contribution to one step is below one output LSB."""
+    c = law_coefficients(plan.design)
+    out = []
+    if c.c_s < plan.u_lsb:
+        out.append({"term": "c_s sat(s) (switching term)", "max_V": c.c_s, "lsb_fraction": c.c_s / plan.u_lsb})
+    for q, sig in plan.u_terms:
+        per_lsb = abs(q.stored) * plan.acc_lsb * (1 if sig != "sw" else 2.0**plan.swf)
+        if sig != "sw" and per_lsb < plan.u_lsb:
+            out.append({"term": f"{q.doc.split(':')[0]} per input LSB", "max_V": per_lsb,
+                        "lsb_fraction": per_lsb / plan.u_lsb})
+    return out
+
+
+def _signal_rows(plan: FixedPlan) -> list[dict]:
+    d, W = plan.design, plan.fmt.word
+    rows = [{"signal": "x_meas, x_ref, x2, x3, xd_prev", "type": plan.fmt.ctype, "format": plan.fmt.name,
+             "lsb": f"{plan.x_lsb:.6g} um", "range": f"+-{plan.x_range:.6g} um"}]
+    if plan.layout == "signals":
+        rows += [
+            {"signal": "e", "type": plan.diff_ctype, "format": "input LSB", "lsb": f"{plan.x_lsb:.6g} um",
+             "range": f"+-{(1 << W) - 1} LSB (+-{2 * plan.x_range:.6g} um)"},
+            {"signal": "eps_i = K_SI eps (state)", "type": plan.acc_ctype,
+             "format": f"accumulator LSB x 2^{plan.sw_shift}, saturating", "lsb": f"{plan.acc_lsb:.3g} V / 2^"
+             f"{plan.sw_shift}", "range": f"+-{plan.eps_i_bound} (eps +-{plan.eps_bound * plan.x_lsb:.6g} um)"},
+            {"signal": "switching term -c_s sat(s/phi)", "type": plan.acc_ctype, "format": f"Q.{plan.f_u} of "
+             f"{d.scaling.u_fullscale:g} V", "lsb": f"{plan.acc_lsb:.3g} V",
+             "range": f"[-{plan.sw_clamp}, {plan.sw_clamp}]; before the shift |.| <= {plan.sw_pre_bound}"},
+            {"signal": "per-signal sum", "type": plan.acc_ctype, "format": f"accumulator LSB x 2^{plan.lin_shift}",
+             "lsb": f"{plan.acc_lsb:.3g} V / 2^{plan.lin_shift}",
+             "range": f"+-{sum(abs(q.mantissa) for q, _ in plan.u_terms) << (W - 1)}"}]
+    else:
+        rows += [
+            {"signal": "e and the differences", "type": plan.diff_ctype, "format": "input LSB",
+             "lsb": f"{plan.x_lsb:.6g} um", "range": f"+-{(1 << W) - 1} LSB (+-{2 * plan.x_range:.6g} um)"},
+            {"signal": "eps (state)", "type": plan.diff_ctype, "format": "input LSB, saturating",
+             "lsb": f"{plan.x_lsb:.6g} um",
+             "range": f"+-{plan.eps_bound} LSB (+-{plan.eps_bound * plan.x_lsb:.6g} um)"},
+            {"signal": "sw = sat(s/phi)", "type": plan.acc_ctype, "format": f"Q.{plan.swf}",
+             "lsb": f"2^-{plan.swf}", "range": f"[-1, 1]; before the clamp |.| <= {plan.sw_pre_bound}"}]
+    rows += [
+        {"signal": "u_prev (state), accumulator", "type": plan.acc_ctype, "format": f"Q.{plan.f_u} of "
+         f"{d.scaling.u_fullscale:g} V", "lsb": f"{plan.acc_lsb:.3g} V",
+         "range": f"[{plan.u_min_acc}, {plan.u_max_acc}]; sum |.| <= {plan.acc_bound}"},
+        {"signal": "u (output)", "type": plan.fmt.ctype, "format": plan.fmt.name, "lsb": f"{plan.u_lsb:.6g} V",
+         "range": f"[{d.limits.u_min:g}, {d.limits.u_max:g}] V"}]
+    return rows
+
+
+def report_dict(plan: FixedPlan, prefix: str, target=None) -> dict:
+    """``target``: a profiles.TargetProfile, or None (no target named)."""
+    coefs = [{"name": q.name, "meaning": q.doc, "real_value": q.unit_real, "unit": q.unit,
+              "K_real": q.real, "mantissa": q.mantissa, "shift": q.shift, "K_stored": q.stored,
+              "rel_error": q.rel_error, "significant_bits": q.significant_bits, "input_bound": q.input_bound,
+              "product_bound": q.product_bound, "product_headroom_bits":
+                  (plan.acc_bits - 1) - math.log2(max(q.product_bound, 1))}
+             for q, _ in plan.sw_terms + plan.u_terms]
+    W = plan.fmt.word
+    signals = _signal_rows(plan)
+    sat_ops = (["eps_i += K_SI e: held at +-EPS_I_MAX = K_SI E (anti-windup)",
+                "switching term: clamped to [-c_s, c_s] (eq. 29 as clamp(c_s s/phi, -c_s, c_s))"]
+               if plan.layout == "signals" else
+               ["eps += e: held at +-EPS_MAX (anti-windup)", "sw: clamped to [-1, 1] (eq. 29)"])
+    sat_ops += [
+               "u: clamped to [u_min, u_max], and stored clamped",
+               f"output: rounded to {plan.fmt.name} and saturated (only the top LSB can be cut)"]
+    if plan.saturating:
+        sat_ops.append("increment sum: saturating adds (range not provable)")
+    return {
+        "_generator": f"{MARKER} {__version__} -- do not edit; regenerate instead",
+        "prefix": prefix, "format": plan.fmt.name, "word_bits": W, "acc_bits": plan.acc_bits,
+        "rounding": plan.rounding, "grouping": plan.grouping, "signals": signals, "coefficients": coefs,
+        "shifts": ({"switching_path": plan.sw_shift, "per_signal_sum": plan.lin_shift, "output": plan.out_shift}
+                   if plan.layout == "signals" else
+                   {"per_term": {q.name: q.shift for q, _ in plan.sw_terms + plan.u_terms},
+                    "output": plan.out_shift}),
+        "accumulator": {"bound": plan.acc_bound, "headroom_bits": (plan.acc_bits - 1) - math.log2(plan.acc_bound),
+                        "guard_bits_below_output_lsb": plan.out_shift, "saturating_sum": plan.saturating},
+        "saturating_operations": sat_ops, "sub_lsb_terms": sub_lsb_terms(plan),
+        "per_step_error_bound_V": predicted_step_error(plan),
+        "per_step_error_bound_without_output_rounding_V": predicted_step_error(plan, include_output=False),
+        "alternatives_per_step_error_V": _alternatives(plan),
+        "qsd": qsd_analysis(plan), "suggested_min_word_bits": suggest_word_length(plan),
+        "notes": list(plan.notes),
+        "target": ({"name": target.name, "description": target.description,
+                    "advice": advice(target, plan.fmt.name, plan.acc_bits)} if target else None),
+    }
+
+
+def report_json(plan: FixedPlan, prefix: str, r: dict | None = None) -> str:
+    """``r``: the plan's :func:`report_dict`, if the caller already has it."""
+    return json.dumps(r or report_dict(plan, prefix), indent=2, sort_keys=True) + "\n"
+
+
+def report_summary_lines(plan: FixedPlan, short: bool = False, r: dict | None = None) -> list[str]:
+    r = r or report_dict(plan, "")
+    q = r["qsd"]
+    lines = [f"fixed point: {plan.fmt.name} I/O, {plan.acc_bits}-bit accumulator, u_prev in Q.{plan.f_u} "
+             f"({plan.out_shift} guard bits), rounding {plan.rounding}, grouping {plan.grouping}",
+             f"per-step |u_fixed - u_float| <= {r['per_step_error_bound_V']:.3g} V "
+             f"({r['per_step_error_bound_V'] / plan.u_lsb:.2f} output LSB; "
+             f"{r['per_step_error_bound_without_output_rounding_V']:.3g} V before output rounding)",
+             f"QSD: {q['qsd_sampling_um']:.4g} um (eq. 26) + {q['widening_um']:.4g} um from quantisation = "
+             f"{q['qsd_quantised_um']:.4g} um"]
+    if r.get("target"):
+        lines += [f"target {r['target']['name']}: {a}" for a in r["target"]["advice"]]
+    if not short:
+        worst = min(r["coefficients"], key=lambda c: c["significant_bits"])
+        lines.append(f"coefficients: fewest bits {worst['significant_bits']} ({worst['name']}), largest rel. error "
+                     f"{max(c['rel_error'] for c in r['coefficients']):.1e}")
+        for t in r["sub_lsb_terms"]:
+            lines.append(f"sub-LSB: {t['term']}: {t['max_V']:.3g} V = {t['lsb_fraction']:.2f} output LSB "
+                         "(kept by u_prev's guard bits)")
+        if r["suggested_min_word_bits"]:
+            lines.append(f"smallest word keeping the quantisation part below the sampling part: "
+                         f"~{r['suggested_min_word_bits']} bits")
+    return lines
+
+
+def report_markdown(plan: FixedPlan, prefix: str, r: dict | None = None) -> str:
+    r = r or report_dict(plan, prefix)
+    d = plan.design
+    q = r["qsd"]
+    out = [f"<!-- {r['_generator']} -->", f"# Quantisation report: `{prefix}` in {plan.fmt.name}", "",
+           f"{plan.fmt.word}-bit I/O, {plan.acc_bits}-bit accumulator, rounding **{plan.rounding}**, grouping "
+           f"**{plan.grouping}** (`sig`: one product per input word, mantissas on a common scale summing to "
+           "zero, c_s in the clamp -- seven W x W-bit products, three shifts; `ed`: c_e e + c_d (xd - x1); "
+           "`di`: c_d (xd - xd_prev) - c_i e -- per-coefficient shifts).", "",
+           "## Signals and states", "", "| signal | C type | format | LSB | range |", "|---|---|---|---|---|"]
+    out += [f"| {s['signal']} | `{s['type']}` | {s['format']} | {s['lsb']} | {s['range']} |" for s in r["signals"]]
+    out += ["", "## Coefficients", "",
+            "K is in output units per input unit (accumulator LSB per input LSB, or per sw LSB); stored as "
+            "mantissa x 2^-shift, rounded once by the rule " +
+            ("floor(v + 1/2)" if plan.rounding == "nearest" else "floor(v)") +
+            ("; then the fewest per-signal mantissas (K_X*) are moved by one toward their values until they "
+             "sum to exactly zero." if plan.layout == "signals" else "."), "",
+            "| name | meaning | real value | K real | mantissa | shift | K stored | rel. error | bits | headroom |",
+            "|---|---|---|---|---|---|---|---|---|---|"]
+    for c in r["coefficients"]:
+        out.append(f"| {c['name']} | {c['meaning']} | {c['real_value']:.6g} {c['unit']} | {c['K_real']:.8g} | "
+                   f"{c['mantissa']} | {c['shift']} | {c['K_stored']:.8g} | {c['rel_error']:.2e} | "
+                   f"{c['significant_bits']} | {c['product_headroom_bits']:.2f} bits |")
+    acc = r["accumulator"]
+    out += ["", "## Range proof", "",
+            f"Every product |M| x |input bound| and the sum |u_prev| + sum |terms| <= {plan.acc_bound} fit "
+            f"the {plan.acc_bits}-bit accumulator with {acc['headroom_bits']:.2f} bits of headroom "
+            "(interval arithmetic over the whole input range; repeated as static asserts in the C).", "",
+            "Operations that saturate or clamp:", ""]
+    out += [f"- {s}" for s in r["saturating_operations"]]
+    out += ["", "## Terms below one output LSB", ""]
+    if r["sub_lsb_terms"]:
+        out += [f"- {t['term']}: {t['max_V']:.3g} V = **{t['lsb_fraction']:.3f} LSB**; u_prev keeps "
+                f"{plan.out_shift} bits below the output LSB so it integrates instead of vanishing."
+                for t in r["sub_lsb_terms"]]
+    else:
+        out.append("- none")
+    out += ["", "## Error budget", "",
+            f"- per step, from the same state: |u_fixed - u_float| <= **{r['per_step_error_bound_V']:.3g} V** "
+            f"({r['per_step_error_bound_V'] / plan.u_lsb:.2f} output LSB), of which "
+            f"{r['per_step_error_bound_without_output_rounding_V']:.3g} V before the output rounding "
+            "(coefficient error x largest input + one rounding per term + the sw error x c_s);",
+            "- what the alternatives would give (before output rounding):"]
+    for k, v in r["alternatives_per_step_error_V"].items():
+        out.append(f"  - {k}: " + (f"{v:.3g} V" if isinstance(v, float) else f"not possible ({v})"))
+    out += ["", "## Quasi-sliding band", "",
+            "QSD_q = lambda_a lambda_s / kbar + (lambda_a / kbar) delta_p + (lambda_a / kbar) (|dbar| du + "
+            "(|mbar| + |bbar| + |kbar|) q_x / 2)", "",
+            f"- sampling part (eq. 26): {q['qsd_sampling_um']:.4g} um",
+            f"- delta_p part: {q['qsd_delta_p_um']:.4g} um" + ("" if d.delta_p else " (no delta_p given)"),
+            f"- quantisation part: {q['widening_um']:.4g} um (du = {q['du_per_step_V']:.3g} V, q_x = "
+            f"{q['q_x_um']:.4g} um)",
+            f"- total: **{q['qsd_quantised_um']:.4g} um**"]
+    if r["suggested_min_word_bits"]:
+        out.append(f"- smallest word whose quantisation part stays below the sampling part (LSB terms): "
+                   f"~{r['suggested_min_word_bits']} bits")
+    if r.get("target"):
+        t = r["target"]
+        out += ["", f"## Target: {t['name']}", "", f"{t['description']}.", ""] + [f"- {a}" for a in t["advice"]]
+    if r["notes"]:
+        out += ["", "## Notes", ""] + [f"- {n}" for n in r["notes"]]
+    return "\n".join(out) + "\n"

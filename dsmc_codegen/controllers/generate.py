@@ -1,0 +1,51 @@
+"""Plan and render one controller: the design and the options in, the files out.
+
+Pure: :func:`generate` returns the files as ``{filename: text}`` with the plan they were
+rendered from, so that ``prove`` checks exactly what was planned (no round trip through
+the disk) and only the CLI writes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from ..design.model import Design
+from .base import ControllerKind
+from .options import Options
+
+
+@dataclass(frozen=True)
+class Generated:
+    design: Design
+    options: Options
+    plan: object | None  # the kind's fixed-point plan; None for a float format
+    files: dict[str, str]
+
+    @property
+    def kind(self) -> ControllerKind:
+        return self.options.kind
+
+    @property
+    def title(self) -> str:
+        o = self.options
+        return f"{self.kind.label}, {o.format.name}, prefix {o.prefix}"
+
+    def summary(self) -> list[str]:
+        return self.kind.summary(self.design, self.options.request(), self.plan, self.files)
+
+
+def plan(design: Design, options: Options):
+    """The kind's fixed-point plan for ``options`` (None for a float format)."""
+    return options.kind.plan(design, options.request())
+
+
+def generate(design: Design, options: Options) -> Generated:
+    k, req = options.kind, options.request()
+    p = k.plan(design, req)
+    files = k.render(design, req, p, k.output(req, p))
+    return Generated(design, options, p, files)
+
+
+def emit(design: Design, options: Options) -> dict[str, str]:
+    """All files of one controller: ``{filename: text}``."""
+    return generate(design, options).files

@@ -1,0 +1,168 @@
+"""Reading a design from a TOML file and/or flags; writing it back as a mapping.
+
+The file has the sections ``[plant]``, ``[sampling]``, ``[gains]``, ``[limits]``,
+``[scaling]``, ``[pid]`` and ``[output]`` (see ``examples/plant.toml``), and for the
+simulator ``[hysteresis]`` (Bouc-Wen) and ``[creep]``, which generation ignores. Flags
+override the file key by key. The same mapping, serialised as JSON, is embedded in
+every generated header, so ``dsmc-codegen verify DIR`` can rebuild the reference
+from the files alone.
+"""
+
+from __future__ import annotations
+
+import difflib
+import json
+import tomllib
+from pathlib import Path
+from typing import Any, Mapping
+
+from ..errors import ConfigError
+from .model import (GAIN_PRESETS, PID_PRESETS, Design, Gains, Limits, PidGains, Plant, Scaling,
+                    DEFAULT_DESIGN)
+
+SCHEMA: dict[str, tuple[str, ...]] = {
+    "plant": ("b", "k", "d", "M", "B", "K", "D", "num", "den"),
+    "sampling": ("T",),
+    "gains": ("preset", "lambda_p", "lambda_i", "lambda_s", "phi", "delta_p"),
+    "limits": ("u_min", "u_max"),
+    "scaling": ("x_fullscale", "u_fullscale"),
+    "pid": ("preset", "kp", "ki", "kd"),
+    "output": ("format", "prefix", "out", "acc", "rounding", "grouping", "target", "controller"),
+    # for `dsmc-codegen simulate` only (the plant simulator, not the controller)
+    "hysteresis": ("alpha", "beta", "gamma", "normalise_gain"),
+    "creep": ("fraction", "tau"),
+}
+_PLANT_FORMS = (("b", "k", "d"), ("M", "B", "K", "D"), ("num", "den"))
+
+
+def _did_you_mean(word: str, options) -> str:
+    close = difflib.get_close_matches(word, list(options), n=1)
+    return f" hint: did you mean '{close[0]}'?" if close else ""
+
+
+def check_schema(data: Mapping[str, Any], source: str) -> None:
+    for section, body in data.items():
+        if section not in SCHEMA:
+            raise ConfigError(f"{source}: unknown section [{section}]; expected one of "
+                              f"{', '.join('[' + s + ']' for s in SCHEMA)}.{_did_you_mean(section, SCHEMA)}")
+        if not isinstance(body, Mapping):
+            raise ConfigError(f"{source}: [{section}] must be a table; got {body!r}")
+        for key in body:
+            if key not in SCHEMA[section]:
+                raise ConfigError(f"{source}: unknown key '{key}' in [{section}]; expected one of "
+                                  f"{', '.join(SCHEMA[section])}.{_did_you_mean(key, SCHEMA[section])}")
+
+
+def load_toml(path: str | Path) -> dict[str, dict[str, Any]]:
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ConfigError(f"--config: cannot read {str(p)!r}; got {exc.strerror}; expected a readable TOML file") \
+            from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"--config: {p.name} is not valid TOML; got {exc}; expected TOML as in "
+                          "examples/plant.toml") from None
+    check_schema(data, p.name)
+    return data
+
+
+def merge(base: Mapping[str, Mapping[str, Any]], override: Mapping[str, Mapping[str, Any]]) -> dict:
+    """Key-by-key override; giving any plant form in ``override`` replaces the plant of ``base``."""
+    out = {s: dict(v) for s, v in base.items()}
+    for section, body in override.items():
+        if not body:
+            continue
+        if section == "plant":
+            out["plant"] = dict(body) if _plant_form(body) else {**out.get("plant", {}), **body}
+        elif section in ("gains", "pid") and "preset" in body:
+            out[section] = dict(body)
+        else:
+            out.setdefault(section, {}).update(body)
+    return out
+
+
+def _plant_form(body: Mapping[str, Any]):
+    for form in _PLANT_FORMS:
+        if all(key in body for key in form):
+            return form
+    return None
+
+
+def _plant(body: Mapping[str, Any]) -> Plant:
+    if not body:
+        return DEFAULT_DESIGN.plant
+    form = _plant_form(body)
+    given = sorted(body)
+    if form is None:
+        raise ConfigError(f"plant: incomplete model; got keys {given}; expected one of b, k, d | M, B, K, D | "
+                          "num, den")
+    extra = [k for k in body if k not in form]
+    if extra:
+        raise ConfigError(f"plant: more than one model form given; got keys {given}; expected only "
+                          f"{', '.join(form)}")
+    if form == ("b", "k", "d"):
+        return Plant(body["b"], body["k"], body["d"])
+    if form == ("M", "B", "K", "D"):
+        return Plant.from_mbkd(body["M"], body["B"], body["K"], body["D"])
+    return Plant.from_tf(body["num"], body["den"])
+
+
+def _gains(body: Mapping[str, Any]) -> Gains:
+    preset = body.get("preset", "dsmc1")
+    if preset not in GAIN_PRESETS:
+        raise ConfigError(f"gains.preset: unknown preset; got {preset!r}; expected one of "
+                          f"{', '.join(GAIN_PRESETS)}.{_did_you_mean(str(preset), GAIN_PRESETS)}")
+    base = GAIN_PRESETS[preset]
+    return Gains(lambda_p=body.get("lambda_p", base.lambda_p), lambda_i=body.get("lambda_i", base.lambda_i),
+                 lambda_s=body.get("lambda_s", base.lambda_s), phi=body.get("phi", base.phi))
+
+
+def _pid(body: Mapping[str, Any]) -> PidGains:
+    preset = body.get("preset", "pid1")
+    if preset not in PID_PRESETS:
+        raise ConfigError(f"pid.preset: unknown preset; got {preset!r}; expected one of "
+                          f"{', '.join(PID_PRESETS)}.{_did_you_mean(str(preset), PID_PRESETS)}")
+    base = PID_PRESETS[preset]
+    return PidGains(kp=body.get("kp", base.kp), ki=body.get("ki", base.ki), kd=body.get("kd", base.kd))
+
+
+def design_from_mapping(data: Mapping[str, Mapping[str, Any]], source: str = "config") -> Design:
+    check_schema(data, source)
+    d = DEFAULT_DESIGN
+    sampling, limits, scaling = data.get("sampling", {}), data.get("limits", {}), data.get("scaling", {})
+    return Design(
+        plant=_plant(data.get("plant", {})),
+        T=sampling.get("T", d.T),
+        gains=_gains(data.get("gains", {})),
+        limits=Limits(limits.get("u_min", d.limits.u_min), limits.get("u_max", d.limits.u_max)),
+        scaling=Scaling(scaling.get("x_fullscale", d.scaling.x_fullscale),
+                        scaling.get("u_fullscale", d.scaling.u_fullscale)),
+        delta_p=data.get("gains", {}).get("delta_p"),
+        pid=_pid(data.get("pid", {})),
+    )
+
+
+def design_to_mapping(design: Design) -> dict[str, dict[str, Any]]:
+    """The inverse of :func:`design_from_mapping` (plant in its b, k, d form)."""
+    g, p = design.gains, design.pid
+    gains: dict[str, Any] = {"lambda_p": g.lambda_p, "lambda_i": g.lambda_i, "lambda_s": g.lambda_s, "phi": g.phi}
+    if design.delta_p is not None:
+        gains["delta_p"] = design.delta_p
+    return {
+        "plant": {"b": design.plant.b, "k": design.plant.k, "d": design.plant.d},
+        "sampling": {"T": design.T},
+        "gains": gains,
+        "limits": {"u_min": design.limits.u_min, "u_max": design.limits.u_max},
+        "scaling": {"x_fullscale": design.scaling.x_fullscale, "u_fullscale": design.scaling.u_fullscale},
+        "pid": {"kp": p.kp, "ki": p.ki, "kd": p.kd},
+    }
+
+
+def design_to_json(design: Design, output: Mapping[str, Any] | None = None) -> str:
+    data = design_to_mapping(design)
+    if output:
+        data["output"] = dict(output)
+    return json.dumps(data, sort_keys=True, separators=(",", ":"))

@@ -1,0 +1,221 @@
+"""The inputs: the identified plant, the sampling time, the gains, the limits, the scaling.
+
+Stage one of the pipeline (model -> discretise -> quantise -> emit -> build/verify ->
+simulate). Everything here is a frozen dataclass validated on construction, so a
+:class:`Design` that exists is one the rest of the pipeline can trust.
+
+Units throughout: position in um, voltage in V, time in s (the paper's units).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from typing import Sequence
+
+from ..errors import DsmcError
+
+
+def _finite(where: str, value: float) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise DsmcError(f"{where}: not a number; got {value!r}; expected a finite real number") from None
+    if not math.isfinite(v):
+        raise DsmcError(f"{where}: not finite; got {value!r}; expected a finite real number")
+    return v
+
+
+def _positive(where: str, value: float, unit: str = "") -> float:
+    v = _finite(where, value)
+    if v <= 0.0:
+        raise DsmcError(f"{where}: must be positive; got {v:g}{unit}; expected a value > 0{unit}")
+    return v
+
+
+def _non_negative(where: str, value: float) -> float:
+    v = _finite(where, value)
+    if v < 0.0:
+        raise DsmcError(f"{where}: must not be negative; got {v:g}; expected a value >= 0")
+    return v
+
+
+@dataclass(frozen=True)
+class Plant:
+    """The normalised second-order model of eq. (2): x'' + b x' + k x = d u + p(t).
+
+    b in 1/s, k in 1/s^2, d in um/(V s^2).
+    """
+
+    b: float
+    k: float
+    d: float
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "b", _finite("plant.b", self.b))
+        object.__setattr__(self, "k", _finite("plant.k", self.k))
+        d = _finite("plant.d", self.d)
+        if d == 0.0:
+            raise DsmcError("plant.d: the input gain is zero, so the controller cannot act; got 0; "
+                            "expected d != 0 (um/(V s^2))")
+        object.__setattr__(self, "d", d)
+
+    @classmethod
+    def from_mbkd(cls, M: float, B: float, K: float, D: float) -> "Plant":
+        """From eq. (1): M x'' + B x' + K x = D u + P(t)."""
+        M = _finite("plant.M", M)
+        if M == 0.0:
+            raise DsmcError("plant.M: the mass is zero; got 0; expected M != 0")
+        return cls(b=_finite("plant.B", B) / M, k=_finite("plant.K", K) / M, d=_finite("plant.D", D) / M)
+
+    @classmethod
+    def from_tf(cls, num: Sequence[float], den: Sequence[float]) -> "Plant":
+        """From G(s) = num/den with num = [d] and den = [a2, a1, a0] (highest power first).
+
+        Leading zeros are ignored (``num = [0, 0, d]`` is accepted); anything else that is
+        not d / (a2 s^2 + a1 s + a0) is refused, since the control law of the paper is
+        derived for exactly that structure.
+        """
+        n = _strip_leading_zeros("plant.num", num)
+        m = _strip_leading_zeros("plant.den", den)
+        if len(n) != 1:
+            raise DsmcError(f"plant.num: the numerator must be a constant d (no s terms); got {list(num)!r}; "
+                            "expected [d]. hint: the paper's model is d/(s^2 + b s + k)")
+        if len(m) != 3:
+            raise DsmcError(f"plant.den: the denominator must be of second order; got {list(den)!r} "
+                            f"(order {len(m) - 1}); expected [a2, a1, a0] with a2 != 0")
+        a2, a1, a0 = m
+        return cls(b=a1 / a2, k=a0 / a2, d=n[0] / a2)
+
+    @classmethod
+    def from_control(cls, tf: object) -> "Plant":
+        """From a ``python-control`` SISO ``TransferFunction`` (optional dependency)."""
+        try:
+            num = tf.num[0][0]  # type: ignore[attr-defined]
+            den = tf.den[0][0]  # type: ignore[attr-defined]
+        except (AttributeError, IndexError, TypeError):
+            raise DsmcError(f"plant: not a SISO control.TransferFunction; got {type(tf).__name__}; "
+                            "expected control.tf([d], [1, b, k])") from None
+        if getattr(tf, "dt", 0) not in (0, None):
+            raise DsmcError(f"plant: a discrete-time transfer function; got dt={tf.dt!r}; "  # type: ignore[attr-defined]
+                            "expected a continuous-time model (dt=0)")
+        return cls.from_tf([float(v) for v in num], [float(v) for v in den])
+
+
+def _strip_leading_zeros(where: str, coeffs: Sequence[float]) -> list[float]:
+    if isinstance(coeffs, (str, bytes)) or not hasattr(coeffs, "__len__"):
+        raise DsmcError(f"{where}: not a list of coefficients; got {coeffs!r}; expected e.g. [1, 126.8, 5.943e6]")
+    values = [_finite(f"{where}[{i}]", c) for i, c in enumerate(coeffs)]
+    while values and values[0] == 0.0:
+        values.pop(0)
+    if not values:
+        raise DsmcError(f"{where}: all coefficients are zero; got {list(coeffs)!r}; expected a non-zero polynomial")
+    return values
+
+
+@dataclass(frozen=True)
+class Gains:
+    """DSMC gains: sliding function s = lambda_p e + lambda_i eps, switching gain
+    lambda_s (um/s^2 after division by dbar it is volts), boundary layer phi (um)."""
+
+    lambda_p: float
+    lambda_i: float
+    lambda_s: float
+    phi: float
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "lambda_p", _non_negative("gains.lambda_p", self.lambda_p))
+        object.__setattr__(self, "lambda_i", _non_negative("gains.lambda_i", self.lambda_i))
+        object.__setattr__(self, "lambda_s", _non_negative("gains.lambda_s", self.lambda_s))
+        object.__setattr__(self, "phi", _positive("gains.phi", self.phi, " um"))
+        if self.lambda_p + self.lambda_i <= 0.0:
+            raise DsmcError("gains.lambda_p: lambda_p + lambda_i must be positive; got "
+                            f"{self.lambda_p:g} + {self.lambda_i:g}; expected lambda_p + lambda_i > 0")
+
+    @property
+    def lambda_a(self) -> float:
+        return self.lambda_p + self.lambda_i
+
+
+@dataclass(frozen=True)
+class PidGains:
+    """PID of eq. (31), u = Kp e + Ki sum(e) + Kd (e_k - e_k-1), e = xd - x.
+
+    Convention chosen here (the paper does not state one): the integral term is
+    Ki*T*sum(e) (Ki in 1/s) and the derivative term Kd*(e_k - e_k-1) per sample; the
+    alternatives are selectable in ``pid_reference.PidReference`` (Ki per sample as
+    printed diverges on every plant simulated, see bench/investigate_closed_loop.py).
+    """
+
+    kp: float
+    ki: float
+    kd: float
+
+    def __post_init__(self) -> None:
+        for name in ("kp", "ki", "kd"):
+            object.__setattr__(self, name, _non_negative(f"pid.{name}", getattr(self, name)))
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Output limits of the controller, V. The clamped value is what is stored as u_k-1."""
+
+    u_min: float
+    u_max: float
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "u_min", _finite("limits.u_min", self.u_min))
+        object.__setattr__(self, "u_max", _finite("limits.u_max", self.u_max))
+        if not self.u_min < self.u_max:
+            raise DsmcError(f"limits.u_min: must be below limits.u_max; got u_min={self.u_min:g} V, "
+                            f"u_max={self.u_max:g} V; expected u_min < u_max")
+
+
+@dataclass(frozen=True)
+class Scaling:
+    """Physical full scale of the I/O signals: a fixed-point input of +1.0 means
+    x_fullscale um, an output of +1.0 means u_fullscale V."""
+
+    x_fullscale: float
+    u_fullscale: float
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "x_fullscale", _positive("scaling.x_fullscale", self.x_fullscale, " um"))
+        object.__setattr__(self, "u_fullscale", _positive("scaling.u_fullscale", self.u_fullscale, " V"))
+
+
+# The paper's identified actuator, eq. (30), and its set-point controller DSMC #1.
+PAPER_PLANT = Plant(b=126.8, k=5.943e6, d=1.141e8)
+PAPER_T = 0.004
+GAIN_PRESETS: dict[str, Gains] = {
+    "dsmc1": Gains(lambda_p=30.0, lambda_i=1.0, lambda_s=1e4, phi=100.0),
+    "dsmc2": Gains(lambda_p=0.5, lambda_i=1.0, lambda_s=8e5, phi=10.0),
+}
+PID_PRESETS: dict[str, PidGains] = {
+    "pid1": PidGains(kp=0.017, ki=0.534, kd=0.0002),
+    "pid2": PidGains(kp=0.032, ki=1.011, kd=8e-5),
+}
+
+
+@dataclass(frozen=True)
+class Design:
+    """Everything the generator needs: the validated inputs of one controller."""
+
+    plant: Plant = PAPER_PLANT
+    T: float = PAPER_T
+    gains: Gains = field(default_factory=lambda: GAIN_PRESETS["dsmc1"])
+    limits: Limits = field(default_factory=lambda: Limits(-10.0, 10.0))
+    scaling: Scaling = field(default_factory=lambda: Scaling(64.0, 10.0))
+    delta_p: float | None = None
+    pid: PidGains = field(default_factory=lambda: PID_PRESETS["pid1"])
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "T", _positive("sampling.T", self.T, " s"))
+        if self.delta_p is not None:
+            object.__setattr__(self, "delta_p", _non_negative("gains.delta_p", self.delta_p))
+
+    def with_(self, **changes: object) -> "Design":
+        return replace(self, **changes)
+
+
+DEFAULT_DESIGN = Design()

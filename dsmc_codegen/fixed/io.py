@@ -1,0 +1,32 @@
+"""Physical values to fixed-point words: the one rule, shared by verification, PIL and
+simulation, and written in C as the header's ``P_X_FROM_PHYS`` (render.c_text)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def phys_to_q(v: float, scale: float, lo: int, hi: int) -> int:
+    """The header's P_X_FROM_PHYS in Python, for one value: saturate, else round half
+    away from zero, in the same double arithmetic as the C macro (``int()`` truncates
+    toward zero like the C cast). ``scale`` is LSB per physical unit."""
+    y = v * scale
+    if y >= hi:
+        return hi
+    if y <= lo:
+        return lo
+    return int(y + 0.5) if v >= 0.0 else int(y - 0.5)
+
+
+def x_from_phys(values, fmt, x_fullscale: float) -> np.ndarray:
+    """:func:`phys_to_q` over an array of physical values (um, or V with u_fullscale)."""
+    scale = 2.0**fmt.frac_bits / x_fullscale
+    return np.array([phys_to_q(v, scale, fmt.min_int, fmt.max_int) for v in np.asarray(values, dtype=float).tolist()],
+                    dtype=np.int64)
+
+
+def fixed_inputs(design, fmt, vs):
+    """A physical vector set as the fixed-point step sees it: (x_meas, x_ref, x0, u0)."""
+    sc = design.scaling
+    return (x_from_phys(vs.x_meas, fmt, sc.x_fullscale), x_from_phys(vs.x_ref, fmt, sc.x_fullscale),
+            int(x_from_phys([vs.x0], fmt, sc.x_fullscale)[0]), int(x_from_phys([vs.u0], fmt, sc.u_fullscale)[0]))

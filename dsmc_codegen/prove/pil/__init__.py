@@ -1,0 +1,15 @@
+"""Processor-in-the-loop (PIL) runner for simulated microcontrollers.
+
+    from dsmc_codegen.prove.pil import run_on_target, TARGETS
+    res = run_on_target("avr", c_dir, prefix="dsmc", x_type="int16_t",
+                        u_type="int16_t", x0=0, u0=0, vectors=[(xm, xr), ...])
+    res.outputs, res.cycles, res.count_kind, res.step_code_bytes, ...
+
+Targets: host, avr (simavr), cortex-m0 / cortex-m4 / cortex-m4f (QEMU),
+rv32 (QEMU), stm8 (ucsim).  Toolchains: ``.ci/install-pil-toolchains``.
+"""
+from .runner import (PilError, PilResult, PilTimeout, Target, TARGETS,
+                     available_targets, build, decode, encode, run_on_target)
+
+__all__ = ["PilError", "PilResult", "PilTimeout", "Target", "TARGETS",
+           "available_targets", "build", "decode", "encode", "run_on_target"]

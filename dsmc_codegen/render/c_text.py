@@ -1,0 +1,163 @@
+"""C text shared by every controller kind: literals, the header comment, the controller
+header, and the file set with its runtime headers.
+
+Everything here is pure and deterministic (no time stamps, paths or hash-seed-dependent
+ordering): identical inputs give byte-identical text. A controller kind renders its own
+``.c`` template (``controllers/<kind>/render.py``) and calls these for the rest.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass
+from typing import Sequence
+
+import jinja2
+import numpy as np
+
+from .. import __version__
+from ..contract import (CONFIG_TAG, FUNCTIONS, MARKER, RUNTIME_FILES_FIXED, RUNTIME_FILES_FLOAT, CFunction,
+                        prototype)
+from ..design.config import design_to_json
+from ..design.model import Design
+from ..fixed.formats import FixedFormat, FloatFormat
+from .resources import read_runtime, read_template
+
+
+@dataclass(frozen=True)
+class StateField:
+    ctype: str
+    name: str
+    doc: str
+    pad: int = 0
+
+
+@dataclass(frozen=True)
+class Description:
+    """What a controller kind says of itself in every header comment."""
+
+    what: str  # "DSMC step"
+    source: tuple[str, str]  # two lines: the law and where it comes from
+
+
+def environment() -> jinja2.Environment:
+    return jinja2.Environment(
+        loader=jinja2.FunctionLoader(read_template),
+        undefined=jinja2.StrictUndefined,
+        keep_trailing_newline=True,
+        autoescape=False,
+    )
+
+
+def banner(design: Design, output: dict, description: Description, inputs: Sequence[str],
+           derived: Sequence[str]) -> str:
+    """The header comment: what made the file, from which inputs, and what they imply.
+
+    The ``config:`` line is the exact input as JSON (the TOML file's schema, ``output``
+    as its ``[output]`` section), so that ``dsmc-codegen verify DIR`` can rebuild the
+    design and the options from the files alone.
+    """
+    config = design_to_json(design, output)
+    digest = hashlib.sha256(f"{__version__}\n{config}".encode()).hexdigest()[:16]
+    lines = [f"/* {MARKER} {__version__} -- do not edit; regenerate instead.",
+             f" * {description.what}: {description.source[0]}",
+             f" * {description.source[1]}",
+             f" * format: {output['format']}; prefix: {output['prefix']}; inputs digest: {digest}",
+             " * inputs:"]
+    lines += [f" *   {line}" for line in inputs]
+    lines.append(" * derived:")
+    lines += [f" *   {line}" for line in derived]
+    lines.append(CONFIG_TAG + config)
+    lines.append(" */")
+    return "\n".join(lines)
+
+
+def c_float_literal(value: float, fmt: FloatFormat) -> str:
+    """A decimal literal that the C compiler turns into exactly the value the Python
+    reference uses: the nearest binary32/binary64 of ``value``, written with the
+    fewest digits that round-trip it (so ``0.01f``, not ``0.00999999978f``);
+    negative values are parenthesised so that a macro expands safely."""
+    text = str(np.float32(value)) if fmt.name == "f32" else repr(float(value))
+    if not any(ch in text for ch in ".en"):
+        text += ".0"
+    text += fmt.literal_suffix
+    return f"({text})" if text.startswith("-") else text
+
+
+def double_literal(v: float) -> str:
+    return c_float_literal(v, FloatFormat("f64"))
+
+
+def c_int_literal(value: int, ctype: str) -> str:
+    """An integer constant of exactly ``ctype`` that is valid on a 16-bit-int target."""
+    bits = int(ctype[3:-2])
+    if bits == 64:
+        return f"INT64_C({value})" if value >= -(1 << 63) + 1 else "INT64_MIN"
+    if bits == 32:
+        body = f"INT32_C({value})" if value > -(1 << 31) else "INT32_MIN"
+        return f"(({ctype}){body})"
+    return f"(({ctype}){value})" if value >= 0 else f"(({ctype})({value}))"
+
+
+def float_coefficients(prefix: str, fmt: FloatFormat, rows: Sequence[tuple[str, float, str]]) -> list[dict]:
+    """``(macro suffix, value, doc)`` rows as the float templates list them."""
+    PU = prefix.upper()
+    return [{"macro": f"{PU}_{m}", "literal": c_float_literal(v, fmt), "doc": f"{d}: {v!r}"} for m, v, d in rows]
+
+
+def fixed_coefficient(prefix: str, q, mant_ctype: str) -> dict:
+    """A quantised coefficient (``fixed.quantise.QCoef``) as the fixed-point templates list
+    it: the mantissa as a C constant, its shift, and its real value and error."""
+    return {"macro": f"{prefix.upper()}_{q.name}", "literal": c_int_literal(q.mantissa, mant_ctype), "shift": q.shift,
+            "doc": f"{q.doc} = {q.unit_real:.6g}{(' ' + q.unit) if q.unit else ''}; K = {q.stored:.8g}, "
+                   f"rel err {q.rel_error:.1e}, {q.significant_bits} bits"}
+
+
+def x_from_phys_expr(prefix: str, fmt: FixedFormat, x_fullscale: float) -> str:
+    """Round half away from zero after saturating; only doubles, usable in firmware setup
+    (the C of ``fixed.io.phys_to_q``)."""
+    scale = double_literal(2.0**fmt.frac_bits / x_fullscale)
+    hi, lo = fmt.max_int, fmt.min_int
+    t = f"{prefix}_x_t"
+    return (f"((v) * {scale} >= {hi}.0 ? ({t}){c_int_literal(hi, fmt.ctype)} : (v) * {scale} <= {lo}.0 ? "
+            f"({t}){c_int_literal(lo, fmt.ctype)} : ({t})((v) * {scale} + ((v) >= 0.0 ? 0.5 : -0.5)))")
+
+
+def controller_header(design: Design, fmt: FloatFormat | FixedFormat, prefix: str, state_fields: list[StateField],
+                      banner_text: str, functions: Sequence[CFunction] = FUNCTIONS) -> str:
+    """``P.h``: the I/O types of ``fmt`` with their conversions, the state, the design's
+    constants and the prototypes of :data:`~dsmc_codegen.contract.FUNCTIONS`."""
+    width = max(len(f"{f.ctype} {f.name};") for f in state_fields)
+    fields = [StateField(f.ctype, f.name, f.doc, width - len(f"{f.ctype} {f.name};") + 1) for f in state_fields]
+    sc = design.scaling
+    if fmt.is_fixed:
+        n = fmt.frac_bits
+        io = dict(
+            x_doc=f"{fmt.name}, x_q = x / {sc.x_fullscale!r} um * 2^{n} ({sc.x_fullscale * 2.0**-n:.6g} um per LSB).",
+            u_doc=f"{fmt.name}, u_q = u / {sc.u_fullscale!r} V * 2^{n} ({sc.u_fullscale * 2.0**-n:.6g} V per LSB).",
+            x_from_phys=x_from_phys_expr(prefix, fmt, sc.x_fullscale),
+            u_to_phys=f"((double)(q) * {double_literal(sc.u_fullscale * 2.0**-n)})",
+            x_conv_doc=", rounded to nearest (half away from zero) and saturated")
+    else:
+        io = dict(x_doc=f"position in um, as a plain {fmt.ctype}.", u_doc=f"voltage in V, as a plain {fmt.ctype}.",
+                  x_from_phys=f"(({prefix}_x_t)(v))", u_to_phys="((double)(q))", x_conv_doc=" (a cast)")
+    return environment().get_template("controller.h.j2").render(
+        banner=banner_text, guard=f"{prefix.upper()}_H", P=prefix, PU=prefix.upper(),
+        x_ctype=fmt.ctype, u_ctype=fmt.ctype, state_fields=fields,
+        T_lit=double_literal(design.T), xfs_lit=double_literal(sc.x_fullscale),
+        ufs_lit=double_literal(sc.u_fullscale), umin_lit=double_literal(design.limits.u_min),
+        umax_lit=double_literal(design.limits.u_max),
+        functions=[{"doc": fn.doc, "proto": prototype(fn, prefix)} for fn in functions], **io)
+
+
+def file_set(prefix: str, fmt: FloatFormat | FixedFormat, header: str, body: str) -> dict[str, str]:
+    """``{filename: text}`` of one controller: its header and source, and the runtime
+    headers its format needs, copied verbatim."""
+    files = {f"{prefix}.h": header, f"{prefix}.c": body}
+    for name in (RUNTIME_FILES_FIXED if fmt.is_fixed else RUNTIME_FILES_FLOAT):
+        files[name] = read_runtime(name)
+    return files
+
+
+def rounding_doc(rounding: str) -> str:
+    return "to nearest, ties up (floor(x/2^n + 1/2))" if rounding == "nearest" else "floor (toward minus infinity)"

@@ -1,0 +1,32 @@
+"""Locating the package data: the Jinja2 templates and the C runtime.
+
+In a wheel, ``templates/`` and ``c_runtime/`` are installed as the data packages
+``dsmc_codegen.templates`` and ``dsmc_codegen.c_runtime`` (see pyproject.toml). From a
+source checkout (tests run with the repository on sys.path) they are the top-level
+folders beside the package.
+"""
+
+from __future__ import annotations
+
+import importlib.resources
+from pathlib import Path
+
+_SOURCE_ROOT = Path(__file__).resolve().parents[2]  # the checkout: dsmc_codegen/render/ -> ../../
+
+
+def _folder(name: str):
+    try:
+        folder = importlib.resources.files(f"dsmc_codegen.{name}")
+        if folder.is_dir():
+            return folder
+    except ModuleNotFoundError:
+        pass
+    return _SOURCE_ROOT / name
+
+
+def read_template(filename: str) -> str:
+    return (_folder("templates") / filename).read_text(encoding="utf-8")
+
+
+def read_runtime(filename: str) -> str:
+    return (_folder("c_runtime") / filename).read_text(encoding="utf-8")

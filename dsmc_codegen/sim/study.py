@@ -1,0 +1,472 @@
+"""Closed-loop simulation of the *generated, compiled* C controllers (paper section 4.3).
+
+The controllers are :class:`~dsmc_codegen.sim.compiled.CController`: the DSMC and the PID
+as generated C, in the same number format, so the table compares C against C.
+
+Experiments (``run_study``): set-point (DSMC #1 vs PID #1), 1.25 Hz sinusoid (DSMC #2 vs
+PID #2), arbitrary motion (DSMC #2 vs PID #2), 25 mN force step at 1.7 s during the
+sinusoid (DSMC #2 vs PID #2), on the plant (5) ("discrete"), the exact ZOH model of (30)
+("zoh") or ZOH with the default Bouc-Wen hysteresis ("hysteresis"). The PID is the
+generated, compiled C PID (convention Ki*T, Kd per sample, aligned error, conditional
+integration) in the same number format as the DSMC, so the table compares C against C.
+Metric windows:
+
+* settling time: 5 % band of the 20 um step at 1 s, time after which x stays inside;
+* steady-state RMSE: the last second (3-4 s);
+* sinusoid MAXE %, RMSE % (eqs. 32, 33): one cycle, 2.4-3.2 s (Table 1);
+* arbitrary motion MAXE %, RMSE %: 1-4 s (the motion starts at 1 s);
+* disturbance: E_max = max |e| over 1.7-4 s; recovery time to 1.1 x the controller's
+  own max |e| over 0.9-1.7 s (metrics.disturbance_response).
+
+Format study (``format_study``): set-point, DSMC #1, for each format: tracking RMSE
+(1-4 s), its ratio to f64, the measured QSD band (max |s| from the first sample after
+the step at which |s| is inside the predicted band) against the predicted band: eq. (26)
+sampling part lambda_a lambda_s / kbar, widened by the I/O quantisation (sensor
+resolution, DAC LSB) as a perturbation bound, and for fixed point by
+the DSMC report's ``qsd_analysis(plan)['qsd_quantised_um']`` (plus the DAC term).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+
+from ..controllers.dsmc.report import qsd_analysis
+from ..controllers.generate import plan
+from ..controllers.options import Options
+from ..design.discretise import discretise, qsd_width
+from ..design.model import GAIN_PRESETS, PID_PRESETS, Design
+from ..errors import DsmcError
+from . import metrics as M
+from .compiled import CController, parse_format_spec
+from .plants import BoucWen, Creep, Dac, DiscretePlant, ForceStep, Sensor, ZohPlant, run_closed_loop
+from .trajectories import Reference, setpoint_step, sinusoid, arbitrary_motion
+
+EXPERIMENTS = ("setpoint", "sinusoid", "arbitrary", "disturbance")
+# The study's table runs the paper's controllers in float unless told otherwise (its numbers
+# are the law's, not a format's); generation defaults to q15 (controllers.options).
+DEFAULT_FORMATS = "f32"
+PLANTS = ("discrete", "zoh", "hysteresis")
+PID_CAPTION = "PID: generated C (--controller pid; Ki*T, Kd per sample, aligned error); DSMC: generated C"
+
+
+# ----------------------------------------------------------------------------------------
+# The compiled controller in physical units
+# ----------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Io:
+    """Sensor (resolution um, 0 = ideal; noise std um) and DAC (bits, 0 = ideal)."""
+
+    sensor_resolution: float = 0.025
+    sensor_noise: float = 0.0
+    dac_bits: int = 16
+
+    def sensor(self) -> Optional[Sensor]:
+        if self.sensor_resolution == 0.0 and self.sensor_noise == 0.0:
+            return None
+        return Sensor(resolution=self.sensor_resolution, noise_std=self.sensor_noise)
+
+    def dac(self) -> Optional[Dac]:
+        return Dac(bits=self.dac_bits) if self.dac_bits else None
+
+
+IDEAL_IO = Io(0.0, 0.0, 0)
+HARDWARE_IO = Io()
+
+
+def design_for(gains: str, base: Design | None = None, own: tuple[bool, bool] = (False, False)) -> Design:
+    """The design of one experiment: the paper's pairing (DSMC #1 with PID #1 for the
+    set-point, #2 with #2 for tracking) on ``base``'s plant, sampling, limits and scaling,
+    unless ``own`` = (DSMC gains given, PID gains given) says to keep the user's."""
+    base = base or Design()
+    pid = "pid1" if gains == "dsmc1" else "pid2"
+    return base.with_(gains=base.gains if own[0] else GAIN_PRESETS[gains],
+                      pid=base.pid if own[1] else PID_PRESETS[pid])
+
+
+@dataclass(frozen=True)
+class PlantOptions:
+    """The simulator's [hysteresis] and [creep] (config sections): Bouc-Wen parameters for
+    --plant hysteresis, and creep (off unless fraction > 0) for the ZOH plants."""
+
+    hysteresis: dict = field(default_factory=dict)
+    creep: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        for section, body in (("hysteresis", self.hysteresis), ("creep", self.creep)):
+            for k, v in body.items():
+                want_bool = k == "normalise_gain"
+                if (isinstance(v, bool) != want_bool) or not isinstance(v, (int, float)):
+                    raise DsmcError(f"{section}.{k}: wrong type; got {v!r}; expected "
+                                    + ("true or false" if want_bool else "a number"))
+        self.bouc_wen(), self.creep_element()  # out-of-range values fail here, before any run
+
+    def bouc_wen(self) -> BoucWen:
+        return BoucWen(**self.hysteresis)
+
+    def creep_element(self) -> Optional[Creep]:
+        return Creep(**self.creep) if self.creep.get("fraction", 0.0) else None
+
+
+def make_plant(kind: str, design: Design, perturbation=None, options: PlantOptions | None = None):
+    opts = options or PlantOptions()
+    if kind == "discrete":
+        return DiscretePlant(design, perturbation)
+    if kind == "zoh":
+        return ZohPlant(design, perturbation, creep=opts.creep_element())
+    if kind == "hysteresis":
+        return ZohPlant(design, perturbation, hysteresis=opts.bouc_wen(), creep=opts.creep_element())
+    raise DsmcError(f"--plant: unknown plant; got {kind!r}; expected one of {', '.join(PLANTS)}")
+
+
+@dataclass
+class ExperimentResult:
+    name: str
+    gains: str
+    reference: Reference
+    pid: object  # Trace
+    dsmc: object  # Trace
+    rows: list = field(default_factory=list)  # (metric, unit, pid, dsmc)
+    design: Design | None = None  # the experiment's design (gains included)
+    fmt_name: str = "f32"
+    io: object = None  # Io
+
+
+def _tracking_rows(label: str, ref: Reference, tr, window) -> dict:
+    t, e = tr.t, tr.e
+    return {f"{label} MAXE % ({window[0]:g}-{window[1]:g} s)": ("%", M.maxe_pct(t, e, ref.x, window)),
+            f"{label} RMSE % ({window[0]:g}-{window[1]:g} s)": ("%", M.rmse_pct(t, e, ref.x, window))}
+
+
+def _metrics(name: str, ref: Reference, tr) -> dict:
+    """metric -> (unit, value) for one trace."""
+    t, e = tr.t, tr.e
+    if name == "setpoint":
+        ev = ref.events
+        return {"Settling time (5 %)": ("s", M.settling_time(t, tr.x, t_step=ev["step"], x_start=ev["x_start"],
+                                                                 x_final=ev["x_final"])),
+                "Steady-state RMSE (last 1 s)": ("um", M.steady_state_rmse(t, e))}
+    if name == "sinusoid":
+        return _tracking_rows("Sinusoid", ref, tr, ref.events["window"])
+    if name == "arbitrary":
+        return _tracking_rows("Arbitrary", ref, tr, ref.events["window"])
+    if name == "disturbance":
+        e_max, t_r, band = M.disturbance_response(t, e, t_d=1.7)
+        return {"Disturbance max error (1.7-4 s)": ("um", e_max),
+                "Recovery time (to 1.1 x own pre-disturbance max|e|)": ("s", t_r)}
+    # a CSV trajectory: the whole record after the first second
+    w = (min(1.0, float(t[-1]) / 2), float(t[-1]))
+    return _tracking_rows(name, ref, tr, w)
+
+
+def run_experiment(name: str, plant_kind: str = "discrete", fmt_name: str = "f32", *, io: Io = HARDWARE_IO,
+                   base: Design | None = None, csv_ref: Reference | None = None,
+                   controllers: dict | None = None, own: tuple[bool, bool] = (False, False),
+                   plant_options: PlantOptions | None = None) -> ExperimentResult:
+    """One experiment of section 4.3: the C PID and the C DSMC, same format, on one plant."""
+    gains = "dsmc1" if name == "setpoint" else "dsmc2"
+    design = design_for(gains, base, own)
+    if own[0]:
+        gains = "own"
+    T = design.T
+    perturbation = None
+    if name == "setpoint":
+        ref = setpoint_step(T)
+    elif name == "sinusoid":
+        ref = sinusoid(T)
+    elif name == "arbitrary":
+        ref = arbitrary_motion(T)
+    elif name == "disturbance":
+        ref = sinusoid(T)
+        perturbation = ForceStep().perturbation(design.plant)
+    elif name == "csv":
+        if csv_ref is None:
+            raise DsmcError("simulate: experiment csv needs --csv FILE; expected a time,position CSV")
+        ref = csv_ref
+    else:
+        raise DsmcError(f"--experiments: unknown experiment; got {name!r}; expected one of {', '.join(EXPERIMENTS)}")
+    key = (gains, fmt_name, id(base))
+    ctl = (controllers or {}).get(key)
+    if ctl is None:
+        ctl = CController(design, fmt_name)
+        if controllers is not None:
+            controllers[key] = ctl
+    pkey = ("pid", gains, fmt_name, id(base))
+    pid = (controllers or {}).get(pkey)
+    if pid is None:
+        pid = CController(design, fmt_name, controller="pid")
+        if controllers is not None:
+            controllers[pkey] = pid
+    sensor, dac = io.sensor(), io.dac()
+    tr_d = run_closed_loop(ctl, make_plant(plant_kind, design, perturbation, plant_options), ref, sensor=sensor,
+                           dac=dac)
+    tr_p = run_closed_loop(pid, make_plant(plant_kind, design, perturbation, plant_options), ref, sensor=sensor,
+                           dac=dac)
+    md, mp = _metrics(name if name != "csv" else ref.name, ref, tr_d), _metrics(name if name != "csv" else ref.name,
+                                                                               ref, tr_p)
+    res = ExperimentResult(name, gains, ref, tr_p, tr_d, design=design, fmt_name=fmt_name, io=io)
+    for k, (unit, vd) in md.items():
+        res.rows.append((k, unit, mp[k][1], vd))
+    return res
+
+
+def diverged(tr, limit_um: float = 1e3) -> bool:
+    """A run that left the plausible range (|x| > limit) or ended on the output clamp."""
+    x = np.asarray(tr.x)
+    return bool(not np.all(np.isfinite(x)) or np.max(np.abs(x)) > limit_um
+                or np.mean(np.abs(tr.u_cmd[-50:]) >= 9.99) > 0.5)
+
+
+# ----------------------------------------------------------------------------------------
+# Format study
+# ----------------------------------------------------------------------------------------
+
+def predicted_band(design: Design, fmt_name: str, io: Io) -> tuple[float, float, str]:
+    """(eq. 26 sampling part, prediction including quantisation, what it includes)."""
+    dm = discretise(design)
+    la = design.gains.lambda_a
+    base = qsd_width(design, dm, 0.0)
+    ksum = abs(dm.mbar) + abs(dm.bbar) + abs(dm.kbar)
+    dac_lsb = Dac(bits=io.dac_bits).lsb if io.dac_bits else 0.0
+    fmt, opts, _ = parse_format_spec(fmt_name)
+    if fmt.is_fixed:
+        try:
+            qa = qsd_analysis(plan(design, Options(fmt, **opts)), sensor_resolution=io.sensor_resolution or None)
+            pred = qa["qsd_quantised_um"] + la / abs(dm.kbar) * abs(dm.dbar) * dac_lsb / 2
+            return base, pred, "qsd_quantised (report.qsd_analysis) + DAC"
+        except Exception as exc:  # noqa: BLE001 -- prediction unavailable: say so, keep the row
+            return base, math.nan, f"no quantised prediction ({type(exc).__name__})"
+    dp = ksum * io.sensor_resolution / 2 + abs(dm.dbar) * dac_lsb / 2
+    return base, base + la / abs(dm.kbar) * dp, "eq. 26 + sensor/DAC as delta_p" if dp else "eq. 26"
+
+
+def measured_band(tr, band: float, t_from: float) -> float:
+    """max |s| from the first sample at or after t_from at which |s| <= band."""
+    s = np.abs(np.asarray(tr.s))
+    idx = np.nonzero((tr.t >= t_from - 1e-12) & (s <= band))[0] if math.isfinite(band) else \
+        np.nonzero(tr.t >= t_from - 1e-12)[0]
+    if idx.size == 0:
+        return math.inf
+    return float(np.max(s[idx[0]:]))
+
+
+@dataclass
+class FormatRow:
+    fmt: str
+    rmse_um: float
+    ratio_f64: float
+    band_measured_um: float
+    band_eq26_um: float
+    band_predicted_um: float
+    prediction: str
+    max_du_vs_f64_V: float
+
+
+def format_study(formats, plant_kind: str = "discrete", io: Io = IDEAL_IO, base: Design | None = None,
+                 controllers: dict | None = None, own: tuple[bool, bool] = (False, False),
+                 plant_options: PlantOptions | None = None) -> tuple[list[FormatRow], dict]:
+    """Set-point, DSMC #1 (or the user's gains), one run per format; returns the rows and {fmt: Trace}."""
+    design = design_for("dsmc1", base, own)
+    ref = setpoint_step(design.T)
+    traces = {}
+    for f in formats:
+        key = ("own" if own[0] else "dsmc1", f, id(base))
+        ctl = (controllers or {}).get(key)
+        if ctl is None:
+            ctl = CController(design, f)
+            if controllers is not None:
+                controllers[key] = ctl
+        traces[f] = run_closed_loop(ctl, make_plant(plant_kind, design, None, plant_options), ref,
+                                    sensor=io.sensor(), dac=io.dac())
+    if "f64" not in traces:
+        ctl = CController(design, "f64")
+        traces_f64 = run_closed_loop(ctl, make_plant(plant_kind, design, None, plant_options), ref,
+                                     sensor=io.sensor(), dac=io.dac())
+    else:
+        traces_f64 = traces["f64"]
+    r64 = M.rmse(traces_f64.t, traces_f64.e, (1.0, float(ref.t[-1])))
+    rows = []
+    for f, tr in traces.items():
+        r = M.rmse(tr.t, tr.e, (1.0, float(ref.t[-1])))
+        base_w, pred, what = predicted_band(design, f, io)
+        rows.append(FormatRow(parse_format_spec(f)[2], r, r / r64 if r64 > 0 else (1.0 if r == 0 else math.inf),
+                              measured_band(tr, pred, ref.events["step"]), base_w, pred, what,
+                              float(np.max(np.abs(tr.u_cmd - traces_f64.u_cmd)))))
+    return rows, traces
+
+
+# ----------------------------------------------------------------------------------------
+# Output
+# ----------------------------------------------------------------------------------------
+
+def _fmt(v: float) -> str:
+    if isinstance(v, str):
+        return v
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return "n/a"
+    if math.isinf(v):
+        return "inf"
+    if v == 0:
+        return "0"
+    return f"{v:.4g}"
+
+
+def table_rows(results: list[ExperimentResult]) -> list[tuple]:
+    """(metric, PID, DSMC, improvement %); a diverged run shows 'diverged' instead of numbers."""
+    out = []
+    for r in results:
+        pdiv, ddiv = diverged(r.pid), diverged(r.dsmc)
+        for metric, unit, p, d in r.rows:
+            imp = M.improvement_pct(p, d) if (math.isfinite(d) and not (pdiv or ddiv)) else math.nan
+            p = "diverged" if pdiv else p
+            d = "diverged" if ddiv else d
+            pair = {"dsmc1": "DSMC #1/PID #1", "dsmc2": "DSMC #2/PID #2"}.get(r.gains, "given gains")
+            out.append((f"{metric} [{unit}] ({pair})",
+                        p, d, imp))
+    return out
+
+
+def table_text(rows, caption: str) -> str:
+    w = max([len(r[0]) for r in rows] + [6])
+    lines = [caption, f"{'metric':<{w}}  {'PID':>10}  {'DSMC':>10}  {'improv. %':>10}"]
+    for m, p, d, i in rows:
+        lines.append(f"{m:<{w}}  {_fmt(p):>10}  {_fmt(d):>10}  {_fmt(i):>10}")
+    return "\n".join(lines)
+
+
+def table_markdown(rows, caption: str) -> str:
+    lines = [f"*{caption}*", "", "| metric | PID | DSMC | improvement % |", "|---|---:|---:|---:|"]
+    for m, p, d, i in rows:
+        lines.append(f"| {m} | {_fmt(p)} | {_fmt(d)} | {_fmt(i)} |")
+    return "\n".join(lines) + "\n"
+
+
+def write_csv(path: Path, header, rows) -> None:
+    with open(path, "w", newline="", encoding="utf-8") as fh:
+        w = csv.writer(fh)
+        w.writerow(header)
+        for r in rows:
+            w.writerow([("" if (isinstance(v, float) and math.isnan(v)) else v) for v in r])
+
+
+def format_text(rows: list[FormatRow]) -> str:
+    w = max([7] + [len(r.fmt) for r in rows])
+    head = (f"{'format':<{w}} {'RMSE um':>10} {'/f64':>8} {'|s| meas':>10} {'eq26':>10} {'predicted':>10}  "
+            f"{'max|du| vs f64 V':>16}  prediction")
+    lines = [head]
+    for r in rows:
+        lines.append(f"{r.fmt:<{w}} {_fmt(r.rmse_um):>10} {_fmt(r.ratio_f64):>8} {_fmt(r.band_measured_um):>10} "
+                     f"{_fmt(r.band_eq26_um):>10} {_fmt(r.band_predicted_um):>10}  {_fmt(r.max_du_vs_f64_V):>16}  "
+                     f"{r.prediction}")
+    return "\n".join(lines)
+
+
+def format_markdown(rows: list[FormatRow], caption: str) -> str:
+    lines = [f"*{caption}*", "", "| format | RMSE (1-4 s) um | ratio to f64 | measured max abs(s) um | "
+             "eq. 26 band um | predicted band um | max abs(du) vs f64 V | prediction |",
+             "|---|---:|---:|---:|---:|---:|---:|---|"]
+    for r in rows:
+        lines.append(f"| {r.fmt} | {_fmt(r.rmse_um)} | {_fmt(r.ratio_f64)} | {_fmt(r.band_measured_um)} | "
+                     f"{_fmt(r.band_eq26_um)} | {_fmt(r.band_predicted_um)} | {_fmt(r.max_du_vs_f64_V)} | "
+                     f"{r.prediction} |")
+    return "\n".join(lines) + "\n"
+
+
+def plot(results: list[ExperimentResult], out: Path) -> list[Path]:
+    """PNG per experiment in the manner of the paper's Figs. 4-10: reference and position,
+    error, control action, s_k with the predicted QSD band (eq. 26, and with the
+    quantisation widening of the format and the I/O), and its change s_k - s_k-1."""
+    import matplotlib  # optional (the [plot] extra): imported only when plots are asked for
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    paths = []
+    for r in results:
+        design = r.design or design_for(r.gains)
+        band, pred, _ = predicted_band(design, r.fmt_name, r.io or HARDWARE_IO)
+        fig, ax = plt.subplots(5, 1, figsize=(8, 12), sharex=True)
+        t = r.dsmc.t
+        ax[0].plot(t, r.reference.x, "k--", label="reference")
+        ax[0].plot(t, r.pid.x, label="PID")
+        ax[0].plot(t, r.dsmc.x, label="DSMC")
+        ax[0].set_ylabel("x (um)")
+        ax[0].legend()
+        ax[1].plot(t, r.pid.e, label="PID")
+        ax[1].plot(t, r.dsmc.e, label="DSMC")
+        ax[1].set_ylabel("e (um)")
+        ax[2].plot(t, r.pid.u, label="PID")
+        ax[2].plot(t, r.dsmc.u, label="DSMC")
+        ax[2].set_ylabel("u (V)")
+        if r.dsmc.s is not None:
+            ax[3].plot(t, r.dsmc.s, label="s (DSMC)")
+        ax[3].axhline(band, color="r", ls=":", label="QSD eq. 26: +-lambda_a lambda_s/kbar")
+        ax[3].axhline(-band, color="r", ls=":")
+        if math.isfinite(pred) and pred != band:
+            ax[3].axhline(pred, color="m", ls="--", label=f"QSD predicted with {r.fmt_name} and I/O quantisation")
+            ax[3].axhline(-pred, color="m", ls="--")
+        ax[3].set_ylabel("s (um)")
+        ax[3].legend(fontsize=7)
+        if r.dsmc.s is not None:
+            ax[4].plot(t[1:], np.diff(r.dsmc.s), label="s_k - s_k-1")
+        ax[4].set_ylabel("ds (um)")
+        ax[4].set_xlabel("t (s)")
+        ax[4].legend(fontsize=7)
+        fig.suptitle(f"{r.name}: DSMC and PID as generated {r.fmt_name} C on the simulated plant", fontsize=10)
+        p = out / f"{r.name}.png"
+        fig.savefig(p, dpi=90)
+        plt.close(fig)
+        paths.append(p)
+    return paths
+
+
+# ----------------------------------------------------------------------------------------
+# Study and CLI
+# ----------------------------------------------------------------------------------------
+
+@dataclass
+class Study:
+    results: list
+    table: list
+    caption: str
+    format_rows: list
+    format_caption: str
+    seconds: float
+
+
+def run_study(experiments=EXPERIMENTS, plant_kind: str = "discrete", formats=(DEFAULT_FORMATS,), *, io: Io = HARDWARE_IO,
+              csv_ref: Reference | None = None, format_io: Io | None = None, base: Design | None = None,
+              own: tuple[bool, bool] = (False, False), plant_options: PlantOptions | None = None) -> Study:
+    """``base``: plant, sampling, limits and scaling of every experiment (default the
+    paper's); ``own``: keep base's DSMC / PID gains instead of the paper's pairing."""
+    t0 = time.perf_counter()
+    controllers: dict = {}
+    formats = [parse_format_spec(f)[2] for f in formats]
+    if not formats:
+        raise DsmcError("--formats: empty; expected e.g. f32 or f64,f32,q31,q15")
+    exps = list(experiments) + (["csv"] if csv_ref is not None else [])
+    results = [run_experiment(e, plant_kind, formats[0], io=io, csv_ref=csv_ref, controllers=controllers,
+                              base=base, own=own, plant_options=plant_options) for e in exps]
+    io_txt = (f"sensor {io.sensor_resolution * 1e3:g} nm" if io.sensor_resolution else "ideal sensor") + \
+        (f" + noise {io.sensor_noise:g} um" if io.sensor_noise else "") + \
+        (f", {io.dac_bits}-bit +-10 V DAC" if io.dac_bits else ", ideal DAC")
+    who = ("gains: " + ("the given DSMC gains" if own[0] else "DSMC #1 (set-point) / #2 (tracking)") + ", "
+           + ("the given PID gains" if own[1] else "PID #1 / #2") + ("" if base is None else ", the given model"))
+    caption = (f"Table 1 (simulated): plant {plant_kind}, {io_txt}, DSMC and PID in {formats[0]} C; {who}. "
+               f"{PID_CAPTION}. Improvement = 100 (PID - DSMC) / PID.")
+    fio = format_io if format_io is not None else IDEAL_IO
+    frows, _ = format_study(formats, "discrete" if fio == IDEAL_IO else plant_kind, fio, controllers=controllers,
+                            base=base, own=own, plant_options=plant_options)
+    dsmc_g = "the given DSMC gains" if own[0] else "DSMC #1"
+    fcap = (f"Format study: set-point 20 um at 1 s, {dsmc_g}, plant (5) (discrete), ideal I/O (only the "
+            "format quantises); 'inf' = |s| never inside the predicted band after the step; the ratio to "
+            "f64 is against f64's rounding-level RMSE" if fio == IDEAL_IO else
+            f"Format study: set-point 20 um at 1 s, {dsmc_g}, plant {plant_kind}, {io_txt}")
+    return Study(results, table_rows(results), caption, frows, fcap, time.perf_counter() - t0)
