@@ -12,6 +12,7 @@ import math
 import numpy as np
 import pytest
 
+from dsmc_codegen.cli import simulate as C
 from dsmc_codegen.sim import study as S
 from dsmc_codegen.errors import DsmcError
 from dsmc_codegen.fixed.formats import parse_format
@@ -56,7 +57,9 @@ def test_to_fixed_matches_header_rule():
     simulator's adapter uses this one rule, fixed.io.phys_to_q."""
     from dsmc_codegen.fixed.io import phys_to_q
 
-    assert S.phys_to_q is phys_to_q
+    from dsmc_codegen.sim import compiled
+
+    assert compiled.phys_to_q is phys_to_q
     assert phys_to_q(0.5, 1.0, -8, 7) == 1
     assert phys_to_q(-0.5, 1.0, -8, 7) == -1
     assert phys_to_q(1.49, 1.0, -8, 7) == 1
@@ -195,14 +198,14 @@ def test_format_spec_refusals(spec, match):
 
 def _parse(argv):
     p = argparse.ArgumentParser()
-    S.add_parser(p.add_subparsers(dest="command"))
+    C.add_parser(p.add_subparsers(dest="command"))
     return p.parse_args(["simulate", *argv])
 
 
 def test_cli_writes_outputs(tmp_path, capsys):
     out = tmp_path / "sim"
     a = _parse(["--experiments", "setpoint,sinusoid", "--formats", "f64,f32", "--out", str(out), "--no-plots"])
-    assert S.cmd_simulate(a) == 0
+    assert C.cmd_simulate(a) == 0
     text = capsys.readouterr().out
     assert "PID: generated C" in text and "Format study" in text
     for name in ("table1.md", "table1.csv", "formats.md", "formats.csv"):
@@ -214,7 +217,7 @@ def test_cli_plots(tmp_path, capsys):
     """matplotlib is in the test extra, so CI draws the figures: one PNG per experiment."""
     pytest.importorskip("matplotlib", reason="pip install '.[test]' brings matplotlib")
     a = _parse(["--experiments", "setpoint,disturbance", "--formats", "q15", "--out", str(tmp_path)])
-    assert S.cmd_simulate(a) == 0
+    assert C.cmd_simulate(a) == 0
     text = capsys.readouterr().out
     for name in ("setpoint", "disturbance"):
         png = tmp_path / f"{name}.png"
@@ -235,7 +238,7 @@ def test_cli_without_matplotlib_says_how_to_get_plots(tmp_path, capsys, monkeypa
 
     monkeypatch.setattr(builtins, "__import__", no_mpl)
     a = _parse(["--experiments", "setpoint", "--out", str(tmp_path)])
-    assert S.cmd_simulate(a) == 0
+    assert C.cmd_simulate(a) == 0
     assert "plots skipped: pip install matplotlib (or '.[plot]')" in capsys.readouterr().out
     assert (tmp_path / "table1.md").is_file() and not (tmp_path / "setpoint.png").exists()
 
@@ -246,13 +249,13 @@ def test_cli_takes_the_users_design(tmp_path, capsys):
                    "[hysteresis]\nalpha = 0.3\nbeta = 0.05\ngamma = 0.01\n")
     a = _parse(["--config", str(cfg), "--plant", "hysteresis", "--experiments", "setpoint,sinusoid",
                 "--out", str(tmp_path / "o"), "--no-plots"])
-    assert S.cmd_simulate(a) == 0
+    assert C.cmd_simulate(a) == 0
     text = capsys.readouterr().out
     assert "the given DSMC gains" in text and "the given model" in text and "(given gains)" in text
     # the same run on the paper's actuator gives other numbers: the design really changed
     a = _parse(["--plant", "hysteresis", "--experiments", "setpoint,sinusoid", "--out", str(tmp_path / "p"),
                 "--no-plots"])
-    S.cmd_simulate(a)
+    C.cmd_simulate(a)
     assert (tmp_path / "o" / "table1.csv").read_text() != (tmp_path / "p" / "table1.csv").read_text()
 
 
@@ -261,7 +264,7 @@ def test_cli_bad_hysteresis_parameter(tmp_path):
     cfg.write_text("[hysteresis]\nalpha = 1.5\n")
     a = _parse(["--config", str(cfg), "--plant", "hysteresis", "--out", str(tmp_path / "o")])
     with pytest.raises(DsmcError, match=r"hysteresis.alpha: out of range; got 1.5"):
-        S.cmd_simulate(a)
+        C.cmd_simulate(a)
     assert not (tmp_path / "o").exists()
 
 
@@ -270,7 +273,7 @@ def test_cli_csv_reference(tmp_path):
     f.write_text("time,position\n" + "".join(f"{t * 0.01:.2f},{math.sin(t * 0.05):.6f}\n" for t in range(301)))
     a = _parse(["--experiments", "setpoint", "--csv", str(f), "--out", str(tmp_path / "o"), "--no-plots",
                 "--ideal-io"])
-    assert S.cmd_simulate(a) == 0
+    assert C.cmd_simulate(a) == 0
     assert "ref MAXE" in (tmp_path / "o" / "table1.csv").read_text()
 
 
@@ -278,7 +281,7 @@ def test_cli_csv_reference(tmp_path):
 def test_cli_bad_input_raises_dsmc_error(tmp_path, argv):
     a = _parse([*argv, "--out", str(tmp_path)])
     with pytest.raises(DsmcError):
-        S.cmd_simulate(a)
+        C.cmd_simulate(a)
 
 
 def test_full_study_is_fast():

@@ -59,17 +59,40 @@ class ControllerKind:
     refusal: dict[str, str] = {}  # why it refuses an option it does not take (shown in the error)
 
     # --- generation -------------------------------------------------------------------
+    config_keys: dict = {}  # what the config line's [output] always says of this kind
+
     def plan(self, design: Design, req: Request):
         """The fixed-point plan (scaling, quantised constants, range proof) for a fixed
         format; None for a float one. Raises RepresentationError where it cannot prove one."""
-        raise NotImplementedError
+        return self.plan_fixed(design, req) if req.fmt.is_fixed else None
 
     def render(self, design: Design, req: Request, plan, output: dict) -> dict[str, str]:
         """``{filename: text}``; ``output`` is the ``[output]`` section for the config line."""
-        raise NotImplementedError
+        if plan is None:
+            return self.render_float(design, req, output)
+        return self.render_fixed(design, req, plan, output)
 
     def output(self, req: Request, plan) -> dict:
         """The ``[output]`` section the config line records: enough to plan again exactly."""
+        out = {"format": req.fmt.name, "prefix": req.prefix, **self.config_keys}
+        if plan is not None:
+            out.update(self.plan_keys(plan))
+        if req.target is not None:
+            out["target"] = req.target.name
+        return out
+
+    # what a kind implements for the three above
+    def plan_fixed(self, design: Design, req: Request):
+        raise NotImplementedError
+
+    def plan_keys(self, plan) -> dict:
+        """The resolved fixed-point choices of a plan (accumulator, rounding, ...)."""
+        raise NotImplementedError
+
+    def render_float(self, design: Design, req: Request, output: dict) -> dict[str, str]:
+        raise NotImplementedError
+
+    def render_fixed(self, design: Design, req: Request, plan, output: dict) -> dict[str, str]:
         raise NotImplementedError
 
     def summary(self, design: Design, req: Request, plan, files: dict[str, str]) -> list[str]:

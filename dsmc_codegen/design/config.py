@@ -13,6 +13,7 @@ from __future__ import annotations
 import difflib
 import json
 import tomllib
+from dataclasses import replace
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -110,23 +111,23 @@ def _plant(body: Mapping[str, Any]) -> Plant:
     return Plant.from_tf(body["num"], body["den"])
 
 
+def _preset(section: str, body: Mapping[str, Any], presets: Mapping[str, Any], default: str):
+    """A gain set: the preset named in the section (or ``default``), its fields overridden
+    by the section's keys."""
+    preset = body.get("preset", default)
+    if preset not in presets:
+        raise ConfigError(f"{section}.preset: unknown preset; got {preset!r}; expected one of "
+                          f"{', '.join(presets)}.{_did_you_mean(str(preset), presets)}")
+    base = presets[preset]
+    return replace(base, **{k: v for k, v in body.items() if k in base.__dataclass_fields__})
+
+
 def _gains(body: Mapping[str, Any]) -> Gains:
-    preset = body.get("preset", "dsmc1")
-    if preset not in GAIN_PRESETS:
-        raise ConfigError(f"gains.preset: unknown preset; got {preset!r}; expected one of "
-                          f"{', '.join(GAIN_PRESETS)}.{_did_you_mean(str(preset), GAIN_PRESETS)}")
-    base = GAIN_PRESETS[preset]
-    return Gains(lambda_p=body.get("lambda_p", base.lambda_p), lambda_i=body.get("lambda_i", base.lambda_i),
-                 lambda_s=body.get("lambda_s", base.lambda_s), phi=body.get("phi", base.phi))
+    return _preset("gains", body, GAIN_PRESETS, "dsmc1")
 
 
 def _pid(body: Mapping[str, Any]) -> PidGains:
-    preset = body.get("preset", "pid1")
-    if preset not in PID_PRESETS:
-        raise ConfigError(f"pid.preset: unknown preset; got {preset!r}; expected one of "
-                          f"{', '.join(PID_PRESETS)}.{_did_you_mean(str(preset), PID_PRESETS)}")
-    base = PID_PRESETS[preset]
-    return PidGains(kp=body.get("kp", base.kp), ki=body.get("ki", base.ki), kd=body.get("kd", base.kd))
+    return _preset("pid", body, PID_PRESETS, "pid1")
 
 
 def design_from_mapping(data: Mapping[str, Mapping[str, Any]], source: str = "config") -> Design:

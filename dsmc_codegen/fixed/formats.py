@@ -33,11 +33,6 @@ class FloatFormat:
         return "f" if self.name == "f32" else ""
 
     @property
-    def digits(self) -> int:
-        """Significant decimal digits that round-trip the binary value."""
-        return 9 if self.name == "f32" else 17
-
-    @property
     def unit_roundoff(self) -> float:
         return 2.0**-24 if self.name == "f32" else 2.0**-53
 

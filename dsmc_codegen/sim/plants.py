@@ -272,11 +272,6 @@ class ForceStep:
     compliance_um_per_mN: float = COMPLIANCE_UM_PER_MN
     rise_time: float = 0.0
 
-    @classmethod
-    def from_deflection(cls, deflection_um: float, t_on: float = 1.7, rise_time: float = 0.0) -> "ForceStep":
-        """A step whose static deflection of the open-loop plant is ``deflection_um``."""
-        return cls(force_mN=1.0, t_on=t_on, compliance_um_per_mN=deflection_um, rise_time=rise_time)
-
     @property
     def static_deflection_um(self) -> float:
         return self.force_mN * self.compliance_um_per_mN

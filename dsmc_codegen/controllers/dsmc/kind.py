@@ -46,22 +46,16 @@ class Dsmc(ControllerKind):
     takes = frozenset({"acc_bits", "rounding", "grouping", "target"})
     groupings = GROUPINGS
 
-    def plan(self, design: Design, req: Request) -> FixedPlan | None:
-        if not req.fmt.is_fixed:
-            return None
+    def plan_fixed(self, design: Design, req: Request) -> FixedPlan:
         return plan_fixed(design, req.fmt, acc_bits=req.acc_bits, rounding=req.rounding, grouping=req.grouping)
 
-    def output(self, req: Request, plan: FixedPlan | None) -> dict:
-        out: dict = {"format": req.fmt.name, "prefix": req.prefix}
-        if plan is not None:
-            out.update(acc=plan.acc_bits, rounding=plan.rounding, grouping=plan.grouping)
-        if req.target is not None:
-            out["target"] = req.target.name
-        return out
+    def plan_keys(self, plan: FixedPlan) -> dict:
+        return {"acc": plan.acc_bits, "rounding": plan.rounding, "grouping": plan.grouping}
 
-    def render(self, design: Design, req: Request, plan: FixedPlan | None, output: dict) -> dict[str, str]:
-        if plan is None:
-            return render_float(design, req.fmt, req.prefix, output, req.target)
+    def render_float(self, design: Design, req: Request, output: dict) -> dict[str, str]:
+        return render_float(design, req.fmt, req.prefix, output, req.target)
+
+    def render_fixed(self, design: Design, req: Request, plan: FixedPlan, output: dict) -> dict[str, str]:
         return render_fixed(design, plan, req.prefix, output, req.target)
 
     def summary(self, design: Design, req: Request, plan: FixedPlan | None, files: dict[str, str]) -> list[str]:

@@ -18,23 +18,18 @@ class Pid(ControllerKind):
     functions = FUNCTIONS_PID
     takes = frozenset({"acc_bits", "rounding", "target"})
     refusal = {"grouping": "the PID has one grouping"}
+    config_keys = {"controller": "pid"}  # the DSMC, the default, says nothing (its files predate the PID)
 
-    def plan(self, design: Design, req: Request) -> PidFixedPlan | None:
-        if not req.fmt.is_fixed:
-            return None
+    def plan_fixed(self, design: Design, req: Request) -> PidFixedPlan:
         return plan_pid_fixed(design, req.fmt, acc_bits=req.acc_bits, rounding=req.rounding)
 
-    def output(self, req: Request, plan: PidFixedPlan | None) -> dict:
-        out: dict = {"format": req.fmt.name, "prefix": req.prefix, "controller": self.name}
-        if plan is not None:
-            out.update(acc=plan.acc_bits, rounding=plan.rounding)
-        if req.target is not None:
-            out["target"] = req.target.name
-        return out
+    def plan_keys(self, plan: PidFixedPlan) -> dict:
+        return {"acc": plan.acc_bits, "rounding": plan.rounding}
 
-    def render(self, design: Design, req: Request, plan: PidFixedPlan | None, output: dict) -> dict[str, str]:
-        if plan is None:
-            return render_float(design, req.fmt, req.prefix, output, req.target)
+    def render_float(self, design: Design, req: Request, output: dict) -> dict[str, str]:
+        return render_float(design, req.fmt, req.prefix, output, req.target)
+
+    def render_fixed(self, design: Design, req: Request, plan: PidFixedPlan, output: dict) -> dict[str, str]:
         return render_fixed(design, plan, req.prefix, output, req.target)
 
     def summary(self, design: Design, req: Request, plan: PidFixedPlan | None, files: dict[str, str]) -> list[str]:

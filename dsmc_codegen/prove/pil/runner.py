@@ -77,11 +77,6 @@ class PilResult:
     model_instructions: Optional[List[int]] = None
     model_note: Optional[str] = None
 
-    @property
-    def max_cycles(self) -> Optional[int]:
-        c = [v for v in self.cycles if v is not None]
-        return max(c) if c else None
-
 
 # --------------------------------------------------------------------------
 # target descriptions
