@@ -54,7 +54,7 @@ def main() -> int:
                 continue
             n = min(a.vectors, 100) if target == "stm8" and opts.get("acc_bits") == 64 else a.vectors
             with tempfile.TemporaryDirectory() as tmp:
-                prefix = "pid" if opts.get("controller") == "pid" else "dsmc"
+                prefix = Options(parse_format(fmt), **opts).prefix  # the kind's default
                 for fname, text in emit(Design(), Options(parse_format(fmt), prefix=prefix, **opts)).items():
                     Path(tmp, fname).write_text(text)
                 r = verify_on_target(tmp, name, prefix, n=n, fpu=(target == "cortex-m4f"), timeout=900)

@@ -16,12 +16,18 @@ import jinja2
 import numpy as np
 
 from .. import __version__
-from ..contract import (CONFIG_TAG, FUNCTIONS, MARKER, RUNTIME_FILES_FIXED, RUNTIME_FILES_FLOAT, CFunction,
-                        prototype)
+from ..contract import (CONFIG_TAG, FUNCTIONS, MARKER, RUNTIME_ABI, RUNTIME_FILES_FIXED, RUNTIME_FILES_FLOAT,
+                        CFunction, prototype)
 from ..design.config import design_to_json
 from ..design.model import Design
 from ..fixed.formats import FixedFormat, FloatFormat
 from .resources import read_runtime, read_template
+
+
+# Every generated .c refuses to compile against a runtime header of another ABI.
+ABI_CHECK = (f"#if DSMC_RUNTIME_ABI != {RUNTIME_ABI}\n"
+             '#error "dsmc_runtime.h does not match this file: regenerate both with the same dsmc-codegen"\n'
+             "#endif")
 
 
 @dataclass(frozen=True)

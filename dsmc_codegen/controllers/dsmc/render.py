@@ -9,13 +9,13 @@ the reference cannot drift apart.
 
 from __future__ import annotations
 
-from ...contract import RUNTIME_ABI
 from ...design.discretise import discretise, law_coefficients, qsd_width
 from ...design.model import Design
 from ...design.profiles import TargetProfile, advice
-from ...fixed.formats import FixedFormat, FloatFormat
-from ...render.c_text import (Description, StateField, banner, c_float_literal, c_int_literal, controller_header, environment,
-                              file_set, fixed_coefficient, float_coefficients, rounding_doc)
+from ...fixed.formats import FloatFormat
+from ...render.c_text import (ABI_CHECK, Description, StateField, banner, c_float_literal, c_int_literal,
+                              controller_header, environment, file_set, fixed_coefficient, float_coefficients,
+                              rounding_doc)
 from .integer import step_ops
 from .plan import FixedPlan
 from .report import report_dict, report_json, report_markdown, report_summary_lines
@@ -89,7 +89,7 @@ def render_float(design: Design, fmt: FloatFormat, prefix: str, output: dict,
         ("U_MAX_Q", design.limits.u_max, "u_max, V"),
     ]
     body = environment().get_template("float.c.j2").render(
-        banner=text, P=prefix, PU=prefix.upper(), abi=RUNTIME_ABI, fmt=fmt.name, ctype=fmt.ctype,
+        banner=text, P=prefix, PU=prefix.upper(), abi_check=ABI_CHECK, fmt=fmt.name, ctype=fmt.ctype,
         zero=c_float_literal(0.0, fmt), one=c_float_literal(1.0, fmt),
         coefficients=float_coefficients(prefix, fmt, coefficients))
     return file_set(prefix, fmt, header, body)
@@ -200,7 +200,7 @@ def render_fixed(design: Design, plan: FixedPlan, prefix: str, output: dict,
            "sig": "u = u_prev + c_d xd + (c_i - c_d) xd_prev + (c_b - c_i) x1 + (c_m - c_b) x2 - c_m x3\n"
                   " *       + clamp(-(c_s / phi) (lambda_p e + lambda_i eps), -c_s, c_s)"}[plan.grouping]
     body = environment().get_template("fixed.c.j2").render(
-        banner=text, P=prefix, PU=PU, abi=RUNTIME_ABI, fmt=fmt.name, acc_bits=plan.acc_bits,
+        banner=text, P=prefix, PU=PU, abi_check=ABI_CHECK, fmt=fmt.name, acc_bits=plan.acc_bits,
         coefficients=coefs, eps_max=c_int_literal(plan.eps_bound, plan.diff_ctype),
         eps_doc=f"{plan.eps_bound * plan.x_lsb:.6g} um", sw_one=c_int_literal(1 << plan.swf, ct), swf=plan.swf,
         u_min_acc=c_int_literal(plan.u_min_acc, ct), u_max_acc=c_int_literal(plan.u_max_acc, ct), f_u=plan.f_u,
