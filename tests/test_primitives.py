@@ -11,7 +11,7 @@
 * A second build with UBSan (-fsanitize=undefined -fno-sanitize-recover=all -fno-wrapv)
   and DSMC_FIXED_CHECK enabled runs every edge combination: no report may occur.
 
-Everything C-side is generated from fixed_primitives.PRIMITIVES, the one table.
+Everything C-side is generated from fixed.primitives.PRIMITIVES, the one table.
 """
 
 from __future__ import annotations
@@ -224,31 +224,105 @@ def test_avr_split_product_needs_no_64bit(tmp_path):
 
 # ------------------------------------------------------------ registry and contract
 
-def test_registry_matches_header():
+def header_functions(text: str) -> dict[str, list[tuple[str, str | None]]]:
+    """Every ``static inline`` function of a header text: name -> [(prototype, contract)], the
+    prototype being the line after "static inline" and the contract the comment block that
+    ends on the line directly above it (None if there is none), both with comment markers
+    (``/*``, `` * ``, ``*/``) and runs of white space folded away. A list, in case of twice."""
+    lines = text.splitlines()
+    out: dict[str, list[tuple[str, str | None]]] = {}
+    for i, line in enumerate(lines):
+        m = re.match(r"static inline\s+(.*?(\w+)\s*\(.*)$", line)
+        if m is None:
+            continue
+        comment = None
+        if i > 0 and lines[i - 1].rstrip().endswith("*/"):
+            j = i - 1
+            while j > 0 and "/*" not in lines[j]:
+                j -= 1
+            block = "\n".join(lines[j:i])
+            block = block[block.index("/*") + 2:block.rindex("*/")]
+            comment = " ".join(" ".join(re.sub(r"^\s*\*(?=\s|$)", "", ln) for ln in block.splitlines()).split())
+        out.setdefault(m.group(2), []).append((" ".join(m.group(1).split()), comment))
+    return out
+
+
+def header_mismatches(text: str) -> list[str]:
+    """Where a header text and the registry disagree, as "name: what" (-- details):
+
+    * each registry entry is declared once, as ``static inline <c_signature>``, directly
+      under a comment block that is word for word the twin's docstring;
+    * each ``static inline dsmc_*`` function of the header is in the registry, but for
+      the ``dsmc_impl_*`` helpers (proved through the primitives that call them)."""
+    funcs = header_functions(text)
+    out = []
+    for name, p in PRIMITIVES.items():
+        if len(funcs.get(name, [])) != 1:
+            out.append(f"{name}: declared {len(funcs[name])} times in the header" if name in funcs
+                       else f"{name}: not in the header")
+            continue
+        ((proto, comment),) = funcs[name]
+        if proto != p.c_signature:
+            out.append(f"{name}: prototype differs -- header {proto!r}, registry {p.c_signature!r}")
+        doc = (p.py.__doc__ or "").split()
+        if comment is None:
+            out.append(f"{name}: no comment block directly above it in the header")
+        elif comment.split() != doc:
+            c = comment.split()
+            k = next((k for k, (u, v) in enumerate(zip(c, doc)) if u != v), min(len(c), len(doc)))
+            out.append(f"{name}: contract differs -- from word {k}: header {' '.join(c[k:k + 8])!r}, "
+                       f"docstring {' '.join(doc[k:k + 8])!r}")
+    for name in funcs:
+        if name.startswith("dsmc_") and not name.startswith("dsmc_impl_") and name not in PRIMITIVES:
+            out.append(f"{name}: in the header, not in the registry")
+    return out
+
+
+def test_header_matches_registry():
+    """Prototypes and contract comments of dsmc_fixed.h are the registry's, both ways."""
     text = HEADER.read_text(encoding="utf-8")
-    declared = {m.group(2): f"{m.group(1)} {m.group(2)}({m.group(3)})"
-                for m in re.finditer(r"^static inline (\w+) (\w+)\(([^)]*)\)", text, re.M)
-                if not m.group(2).startswith("dsmc_impl_")}  # helpers, proved through their callers
-    assert declared == {n: p.c_signature for n, p in PRIMITIVES.items()}
+    assert header_mismatches(text) == []
+    assert "dsmc_impl_ushr_u32" in header_functions(text)  # a helper, which needs no twin
     for name, p in PRIMITIVES.items():
         assert p.py.__name__ == name and getattr(fp, name) is p.py
         _, _, params = SIGS[name]
         assert list(inspect.signature(p.py).parameters) == [q for _, q in params], name
         assert (p.shift_range is not None) == (params[-1] == ("unsigned", "n")), name
+        doc = p.py.__doc__ or ""
+        assert doc.startswith("Contract:") and "Rounding:" in doc and "Scaling and overflow:" in doc, name
     assert "#ifndef DSMC_FIXED_H" in text and re.findall(r"#include\s+(\S+)", text) == ["<stdint.h>",
                                                                                         '"dsmc_runtime.h"']
 
 
-def test_contract_text_is_shared():
-    """Each C comment block is word for word the twin's docstring."""
+_EXTRA_FUNCTION = "/* Contract: none. */\nstatic inline int32_t dsmc_extra_i32(int32_t x)\n{\n    return x;\n}\n\n"
+HEADER_MUTANTS = {  # a change of the header text -> what the check must say (the part before " -- ")
+    "one contract word": ("which\n * 32-bit compilers turn into one arithmetic shift",
+                          "which\n * 32-bit compilers turn into two arithmetic shift",
+                          ["dsmc_shr_floor_i32: contract differs"]),
+    "one prototype type": ("int16_t dsmc_add_sat_i16(int16_t a, int16_t b)",
+                           "int16_t dsmc_add_sat_i16(int16_t a, int32_t b)",
+                           ["dsmc_add_sat_i16: prototype differs"]),
+    "a function not in the registry": ("#endif /* DSMC_FIXED_H */", _EXTRA_FUNCTION + "#endif /* DSMC_FIXED_H */",
+                                       ["dsmc_extra_i32: in the header, not in the registry"]),
+    "a function renamed": ("int32_t dsmc_wsub_i8(int8_t a, int8_t b)", "int32_t dsmc_wsub8(int8_t a, int8_t b)",
+                           ["dsmc_wsub_i8: not in the header",
+                            "dsmc_wsub8: in the header, not in the registry"]),
+    "a contract not directly above": ("never wraps. */\nstatic inline int16_t dsmc_sat_i16",
+                                      "never wraps. */\n\nstatic inline int16_t dsmc_sat_i16",
+                                      ["dsmc_sat_i16: no comment block directly above it in the header"]),
+    "a comment wrapped anew (no difference)": (" * On 8-bit cores prefer dsmc_mul_i32_i16_shr_nearest or _floor, ",
+                                               " * On 8-bit cores prefer\n *   dsmc_mul_i32_i16_shr_nearest or _floor,\n * ",
+                                               []),
+}
+
+
+@pytest.mark.parametrize("old,new,expected", list(HEADER_MUTANTS.values()), ids=list(HEADER_MUTANTS))
+def test_header_check_catches_mutants(old, new, expected):
+    """The check of test_header_matches_registry is not vacuous: each changed header says so."""
     text = HEADER.read_text(encoding="utf-8")
-    blocks = {m.group(2): m.group(1) for m in
-              re.finditer(r"/\* (Contract:.*?)\*/\nstatic inline \w+ (\w+)\(", text, re.S)}
-    assert set(blocks) == set(PRIMITIVES)
-    for name, p in PRIMITIVES.items():
-        c_text = " ".join(re.sub(r"^\s*\* ?", "", ln) for ln in blocks[name].splitlines())
-        assert " ".join(c_text.split()) == " ".join((p.py.__doc__ or "").split()), name
-        assert "Rounding:" in c_text and "Scaling and overflow:" in c_text, name
+    assert text.count(old) == 1, old
+    got = header_mismatches(text.replace(old, new))
+    assert [g.split(" -- ")[0] for g in got] == expected, got
 
 
 def test_twins_are_integer_only():

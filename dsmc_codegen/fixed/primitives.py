@@ -11,6 +11,11 @@ counts, ``lo <= hi``) are checked with ``assert``, so misuse fails in tests; the
 nothing under ``python -O``. Arguments must be ``int`` (not numpy integers, whose
 arithmetic wraps silently).
 
+The twins come in families (saturate to width W, shift right with a rounding mode, ...).
+One parametric definition per family makes every member from its widths and rounding
+mode, and one contract template per family renders every member's docstring; the tests
+check each prototype and contract comment of the header against this table, both ways.
+
 ``PRIMITIVES`` maps each name to ``Primitive(py, c_signature, shift_range)``: the twin,
 the C prototype exactly as the header declares it, and the inclusive range of the shift
 count ``n`` (None if the function takes none). It is the one table the tests generate
@@ -27,551 +32,14 @@ INT16_MIN, INT16_MAX = -(1 << 15), (1 << 15) - 1
 INT32_MIN, INT32_MAX = -(1 << 31), (1 << 31) - 1
 INT64_MIN, INT64_MAX = -(1 << 63), (1 << 63) - 1
 
+_RANGE = {8: (INT8_MIN, INT8_MAX), 16: (INT16_MIN, INT16_MAX), 32: (INT32_MIN, INT32_MAX), 64: (INT64_MIN, INT64_MAX)}
 
-def _is_i8(v) -> bool:
-    return type(v) is int and INT8_MIN <= v <= INT8_MAX
 
+def _c(width: int) -> str:
+    return "int{}_t".format(width)
 
-def _is_i16(v) -> bool:
-    return type(v) is int and INT16_MIN <= v <= INT16_MAX
 
-
-def _is_i32(v) -> bool:
-    return type(v) is int and INT32_MIN <= v <= INT32_MAX
-
-
-def _is_i64(v) -> bool:
-    return type(v) is int and INT64_MIN <= v <= INT64_MAX
-
-
-def _is_count(n, lo: int, hi: int) -> bool:
-    return type(n) is int and lo <= n <= hi
-
-
-def dsmc_sat_i8(x):
-    """Contract: x is any int32 value; returns x clamped into [INT8_MIN, INT8_MAX] = [-128, 127].
-    Rounding: none; exact when x is in range.
-    Scaling and overflow: the scaling of x is kept; a value outside the int8 range
-    saturates to the nearer bound and never wraps.
-    """
-    assert _is_i32(x), x
-    if x < INT8_MIN:
-        return INT8_MIN
-    if x > INT8_MAX:
-        return INT8_MAX
-    return x
-
-
-def dsmc_sat_i16(x):
-    """Contract: x is any int32 value; returns x clamped into [INT16_MIN, INT16_MAX] = [-32768, 32767].
-    Rounding: none; exact when x is in range.
-    Scaling and overflow: the scaling of x is kept; a value outside the int16 range
-    saturates to the nearer bound and never wraps.
-    """
-    assert _is_i32(x), x
-    if x < INT16_MIN:
-        return INT16_MIN
-    if x > INT16_MAX:
-        return INT16_MAX
-    return x
-
-
-def dsmc_sat_i32(x):
-    """Contract: x is any int64 value; returns x clamped into [INT32_MIN, INT32_MAX].
-    Rounding: none; exact when x is in range.
-    Scaling and overflow: the scaling of x is kept; a value outside the int32 range
-    saturates to the nearer bound and never wraps.
-    """
-    assert _is_i64(x), x
-    if x < INT32_MIN:
-        return INT32_MIN
-    if x > INT32_MAX:
-        return INT32_MAX
-    return x
-
-
-def dsmc_clamp_i32(x, lo, hi):
-    """Contract: precondition lo <= hi; returns lo if x < lo, hi if x > hi, else x.
-    Rounding: none.
-    Scaling and overflow: x, lo and hi share one scaling, which the result keeps;
-    only comparisons, so nothing can overflow.
-    """
-    assert _is_i32(x) and _is_i32(lo) and _is_i32(hi) and lo <= hi, (x, lo, hi)
-    if x < lo:
-        return lo
-    if x > hi:
-        return hi
-    return x
-
-
-def dsmc_clamp_i64(x, lo, hi):
-    """Contract: precondition lo <= hi; returns lo if x < lo, hi if x > hi, else x.
-    Rounding: none.
-    Scaling and overflow: x, lo and hi share one scaling, which the result keeps;
-    only comparisons, so nothing can overflow.
-    """
-    assert _is_i64(x) and _is_i64(lo) and _is_i64(hi) and lo <= hi, (x, lo, hi)
-    if x < lo:
-        return lo
-    if x > hi:
-        return hi
-    return x
-
-
-def dsmc_add_sat_i16(a, b):
-    """Contract: a and b are any int16 values; returns a + b clamped into [INT16_MIN, INT16_MAX].
-    Rounding: none; exact when the sum is in range.
-    Scaling and overflow: a and b must share one scaling, which the result keeps; the
-    sum is formed exactly in int32 (both operands are cast first) and then saturated.
-    """
-    assert _is_i16(a) and _is_i16(b), (a, b)
-    s = a + b
-    return INT16_MIN if s < INT16_MIN else INT16_MAX if s > INT16_MAX else s
-
-
-def dsmc_sub_sat_i16(a, b):
-    """Contract: a and b are any int16 values; returns a - b clamped into [INT16_MIN, INT16_MAX].
-    Rounding: none; exact when the difference is in range.
-    Scaling and overflow: a and b must share one scaling, which the result keeps; the
-    difference is formed exactly in int32 (both operands are cast first) and then saturated.
-    """
-    assert _is_i16(a) and _is_i16(b), (a, b)
-    s = a - b
-    return INT16_MIN if s < INT16_MIN else INT16_MAX if s > INT16_MAX else s
-
-
-def dsmc_add_sat_i32(a, b):
-    """Contract: a and b are any int32 values; returns a + b clamped into [INT32_MIN, INT32_MAX].
-    Rounding: none; exact when the sum is in range.
-    Scaling and overflow: a and b must share one scaling, which the result keeps;
-    overflow is predicted on the operands (b > 0 and a > INT32_MAX - b, or b < 0 and
-    a < INT32_MIN - b) before adding, so no 64-bit arithmetic is used and nothing wraps.
-    """
-    assert _is_i32(a) and _is_i32(b), (a, b)
-    s = a + b
-    return INT32_MIN if s < INT32_MIN else INT32_MAX if s > INT32_MAX else s
-
-
-def dsmc_sub_sat_i32(a, b):
-    """Contract: a and b are any int32 values; returns a - b clamped into [INT32_MIN, INT32_MAX].
-    Rounding: none; exact when the difference is in range.
-    Scaling and overflow: a and b must share one scaling, which the result keeps;
-    overflow is predicted on the operands (b < 0 and a > INT32_MAX + b, or b > 0 and
-    a < INT32_MIN + b) before subtracting, so no 64-bit arithmetic is used and nothing wraps.
-    """
-    assert _is_i32(a) and _is_i32(b), (a, b)
-    s = a - b
-    return INT32_MIN if s < INT32_MIN else INT32_MAX if s > INT32_MAX else s
-
-
-def dsmc_add_sat_i64(a, b):
-    """Contract: a and b are any int64 values; returns a + b clamped into [INT64_MIN, INT64_MAX].
-    Rounding: none; exact when the sum is in range.
-    Scaling and overflow: a and b must share one scaling, which the result keeps;
-    overflow is predicted on the operands (b > 0 and a > INT64_MAX - b, or b < 0 and
-    a < INT64_MIN - b) before adding, so no wider arithmetic is used and nothing wraps.
-    """
-    assert _is_i64(a) and _is_i64(b), (a, b)
-    s = a + b
-    return INT64_MIN if s < INT64_MIN else INT64_MAX if s > INT64_MAX else s
-
-
-def dsmc_sub_sat_i64(a, b):
-    """Contract: a and b are any int64 values; returns a - b clamped into [INT64_MIN, INT64_MAX].
-    Rounding: none; exact when the difference is in range.
-    Scaling and overflow: a and b must share one scaling, which the result keeps;
-    overflow is predicted on the operands (b < 0 and a > INT64_MAX + b, or b > 0 and
-    a < INT64_MIN + b) before subtracting, so no wider arithmetic is used and nothing wraps.
-    """
-    assert _is_i64(a) and _is_i64(b), (a, b)
-    s = a - b
-    return INT64_MIN if s < INT64_MIN else INT64_MAX if s > INT64_MAX else s
-
-
-def dsmc_mul_i8_i8(a, b):
-    """Contract: a and b are any int8 values; returns the exact product a * b, in [-16256, 16384].
-    Rounding: none (exact).
-    Scaling and overflow: a Qm.x operand times a Qk.y operand gives x + y fraction bits;
-    both operands are cast to int16_t first and the product fits in 16 bits, so it cannot
-    overflow whatever the width of int (at least 16 bits).
-    """
-    assert _is_i8(a) and _is_i8(b), (a, b)
-    return a * b
-
-
-def dsmc_mul_i16_i16(a, b):
-    """Contract: a and b are any int16 values; returns the exact product a * b, in [-2^30 + 2^15, 2^30].
-    Rounding: none (exact).
-    Scaling and overflow: a Qm.x operand times a Qk.y operand gives x + y fraction bits;
-    both operands are cast to int32_t before multiplying, so the product cannot overflow,
-    not even where int is 16 bits.
-    """
-    assert _is_i16(a) and _is_i16(b), (a, b)
-    return a * b
-
-
-def dsmc_mul_i32_i32(a, b):
-    """Contract: a and b are any int32 values; returns the exact product a * b, in [-2^62 + 2^31, 2^62].
-    Rounding: none (exact).
-    Scaling and overflow: a Qm.x operand times a Qk.y operand gives x + y fraction bits;
-    both operands are cast to int64_t before multiplying, so the product cannot overflow.
-    """
-    assert _is_i32(a) and _is_i32(b), (a, b)
-    return a * b
-
-
-def dsmc_mul_i32_i16(a, b):
-    """Contract: a is any int32 value and b any int16 value; returns the exact product a * b,
-    in [-2^46 + 2^15, 2^46] (48 bits).
-    Rounding: none (exact).
-    Scaling and overflow: a Qm.x operand times a Qk.y operand gives x + y fraction bits;
-    both operands are cast to int64_t before multiplying, so the product cannot overflow.
-    On 8-bit cores prefer dsmc_mul_i32_i16_shr_nearest or _floor, which avoid 64-bit arithmetic.
-    """
-    assert _is_i32(a) and _is_i16(b), (a, b)
-    return a * b
-
-
-def dsmc_shr_floor_i32(x, n):
-    """Contract: x is any int32 value; precondition 0 <= n <= 31; returns floor(x / 2^n).
-    Rounding: floor (toward minus infinity); n = 0 returns x.
-    Scaling and overflow: removes n fraction bits; the magnitude only shrinks, so it
-    cannot overflow. No negative value is shifted: a negative x as ~(~x >> n), which
-    32-bit compilers turn into one arithmetic shift; with DSMC_SHIFT_BY_WORDS x goes to
-    offset binary, (uint32_t)x ^ 2^31 = x + 2^31 in [0, 2^32), is shifted as unsigned
-    (by words) and 2^(31 - n) is taken off again -- every intermediate in range.
-    """
-    assert _is_i32(x) and _is_count(n, 0, 31), (x, n)
-    return x >> n
-
-
-def dsmc_shr_nearest_i32(x, n):
-    """Contract: x is any int32 value; precondition 0 <= n <= 31; returns floor(x / 2^n + 1/2).
-    Rounding: to nearest, ties toward plus infinity (round half up); n = 0 returns x.
-    Scaling and overflow: removes n fraction bits; cannot overflow, since for n >= 1 the
-    rounding bit (bit n - 1 of x, read through the well-defined conversion to uint32_t) is
-    added to floor(x / 2^n), which is at most INT32_MAX / 2. With DSMC_SHIFT_BY_WORDS the
-    half is added in offset binary instead (one shift, not two); where that sum would
-    pass 2^32, x >= 2^31 - 2^(n-1) and the result is 2^(31 - n), returned directly.
-    """
-    assert _is_i32(x) and _is_count(n, 0, 31), (x, n)
-    return (x + (1 << n >> 1)) >> n
-
-
-def dsmc_shr_floor_i64(x, n):
-    """Contract: x is any int64 value; precondition 0 <= n <= 63; returns floor(x / 2^n).
-    Rounding: floor (toward minus infinity); n = 0 returns x.
-    Scaling and overflow: removes n fraction bits; the magnitude only shrinks, so it
-    cannot overflow; a negative x is shifted as ~(~x >> n), never as a negative value.
-    """
-    assert _is_i64(x) and _is_count(n, 0, 63), (x, n)
-    return x >> n
-
-
-def dsmc_shr_nearest_i64(x, n):
-    """Contract: x is any int64 value; precondition 0 <= n <= 63; returns floor(x / 2^n + 1/2).
-    Rounding: to nearest, ties toward plus infinity (round half up); n = 0 returns x.
-    Scaling and overflow: removes n fraction bits; cannot overflow, since for n >= 1 the
-    rounding bit (bit n - 1 of x, read through the well-defined conversion to uint64_t) is
-    added to floor(x / 2^n), which is at most INT64_MAX / 2.
-    """
-    assert _is_i64(x) and _is_count(n, 0, 63), (x, n)
-    return (x + (1 << n >> 1)) >> n
-
-
-def dsmc_shr_nearest_sat_i8(x, n):
-    """Contract: x is any int32 value; precondition 0 <= n <= 31; returns
-    floor(x / 2^n + 1/2) clamped into [INT8_MIN, INT8_MAX].
-    Rounding: to nearest, ties toward plus infinity (round half up), then saturation.
-    Scaling and overflow: removes n fraction bits and narrows to 8 bits; the rounding
-    cannot overflow (see dsmc_shr_nearest_i32) and an out-of-range result saturates.
-    """
-    assert _is_i32(x) and _is_count(n, 0, 31), (x, n)
-    s = (x + (1 << n >> 1)) >> n
-    return INT8_MIN if s < INT8_MIN else INT8_MAX if s > INT8_MAX else s
-
-
-def dsmc_shr_floor_sat_i8(x, n):
-    """Contract: x is any int32 value; precondition 0 <= n <= 31; returns
-    floor(x / 2^n) clamped into [INT8_MIN, INT8_MAX].
-    Rounding: floor (toward minus infinity), then saturation.
-    Scaling and overflow: removes n fraction bits and narrows to 8 bits; the shift
-    cannot overflow and an out-of-range result saturates.
-    """
-    assert _is_i32(x) and _is_count(n, 0, 31), (x, n)
-    s = x >> n
-    return INT8_MIN if s < INT8_MIN else INT8_MAX if s > INT8_MAX else s
-
-
-def dsmc_shr_nearest_sat_i16(x, n):
-    """Contract: x is any int32 value; precondition 0 <= n <= 31; returns
-    floor(x / 2^n + 1/2) clamped into [INT16_MIN, INT16_MAX].
-    Rounding: to nearest, ties toward plus infinity (round half up), then saturation.
-    Scaling and overflow: removes n fraction bits and narrows to 16 bits (e.g. a q30
-    accumulator to a q15 output with n = 15); the rounding cannot overflow (see
-    dsmc_shr_nearest_i32) and an out-of-range result saturates.
-    """
-    assert _is_i32(x) and _is_count(n, 0, 31), (x, n)
-    s = (x + (1 << n >> 1)) >> n
-    return INT16_MIN if s < INT16_MIN else INT16_MAX if s > INT16_MAX else s
-
-
-def dsmc_shr_floor_sat_i16(x, n):
-    """Contract: x is any int32 value; precondition 0 <= n <= 31; returns
-    floor(x / 2^n) clamped into [INT16_MIN, INT16_MAX].
-    Rounding: floor (toward minus infinity), then saturation.
-    Scaling and overflow: removes n fraction bits and narrows to 16 bits; the shift
-    cannot overflow and an out-of-range result saturates.
-    """
-    assert _is_i32(x) and _is_count(n, 0, 31), (x, n)
-    s = x >> n
-    return INT16_MIN if s < INT16_MIN else INT16_MAX if s > INT16_MAX else s
-
-
-def dsmc_shr_nearest_sat_i32(x, n):
-    """Contract: x is any int64 value; precondition 0 <= n <= 63; returns
-    floor(x / 2^n + 1/2) clamped into [INT32_MIN, INT32_MAX].
-    Rounding: to nearest, ties toward plus infinity (round half up), then saturation.
-    Scaling and overflow: removes n fraction bits and narrows to 32 bits; the rounding
-    cannot overflow (see dsmc_shr_nearest_i64) and an out-of-range result saturates.
-    """
-    assert _is_i64(x) and _is_count(n, 0, 63), (x, n)
-    s = (x + (1 << n >> 1)) >> n
-    return INT32_MIN if s < INT32_MIN else INT32_MAX if s > INT32_MAX else s
-
-
-def dsmc_shr_floor_sat_i32(x, n):
-    """Contract: x is any int64 value; precondition 0 <= n <= 63; returns
-    floor(x / 2^n) clamped into [INT32_MIN, INT32_MAX].
-    Rounding: floor (toward minus infinity), then saturation.
-    Scaling and overflow: removes n fraction bits and narrows to 32 bits; the shift
-    cannot overflow and an out-of-range result saturates.
-    """
-    assert _is_i64(x) and _is_count(n, 0, 63), (x, n)
-    s = x >> n
-    return INT32_MIN if s < INT32_MIN else INT32_MAX if s > INT32_MAX else s
-
-
-def dsmc_shl_sat_i32(x, n):
-    """Contract: x is any int32 value; precondition 0 <= n <= 31; returns x * 2^n clamped
-    into [INT32_MIN, INT32_MAX].
-    Rounding: none; exact when the result is in range.
-    Scaling and overflow: adds n fraction bits; x is compared with the bounds
-    INT32_MAX >> n = 2^(31-n) - 1 and -2^(31-n) first, so the product is formed only when
-    it fits, by multiplication by 2^n: a negative value is never shifted left.
-    """
-    assert _is_i32(x) and _is_count(n, 0, 31), (x, n)
-    s = x << n
-    return INT32_MIN if s < INT32_MIN else INT32_MAX if s > INT32_MAX else s
-
-
-def dsmc_mulsr_nearest_i16(a, b, n):
-    """Contract: a and b are any int16 values; precondition 0 <= n <= 31; returns
-    floor(a * b / 2^n + 1/2), i.e. dsmc_shr_nearest_i32(dsmc_mul_i16_i16(a, b), n).
-    Rounding: to nearest, ties toward plus infinity (round half up).
-    Scaling and overflow: the result has x + y - n fraction bits; no saturation is needed,
-    since the exact product has magnitude at most 2^30 (n = 0 returns it) and rounding it
-    right by n >= 1 gives magnitude at most 2^29 + 1. To narrow to int16 use
-    dsmc_shr_nearest_sat_i16 on the product.
-    """
-    assert _is_i16(a) and _is_i16(b) and _is_count(n, 0, 31), (a, b, n)
-    return (a * b + (1 << n >> 1)) >> n
-
-
-def dsmc_mulsr_floor_i16(a, b, n):
-    """Contract: a and b are any int16 values; precondition 0 <= n <= 31; returns
-    floor(a * b / 2^n), i.e. dsmc_shr_floor_i32(dsmc_mul_i16_i16(a, b), n).
-    Rounding: floor (toward minus infinity).
-    Scaling and overflow: the result has x + y - n fraction bits; no saturation is needed,
-    since the exact product has magnitude at most 2^30 and a floor shift only shrinks it.
-    To narrow to int16 use dsmc_shr_floor_sat_i16 on the product.
-    """
-    assert _is_i16(a) and _is_i16(b) and _is_count(n, 0, 31), (a, b, n)
-    return (a * b) >> n
-
-
-def dsmc_mulsr_nearest_i32(a, b, n):
-    """Contract: a and b are any int32 values; precondition 0 <= n <= 63; returns
-    floor(a * b / 2^n + 1/2), i.e. dsmc_shr_nearest_i64(dsmc_mul_i32_i32(a, b), n).
-    Rounding: to nearest, ties toward plus infinity (round half up).
-    Scaling and overflow: the result has x + y - n fraction bits; no saturation is needed,
-    since the exact product has magnitude at most 2^62 (n = 0 returns it) and rounding it
-    right by n >= 1 gives magnitude at most 2^61 + 1. To narrow to int32 use
-    dsmc_shr_nearest_sat_i32 on the product.
-    """
-    assert _is_i32(a) and _is_i32(b) and _is_count(n, 0, 63), (a, b, n)
-    return (a * b + (1 << n >> 1)) >> n
-
-
-def dsmc_mulsr_floor_i32(a, b, n):
-    """Contract: a and b are any int32 values; precondition 0 <= n <= 63; returns
-    floor(a * b / 2^n), i.e. dsmc_shr_floor_i64(dsmc_mul_i32_i32(a, b), n).
-    Rounding: floor (toward minus infinity).
-    Scaling and overflow: the result has x + y - n fraction bits; no saturation is needed,
-    since the exact product has magnitude at most 2^62 and a floor shift only shrinks it.
-    To narrow to int32 use dsmc_shr_floor_sat_i32 on the product.
-    """
-    assert _is_i32(a) and _is_i32(b) and _is_count(n, 0, 63), (a, b, n)
-    return (a * b) >> n
-
-
-def dsmc_mul_i32_i16_shr_floor(a, b, n):
-    """Contract: a is any int32 value and b any int16 value; precondition 16 <= n <= 47;
-    returns floor(a * b / 2^n), the exact 48-bit product shifted right by n. The result
-    always fits in int32 (its magnitude is at most 2^30), so there is no saturation.
-    Rounding: floor (toward minus infinity).
-    Scaling and overflow: the result has x + y - n fraction bits; it is computed without
-    64-bit arithmetic by splitting a = ah * 2^16 + al with ah = floor(a / 2^16) in int16 and
-    al in [0, 65535]: ah * b and al * b are exact 16x16 to 32-bit products (each of
-    magnitude below 2^31), and floor(a * b / 2^16) = ah * b + floor(al * b / 2^16) has
-    magnitude at most 2^30, so no intermediate can overflow.
-    """
-    assert _is_i32(a) and _is_i16(b) and _is_count(n, 16, 47), (a, b, n)
-    return (a * b) >> n
-
-
-def dsmc_mul_i32_i16_shr_nearest(a, b, n):
-    """Contract: a is any int32 value and b any int16 value; precondition 16 <= n <= 47;
-    returns floor(a * b / 2^n + 1/2), the exact 48-bit product shifted right by n. The
-    result always fits in int32 (its magnitude is at most 2^30), so there is no saturation.
-    Rounding: to nearest, ties toward plus infinity (round half up).
-    Scaling and overflow: the result has x + y - n fraction bits; it is computed without
-    64-bit arithmetic by splitting a = ah * 2^16 + al with ah = floor(a / 2^16) in int16 and
-    al in [0, 65535]: ah * b and al * b are exact 16x16 to 32-bit products (each of
-    magnitude below 2^31), and floor(a * b / 2^16) = ah * b + floor(al * b / 2^16) has
-    magnitude at most 2^30, so no intermediate can overflow.
-    """
-    assert _is_i32(a) and _is_i16(b) and _is_count(n, 16, 47), (a, b, n)
-    return (a * b + (1 << n >> 1)) >> n
-
-
-
-# ------------------------------------------------- step operations (proved ranges)
-
-
-def dsmc_wsub_i8(a, b):
-    """Contract: a and b are any int8 values; returns a - b exactly, as int32.
-    Rounding: none.
-    Scaling and overflow: the difference of two values of one format keeps the format;
-    its magnitude is at most 255, so widening before subtracting makes it exact."""
-    assert _is_i8(a) and _is_i8(b)
-    return a - b
-
-
-def dsmc_wsub_i16(a, b):
-    """Contract: a and b are any int16 values; returns a - b exactly, as int32.
-    Rounding: none.
-    Scaling and overflow: the difference of two values of one format keeps the format;
-    its magnitude is at most 65535, so widening before subtracting makes it exact."""
-    assert _is_i16(a) and _is_i16(b)
-    return a - b
-
-
-def dsmc_wsub_i32(a, b):
-    """Contract: a and b are any int32 values; returns a - b exactly, as int64.
-    Rounding: none.
-    Scaling and overflow: the difference of two values of one format keeps the format;
-    its magnitude is below 2^32, so widening before subtracting makes it exact."""
-    assert _is_i32(a) and _is_i32(b)
-    return a - b
-
-
-def dsmc_add_i32(a, b):
-    """Contract: a and b are int32 values whose sum fits in int32 (precondition); returns a + b.
-    Rounding: none.
-    Scaling and overflow: both operands must share one format; the generator proves the
-    precondition, so this add needs no saturation logic (dsmc_add_sat_i32 where it cannot)."""
-    assert _is_i32(a) and _is_i32(b) and _is_i32(a + b)
-    return a + b
-
-
-def dsmc_add_i64(a, b):
-    """Contract: a and b are int64 values whose sum fits in int64 (precondition); returns a + b.
-    Rounding: none.
-    Scaling and overflow: both operands must share one format; the generator proves the
-    precondition, so this add needs no saturation logic (dsmc_add_sat_i64 where it cannot)."""
-    assert _is_i64(a) and _is_i64(b) and _is_i64(a + b)
-    return a + b
-
-
-def dsmc_mul_fit_i32_i16(a, b):
-    """Contract: a is an int32 value and b an int16 value whose product fits in int32
-    (precondition); returns a * b exactly.
-    Rounding: none.
-    Scaling and overflow: a Qm.x operand times a Qk.y operand gives x + y fraction bits;
-    b is widened to int32 before multiplying (int may be 16 bits) and the generator proves
-    |a| * |b| <= INT32_MAX, which lets a 17-bit difference meet a 16-bit mantissa in
-    32 bits on any target."""
-    assert _is_i32(a) and _is_i16(b) and abs(a) * abs(b) <= INT32_MAX
-    return a * b
-
-
-def dsmc_mul_fit_i64_i32(a, b):
-    """Contract: a is an int64 value and b an int32 value whose product fits in int64
-    (precondition); returns a * b exactly.
-    Rounding: none.
-    Scaling and overflow: a Qm.x operand times a Qk.y operand gives x + y fraction bits;
-    b is widened to int64 before multiplying and the generator proves
-    |a| * |b| <= INT64_MAX (33-bit differences of 32-bit words times 31-bit mantissas)."""
-    assert _is_i64(a) and _is_i32(b) and abs(a) * abs(b) <= INT64_MAX
-    return a * b
-
-
-def _clamp(v, lo, hi):
-    return lo if v < lo else hi if v > hi else v
-
-
-def dsmc_shr_nearest_sat_i16_i64(x, n):
-    """Contract: x is any int64 value; precondition 0 <= n <= 63; returns
-    floor(x / 2^n + 1/2) clamped into [INT16_MIN, INT16_MAX].
-    Rounding: to nearest, ties toward plus infinity (round half up), then saturation.
-    Scaling and overflow: removes n fraction bits and narrows a 64-bit accumulator to 16
-    bits; the rounding cannot overflow (see dsmc_shr_nearest_i64) and an out-of-range
-    result saturates."""
-    assert _is_i64(x) and _is_count(n, 0, 63)
-    return _clamp((x + (1 << n >> 1)) >> n, INT16_MIN, INT16_MAX)
-
-
-def dsmc_shr_floor_sat_i16_i64(x, n):
-    """Contract: x is any int64 value; precondition 0 <= n <= 63; returns
-    floor(x / 2^n) clamped into [INT16_MIN, INT16_MAX].
-    Rounding: floor (toward minus infinity), then saturation.
-    Scaling and overflow: removes n fraction bits and narrows a 64-bit accumulator to 16
-    bits; an out-of-range result saturates."""
-    assert _is_i64(x) and _is_count(n, 0, 63)
-    return _clamp(x >> n, INT16_MIN, INT16_MAX)
-
-
-def dsmc_shr_nearest_sat_i8_i64(x, n):
-    """Contract: x is any int64 value; precondition 0 <= n <= 63; returns
-    floor(x / 2^n + 1/2) clamped into [INT8_MIN, INT8_MAX].
-    Rounding: to nearest, ties toward plus infinity (round half up), then saturation.
-    Scaling and overflow: removes n fraction bits and narrows a 64-bit accumulator to 8
-    bits; the rounding cannot overflow (see dsmc_shr_nearest_i64) and an out-of-range
-    result saturates."""
-    assert _is_i64(x) and _is_count(n, 0, 63)
-    return _clamp((x + (1 << n >> 1)) >> n, INT8_MIN, INT8_MAX)
-
-
-def dsmc_shr_floor_sat_i8_i64(x, n):
-    """Contract: x is any int64 value; precondition 0 <= n <= 63; returns
-    floor(x / 2^n) clamped into [INT8_MIN, INT8_MAX].
-    Rounding: floor (toward minus infinity), then saturation.
-    Scaling and overflow: removes n fraction bits and narrows a 64-bit accumulator to 8
-    bits; an out-of-range result saturates."""
-    assert _is_i64(x) and _is_count(n, 0, 63)
-    return _clamp(x >> n, INT8_MIN, INT8_MAX)
-
-
-def dsmc_shl_sat_i64(x, n):
-    """Contract: x is any int64 value; precondition 0 <= n <= 63; returns x * 2^n clamped
-    into [INT64_MIN, INT64_MAX].
-    Rounding: none; exact when the result is in range.
-    Scaling and overflow: adds n fraction bits; x is compared with the bounds
-    INT64_MAX >> n and -(INT64_MAX >> n) - 1 first, so the product is formed only when it
-    fits, by multiplication by 2^n: a negative value is never shifted left."""
-    assert _is_i64(x) and _is_count(n, 0, 63)
-    return _clamp(x * (1 << n), INT64_MIN, INT64_MAX)
+C_INT_RANGE = {_c(w): r for w, r in _RANGE.items()}
 
 
 class Primitive(NamedTuple):
@@ -580,55 +48,327 @@ class Primitive(NamedTuple):
     shift_range: tuple[int, int] | None  # inclusive range of the shift count n, if any
 
 
-PRIMITIVES: dict[str, Primitive] = {
-    "dsmc_sat_i8": Primitive(dsmc_sat_i8, "int8_t dsmc_sat_i8(int32_t x)", None),
-    "dsmc_sat_i16": Primitive(dsmc_sat_i16, "int16_t dsmc_sat_i16(int32_t x)", None),
-    "dsmc_sat_i32": Primitive(dsmc_sat_i32, "int32_t dsmc_sat_i32(int64_t x)", None),
-    "dsmc_clamp_i32": Primitive(dsmc_clamp_i32, "int32_t dsmc_clamp_i32(int32_t x, int32_t lo, int32_t hi)", None),
-    "dsmc_clamp_i64": Primitive(dsmc_clamp_i64, "int64_t dsmc_clamp_i64(int64_t x, int64_t lo, int64_t hi)", None),
-    "dsmc_add_sat_i16": Primitive(dsmc_add_sat_i16, "int16_t dsmc_add_sat_i16(int16_t a, int16_t b)", None),
-    "dsmc_sub_sat_i16": Primitive(dsmc_sub_sat_i16, "int16_t dsmc_sub_sat_i16(int16_t a, int16_t b)", None),
-    "dsmc_add_sat_i32": Primitive(dsmc_add_sat_i32, "int32_t dsmc_add_sat_i32(int32_t a, int32_t b)", None),
-    "dsmc_sub_sat_i32": Primitive(dsmc_sub_sat_i32, "int32_t dsmc_sub_sat_i32(int32_t a, int32_t b)", None),
-    "dsmc_add_sat_i64": Primitive(dsmc_add_sat_i64, "int64_t dsmc_add_sat_i64(int64_t a, int64_t b)", None),
-    "dsmc_sub_sat_i64": Primitive(dsmc_sub_sat_i64, "int64_t dsmc_sub_sat_i64(int64_t a, int64_t b)", None),
-    "dsmc_mul_i8_i8": Primitive(dsmc_mul_i8_i8, "int16_t dsmc_mul_i8_i8(int8_t a, int8_t b)", None),
-    "dsmc_mul_i16_i16": Primitive(dsmc_mul_i16_i16, "int32_t dsmc_mul_i16_i16(int16_t a, int16_t b)", None),
-    "dsmc_mul_i32_i32": Primitive(dsmc_mul_i32_i32, "int64_t dsmc_mul_i32_i32(int32_t a, int32_t b)", None),
-    "dsmc_mul_i32_i16": Primitive(dsmc_mul_i32_i16, "int64_t dsmc_mul_i32_i16(int32_t a, int16_t b)", None),
-    "dsmc_shr_floor_i32": Primitive(dsmc_shr_floor_i32, "int32_t dsmc_shr_floor_i32(int32_t x, unsigned n)", (0, 31)),
-    "dsmc_shr_nearest_i32": Primitive(dsmc_shr_nearest_i32, "int32_t dsmc_shr_nearest_i32(int32_t x, unsigned n)", (0, 31)),
-    "dsmc_shr_floor_i64": Primitive(dsmc_shr_floor_i64, "int64_t dsmc_shr_floor_i64(int64_t x, unsigned n)", (0, 63)),
-    "dsmc_shr_nearest_i64": Primitive(dsmc_shr_nearest_i64, "int64_t dsmc_shr_nearest_i64(int64_t x, unsigned n)", (0, 63)),
-    "dsmc_shr_nearest_sat_i8": Primitive(dsmc_shr_nearest_sat_i8, "int8_t dsmc_shr_nearest_sat_i8(int32_t x, unsigned n)", (0, 31)),
-    "dsmc_shr_floor_sat_i8": Primitive(dsmc_shr_floor_sat_i8, "int8_t dsmc_shr_floor_sat_i8(int32_t x, unsigned n)", (0, 31)),
-    "dsmc_shr_nearest_sat_i16": Primitive(dsmc_shr_nearest_sat_i16, "int16_t dsmc_shr_nearest_sat_i16(int32_t x, unsigned n)", (0, 31)),
-    "dsmc_shr_floor_sat_i16": Primitive(dsmc_shr_floor_sat_i16, "int16_t dsmc_shr_floor_sat_i16(int32_t x, unsigned n)", (0, 31)),
-    "dsmc_shr_nearest_sat_i32": Primitive(dsmc_shr_nearest_sat_i32, "int32_t dsmc_shr_nearest_sat_i32(int64_t x, unsigned n)", (0, 63)),
-    "dsmc_shr_floor_sat_i32": Primitive(dsmc_shr_floor_sat_i32, "int32_t dsmc_shr_floor_sat_i32(int64_t x, unsigned n)", (0, 63)),
-    "dsmc_shl_sat_i32": Primitive(dsmc_shl_sat_i32, "int32_t dsmc_shl_sat_i32(int32_t x, unsigned n)", (0, 31)),
-    "dsmc_mulsr_nearest_i16": Primitive(dsmc_mulsr_nearest_i16, "int32_t dsmc_mulsr_nearest_i16(int16_t a, int16_t b, unsigned n)", (0, 31)),
-    "dsmc_mulsr_floor_i16": Primitive(dsmc_mulsr_floor_i16, "int32_t dsmc_mulsr_floor_i16(int16_t a, int16_t b, unsigned n)", (0, 31)),
-    "dsmc_mulsr_nearest_i32": Primitive(dsmc_mulsr_nearest_i32, "int64_t dsmc_mulsr_nearest_i32(int32_t a, int32_t b, unsigned n)", (0, 63)),
-    "dsmc_mulsr_floor_i32": Primitive(dsmc_mulsr_floor_i32, "int64_t dsmc_mulsr_floor_i32(int32_t a, int32_t b, unsigned n)", (0, 63)),
-    "dsmc_mul_i32_i16_shr_floor": Primitive(dsmc_mul_i32_i16_shr_floor, "int32_t dsmc_mul_i32_i16_shr_floor(int32_t a, int16_t b, unsigned n)", (16, 47)),
-    "dsmc_mul_i32_i16_shr_nearest": Primitive(dsmc_mul_i32_i16_shr_nearest, "int32_t dsmc_mul_i32_i16_shr_nearest(int32_t a, int16_t b, unsigned n)", (16, 47)),
-    "dsmc_wsub_i8": Primitive(dsmc_wsub_i8, "int32_t dsmc_wsub_i8(int8_t a, int8_t b)", None),
-    "dsmc_wsub_i16": Primitive(dsmc_wsub_i16, "int32_t dsmc_wsub_i16(int16_t a, int16_t b)", None),
-    "dsmc_wsub_i32": Primitive(dsmc_wsub_i32, "int64_t dsmc_wsub_i32(int32_t a, int32_t b)", None),
-    "dsmc_add_i32": Primitive(dsmc_add_i32, "int32_t dsmc_add_i32(int32_t a, int32_t b)", None),
-    "dsmc_add_i64": Primitive(dsmc_add_i64, "int64_t dsmc_add_i64(int64_t a, int64_t b)", None),
-    "dsmc_mul_fit_i32_i16": Primitive(dsmc_mul_fit_i32_i16, "int32_t dsmc_mul_fit_i32_i16(int32_t a, int16_t b)", None),
-    "dsmc_mul_fit_i64_i32": Primitive(dsmc_mul_fit_i64_i32, "int64_t dsmc_mul_fit_i64_i32(int64_t a, int32_t b)", None),
-    "dsmc_shr_nearest_sat_i16_i64": Primitive(dsmc_shr_nearest_sat_i16_i64, "int16_t dsmc_shr_nearest_sat_i16_i64(int64_t x, unsigned n)", (0, 63)),
-    "dsmc_shr_floor_sat_i16_i64": Primitive(dsmc_shr_floor_sat_i16_i64, "int16_t dsmc_shr_floor_sat_i16_i64(int64_t x, unsigned n)", (0, 63)),
-    "dsmc_shr_nearest_sat_i8_i64": Primitive(dsmc_shr_nearest_sat_i8_i64, "int8_t dsmc_shr_nearest_sat_i8_i64(int64_t x, unsigned n)", (0, 63)),
-    "dsmc_shr_floor_sat_i8_i64": Primitive(dsmc_shr_floor_sat_i8_i64, "int8_t dsmc_shr_floor_sat_i8_i64(int64_t x, unsigned n)", (0, 63)),
-    "dsmc_shl_sat_i64": Primitive(dsmc_shl_sat_i64, "int64_t dsmc_shl_sat_i64(int64_t x, unsigned n)", (0, 63)),
+PRIMITIVES: dict[str, Primitive] = {}
+
+
+def _fits(width: int, v) -> bool:
+    """v is an ``int`` (exactly, not a numpy integer) in the range of int<width>_t."""
+    lo, hi = _RANGE[width]
+    return type(v) is int and lo <= v <= hi
+
+
+def _count(n, shift: tuple[int, int]) -> bool:
+    return type(n) is int and shift[0] <= n <= shift[1]
+
+
+def _clamp(v: int, lo: int, hi: int) -> int:
+    return lo if v < lo else hi if v > hi else v
+
+
+def _sat_to(width: int, v: int) -> int:
+    return _clamp(v, *_RANGE[width])
+
+
+class _Rounding(NamedTuple):
+    shr: Callable[[int, int], int]  # the quotient v / 2^n, rounded
+    value: str  # the same as the contracts write it, of {v}
+    text: str  # the contracts' name of the mode
+
+
+_ROUNDING = {
+    "floor": _Rounding(lambda v, n: v >> n, "floor({v} / 2^n)", "floor (toward minus infinity)"),
+    "nearest": _Rounding(lambda v, n: (v + (1 << n >> 1)) >> n, "floor({v} / 2^n + 1/2)",
+                         "to nearest, ties toward plus infinity (round half up)"),
 }
 
-C_INT_RANGE = {"int8_t": (INT8_MIN, INT8_MAX), "int16_t": (INT16_MIN, INT16_MAX),
-               "int32_t": (INT32_MIN, INT32_MAX), "int64_t": (INT64_MIN, INT64_MAX)}
+
+def _define(twin: Callable[..., int], name: str, ret: int, args: list[tuple[int, str]], doc: str,
+            shift: tuple[int, int] | None = None) -> None:
+    """Register `twin` as the primitive and module attribute `name`, with the contract `doc`;
+    its prototype is rendered from the widths of the result and of each data argument."""
+    twin.__name__ = twin.__qualname__ = name
+    twin.__doc__ = doc
+    params = ["{} {}".format(_c(w), p) for w, p in args] + (["unsigned n"] if shift else [])
+    PRIMITIVES[name] = Primitive(twin, "{} {}({})".format(_c(ret), name, ", ".join(params)), shift)
+    globals()[name] = twin
+
+
+# ------------------------------------------------ the argument shapes: checks, then value
+
+def _x(name: str, ret: int, wx: int, doc: str, value: Callable[[int], int]) -> None:
+    def twin(x):
+        assert _fits(wx, x), x
+        return value(x)
+    _define(twin, name, ret, [(wx, "x")], doc)
+
+
+def _x_n(name: str, ret: int, wx: int, shift: tuple[int, int], doc: str, value: Callable[[int, int], int]) -> None:
+    def twin(x, n):
+        assert _fits(wx, x) and _count(n, shift), (x, n)
+        return value(x, n)
+    _define(twin, name, ret, [(wx, "x")], doc, shift)
+
+
+def _a_b(name: str, ret: int, wa: int, wb: int, doc: str, value: Callable[[int, int], int],
+         pre: Callable[[int, int], bool] = lambda a, b: True) -> None:
+    """`pre`: the precondition beyond the operand types (a sum or a product that must fit)."""
+    def twin(a, b):
+        assert _fits(wa, a) and _fits(wb, b) and pre(a, b), (a, b)
+        return value(a, b)
+    _define(twin, name, ret, [(wa, "a"), (wb, "b")], doc)
+
+
+def _a_b_n(name: str, ret: int, wa: int, wb: int, shift: tuple[int, int], doc: str,
+           value: Callable[[int, int, int], int]) -> None:
+    def twin(a, b, n):
+        assert _fits(wa, a) and _fits(wb, b) and _count(n, shift), (a, b, n)
+        return value(a, b, n)
+    _define(twin, name, ret, [(wa, "a"), (wb, "b")], doc, shift)
+
+
+# ------------------------------------------------------------ the families, one template each
+
+_SAT = """Contract: x is any int{wx} value; returns x clamped into [INT{w}_MIN, INT{w}_MAX]{values}.
+Rounding: none; exact when x is in range.
+Scaling and overflow: the scaling of x is kept; a value outside the int{w} range
+saturates to the nearer bound and never wraps."""
+
+
+def _sat(w: int, wx: int) -> None:
+    """Saturate an int<wx> to int<w>; the contract spells out the bounds of a narrow word."""
+    lo, hi = _RANGE[w]
+    values = " = [{}, {}]".format(lo, hi) if w < 32 else ""
+    _x("dsmc_sat_i{}".format(w), w, wx, _SAT.format(w=w, wx=wx, values=values), lambda x: _clamp(x, lo, hi))
+
+
+_CLAMP = """Contract: precondition lo <= hi; returns lo if x < lo, hi if x > hi, else x.
+Rounding: none.
+Scaling and overflow: x, lo and hi share one scaling, which the result keeps;
+only comparisons, so nothing can overflow."""
+
+
+def _clamp_i(w: int) -> None:
+    def twin(x, lo, hi):
+        assert _fits(w, x) and _fits(w, lo) and _fits(w, hi) and lo <= hi, (x, lo, hi)
+        return _clamp(x, lo, hi)
+    _define(twin, "dsmc_clamp_i{}".format(w), w, [(w, "x"), (w, "lo"), (w, "hi")], _CLAMP)
+
+
+_ADD_SUB_SAT = """Contract: a and b are any int{w} values; returns a {op} b clamped into [INT{w}_MIN, INT{w}_MAX].
+Rounding: none; exact when the {result} is in range.
+Scaling and overflow: a and b must share one scaling, which the result keeps; {method}"""
+_ADD_SUB_IN_INT32 = "the {result} is formed exactly in int32 (both operands are cast first) and then saturated."
+_ADD_SUB_PREDICTED = """overflow is predicted on the operands (b {gt} 0 and a > INT{w}_MAX {inv} b, or b {lt} 0 and
+a < INT{w}_MIN {inv} b) before {verb}, so no {wider} arithmetic is used and nothing wraps."""
+
+
+def _add_sub_sat(w: int, sign: int) -> None:
+    """a + b (sign 1) or a - b (sign -1), saturated; the C forms an int16 sum in int32 and
+    predicts the overflow of a wider one."""
+    op, result, verb, gt, lt, inv = (("+", "sum", "adding", ">", "<", "-") if sign > 0 else
+                                     ("-", "difference", "subtracting", "<", ">", "+"))
+    method = _ADD_SUB_IN_INT32 if w == 16 else _ADD_SUB_PREDICTED
+    method = method.format(w=w, result=result, verb=verb, gt=gt, lt=lt, inv=inv,
+                           wider="64-bit" if w == 32 else "wider")
+    _a_b("dsmc_{}_sat_i{}".format("add" if sign > 0 else "sub", w), w, w, w,
+         _ADD_SUB_SAT.format(w=w, op=op, result=result, method=method), lambda a, b: _sat_to(w, a + sign * b))
+
+
+_MUL = """Contract: {operands}; returns the exact product a * b, in [{lo}, {hi}]{bits}.
+Rounding: none (exact).
+Scaling and overflow: a Qm.x operand times a Qk.y operand gives x + y fraction bits;
+both operands are cast to int{wr}_t {cast}"""
+
+
+def _mul(wa: int, wb: int, wr: int, note: str = "",
+         cast: str = "before multiplying, so the product cannot overflow") -> None:
+    """The exact product of an int<wa> and an int<wb> in int<wr>: in [-2^p + 2^q, 2^p] with
+    p = wa + wb - 2 and q = min(wa, wb) - 1 (in decimal where the product is 16 bits)."""
+    p, q = wa + wb - 2, min(wa, wb) - 1
+    lo, hi = ((-(1 << p) + (1 << q), 1 << p) if wr == 16 else ("-2^{} + 2^{}".format(p, q), "2^{}".format(p)))
+    bits = " ({} bits)".format(wa + wb) if wa + wb < wr else ""
+    operands = ("a and b are any int{} values".format(wa) if wa == wb
+                else "a is any int{} value and b any int{} value".format(wa, wb))
+    doc = _MUL.format(operands=operands, lo=lo, hi=hi, bits=bits, wr=wr, cast=cast + note + ".")
+    _a_b("dsmc_mul_i{}_i{}".format(wa, wb), wr, wa, wb, doc, lambda a, b: a * b)
+
+
+_SHR = """Contract: x is any int{w} value; precondition 0 <= n <= {nmax}; returns {value}.
+Rounding: {rounding}; n = 0 returns x.
+Scaling and overflow: removes n fraction bits; {why}{note}"""
+_SHR_WHY = {
+    "floor": "the magnitude only shrinks, so it cannot overflow",
+    "nearest": """cannot overflow, since for n >= 1 the rounding bit (bit n - 1 of x, read
+through the well-defined conversion to uint{w}_t) is added to floor(x / 2^n), which is at most
+INT{w}_MAX / 2.""",
+}
+
+
+def _shr(mode: str, w: int, note: str = "") -> None:
+    """x / 2^n rounded by `mode`, in int<w>."""
+    r, nmax = _ROUNDING[mode], w - 1
+    doc = _SHR.format(w=w, nmax=nmax, value=r.value.format(v="x"), rounding=r.text,
+                      why=_SHR_WHY[mode].format(w=w), note=note)
+    _x_n("dsmc_shr_{}_i{}".format(mode, w), w, w, (0, nmax), doc, r.shr)
+
+
+_SHR_SAT = """Contract: x is any int{wx} value; precondition 0 <= n <= {nmax}; returns
+{value} clamped into [INT{w}_MIN, INT{w}_MAX].
+Rounding: {rounding}, then saturation.
+Scaling and overflow: removes n fraction bits and narrows {source}to {w} bits{example};
+{why}an out-of-range result saturates."""
+_SHR_SAT_WHY = {"floor": "the shift cannot overflow and ",
+                "nearest": "the rounding cannot overflow (see dsmc_shr_nearest_i{wx}) and "}
+
+
+def _shr_sat(mode: str, w: int, wx: int, example: str = "", why: str | None = None) -> None:
+    """x / 2^n rounded by `mode`, then saturated from int<wx> to int<w>. A 64-bit source
+    where 32 bits would do is named in the name (suffix _i64) and in the contract."""
+    r, nmax = _ROUNDING[mode], wx - 1
+    wide = wx == 64 and w < 32
+    doc = _SHR_SAT.format(wx=wx, nmax=nmax, value=r.value.format(v="x"), w=w, rounding=r.text,
+                          source="a {}-bit accumulator ".format(wx) if wide else "", example=example,
+                          why=_SHR_SAT_WHY[mode].format(wx=wx) if why is None else why)
+    name = "dsmc_shr_{}_sat_i{}{}".format(mode, w, "_i{}".format(wx) if wide else "")
+    _x_n(name, w, wx, (0, nmax), doc, lambda x, n: _sat_to(w, r.shr(x, n)))
+
+
+_SHL_SAT = """Contract: x is any int{w} value; precondition 0 <= n <= {nmax}; returns x * 2^n clamped
+into [INT{w}_MIN, INT{w}_MAX].
+Rounding: none; exact when the result is in range.
+Scaling and overflow: adds n fraction bits; x is compared with the bounds
+{bounds} first, so the product is formed only when it fits, by multiplication by 2^n: a
+negative value is never shifted left."""
+
+
+def _shl_sat(w: int, bounds: str) -> None:
+    doc = _SHL_SAT.format(w=w, nmax=w - 1, bounds=bounds)
+    _x_n("dsmc_shl_sat_i{}".format(w), w, w, (0, w - 1), doc, lambda x, n: _sat_to(w, x << n))
+
+
+_MULSR = """Contract: a and b are any int{w} values; precondition 0 <= n <= {nmax}; returns
+{value}, i.e. dsmc_shr_{mode}_i{wr}(dsmc_mul_i{w}_i{w}(a, b), n).
+Rounding: {rounding}.
+Scaling and overflow: the result has x + y - n fraction bits; no saturation is needed,
+since the exact product has magnitude at most 2^{p}{bound}. To narrow to int{w} use
+dsmc_shr_{mode}_sat_i{w} on the product."""
+_MULSR_BOUND = {"floor": " and a floor shift only shrinks it",
+                "nearest": " (n = 0 returns it) and rounding it right by n >= 1 gives magnitude at most 2^{p1} + 1"}
+
+
+def _mul_shr(name: str, ret: int, wa: int, wb: int, shift: tuple[int, int], mode: str, doc: str) -> None:
+    """a * b / 2^n rounded by `mode`: the exact product, shifted."""
+    shr = _ROUNDING[mode].shr
+    _a_b_n(name, ret, wa, wb, shift, doc, lambda a, b, n: shr(a * b, n))
+
+
+def _mulsr(mode: str, w: int) -> None:
+    r, wr, p = _ROUNDING[mode], 2 * w, 2 * w - 2
+    doc = _MULSR.format(w=w, nmax=wr - 1, value=r.value.format(v="a * b"), mode=mode, wr=wr, rounding=r.text,
+                        p=p, bound=_MULSR_BOUND[mode].format(p1=p - 1))
+    _mul_shr("dsmc_mulsr_{}_i{}".format(mode, w), wr, w, w, (0, wr - 1), mode, doc)
+
+
+_MUL_I32_I16_SHR = """Contract: a is any int32 value and b any int16 value; precondition 16 <= n <= 47;
+returns {value}, the exact 48-bit product shifted right by n. The result always fits in int32
+(its magnitude is at most 2^30), so there is no saturation.
+Rounding: {rounding}.
+Scaling and overflow: the result has x + y - n fraction bits; it is computed without 64-bit
+arithmetic by splitting a = ah * 2^16 + al with ah = floor(a / 2^16) in int16 and al in [0, 65535]:
+ah * b and al * b are exact 16x16 to 32-bit products (each of magnitude below 2^31), and
+floor(a * b / 2^16) = ah * b + floor(al * b / 2^16) has magnitude at most 2^30, so no
+intermediate can overflow."""
+
+
+def _mul_i32_i16_shr(mode: str) -> None:
+    r = _ROUNDING[mode]
+    doc = _MUL_I32_I16_SHR.format(value=r.value.format(v="a * b"), rounding=r.text)
+    _mul_shr("dsmc_mul_i32_i16_shr_{}".format(mode), 32, 32, 16, (16, 47), mode, doc)
+
+
+_WSUB = """Contract: a and b are any int{w} values; returns a - b exactly, as int{wr}.
+Rounding: none.
+Scaling and overflow: the difference of two values of one format keeps the format;
+its magnitude is {magnitude}, so widening before subtracting makes it exact."""
+
+
+def _wsub(w: int, wr: int) -> None:
+    magnitude = "at most {}".format((1 << w) - 1) if w < 32 else "below 2^{}".format(w)
+    _a_b("dsmc_wsub_i{}".format(w), wr, w, w, _WSUB.format(w=w, wr=wr, magnitude=magnitude), lambda a, b: a - b)
+
+
+_ADD = """Contract: a and b are int{w} values whose sum fits in int{w} (precondition); returns a + b.
+Rounding: none.
+Scaling and overflow: both operands must share one format; the generator proves the
+precondition, so this add needs no saturation logic (dsmc_add_sat_i{w} where it cannot)."""
+
+
+def _add(w: int) -> None:
+    _a_b("dsmc_add_i{}".format(w), w, w, w, _ADD.format(w=w), lambda a, b: a + b, lambda a, b: _fits(w, a + b))
+
+
+_MUL_FIT = """Contract: a is an int{wa} value and b an int{wb} value whose product fits in int{wa}
+(precondition); returns a * b exactly.
+Rounding: none.
+Scaling and overflow: a Qm.x operand times a Qk.y operand gives x + y fraction bits;
+b is widened to int{wa} before multiplying{note} and the generator proves
+|a| * |b| <= INT{wa}_MAX{why}."""
+
+
+def _mul_fit(wa: int, wb: int, note: str, why: str) -> None:
+    """a * b in int<wa>, with |a| * |b| <= INT<wa>_MAX as the precondition."""
+    hi = _RANGE[wa][1]
+    _a_b("dsmc_mul_fit_i{}_i{}".format(wa, wb), wa, wa, wb, _MUL_FIT.format(wa=wa, wb=wb, note=note, why=why),
+         lambda a, b: a * b, lambda a, b: abs(a) * abs(b) <= hi)
+
+
+# ------------------------------------------------------------ the members, in header order
+
+for _w, _wx in ((8, 32), (16, 32), (32, 64)):
+    _sat(_w, _wx)
+_clamp_i(32)
+_clamp_i(64)
+for _w in (16, 32, 64):
+    _add_sub_sat(_w, 1)
+    _add_sub_sat(_w, -1)
+_mul(8, 8, 16, cast="first and the product fits in 16 bits, so it cannot overflow whatever the width of int "
+                    "(at least 16 bits)")
+_mul(16, 16, 32, note=", not even where int is 16 bits")
+_mul(32, 32, 64)
+_mul(32, 16, 64, note=". On 8-bit cores prefer dsmc_mul_i32_i16_shr_nearest or _floor, which avoid 64-bit "
+                      "arithmetic")
+_shr("floor", 32, note=""". No negative value is shifted: a negative x as ~(~x >> n), which 32-bit
+compilers turn into one arithmetic shift; with DSMC_SHIFT_BY_WORDS x goes to offset binary,
+(uint32_t)x ^ 2^31 = x + 2^31 in [0, 2^32), is shifted as unsigned (by words) and 2^(31 - n) is
+taken off again -- every intermediate in range.""")
+_shr("nearest", 32, note=""" With DSMC_SHIFT_BY_WORDS the half is added in offset binary instead
+(one shift, not two); where that sum would pass 2^32, x >= 2^31 - 2^(n-1) and the result is
+2^(31 - n), returned directly.""")
+_shr("floor", 64, note="; a negative x is shifted as ~(~x >> n), never as a negative value.")
+_shr("nearest", 64)
+for _w, _wx in ((8, 32), (16, 32), (32, 64)):
+    for _mode in ("nearest", "floor"):
+        _shr_sat(_mode, _w, _wx, example=" (e.g. a q30 accumulator to a q15 output with n = 15)"
+                 if (_mode, _w) == ("nearest", 16) else "")
+_shl_sat(32, "INT32_MAX >> n = 2^(31-n) - 1 and -2^(31-n)")
+for _w in (16, 32):
+    _mulsr("nearest", _w)
+    _mulsr("floor", _w)
+_mul_i32_i16_shr("floor")
+_mul_i32_i16_shr("nearest")
+_wsub(8, 32)
+_wsub(16, 32)
+_wsub(32, 64)
+_add(32)
+_add(64)
+_mul_fit(32, 16, " (int may be 16 bits)",
+         ", which lets a 17-bit difference meet a 16-bit mantissa in 32 bits on any target")
+_mul_fit(64, 32, "", " (33-bit differences of 32-bit words times 31-bit mantissas)")
+for _w in (16, 8):
+    for _mode in ("nearest", "floor"):  # the header says nothing of the floor shift's overflow here
+        _shr_sat(_mode, _w, 64, why="" if _mode == "floor" else None)
+_shl_sat(64, "INT64_MAX >> n and -(INT64_MAX >> n) - 1")
+del _w, _wx, _mode
 
 _SIG_RE = re.compile(r"^(\w+) (\w+)\((.*)\)$")
 
