@@ -100,6 +100,12 @@ class ControllerKind:
         raise NotImplementedError
 
     # --- proof ------------------------------------------------------------------------
+    def state_bounds(self, plan) -> dict[str, tuple[int, int]]:
+        """The state invariant of a fixed-point plan: for every field of ``P_state_t``
+        (C names, in struct order) the closed integer range it stays in after ``init``
+        and after every ``step``, for every input. The range proof guarantees it."""
+        raise NotImplementedError
+
     def integer_reference(self, plan) -> IntegerReference:
         """The bit-exact integer-only reference of the planned fixed-point step."""
         raise NotImplementedError

@@ -65,6 +65,12 @@ class Dsmc(ControllerKind):
             extra = report_summary_lines(plan, r=json.loads(files[f"{req.prefix}_report.json"]))
         return design_summary(design) + derived_summary(design) + extra
 
+    def state_bounds(self, plan: FixedPlan) -> dict[str, tuple[int, int]]:
+        x = (plan.fmt.min_int, plan.fmt.max_int)
+        eps = (("eps_i", plan.eps_i_bound) if plan.layout == "signals" else ("eps", plan.eps_bound))
+        return {"x2": x, "x3": x, "xd_prev": x, "u_prev": (plan.u_min_acc, plan.u_max_acc),
+                eps[0]: (-eps[1], eps[1])}
+
     def integer_reference(self, plan: FixedPlan) -> FixedReference:
         return FixedReference(plan)
 

@@ -38,6 +38,10 @@ class Pid(ControllerKind):
             lines += plan_summary_lines(plan)
         return lines + target_lines(req.target, req.fmt.name, plan.acc_bits if plan else None)
 
+    def state_bounds(self, plan: PidFixedPlan) -> dict[str, tuple[int, int]]:
+        return {"xd_prev": (plan.fmt.min_int, plan.fmt.max_int), "e_prev": (-plan.dbound, plan.dbound),
+                "integral": (-plan.s_max, plan.s_max)}
+
     def integer_reference(self, plan: PidFixedPlan) -> PidFixedReference:
         return PidFixedReference(plan)
 
