@@ -3,10 +3,12 @@
     pip install dsmc-codegen pytest
     DSMC_GENERATED_DIR=firmware/generated pytest examples/test_generated_controller.py
 
-It compiles the files with cffi, runs 100 000 vectors (random, steps, sinusoids,
-full-scale extremes, a closed-loop trajectory) through them and through the reference
-rebuilt from the header's config line, and fails at the first step that disagrees
-(bit-exact for fixed point, the derived bound for float).
+It renders the files again from the header's config line and requires the same text
+(any edit fails at once), then compiles them with cffi, runs 100 000 vectors (random,
+steps, sinusoids, full-scale extremes, pushes against the limits, a closed-loop
+trajectory, inits across the output range) through them and through the reference, and
+fails at the first step whose output or state differs (bit for bit: against the integer
+reference in fixed point, against the emulation of the C's float operations in float).
 """
 
 import os

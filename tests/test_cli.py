@@ -111,11 +111,14 @@ def test_output_path_that_is_a_file(tmp_path):
 def test_verify_subcommand(tmp_path):
     assert run("--out", str(tmp_path), "--float", "f64", "--no-verify").returncode == 0
     r = run("verify", str(tmp_path), "--vectors", "5000")
-    assert r.returncode == 0 and "within the derived float bound" in r.stdout
+    assert r.returncode == 0 and "bit-exact against the emulation" in r.stdout
     c = tmp_path / "dsmc.c"
     c.write_text(c.read_text().replace("st->eps = st->eps + e;", "st->eps = st->eps + e + e;"))
+    r = run("verify", str(tmp_path), "--vectors", "5000", "--skip-render-check")
+    assert r.returncode == 1 and "differs from the reference" in r.stderr
     r = run("verify", str(tmp_path), "--vectors", "5000")
-    assert r.returncode == 1 and "disagrees with the reference" in r.stderr
+    assert r.returncode == 1 and "dsmc.c is not what its config line generates" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
 
 
 def test_version_and_help():

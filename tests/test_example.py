@@ -28,4 +28,4 @@ def test_example_passes_then_catches_a_change(tmp_path):
     mantissa = int(old.split("(int16_t)")[1].strip("() ").split(")")[0])
     c.write_text(text.replace(old, old.replace(f"{mantissa}", f"{mantissa - 1}", 1)))
     r = _run(gen)
-    assert r.returncode == 1 and "differs from the integer reference" in r.stdout
+    assert r.returncode == 1 and "dsmc.c is not what its config line generates" in r.stdout

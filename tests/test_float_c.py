@@ -92,8 +92,8 @@ def test_verify_catches_a_wrong_coefficient(generate):
     c = (d / "dsmc.c").read_text()
     (d / "dsmc.c").write_text(c.replace("#define DSMC_C_D 0.05291148115687993",
                                         "#define DSMC_C_D 0.05291148115688993"))
-    with pytest.raises(VerificationError, match=r"disagrees with the reference at step \d+"):
-        verify(d, n=2000)
+    with pytest.raises(VerificationError, match=r"differs from the reference \(the emulation of its float operations\) at step \d+"):
+        verify(d, n=2000, render_check=False)
 
 
 def test_output_clamped_and_stored_clamped(generate):

@@ -65,9 +65,9 @@ def _tamper(d, old: str, new: str, name: str = "pid.c"):
 @pytest.mark.parametrize("preset", ["pid1", "pid2"])
 def test_float_pid_within_derived_bound(gen, fmt, preset):
     res = verify(gen(pid_design(preset), fmt), n=100_000)
-    assert not res.exact and res.n_steps > 99_000 and res.worst_ratio <= 1.0
+    assert res.exact and res.n_steps > 99_000 and res.worst_ratio <= 1.0  # bit-exact; the law per step
     if fmt == "f32":
-        assert res.worst_error > 0.0  # f32 really rounds: the comparison is not vacuous
+        assert res.worst_error > 0.0 and res.worst_ratio > 1e-3  # f32 really rounds: the law check is not vacuous
 
 
 @pytest.mark.parametrize("old, new", [
@@ -81,8 +81,8 @@ def test_float_pid_within_derived_bound(gen, fmt, preset):
 def test_float_bound_catches_a_wrong_step(gen, old, new):
     d = gen(pid_design(), "f32")
     _tamper(d, old, new)
-    with pytest.raises(VerificationError, match="disagrees with the reference"):
-        verify(d, n=20_000)
+    with pytest.raises(VerificationError, match="differs from the reference"):
+        verify(d, n=20_000, render_check=False)  # the vectors alone
 
 
 designs = st.builds(
@@ -184,7 +184,9 @@ def test_fixed_proof_catches_a_wrong_step(gen, old, new):
     d = gen(pid_design(), "q15")
     _tamper(d, old, new)
     with pytest.raises(VerificationError, match="differs from the integer reference"):
-        verify(d, n=20_000)
+        verify(d, n=20_000, render_check=False)  # the vectors alone
+    with pytest.raises(VerificationError, match="pid.c is not what its config line generates"):
+        verify(d, n=20)
 
 
 pid_gains = st.builds(PidGains, kp=st.one_of(st.just(0.0), st.floats(1e-3, 0.3)),
@@ -303,7 +305,7 @@ def test_cli_generate_and_verify(tmp_path, fmt):
     assert "PID step (eq. 31)" in r.stderr and "proof:" in r.stderr and "kp = 0.032" in r.stderr
     v = run("verify", str(tmp_path), "--vectors", "5000")
     assert v.returncode == 0, v.stderr
-    assert ("bit-exact" if fmt[0] == "--fixed" else "within the derived float bound") in v.stdout
+    assert "bit-exact" in v.stdout
 
 
 def test_cli_controller_from_toml_and_gain_flags(tmp_path):
@@ -320,8 +322,10 @@ def test_cli_tampered_pid_fails_verify(tmp_path):
     assert run("--controller", "pid", "--out", str(tmp_path), "--no-verify").returncode == 0
     c = tmp_path / "pid.c"
     c.write_text(c.read_text().replace("st->e_prev = e;", "st->e_prev = 0;"))
-    v = run("verify", str(tmp_path), "--vectors", "2000")
+    v = run("verify", str(tmp_path), "--vectors", "2000", "--skip-render-check")
     assert v.returncode == 1 and "differs from the integer reference" in v.stderr
+    v = run("verify", str(tmp_path), "--vectors", "2000")
+    assert v.returncode == 1 and "pid.c is not what its config line generates: line" in v.stderr
 
 
 @pytest.mark.parametrize("args, toml, match", [

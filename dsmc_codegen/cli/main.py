@@ -18,6 +18,7 @@ from ..controllers.registry import KINDS
 from ..design.profiles import PROFILES
 from ..errors import BuildError, DsmcError, VerificationError
 from ..fixed.formats import parse_fixed, parse_float
+from ..prove.formal import prove_formal
 from ..prove.on_target import verify_on_target
 from ..prove.pil.runner import TARGETS, PilError
 from ..prove.verify import prove, verify
@@ -76,10 +77,16 @@ def _parser() -> argparse.ArgumentParser:
                    "simulated processor)")
     v.add_argument("--seed", type=int, default=0)
     v.add_argument("--sanitize", action="store_true", help="build with -fsanitize=undefined")
+    v.add_argument("--skip-render-check", action="store_true", help="do not first require the files to be exactly "
+                   "what their config line generates (any edit fails that check at once); prove them as they stand, "
+                   "with the vectors alone")
     v.add_argument("--target", default="host", help="run on a simulated processor: host, avr, cortex-m0, "
                    "cortex-m4, cortex-m4f, rv32, stm8 (default host, through cffi)")
     v.add_argument("--json", metavar="FILE", help="with --target: also write the result (counts, bytes, stack) "
                    "as JSON")
+    v.add_argument("--formal", action="store_true", help="prove with Frama-C EVA instead of vectors: no run-time "
+                   "error and the state invariant for every input and every state, on 16- and 32-bit int "
+                   "(needs frama-c; Debian: frama-c-base)")
     add_simulate(sub)
     return top
 
@@ -146,6 +153,14 @@ def _prove_on_target(gen: Generated, target: str, n: int, err) -> None:
 
 
 def cmd_verify(a) -> int:
+    if a.formal:  # --- verify --formal: Frama-C EVA on the files (prove/formal.py)
+        given = [f for f, v in (("--target", a.target != "host"), ("--vectors", a.vectors is not None),
+                                ("--sanitize", a.sanitize), ("--json", a.json is not None)) if v]
+        if given:
+            raise DsmcError(f"--formal: proves the files for all inputs, it runs no vectors; got {given[0]}; "
+                            "expected --formal alone (with DIR and --prefix)")
+        print(prove_formal(a.dir, a.prefix).summary())
+        return 0
     if a.vectors is not None and a.vectors < 1:
         raise DsmcError(f"--vectors: must be at least 1; got {a.vectors}; expected e.g. 2000")
     if a.target != "host":
@@ -165,8 +180,10 @@ def cmd_verify(a) -> int:
         if a.json:
             Path(a.json).write_text(res.to_json() + "\n", encoding="utf-8")
         return 0
-    result = verify(a.dir, a.prefix, n=a.vectors or 100_000, seed=a.seed, sanitize=a.sanitize)
-    print(result.summary())
+    result = verify(a.dir, a.prefix, n=a.vectors or 100_000, seed=a.seed, sanitize=a.sanitize,
+                    render_check=not a.skip_render_check)
+    print(("render check: the files are what their config line generates\n" if not a.skip_render_check else "")
+          + result.summary())
     return 0
 
 

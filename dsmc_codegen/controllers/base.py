@@ -34,6 +34,25 @@ class Stepper(Protocol):
 class IntegerReference(Stepper, Protocol):
     def run(self, x_meas, x_ref, x0: int = 0, u0: int = 0) -> np.ndarray: ...
 
+    def c_state(self) -> dict:
+        """The state as the C's ``P_state_t`` holds it: ``{C field name: value}``."""
+        ...
+
+
+def run_traced(ref, x_meas, x_ref, x0, u0) -> tuple[list, dict[str, list]]:
+    """init(x0, u0) and one step per pair of a reference with ``c_state()``: every output,
+    and the state after init and after every step (n + 1 values per field), as the C
+    batch ``P_batch_state`` records them."""
+    ref.init(x0, u0)
+    first = ref.c_state()
+    states = {k: [v] for k, v in first.items()}
+    out = []
+    for a, b in zip(x_meas, x_ref):
+        out.append(ref.step(a, b))
+        for k, v in ref.c_state().items():
+            states[k].append(v)
+    return out, states
+
 
 @dataclass(frozen=True)
 class Request:
@@ -110,9 +129,21 @@ class ControllerKind:
         """The bit-exact integer-only reference of the planned fixed-point step."""
         raise NotImplementedError
 
-    def float_reference(self, design: Design, unit_roundoff: float, seen) -> tuple[np.ndarray, np.ndarray]:
-        """(float64 reference outputs, per-step bound on |u_C - u_ref|) for a float C whose
-        arithmetic has ``unit_roundoff`` and that was fed the vector set ``seen``."""
+    def probes(self, design: Design, fmt, plan) -> list:
+        """Runs ``(x0, u0, [(x_meas, x_ref), ...])`` (um, V) that make a constant visible
+        which ordinary vectors cannot see (a term far below the output's resolution, a
+        threshold that is only crossed exactly); each run starts with its own init."""
+        return []
+
+    def float_emulation(self, design: Design, bits: int):
+        """The float C step operation by operation in IEEE binary``bits`` (``init``, ``step``,
+        ``c_state``): where the target's float rounds correctly, bit for bit the C."""
+        raise NotImplementedError
+
+    def law_check(self, design: Design, unit_roundoff: float, x_meas, x_ref, before: dict
+                  ) -> tuple[np.ndarray, np.ndarray]:
+        """(outputs of the float64 law started from each state ``before[field][k]``, the
+        bound on |u - u_law| for that one step) for a float step with ``unit_roundoff``."""
         raise NotImplementedError
 
     # --- simulation -------------------------------------------------------------------

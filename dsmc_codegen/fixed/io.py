@@ -3,6 +3,8 @@ simulation, and written in C as the header's ``P_X_FROM_PHYS`` (render.c_text)."
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 
@@ -23,6 +25,21 @@ def x_from_phys(values, fmt, x_fullscale: float) -> np.ndarray:
     scale = 2.0**fmt.frac_bits / x_fullscale
     return np.array([phys_to_q(v, scale, fmt.min_int, fmt.max_int) for v in np.asarray(values, dtype=float).tolist()],
                     dtype=np.int64)
+
+
+def to_words(design, fmt, vs):
+    """A physical vector set (``prove.vectors.VectorSet``) as the fixed-point step sees it:
+    the same set with every position and every init value converted to words."""
+    sc = design.scaling
+
+    def xw(v: float) -> int:
+        return int(x_from_phys([v], fmt, sc.x_fullscale)[0])
+
+    def uw(v: float) -> int:
+        return int(x_from_phys([v], fmt, sc.u_fullscale)[0])
+
+    return replace(vs, x_meas=x_from_phys(vs.x_meas, fmt, sc.x_fullscale), x_ref=x_from_phys(vs.x_ref, fmt, sc.x_fullscale),
+                   x0=xw(vs.x0), u0=uw(vs.u0), inits=tuple((k, xw(a), uw(b)) for k, a, b in vs.inits))
 
 
 def fixed_inputs(design, fmt, vs):

@@ -31,8 +31,10 @@ from ..errors import BuildError, DsmcError
 STRICT_CFLAGS = ("-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Wconversion", "-Wsign-conversion",
                  "-Wdouble-promotion", "-Wshadow", "-Werror")
 # CPython's own CFLAGS carry -fwrapv, which would define signed overflow and so blind
-# UBSan (and any test) to the very bug class fixed point must not have.
-NO_WRAPV = ("-fno-wrapv",)
+# UBSan (and any test) to the very bug class fixed point must not have. No contraction
+# either: the float C is proved bit for bit against an emulation of its operations one
+# by one, and a fused multiply-add would round once where the C text rounds twice.
+NO_WRAPV = ("-fno-wrapv", "-ffp-contract=off")
 SANITIZE_CFLAGS = ("-fsanitize=undefined", "-fno-sanitize-recover=all")
 
 _CTYPES_NP = {"int8_t": np.int8, "int16_t": np.int16, "int32_t": np.int32, "int64_t": np.int64,
@@ -49,6 +51,7 @@ class Controller:
     ffi: object
     lib: object
     module_path: Path
+    state_fields: tuple[tuple[str, str], ...] = ()  # (C type, name) of P_state_t, in order
 
     @property
     def x_dtype(self):
@@ -67,18 +70,40 @@ class Controller:
     def step(self, state, x_meas, x_ref):
         return getattr(self.lib, f"{self.prefix}_step")(state, x_meas, x_ref)
 
-    def run(self, x_meas, x_ref, x0=0, u0=0) -> np.ndarray:
-        """init(x0, u0) then one step per input pair, in a C loop; returns every output."""
+    def _inputs(self, x_meas, x_ref):
         xm = np.ascontiguousarray(x_meas, dtype=self.x_dtype)
         xr = np.ascontiguousarray(x_ref, dtype=self.x_dtype)
         if xm.shape != xr.shape or xm.ndim != 1:
             raise DsmcError(f"run: x_meas and x_ref must be 1-D of equal length; got {xm.shape} and {xr.shape}")
+        return xm, xr
+
+    def run(self, x_meas, x_ref, x0=0, u0=0) -> np.ndarray:
+        """init(x0, u0) then one step per input pair, in a C loop; returns every output."""
+        xm, xr = self._inputs(x_meas, x_ref)
         out = np.empty(xm.shape, dtype=self.u_dtype)
         ffi = self.ffi
         getattr(self.lib, f"{self.prefix}_batch")(
             ffi.cast(f"{self.x_ctype} *", ffi.from_buffer(xm)), ffi.cast(f"{self.x_ctype} *", ffi.from_buffer(xr)),
             ffi.cast(f"{self.u_ctype} *", ffi.from_buffer(out)), len(xm), x0, u0)
         return out
+
+    def run_traced(self, x_meas, x_ref, x0=0, u0=0) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """Like :meth:`run`, and the state after init and after every step: ``{field: array
+        of n + 1 values}`` (index 0 is the state init left, index k + 1 the state after step k)."""
+        xm, xr = self._inputs(x_meas, x_ref)
+        out = np.empty(xm.shape, dtype=self.u_dtype)
+        ffi, P = self.ffi, self.prefix
+        states = ffi.new(f"{P}_state_t[]", len(xm) + 1)
+        getattr(self.lib, f"{P}_batch_state")(
+            ffi.cast(f"{self.x_ctype} *", ffi.from_buffer(xm)), ffi.cast(f"{self.x_ctype} *", ffi.from_buffer(xr)),
+            ffi.cast(f"{self.u_ctype} *", ffi.from_buffer(out)), states, len(xm), x0, u0)
+        types = {f"{P}_x_t": self.x_ctype, f"{P}_u_t": self.u_ctype}
+        dtype = np.dtype({"names": [n for _, n in self.state_fields],
+                          "formats": [_CTYPES_NP[types.get(t, t)] for t, _ in self.state_fields],
+                          "offsets": [ffi.offsetof(f"{P}_state_t", n) for _, n in self.state_fields],
+                          "itemsize": ffi.sizeof(f"{P}_state_t")})
+        rec = np.frombuffer(ffi.buffer(states), dtype=dtype)
+        return out, {n: rec[n].copy() for _, n in self.state_fields}
 
 
 _TYPEDEF = r"typedef\s+([A-Za-z_][A-Za-z0-9_]*)\s+{p}_{t}_t\s*;"
@@ -95,22 +120,48 @@ def read_io_types(header_text: str, prefix: str) -> tuple[str, str]:
     return types[0], types[1]
 
 
-def _cdef(prefix: str, x_ctype: str, u_ctype: str) -> str:
+_STATE = r"typedef\s+struct\s*\{{(.*?)\}}\s*{p}_state_t\s*;"
+_FIELD = re.compile(r"^\s*([A-Za-z_][A-Za-z0-9_]*)\s+([A-Za-z_][A-Za-z0-9_]*)\s*;", re.M)
+
+
+def read_state_fields(header_text: str, prefix: str) -> tuple[tuple[str, str], ...]:
+    """(C type, name) of every field of ``P_state_t`` in the header, in order."""
+    m = re.search(_STATE.format(p=re.escape(prefix)), header_text, re.S)
+    body = re.sub(r"/\*.*?\*/", "", m.group(1), flags=re.S) if m else ""
+    fields = tuple(_FIELD.findall(body))
+    allowed = set(_CTYPES_NP) | {f"{prefix}_x_t", f"{prefix}_u_t"}
+    if not fields or any(t not in allowed for t, _ in fields):
+        raise DsmcError(f"build: {prefix}.h declares no usable {prefix}_state_t; got "
+                        f"{[t for t, _ in fields] or 'none'}; expected fields of exact-width integer or float types")
+    return fields
+
+
+def _cdef(prefix: str, x_ctype: str, u_ctype: str, state_fields) -> str:
     protos = "\n".join(prototype(fn, prefix) + ";" for fn in FUNCTIONS)
+    fields = " ".join(f"{t} {n};" for t, n in state_fields)
     return (f"typedef {x_ctype} {prefix}_x_t;\ntypedef {u_ctype} {prefix}_u_t;\n"
-            f"typedef struct {{ ...; }} {prefix}_state_t;\n{protos}\n{_batch_proto(prefix)};\n")
+            f"typedef struct {{ {fields} ...; }} {prefix}_state_t;\n{protos}\n{_batch_proto(prefix)};\n"
+            f"{_batch_proto(prefix, True)};\n")
 
 
-def _batch_proto(prefix: str) -> str:
-    return (f"void {prefix}_batch(const {prefix}_x_t *x_meas, const {prefix}_x_t *x_ref, {prefix}_u_t *u, "
-            f"size_t n, {prefix}_x_t x0, {prefix}_u_t u0)")
+def _batch_proto(prefix: str, states: bool = False) -> str:
+    return (f"void {prefix}_batch{'_state' if states else ''}(const {prefix}_x_t *x_meas, const {prefix}_x_t *x_ref, "
+            f"{prefix}_u_t *u, {f'{prefix}_state_t *states, ' if states else ''}size_t n, {prefix}_x_t x0, "
+            f"{prefix}_u_t u0)")
 
 
 def _batch_source(prefix: str) -> str:
-    return (f'#include "{prefix}.h"\n#include <stddef.h>\n'
-            f"{_batch_proto(prefix)}\n{{\n    {prefix}_state_t st;\n    size_t i;\n"
-            f"    {prefix}_init(&st, x0, u0);\n"
-            f"    for (i = 0; i < n; ++i) u[i] = {prefix}_step(&st, x_meas[i], x_ref[i]);\n}}\n")
+    P = prefix
+    return (f'#include "{P}.h"\n#include <float.h>\n#include <stddef.h>\n'
+            "/* The float proof emulates every operation in its own type: no wider evaluation. */\n"
+            "#if !defined(FLT_EVAL_METHOD) || FLT_EVAL_METHOD != 0\n#error \"FLT_EVAL_METHOD must be 0\"\n#endif\n"
+            f"{_batch_proto(P)}\n{{\n    {P}_state_t st;\n    size_t i;\n"
+            f"    {P}_init(&st, x0, u0);\n"
+            f"    for (i = 0; i < n; ++i) u[i] = {P}_step(&st, x_meas[i], x_ref[i]);\n}}\n"
+            f"{_batch_proto(P, True)}\n{{\n    size_t i;\n"
+            f"    {P}_init(&states[0], x0, u0);\n"
+            f"    for (i = 0; i < n; ++i) {{\n        states[i + 1] = states[i];\n"
+            f"        u[i] = {P}_step(&states[i + 1], x_meas[i], x_ref[i]);\n    }}\n}}\n")
 
 
 def compiler() -> str:
@@ -158,7 +209,9 @@ def build_files(files: dict[str, str | bytes], prefix: str = "dsmc", *, sanitize
     for name in (header_name, source_name):
         if name not in sources:
             raise DsmcError(f"build: missing {name}; expected the files written by dsmc-codegen --prefix {prefix}")
-    x_ctype, u_ctype = read_io_types(sources[header_name].decode("utf-8"), prefix)
+    header_text = sources[header_name].decode("utf-8")
+    x_ctype, u_ctype = read_io_types(header_text, prefix)
+    state_fields = read_state_fields(header_text, prefix)
     flags = (*NO_WRAPV, *(SANITIZE_CFLAGS if sanitize else ()), *extra_cflags)
     h = hashlib.sha256()
     for name, data in sources.items():
@@ -178,7 +231,7 @@ def build_files(files: dict[str, str | bytes], prefix: str = "dsmc", *, sanitize
             shutil.rmtree(tmp, ignore_errors=True)
             raise
         ffi = cffi.FFI()
-        ffi.cdef(_cdef(prefix, x_ctype, u_ctype))
+        ffi.cdef(_cdef(prefix, x_ctype, u_ctype, state_fields))
         ffi.set_source(modname, _batch_source(prefix), sources=[str(tmp / source_name)],
                        include_dirs=[str(tmp)], extra_compile_args=["-std=c99", *flags],
                        extra_link_args=["-Wl,-Bsymbolic", *(SANITIZE_CFLAGS if sanitize else ())])
@@ -199,7 +252,7 @@ def build_files(files: dict[str, str | bytes], prefix: str = "dsmc", *, sanitize
         module = importlib.util.module_from_spec(spec)
         spec.loader.exec_module(module)
         sys.modules[modname] = module
-    return Controller(prefix, x_ctype, u_ctype, module.ffi, module.lib, so)
+    return Controller(prefix, x_ctype, u_ctype, module.ffi, module.lib, so, state_fields)
 
 
 def _mkdir(p: Path) -> Path:

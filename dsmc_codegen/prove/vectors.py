@@ -21,13 +21,25 @@ from ..design.model import Design
 
 @dataclass(frozen=True)
 class VectorSet:
-    x_meas: np.ndarray  # um
+    """Inputs of a proof: ``init(x0, u0)``, then one ``step`` per pair, with ``init`` called
+    again before step ``k`` for every ``(k, x0, u0)`` of ``inits`` (ascending ``k``)."""
+
+    x_meas: np.ndarray  # um (or input words, once converted)
     x_ref: np.ndarray  # um
     x0: float = 0.0
-    u0: float = 0.0
+    u0: float = 0.0  # V (or an output word)
+    inits: tuple[tuple[int, float, float], ...] = ()
 
     def __len__(self) -> int:
         return len(self.x_meas)
+
+    def segments(self):
+        """``(start, stop, x0, u0)``: the runs between two calls of ``init``."""
+        starts = [(0, self.x0, self.u0), *self.inits]
+        for j, (a, x0, u0) in enumerate(starts):
+            b = starts[j + 1][0] if j + 1 < len(starts) else len(self)
+            if b > a:
+                yield a, b, x0, u0
 
 
 def closed_loop_trajectory(design: Design, n: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
@@ -69,14 +81,44 @@ def make_vectors(design: Design, n: int = 20_000, seed: int = 0, x_range: float 
     add(r * np.sin(2 * np.pi * t / 97.0 + 0.3), r * np.sin(2 * np.pi * (t + 1) / 97.0 + 0.3))
     ext = np.where(rng.integers(0, 2, m) == 1, r, -r)
     add(ext, -ext)  # full-scale extremes and sign flips every step
-    add(np.full(m, r), np.full(m, -r))  # a long push against a limit: integral and output saturate
+    # Long pushes against each limit, held, then unwound at rest: the output, the integral
+    # states and their anti-windup bounds reach their clamps and leave them again.
+    q = max(m // 3, 2)  # 2 x (q + q/2) = m vectors, as the push it replaces
+    for sign in (1.0, -1.0):
+        add(np.full(q, sign * r), np.full(q, -sign * r))
+        add(np.zeros(q // 2), np.zeros(q // 2))
     xm, xr = closed_loop_trajectory(design, m, rng)
     add(xm, xr)
-    return VectorSet(np.concatenate(parts_m), np.concatenate(parts_r))
+    x_meas, x_ref = np.concatenate(parts_m), np.concatenate(parts_r)
+    return VectorSet(x_meas, x_ref, inits=_inits(design, len(x_meas), rng))
 
 
-def proof_vectors(design: Design, fmt, n: int = 20_000, seed: int = 0) -> VectorSet:
-    """:func:`make_vectors` over all that the format's inputs can carry: a Qm.n input
-    reaches 2^m full scales, and the extremes of that range are part of the proof."""
+def _inits(design: Design, n: int, rng: np.random.Generator) -> tuple[tuple[int, float, float], ...]:
+    """``init`` again at points spread over the set, with u0 across the whole output range,
+    at both limits and beyond them (init clamps), and x0 across the input range."""
+    lim, sc = design.limits, design.scaling
+    u0s = [lim.u_min, lim.u_max, 0.0, 1.5 * lim.u_min, 1.5 * lim.u_max, -sc.u_fullscale, sc.u_fullscale,
+           *rng.uniform(lim.u_min, lim.u_max, 9).tolist()]
+    where = np.linspace(0, n, len(u0s) + 2)[1:-1].astype(int).tolist()
+    x0s = rng.uniform(-sc.x_fullscale, sc.x_fullscale, len(u0s)).tolist()
+    return tuple((int(k), float(x0), float(u0)) for k, x0, u0 in zip(where, x0s, u0s))
+
+
+def proof_vectors(design: Design, fmt, n: int = 20_000, seed: int = 0, probes=()) -> VectorSet:
+    """:func:`make_vectors` over all that the format's inputs can carry (a Qm.n input
+    reaches 2^m full scales, and the extremes of that range are part of the proof), then
+    the controller kind's ``probes`` (``kind.probes``), each after its own init."""
     x_range = design.scaling.x_fullscale * 2.0 ** (fmt.int_bits if fmt.is_fixed else 0)
-    return make_vectors(design, n=n, seed=seed, x_range=x_range)
+    return with_probes(make_vectors(design, n=n, seed=seed, x_range=x_range), probes)
+
+
+def with_probes(vs: VectorSet, probes) -> VectorSet:
+    """``vs`` followed by runs ``(x0, u0, [(x_meas, x_ref), ...])``, each after an init."""
+    xm, xr, inits = [vs.x_meas], [vs.x_ref], list(vs.inits)
+    at = len(vs)
+    for x0, u0, steps in probes:
+        inits.append((at, float(x0), float(u0)))
+        xm.append(np.array([a for a, _ in steps], dtype=float))
+        xr.append(np.array([b for _, b in steps], dtype=float))
+        at += len(steps)
+    return VectorSet(np.concatenate(xm), np.concatenate(xr), vs.x0, vs.u0, tuple(inits))

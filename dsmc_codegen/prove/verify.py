@@ -5,7 +5,12 @@ plan they were rendered from), compiles the files with cffi, runs a vector set t
 them and through the kind's reference, and compares every output of every step:
 
 * fixed point: bit for bit against the kind's integer-only reference of that plan;
-* float: against the kind's float64 reference, within the per-step bound it derives.
+* float: bit for bit against the kind's emulation of the C's float operations, and that
+  emulation against the float64 law, per step from the same state, within a bound the
+  kind derives for one step (so it does not grow with the run);
+
+and every field of the state after init and after every step, the same way. The vector
+set calls init again with u0 across the output range (``prove.vectors``).
 
 :func:`verify` does the same for a directory of files on disk: it rebuilds the design
 and the options from the ``config:`` line every generated header carries, plans again,
@@ -15,41 +20,49 @@ and takes the same path, so the files alone are enough.
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
 from ..contract import CONFIG_TAG, RUNTIME_HEADERS, config_json
-from ..controllers.generate import Generated, plan
+from ..controllers.base import run_traced
+from ..controllers.generate import Generated, generate, plan
 from ..controllers.options import Options
 from ..design.config import design_from_mapping
 from ..design.model import Design
 from ..errors import DsmcError, VerificationError
-from ..fixed.io import fixed_inputs
+from ..fixed.io import to_words
 from .build import Controller, build, build_files
 from .vectors import VectorSet, proof_vectors
 
 
 @dataclass(frozen=True)
 class VerifyResult:
-    """Outcome of a verification. ``worst_error`` is in output units of the C type
-    (LSB for fixed point, V for float); ``worst_ratio`` is error/tolerance for float."""
+    """Outcome of a verification. Every output and every state field of every step was
+    equal to the reference's, bit for bit (``exact``): the integer reference in fixed
+    point, the emulation of the C's float operations in float. For float, ``worst_error``
+    (V), ``worst_ratio`` and ``tolerance_at_worst`` are the emulation's distance from the
+    float64 law, checked per step from the same state."""
 
     format: str
     n_steps: int
-    exact: bool  # bit-exact comparison (fixed point) or tolerance (float)
+    exact: bool
     worst_error: float
     worst_step: int
     worst_ratio: float
     tolerance_at_worst: float
+    n_inits: int = 1  # calls of init in the vector set (u0 across the range)
+    n_fields: int = 0  # state fields compared after init and every step
 
     def summary(self) -> str:
-        if self.exact:
-            return f"{self.format}: {self.n_steps} steps bit-exact against the integer reference"
-        return (f"{self.format}: {self.n_steps} steps within the derived float bound; worst |error| "
-                f"{self.worst_error:.3g} V; closest to its bound at step {self.worst_step} "
-                f"({self.worst_ratio:.1%} of {self.tolerance_at_worst:.3g} V)")
+        what = (f"{self.format}: {self.n_steps} steps ({self.n_inits} inits), outputs and {self.n_fields} state "
+                "fields bit-exact against ")
+        if self.worst_ratio == 0.0 and self.tolerance_at_worst == 0.0:
+            return what + "the integer reference"
+        return (what + "the emulation of the C's float operations; the emulation within the per-step bound of "
+                f"the float64 law from the same state: worst |error| {self.worst_error:.3g} V, closest to its "
+                f"bound at step {self.worst_step} ({self.worst_ratio:.1%} of {self.tolerance_at_worst:.3g} V)")
 
 
 def read_config(c_dir: str | Path, prefix: str) -> tuple[Design, Options]:
@@ -79,6 +92,30 @@ def find_prefix(c_dir: str | Path) -> str:
     return found[0]
 
 
+def check_rendered(c_dir: str | Path, files: dict[str, str]) -> None:
+    """Every file of ``files`` that is in ``c_dir`` (the controller's header and source
+    always) has exactly that text; raise :class:`VerificationError` at the first line
+    that differs."""
+    c_dir = Path(c_dir)
+    for name in sorted(files):
+        path = c_dir / name
+        if not path.exists() and not name.endswith((".h", ".c")):
+            continue  # a report the user did not keep
+        try:
+            have = path.read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as exc:
+            raise VerificationError(f"verify: cannot read {name} in {str(c_dir)!r} ({exc}); expected the file its "
+                                    "config line generates") from None
+        if have != files[name]:
+            got, want = have.splitlines(), files[name].splitlines()
+            k = next((i for i, (a, b) in enumerate(zip(got, want)) if a != b), min(len(got), len(want)))
+            raise VerificationError(
+                f"verify: {name} is not what its config line generates: line {k + 1} is "
+                f"{(got[k] if k < len(got) else '<end of file>')[:80]!r}, expected "
+                f"{(want[k] if k < len(want) else '<end of file>')[:80]!r}. hint: regenerate the files, or pass "
+                "--skip-render-check to prove them as they stand with the vectors alone")
+
+
 def prove(gen: Generated, *, n: int = 20_000, seed: int = 0, vectors: VectorSet | None = None,
           sanitize: bool = False, controller: Controller | None = None) -> VerifyResult:
     """Compile ``gen.files`` (unless ``controller`` is given), run the vectors through them
@@ -86,36 +123,96 @@ def prove(gen: Generated, *, n: int = 20_000, seed: int = 0, vectors: VectorSet 
     step that disagrees (bit-exact for fixed point, the derived bound for float)."""
     o = gen.options
     ctrl = controller or build_files(gen.files, o.prefix, sanitize=sanitize)
-    return _compare(gen.design, o, gen.plan, ctrl, vectors or proof_vectors(gen.design, o.format, n=n, seed=seed))
+    vs = vectors or proof_vectors(gen.design, o.format, n=n, seed=seed, probes=o.kind.probes(gen.design, o.format, gen.plan))
+    return _compare(gen.design, o, gen.plan, ctrl, vs)
 
 
 def verify(c_dir: str | Path, prefix: str | None = None, *, design: Design | None = None,
            vectors: VectorSet | None = None, n: int = 20_000, seed: int = 0, sanitize: bool = False,
-           controller: Controller | None = None) -> VerifyResult:
+           controller: Controller | None = None, render_check: bool = True) -> VerifyResult:
     """:func:`prove` for the files in ``c_dir``: the design and options from the header's
-    config line (or ``design=``), the plan made again from them."""
+    config line (or ``design=``), the plan made again from them. ``render_check``: first
+    render the files again from that line and require the same text (any edit is caught
+    at once); without it the vectors alone prove the files as they stand."""
     prefix = prefix or find_prefix(c_dir)
     file_design, options = read_config(c_dir, prefix)
     design = design or file_design
+    if render_check:
+        check_rendered(c_dir, generate(design, options).files)
     ctrl = controller or build(c_dir, prefix, sanitize=sanitize)
-    vs = vectors or proof_vectors(design, options.format, n=n, seed=seed)
-    return _compare(design, options, plan(design, options), ctrl, vs)
+    fixed_plan = plan(design, options)
+    vs = vectors or proof_vectors(design, options.format, n=n, seed=seed,
+                                  probes=options.kind.probes(design, options.format, fixed_plan))
+    return _compare(design, options, fixed_plan, ctrl, vs)
 
 
 def _compare(design: Design, options: Options, fixed_plan, ctrl: Controller, vs: VectorSet) -> VerifyResult:
     fmt, k = options.format, options.kind
     what = f"{options.prefix}.c ({k.name.upper()}, {fmt.name})"
     if fmt.is_fixed:
-        xm, xr, x0, u0 = fixed_inputs(design, fmt, vs)
-        want = k.integer_reference(fixed_plan).run(xm.tolist(), xr.tolist(), x0, u0)
-        return check_bit_exact(what, fmt.name, xm, xr, ctrl.run(xm, xr, x0, u0), want)
-    dt = ctrl.x_dtype
-    xm, xr = np.asarray(vs.x_meas, dt), np.asarray(vs.x_ref, dt)  # the inputs as the C sees them
-    x0, u0 = dt(vs.x0), ctrl.u_dtype(vs.u0)
-    got = ctrl.run(xm, xr, x0, u0).astype(float)
-    seen = VectorSet(xm.astype(float), xr.astype(float), float(x0), float(u0))
-    want, bound = k.float_reference(design, fmt.unit_roundoff, seen)
-    return check_within_bound(what, fmt.name, seen, got, want, bound)
+        words = to_words(design, fmt, vs)
+        check_traced(what, "the integer reference", ctrl, k.integer_reference(fixed_plan), words)
+        return VerifyResult(fmt.name, len(vs), True, 0.0, 0, 0.0, 0.0, len(vs.inits) + 1, len(ctrl.state_fields))
+    seen = as_seen(vs, ctrl.x_dtype, ctrl.u_dtype)
+    bits = 8 * np.dtype(ctrl.x_dtype).itemsize
+    emu = k.float_emulation(design, bits)
+    before = check_traced(what, "the reference (the emulation of its float operations)", ctrl, emu, seen)
+    got = np.concatenate([run_traced(emu, seen.x_meas[a:b], seen.x_ref[a:b], x0, u0)[0]
+                          for a, b, x0, u0 in seen.segments()]).astype(float)
+    law, bound = k.law_check(design, fmt.unit_roundoff, seen.x_meas, seen.x_ref, before)
+    res = check_within_bound(what, fmt.name, seen, got, law, bound)
+    return replace(res, exact=True, n_inits=len(vs.inits) + 1, n_fields=len(ctrl.state_fields))
+
+
+def as_seen(vs: VectorSet, x_dtype, u_dtype) -> VectorSet:
+    """A physical vector set as a float C of these types sees it (rounded to them)."""
+    def x(v):
+        return float(x_dtype(v))
+
+    return replace(vs, x_meas=np.asarray(vs.x_meas, x_dtype).astype(float), x_ref=np.asarray(vs.x_ref, x_dtype).astype(float),
+                   x0=x(vs.x0), u0=float(u_dtype(vs.u0)), inits=tuple((j, x(a), float(u_dtype(b))) for j, a, b in vs.inits))
+
+
+def _py(v):
+    """A numpy scalar as the plain Python number it is, for messages."""
+    return v.item() if hasattr(v, "item") else v
+
+
+def _bits(a: np.ndarray) -> np.ndarray:
+    """The raw bits of an array, so that -0.0 and 0.0 (and two NaNs) compare as the C's do."""
+    a = np.ascontiguousarray(a)
+    return a.view(f"u{a.dtype.itemsize}") if a.dtype.kind == "f" else a.astype(np.int64)
+
+
+def check_traced(what: str, against: str, ctrl: Controller, ref, vs: VectorSet) -> dict[str, np.ndarray]:
+    """Every output and every state field after init and after each step of the compiled
+    ``ctrl`` equal, bit for bit, to ``ref``'s (``init``/``step``/``c_state``), segment by
+    segment; raise :class:`VerificationError` at the first difference. Returns the C's
+    state before each step (``{field: n values}``)."""
+    before: dict[str, list] = {n: [] for _, n in ctrl.state_fields}
+    for a, b, x0, u0 in vs.segments():
+        xm, xr = vs.x_meas[a:b], vs.x_ref[a:b]
+        got_u, got_s = ctrl.run_traced(xm, xr, x0, u0)
+        want_u, want_s = run_traced(ref, xm.tolist(), xr.tolist(), x0, u0)
+        want_u = np.asarray(want_u, dtype=got_u.dtype)
+        rows = [("output", _bits(got_u), _bits(want_u), 0)]
+        rows += [(f"state {n}", _bits(got_s[n]), _bits(np.asarray(want_s[n], dtype=got_s[n].dtype)), -1)
+                 for _, n in ctrl.state_fields]
+        bad = [(int(np.flatnonzero(g != w)[0]) + off, name, g, w) for name, g, w, off in rows if np.any(g != w)]
+        if bad:
+            j, name, g, w = min(bad, key=lambda t: t[0])
+            step = a + j
+            at = (f"after init(x0={_py(x0)!r}, u0={_py(u0)!r}) before step {a}" if j < 0 else
+                  f"at step {step}: x_meas={_py(xm[j])!r}, x_ref={_py(xr[j])!r}")
+            i = j + 1 if name != "output" else j
+            gv = got_u[j] if name == "output" else got_s[name.split()[1]][i]
+            wv = want_u[j] if name == "output" else want_s[name.split()[1]][i]
+            n_bad = sum(int(np.count_nonzero(g != w)) for _, g, w, _ in rows)
+            raise VerificationError(f"{what} differs from {against} {at}; {name}: C gave {_py(gv)!r}, reference {_py(wv)!r} "
+                                    f"({n_bad} values differ in this run of {b - a} steps)")
+        for n in before:
+            before[n].extend(got_s[n][:-1].tolist())
+    return {n: np.asarray(v) for n, v in before.items()}
 
 
 def check_within_bound(what: str, fmt_name: str, seen: VectorSet, got, want, bound) -> VerifyResult:

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import hashlib
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Mapping, Sequence
 
 import jinja2
 import numpy as np
@@ -129,10 +129,36 @@ def x_from_phys_expr(prefix: str, fmt: FixedFormat, x_fullscale: float) -> str:
             f"({t}){c_int_literal(lo, fmt.ctype)} : ({t})((v) * {scale} + ((v) >= 0.0 ? 0.5 : -0.5)))")
 
 
+def acsl_contract(fn: CFunction, prefix: str, invariant: bool) -> list[str]:
+    """The ACSL contract of one function of the C API, a line per clause: the state
+    pointer valid and the state all it assigns; with ``invariant``, init establishes
+    ``P_valid`` and step needs and keeps it (``P_valid`` is the predicate of
+    :func:`controller_header`)."""
+    st = next(name for ctype, name in fn.params if ctype == "{P}_state_t *")
+    lines = [f"requires \\valid({st});"]
+    if invariant and fn.name != "init":
+        lines.append(f"requires {prefix}_valid({st});")
+    lines.append(f"assigns *{st};")
+    if invariant:
+        lines.append(f"ensures {prefix}_valid({st});")
+    return lines
+
+
 def controller_header(design: Design, fmt: FloatFormat | FixedFormat, prefix: str, state_fields: list[StateField],
-                      banner_text: str, functions: Sequence[CFunction] = FUNCTIONS) -> str:
+                      banner_text: str, functions: Sequence[CFunction] = FUNCTIONS,
+                      state_bounds: Mapping[str, tuple[int, int]] | None = None) -> str:
     """``P.h``: the I/O types of ``fmt`` with their conversions, the state, the design's
-    constants and the prototypes of :data:`~dsmc_codegen.contract.FUNCTIONS`."""
+    constants and the prototypes of :data:`~dsmc_codegen.contract.FUNCTIONS`, each with
+    its ACSL contract (:func:`acsl_contract`).
+
+    ``state_bounds`` (fixed point: the kind's ``state_bounds(plan)``, ``{field: (lo, hi)}``
+    for every field in struct order) is written as the ACSL predicate ``P_valid``, the
+    state invariant that init establishes and step keeps."""
+    if state_bounds is not None and list(state_bounds) != [f.name for f in state_fields]:
+        raise AssertionError(f"state_bounds {list(state_bounds)} do not name the state's fields "
+                             f"{[f.name for f in state_fields]} in order")  # a bug of the kind
+    invariant = [{"name": name, "lo": str(int(lo)), "hi": str(int(hi))}
+                 for name, (lo, hi) in (state_bounds or {}).items()]
     width = max(len(f"{f.ctype} {f.name};") for f in state_fields)
     fields = [StateField(f.ctype, f.name, f.doc, width - len(f"{f.ctype} {f.name};") + 1) for f in state_fields]
     sc = design.scaling
@@ -153,7 +179,9 @@ def controller_header(design: Design, fmt: FloatFormat | FixedFormat, prefix: st
         T_lit=double_literal(design.T), xfs_lit=double_literal(sc.x_fullscale),
         ufs_lit=double_literal(sc.u_fullscale), umin_lit=double_literal(design.limits.u_min),
         umax_lit=double_literal(design.limits.u_max),
-        functions=[{"doc": fn.doc, "proto": prototype(fn, prefix)} for fn in functions], **io)
+        invariant=invariant, invariant_width=max((len(r["lo"]) for r in invariant), default=0),
+        functions=[{"doc": fn.doc, "proto": prototype(fn, prefix),
+                    "contract": acsl_contract(fn, prefix, bool(invariant))} for fn in functions], **io)
 
 
 def file_set(prefix: str, fmt: FloatFormat | FixedFormat, header: str, body: str) -> dict[str, str]:

@@ -1,4 +1,11 @@
-"""How far a float C step of the DSMC may be from the float64 reference, per step."""
+"""The float64 law against the float C's arithmetic, one step at a time.
+
+The C's float step is proved bit for bit against its emulation (``emulate.py``); this
+checks that the emulation computes the paper's law: before every step the float64 literal
+law of eqs. (12)-(14), (20), (29) (``reference.DsmcReference``) is put in the emulated
+state, both take the step, and the outputs must agree within a bound derived for that one
+step. Resynchronised every step, the bound never grows with the run.
+"""
 
 from __future__ import annotations
 
@@ -6,38 +13,44 @@ import numpy as np
 
 from ...design.discretise import law_coefficients
 from ...design.model import Design
-from .reference import FloatTrace
+from .reference import DsmcReference, DsmcState
 
 
-def float_error_bound(design: Design, unit_roundoff: float, vs, trace: FloatTrace) -> np.ndarray:
-    """Per-step bound on |u_C - u_ref| for a float C step against the float64 reference.
+def law_check(design: Design, unit_roundoff: float, x_meas, x_ref, before: dict) -> tuple[np.ndarray, np.ndarray]:
+    """(u of the float64 law from each state in ``before``, the bound on |u_C - u_law| for
+    that step). ``before[field][k]`` is the C's state before step k (C field names).
 
-    A running first-order analysis (Wilkinson) with unit roundoff u_f of the C's float:
-    every rounded operation contributes u_f times the magnitude of its result, each
-    coefficient is off by u_f relative, and errors carried by the states (eps, u_prev)
-    accumulate; sat() is 1/phi-Lipschitz and bounded by 1, the clamp is 1-Lipschitz, so
-    the output error of step k is at most the sum of the per-step terms up to k. The
-    reference's own error is gamma_12 (float64) times the sum of the magnitudes of the
-    terms of eq. (20) before they cancel. The result is doubled to cover the neglected
-    second-order terms.
+    One step of first-order (Wilkinson) analysis with unit roundoff u_f of the C's float,
+    from the same state: every rounded operation contributes u_f times the magnitude of
+    its result, each coefficient literal is off by u_f relative; sat() is 1/phi-Lipschitz
+    and bounded by 1 and the clamp is 1-Lipschitz (its literals off by u_f relative). The
+    law's own error is gamma_12 (float64) times the sum of the magnitudes of the terms of
+    eq. (20) before they cancel. Doubled to cover the neglected second-order terms.
     """
     uf, u64 = unit_roundoff, 2.0**-53
-    g = design.gains
-    c = law_coefficients(design)
-    xm, xr = np.asarray(vs.x_meas, float), np.asarray(vs.x_ref, float)
-    x2 = np.concatenate(([vs.x0], xm[:-1]))
-    x3 = np.concatenate(([vs.x0, vs.x0], xm[:-2]))[: len(xm)]
-    e, eps = np.asarray(trace.e), np.asarray(trace.eps)
-    u = np.asarray(trace.u)
-    u_prev = np.concatenate(([vs.u0], u[:-1]))
+    g, c, lim = design.gains, law_coefficients(design), design.limits
+    ref = DsmcReference(design)
+    dm, kl = ref.dm, ref.dm.kbar / g.lambda_a
+    n = len(x_meas)
+    xm, xr = np.asarray(x_meas, float), np.asarray(x_ref, float)
+    cols = {k: np.asarray(before[k][:n], float) for k in ("x2", "x3", "xd_prev", "u_prev", "eps")}
+    u, e, eps, mag = (np.empty(n) for _ in range(4))
+    for j, (a, b) in enumerate(zip(xm.tolist(), xr.tolist())):
+        ref.state = DsmcState(*(float(cols[k][j]) for k in ("x2", "x3", "xd_prev", "u_prev", "eps")))
+        u[j] = ref.step(a, b)
+        st = ref.state
+        e[j], eps[j] = a - cols["xd_prev"][j], st.eps
+        terms = (kl * st.s, kl * g.lambda_i * st.eps, dm.kbar * b, dm.mbar * cols["x3"][j],
+                 (dm.bbar - dm.mbar) * cols["x2"][j], (dm.kbar - dm.bbar) * a)
+        mag[j] = sum(abs(t) for t in terms) / abs(dm.dbar) + abs(cols["u_prev"][j]) + g.lambda_s / abs(dm.dbar)
     d_e = uf * np.abs(e)
-    d_eps = np.cumsum(d_e + uf * np.abs(eps))
+    d_eps = d_e + uf * np.abs(eps)
     d_s = g.lambda_p * d_e + g.lambda_i * d_eps + 3 * uf * (g.lambda_p * np.abs(e) + g.lambda_i * np.abs(eps))
     d_sw = np.minimum(d_s / g.phi + 3 * uf, 2.0)
-    diffs = (xr - xm, x2 - xm, x3 - x2)
+    diffs = (xr - xm, cols["x2"] - xm, cols["x3"] - cols["x2"])
     terms = [abs(c.c_e) * np.abs(e)] + [abs(k) * np.abs(d) for k, d in zip((c.c_d, c.c_b, c.c_m), diffs)]
-    terms.append(np.full(len(xm), abs(c.c_s)))
+    terms.append(np.full(n, abs(c.c_s)))
     d_inc = (abs(c.c_e) * d_e + sum(abs(k) * uf * np.abs(d) for k, d in zip((c.c_d, c.c_b, c.c_m), diffs))
-             + abs(c.c_s) * d_sw + 2 * uf * sum(terms) + 6 * uf * (np.abs(u_prev) + sum(terms)))
-    d_ref = 12 * u64 * np.asarray(trace.literal_magnitude)
-    return 2.0 * np.cumsum(d_inc + d_ref)
+             + abs(c.c_s) * d_sw + 2 * uf * sum(terms) + 6 * uf * (np.abs(cols["u_prev"]) + sum(terms))
+             + uf * max(abs(lim.u_min), abs(lim.u_max)))
+    return u, 2.0 * (d_inc + 12 * u64 * mag)

@@ -99,6 +99,10 @@ class FixedReference:
         self.x3, self.x2, self.xd_prev = self.x2, x_meas, x_ref
         return f["out"](self.u_prev, p.out_shift)
 
+    def c_state(self) -> dict:
+        return {"x2": self.x2, "x3": self.x3, "xd_prev": self.xd_prev, "u_prev": self.u_prev,
+                ("eps_i" if self.plan.layout == "signals" else "eps"): self.eps}
+
     @property
     def eps_lsb(self) -> int:
         """eps in input LSB, whichever form the state keeps it in."""

@@ -5,15 +5,15 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 
-import numpy as np
-
 from ...contract import FUNCTIONS
 from ...design.model import Design
 from ..base import ControllerKind, Request
-from .bound import float_error_bound
+from .bound import law_check
+from .emulate import DsmcFloatEmulation
+from .probes import float_probes
 from .integer import FixedReference
 from .plan import GROUPINGS, FixedPlan, plan_fixed
-from .reference import DsmcReference, run_traced
+from .reference import DsmcReference
 from .render import derived_summary, design_summary, render_fixed, render_float, target_lines
 from .report import report_summary_lines
 
@@ -56,7 +56,7 @@ class Dsmc(ControllerKind):
         return render_float(design, req.fmt, req.prefix, output, req.target)
 
     def render_fixed(self, design: Design, req: Request, plan: FixedPlan, output: dict) -> dict[str, str]:
-        return render_fixed(design, plan, req.prefix, output, req.target)
+        return render_fixed(design, plan, req.prefix, output, req.target, self.state_bounds(plan))
 
     def summary(self, design: Design, req: Request, plan: FixedPlan | None, files: dict[str, str]) -> list[str]:
         if plan is None:
@@ -74,9 +74,14 @@ class Dsmc(ControllerKind):
     def integer_reference(self, plan: FixedPlan) -> FixedReference:
         return FixedReference(plan)
 
-    def float_reference(self, design: Design, unit_roundoff: float, seen) -> tuple[np.ndarray, np.ndarray]:
-        trace = run_traced(design, seen.x_meas, seen.x_ref, seen.x0, seen.u0)
-        return np.asarray(trace.u), float_error_bound(design, unit_roundoff, seen, trace)
+    def probes(self, design: Design, fmt, plan) -> list:
+        return [] if fmt.is_fixed else float_probes(design, 32 if fmt.name == "f32" else 64)
+
+    def float_emulation(self, design: Design, bits: int) -> DsmcFloatEmulation:
+        return DsmcFloatEmulation(design, bits)
+
+    def law_check(self, design: Design, unit_roundoff: float, x_meas, x_ref, before: dict):
+        return law_check(design, unit_roundoff, x_meas, x_ref, before)
 
     def float_model(self, design: Design) -> DsmcReference:
         return DsmcReference(design)

@@ -70,37 +70,3 @@ class DsmcReference:
         """init(x0, u0), then one step per pair of inputs; the outputs as a list."""
         self.init(x0, u0)
         return [self.step(a, b) for a, b in zip(x_meas, x_ref)]
-
-
-@dataclass(frozen=True)
-class FloatTrace:
-    """Every intermediate of a reference run, for the error analysis of ``verify``."""
-
-    u: list[float]
-    e: list[float]
-    eps: list[float]
-    s: list[float]
-    literal_magnitude: list[float]  # sum of |terms| of eq. (20) before cancellation, V
-
-
-def run_traced(design: Design, x_meas, x_ref, x0: float = 0.0, u0: float = 0.0) -> FloatTrace:
-    """Like ``DsmcReference.run`` but recording what the float error bound needs."""
-    ref = DsmcReference(design)
-    ref.init(x0, u0)
-    g, dm = design.gains, ref.dm
-    kl = dm.kbar / g.lambda_a
-    out = FloatTrace([], [], [], [], [])
-    for a, b in zip(x_meas, x_ref):
-        st = ref.state
-        x3, x2, u_prev, e = st.x3, st.x2, st.u_prev, float(a) - st.xd_prev
-        u = ref.step(a, b)
-        st = ref.state
-        out.u.append(u)
-        out.e.append(e)
-        out.eps.append(st.eps)
-        out.s.append(st.s)
-        terms = (kl * st.s, kl * g.lambda_i * st.eps, dm.kbar * float(b), dm.mbar * x3,
-                 (dm.bbar - dm.mbar) * x2, (dm.kbar - dm.bbar) * float(a))
-        out.literal_magnitude.append(sum(abs(t) for t in terms) / abs(dm.dbar) + abs(u_prev)
-                                     + g.lambda_s / abs(dm.dbar))
-    return out

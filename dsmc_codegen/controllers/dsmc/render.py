@@ -149,7 +149,8 @@ def fixed_asserts(plan: FixedPlan, prefix: str = "dsmc") -> list[dict]:
 
 
 def render_fixed(design: Design, plan: FixedPlan, prefix: str, output: dict,
-                 prof: TargetProfile | None) -> dict[str, str]:
+                 prof: TargetProfile | None,
+                 state_bounds: dict[str, tuple[int, int]] | None = None) -> dict[str, str]:
     """``prof``: the target's profile; the report then says what the format costs there,
     and a core without a barrel shifter gets the word-shift runtime path."""
     fmt = plan.fmt
@@ -167,7 +168,8 @@ def render_fixed(design: Design, plan: FixedPlan, prefix: str, output: dict,
          (StateField(plan.acc_ctype, "eps_i", f"M_SI eps (the integral part of the switching "
                      f"term), |eps_i| <= {plan.eps_i_bound}")
           if plan.layout == "signals" else
-          StateField(plan.diff_ctype, "eps", f"eps, input LSB, |eps| <= {plan.eps_bound}"))], text)
+          StateField(plan.diff_ctype, "eps", f"eps, input LSB, |eps| <= {plan.eps_bound}"))], text,
+        state_bounds=state_bounds)
 
     coefs = [fixed_coefficient(prefix, q, plan.mant_ctype) for q, _ in plan.sw_terms + plan.u_terms]
     used = {s for _, s in plan.sw_terms + plan.u_terms} | {"e"}

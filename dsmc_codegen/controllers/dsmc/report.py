@@ -132,6 +132,22 @@ def _signal_rows(plan: FixedPlan) -> list[dict]:
     return rows
 
 
+# How generated files are proved (prove/): what the report promises, in its own words.
+PROOF = {
+    "render_check": "verify DIR first renders the files again from the header's config line and requires the "
+                    "same text (--skip-render-check proves the files as they stand, with the vectors alone)",
+    "vectors": "random over the whole input range, set-point steps, sinusoids, full-scale extremes with sign flips, "
+               "long pushes against each limit held and unwound, a closed-loop trajectory, init again with u0 "
+               "across the output range and beyond its limits; 20 000 at generation, 100 000 for verify DIR, "
+               "2 000 on a simulated processor",
+    "comparison": "every output and every state field after init and after every step, bit for bit against the "
+                  "integer-only reference built from the same primitives as c_runtime/dsmc_fixed.h",
+    "formal": "verify DIR --formal: Frama-C EVA proves that the step has no run-time error for every input and "
+              "every state inside the invariant the header states in ACSL, and that the invariant holds again "
+              "after init and after step",
+}
+
+
 def report_dict(plan: FixedPlan, prefix: str, target=None) -> dict:
     """``target``: a profiles.TargetProfile, or None (no target named)."""
     coefs = [{"name": q.name, "meaning": q.doc, "real_value": q.unit_real, "unit": q.unit,
@@ -167,6 +183,7 @@ def report_dict(plan: FixedPlan, prefix: str, target=None) -> dict:
         "alternatives_per_step_error_V": _alternatives(plan),
         "qsd": qsd_analysis(plan), "suggested_min_word_bits": suggest_word_length(plan),
         "notes": list(plan.notes),
+        "proof": PROOF,
         "target": ({"name": target.name, "description": target.description,
                     "advice": advice(target, plan.fmt.name, plan.acc_bits)} if target else None),
     }
@@ -261,6 +278,8 @@ def report_markdown(plan: FixedPlan, prefix: str, r: dict | None = None) -> str:
     if r.get("target"):
         t = r["target"]
         out += ["", f"## Target: {t['name']}", "", f"{t['description']}.", ""] + [f"- {a}" for a in t["advice"]]
+    out += ["", "## How these files are proved", ""] + [f"- {k.replace('_', ' ')}: {v}." for k, v in
+                                                       r["proof"].items()]
     if r["notes"]:
         out += ["", "## Notes", ""] + [f"- {n}" for n in r["notes"]]
     return "\n".join(out) + "\n"

@@ -78,6 +78,19 @@ class PidFixedPlan(AccumulatorScale):
     def coefficients(self) -> list[QCoef]:
         return [q for q in (self.kp, self.kd, self.ki, self.kinv) if q is not None]
 
+    @property
+    def preset_bound(self) -> int:
+        """|K_INV u0 >> sh| + 1 for every output word u0: a bound on init's preset."""
+        if self.kinv is None:
+            return 0
+        return ((abs(self.kinv.mantissa) << (self.fmt.word - 1)) >> self.kinv.shift) + 1
+
+    @property
+    def init_clamped(self) -> bool:
+        """Whether init must clamp its preset into [-S_MAX, S_MAX]: not where every output
+        word's preset is within it already (then the clamp could never act)."""
+        return self.ki is not None and self.preset_bound > self.s_max
+
 
 def per_sample_gains(design: Design) -> tuple[float, float, float]:
     """(Kp, Ki T, Kd): the gains per sample of PidReference's default convention."""
@@ -264,6 +277,9 @@ class PidFixedReference:
         self.e_prev = e
         self.xd_prev = x_ref
         return f["out"](f["clamp"](acc, p.u_min_acc, p.u_max_acc), p.out_shift)
+
+    def c_state(self) -> dict:
+        return {"xd_prev": self.xd_prev, "e_prev": self.e_prev, "integral": self.S}
 
     def run(self, x_meas, x_ref, x0: int = 0, u0: int = 0) -> np.ndarray:
         self.init(x0, u0)

@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-import numpy as np
-
 from ...design.model import Design
 from ..base import ControllerKind, Request
-from .bound import pid_float_error_bound, run_pid_traced
+from .bound import law_check
+from .emulate import PidFloatEmulation
+from .probes import threshold_probes
 from .fixed import PidFixedPlan, PidFixedReference, plan_pid_fixed, plan_summary_lines
 from .reference import PidReference
 from .render import FUNCTIONS_PID, pid_derived_summary, pid_design_summary, render_fixed, render_float, target_lines
@@ -30,7 +30,7 @@ class Pid(ControllerKind):
         return render_float(design, req.fmt, req.prefix, output, req.target)
 
     def render_fixed(self, design: Design, req: Request, plan: PidFixedPlan, output: dict) -> dict[str, str]:
-        return render_fixed(design, plan, req.prefix, output, req.target)
+        return render_fixed(design, plan, req.prefix, output, req.target, self.state_bounds(plan))
 
     def summary(self, design: Design, req: Request, plan: PidFixedPlan | None, files: dict[str, str]) -> list[str]:
         lines = pid_design_summary(design) + pid_derived_summary(design)
@@ -45,9 +45,17 @@ class Pid(ControllerKind):
     def integer_reference(self, plan: PidFixedPlan) -> PidFixedReference:
         return PidFixedReference(plan)
 
-    def float_reference(self, design: Design, unit_roundoff: float, seen) -> tuple[np.ndarray, np.ndarray]:
-        tr = run_pid_traced(design, seen.x_meas, seen.x_ref, seen.x0, seen.u0)
-        return np.asarray(tr.u), pid_float_error_bound(design, unit_roundoff, seen, tr)
+    def probes(self, design: Design, fmt, plan: PidFixedPlan | None) -> list:
+        if plan is None:
+            return []
+        x, u = plan.x_lsb, plan.u_lsb  # words to um and V: exact, and back again by the I/O rule
+        return [(x0 * x, u0 * u, [(a * x, b * x) for a, b in steps]) for x0, u0, steps in threshold_probes(plan)]
+
+    def float_emulation(self, design: Design, bits: int) -> PidFloatEmulation:
+        return PidFloatEmulation(design, bits)
+
+    def law_check(self, design: Design, unit_roundoff: float, x_meas, x_ref, before: dict):
+        return law_check(design, unit_roundoff, x_meas, x_ref, before)
 
     def float_model(self, design: Design) -> PidReference:
         return PidReference(design)

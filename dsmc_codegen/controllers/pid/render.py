@@ -89,6 +89,9 @@ def pid_fixed_asserts(plan: PidFixedPlan) -> list[dict]:
     out.append({"cond": f"{c(plan.acc_bound)} <= {lim}", "name": "sum_fits"})
     if plan.ki is not None:
         out.append({"cond": f"{c(plan.s_max)} <= {lim} - {c(plan.dbound)}", "name": "integral_fits"})
+        if not plan.init_clamped:  # init's preset needs no clamp: |K_INV u0 >> sh| <= S_MAX for every u0
+            out.append({"cond": f"(({c(abs(plan.kinv.mantissa))} * {c(1 << (plan.fmt.word - 1))}) >> {plan.kinv.shift}) "
+                                f"+ 1 <= {c(plan.s_max)}", "name": "preset_fits"})
         # the anti-windup proof: at |S| >= S_MAX - DB the term alone holds the output at a limit
         out.append({"cond": f"(({c(plan.ki.mantissa)} * {c(plan.s_max - plan.dbound)}) >> {plan.ki.shift}) >= "
                             f"{c(plan.hold_target)}", "name": "integral_held"})
@@ -96,7 +99,8 @@ def pid_fixed_asserts(plan: PidFixedPlan) -> list[dict]:
 
 
 def render_fixed(design: Design, plan: PidFixedPlan, prefix: str, output: dict,
-                 prof: TargetProfile | None) -> dict[str, str]:
+                 prof: TargetProfile | None,
+                 state_bounds: dict[str, tuple[int, int]] | None = None) -> dict[str, str]:
     fmt = plan.fmt
     ops = pid_ops(plan)
     PU = prefix.upper()
@@ -108,7 +112,7 @@ def render_fixed(design: Design, plan: PidFixedPlan, prefix: str, output: dict,
         [StateField(f"{prefix}_x_t", "xd_prev", "xd_k-1, input LSB"),
          StateField(plan.diff_ctype, "e_prev", "e of the last call (xd - x), input LSB"),
          StateField(plan.acc_ctype, "integral", f"sum of e, input LSB, |integral| <= {plan.s_max}")],
-        text, FUNCTIONS_PID)
+        text, FUNCTIONS_PID, state_bounds=state_bounds)
     coefs = [fixed_coefficient(prefix, q, plan.mant_ctype) for q in plan.coefficients() if q.mantissa]
     terms = []
     if plan.kp.mantissa:
@@ -126,6 +130,7 @@ def render_fixed(design: Design, plan: PidFixedPlan, prefix: str, output: dict,
         banner=text, P=prefix, PU=PU, abi_check=ABI_CHECK, fmt=fmt.name, acc_bits=plan.acc_bits, coefficients=coefs,
         u_min_acc=c_int_literal(plan.u_min_acc, ct), u_max_acc=c_int_literal(plan.u_max_acc, ct), f_u=plan.f_u,
         out_shift=plan.out_shift, has_i=plan.ki is not None, has_d=bool(plan.kd.mantissa),
+        init_clamped=plan.init_clamped,
         s_max=c_int_literal(plan.s_max, ct), s_max_doc=f"{plan.s_max * plan.x_lsb:.6g} um",
         asserts=pid_fixed_asserts(plan), ops=ops, xfs=f"{design.scaling.x_fullscale:g}", x_lsb=f"{plan.x_lsb:.6g}",
         ufs=f"{design.scaling.u_fullscale:g}", acc_lsb=f"{plan.acc_lsb:.3g}", dbound=plan.dbound,

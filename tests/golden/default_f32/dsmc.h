@@ -52,9 +52,15 @@ typedef struct {
 #define DSMC_U_TO_PHYS(q) ((double)(q))
 
 /** Reset the controller: x_k-2 = x_k-3 = xd_k-1 = x0, u_k-1 = u0, eps = 0. */
+/*@ requires \valid(st);
+  @ assigns *st;
+  @*/
 void dsmc_init(dsmc_state_t *st, dsmc_x_t x0, dsmc_u_t u0);
 
 /** One control period: x_meas = x_k-1 (newest measurement), x_ref = xd_k (target one sample ahead); returns u_k clamped to [u_min, u_max]. */
+/*@ requires \valid(st);
+  @ assigns *st;
+  @*/
 dsmc_u_t dsmc_step(dsmc_state_t *st, dsmc_x_t x_meas, dsmc_x_t x_ref);
 
 #ifdef __cplusplus

@@ -43,6 +43,19 @@ typedef struct {
     int32_t eps_i;    /* M_SI eps (the integral part of the switching term), |eps_i| <= 94812160 */
 } dsmc_state_t;
 
+/* The state invariant, in ACSL (the contract language of Frama-C; a comment to a C
+ * compiler): every field within the range the generator's range proof guarantees.
+ * dsmc_init() establishes it for any inputs and dsmc_step() keeps it for any inputs;
+ * dsmc-codegen verify --formal proves both, and the absence of run-time errors, with
+ * Frama-C EVA on these files. */
+/*@ predicate dsmc_valid(dsmc_state_t *st) =
+  @           -32768 <= st->x2 <= 32767
+  @   &&      -32768 <= st->x3 <= 32767
+  @   &&      -32768 <= st->xd_prev <= 32767
+  @   && -1073741824 <= st->u_prev <= 1073741824
+  @   &&   -94812160 <= st->eps_i <= 94812160;
+  @*/
+
 #define DSMC_T_S          0.004  /* sampling time, s */
 #define DSMC_X_FULLSCALE  64.0  /* position full scale, um */
 #define DSMC_U_FULLSCALE  10.0  /* voltage full scale, V */
@@ -55,9 +68,18 @@ typedef struct {
 #define DSMC_U_TO_PHYS(q) ((double)(q) * 0.00030517578125)
 
 /** Reset the controller: x_k-2 = x_k-3 = xd_k-1 = x0, u_k-1 = u0, eps = 0. */
+/*@ requires \valid(st);
+  @ assigns *st;
+  @ ensures dsmc_valid(st);
+  @*/
 void dsmc_init(dsmc_state_t *st, dsmc_x_t x0, dsmc_u_t u0);
 
 /** One control period: x_meas = x_k-1 (newest measurement), x_ref = xd_k (target one sample ahead); returns u_k clamped to [u_min, u_max]. */
+/*@ requires \valid(st);
+  @ requires dsmc_valid(st);
+  @ assigns *st;
+  @ ensures dsmc_valid(st);
+  @*/
 dsmc_u_t dsmc_step(dsmc_state_t *st, dsmc_x_t x_meas, dsmc_x_t x_ref);
 
 #ifdef __cplusplus

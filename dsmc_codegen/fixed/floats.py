@@ -1,0 +1,33 @@
+"""IEEE binary32/binary64 arithmetic as a C compiler and its float library do it, for the
+bit-exact emulation of generated float code.
+
+``number(value, bits)`` is the constant a C literal of ``value`` becomes: the nearest
+binary32 or binary64, rounded once from the exact decimal (a compiler rounds the decimal
+literal directly; rounding it to binary64 first and then to binary32 can differ at a
+midpoint, which matters where ``double`` has 32 bits, as on AVR and STM8).
+"""
+
+from __future__ import annotations
+
+from fractions import Fraction
+
+import numpy as np
+
+TYPES = {32: np.float32, 64: np.float64}
+
+
+def number(value: float | str | Fraction, bits: int):
+    """The binary``bits`` nearest to ``value`` (a decimal string is taken exactly), as a
+    numpy scalar of that width; ties to even."""
+    exact = Fraction(value)
+    if bits == 64:
+        return np.float64(float(exact))  # float(Fraction) rounds once, correctly
+    f = np.float32(float(exact))
+    best = f
+    for c in (np.nextafter(f, np.float32(-np.inf)), np.nextafter(f, np.float32(np.inf))):
+        if not np.isfinite(c):
+            continue
+        d_c, d_b = abs(Fraction(float(c)) - exact), abs(Fraction(float(best)) - exact)
+        if d_c < d_b or (d_c == d_b and int(np.float32(c).view(np.uint32)) % 2 == 0):
+            best = c
+    return np.float32(best)
