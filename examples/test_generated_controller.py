@@ -1,6 +1,6 @@
 """Copy this file into your firmware repository's tests to prove the generated files in CI.
 
-    pip install dsmc-codegen pytest
+    pip install ./dsmc-codegen pytest    # from a checkout of dsmc-codegen (or a wheel built from it)
     DSMC_GENERATED_DIR=firmware/generated pytest examples/test_generated_controller.py
 
 It renders the files again from the header's config line and requires the same text
@@ -21,8 +21,8 @@ GENERATED = os.environ.get("DSMC_GENERATED_DIR", "generated")
 
 
 def test_generated_controller_matches_reference():
-    if not os.path.isdir(GENERATED):
-        pytest.skip(f"no generated files in {GENERATED!r} (set DSMC_GENERATED_DIR)")
+    if not os.path.isdir(GENERATED):  # in CI a missing directory is a failure, never a pass on nothing
+        pytest.fail(f"no generated files in {GENERATED!r}: set DSMC_GENERATED_DIR to the directory dsmc-codegen wrote")
     result = dsmc_verify.verify(GENERATED, n=100_000)
     print(result.summary())
     assert result.n_steps > 99_000

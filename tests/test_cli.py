@@ -163,3 +163,16 @@ def test_generate_ignores_the_simulator_sections(tmp_path):
     cfg.write_text("[hysteresis]\nalfa = 0.3\n")
     r = run("--config", str(cfg), "--out", str(tmp_path / "c"))
     assert r.returncode == 2 and "did you mean 'alpha'" in r.stderr
+
+
+def test_no_c_compiler_is_one_line_and_writes_nothing(tmp_path):
+    """A missing compiler (here a CC that does not exist, with an empty build cache) is
+    named in one line with the way out, not a traceback."""
+    env = {**os.environ, "PYTHONPATH": str(REPO), "CC": str(tmp_path / "no-such-cc"),
+           "DSMC_CODEGEN_CACHE": str(tmp_path / "cache")}
+    r = subprocess.run([sys.executable, "-m", "dsmc_codegen.cli", "--out", str(tmp_path / "out")],
+                       capture_output=True, text=True, env=env)
+    assert r.returncode == 1 and "Traceback" not in r.stderr
+    last = r.stderr.strip().splitlines()[-1]
+    assert "cannot run the C compiler" in last and "--no-verify" in last and "apt-get install gcc" in last
+    assert not (tmp_path / "out").exists()

@@ -29,3 +29,9 @@ def test_example_passes_then_catches_a_change(tmp_path):
     c.write_text(text.replace(old, old.replace(f"{mantissa}", f"{mantissa - 1}", 1)))
     r = _run(gen)
     assert r.returncode == 1 and "dsmc.c is not what its config line generates" in r.stdout
+
+
+def test_example_fails_on_a_missing_directory(tmp_path):
+    """A wrong DSMC_GENERATED_DIR in a user's CI must fail, not skip."""
+    r = _run(tmp_path / "nowhere")
+    assert r.returncode == 1 and "1 failed" in r.stdout and "DSMC_GENERATED_DIR" in r.stdout

@@ -171,7 +171,12 @@ def compiler() -> str:
 def check_strict(c_file: Path, include_dir: Path, cc: str | None = None, extra: tuple[str, ...] = ()) -> None:
     """Compile one generated file with the contract's flags; raise BuildError on any warning."""
     cmd = [cc or compiler(), *STRICT_CFLAGS, *extra, "-I", str(include_dir), "-fsyntax-only", str(c_file)]
-    proc = subprocess.run(cmd, capture_output=True, text=True)
+    try:
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+    except OSError as exc:  # no such compiler, or not executable
+        raise BuildError(f"build: cannot run the C compiler {cmd[0]!r} ({exc.strerror}); expected a C99 compiler "
+                         "for the proof. hint: apt-get install gcc, or set CC=..., or pass --no-verify to write the "
+                         "files without the proof") from None
     if proc.returncode != 0:
         raise BuildError(f"{c_file.name}: does not compile warning-free with {' '.join(cmd)}:\n{proc.stderr}")
 
