@@ -385,5 +385,5 @@ def test_pid_on_target(gen, target, fmt):
             pytest.fail(f"{target} toolchain missing in CI: {t.missing()}")
         pytest.skip(f"{target} toolchain missing: {t.missing()} (bash .ci/install-pil-toolchains)")
     res = verify_on_target(gen(pid_design("pid2"), fmt), target, n=600)
-    assert res.n_steps >= 590 and res.exact == (fmt == "q15")
-    assert fmt == "q15" or 0.0 < res.worst_error <= 1e-2
+    assert res.n_steps >= 590 and res.exact  # bit-exact: the integer reference, or the float emulation
+    assert fmt == "q15" or 0.0 < res.worst_error <= 1e-2  # and the float64 law, per step

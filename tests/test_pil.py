@@ -2,6 +2,9 @@
 contract (P.h / P.c, P_init / P_step) run on simulated MCUs through
 dsmc_codegen.prove.pil and are compared bit-exactly with a Python model.
 
+With ``state_fields`` and ``inits`` the harness also dumps the state after every
+init and step (test_state_after_every_init_and_step).
+
 A target is skipped only when its toolchain is absent; under CI=true the
 targets in PIL_REQUIRE (default "avr cortex-m0") must be present.
 """
@@ -144,10 +147,10 @@ def f32(v: float) -> float:
     return struct.unpack("<f", struct.pack("<f", v))[0]
 
 
-def ref_flt(vectors, single: bool, u0=0.0):
+def ref_flt(vectors, single: bool, u0=0.0, s_prev=0.0):
     r = f32 if single else (lambda v: v)
     c = {k: r(k) for k in (0.3, 0.7, 0.45, 0.125)}
-    u, sp, out = r(u0), 0.0, []
+    u, sp, out = r(u0), s_prev, []
     for xm, xr in vectors:
         s = r(r(xr) - r(xm))
         sat = r(s / c[0.3])
@@ -262,6 +265,85 @@ def test_float_bit_exact(target, toys, tmp_path):
     else:
         assert bits(res.outputs, 4) == bits(ref, 4)
     _check_metrics(res, target, 8)
+
+
+class I16Model:
+    """ref_i16 as a stepper with its state, for the state dump."""
+
+    def init(self, x0, u0):
+        self.u, self.ep = u0, 0
+
+    def step(self, xm, xr):
+        e = _clamp(xr - xm, -32768, 32767)
+        acc = 300 * e - 200 * self.ep
+        self.u = _clamp(self.u + (acc >> 8) + (3 if e > 0 else -3 if e < 0 else 0), -20000, 20000)
+        self.ep = e
+        return self.u
+
+    def state(self):
+        return {"u": self.u, "e_prev": self.ep}
+
+
+class FltModel:
+    """ref_flt (single) as a stepper with its state."""
+
+    def init(self, x0, u0):
+        self.u, self.sp = f32(u0), 0.0
+
+    def step(self, xm, xr):
+        self.u = ref_flt([(xm, xr)], single=True, u0=self.u, s_prev=self.sp)[0]
+        self.sp = f32(f32(xr) - f32(xm))
+        return self.u
+
+    def state(self):
+        return {"u": self.u, "s_prev": self.sp}
+
+
+def run_model(model, vectors, x0, u0, inits):
+    """Outputs, the state after every init (the first, then ``inits``) and after every step."""
+    starts = [(0, x0, u0), *inits]
+    out, after_init, after = [], [], []
+    for i, v in enumerate(vectors + [None]):
+        for k, a, b in starts:
+            if k == i:
+                model.init(a, b)
+                after_init.append(model.state())
+        if v is not None:
+            out.append(model.step(*v))
+            after.append(model.state())
+    return out, after_init, {f: [s[f] for s in after] for f in after[0]}
+
+
+INITS_I16 = [(0, 0, 7), (37, 0, -19999), (37, 0, 1234), (250, 0, 20000), (399, 0, -3)]
+INITS_FLT = [(90, 0.5, -9.0), (91, -0.25, 3.0), (300, 1.0, 0.0)]
+
+
+@pytest.mark.parametrize("target", ALL)
+def test_state_after_every_init_and_step(target, toys, tmp_path):
+    """The harness's T records: every field of the state in the target's byte order (STM8
+    is big-endian), after the first init, each init of the table (two at one step, one
+    at step 0, one before the last step) and every step; the timing is unchanged."""
+    need(target)
+    kw = dict(prefix="dsmc", x_type="int16_t", u_type="int16_t", x0=0, u0=5, vectors=V_I16, timeout=60)
+    res = run_on_target(target, toys["i16"], build_dir=tmp_path / "b", inits=INITS_I16,
+                        state_fields=[("int16_t", "u"), ("dsmc_x_t", "e_prev")], **kw)
+    out, after_init, after = run_model(I16Model(), V_I16, 0, 5, INITS_I16)
+    assert res.outputs == out and res.init_states == after_init and res.states == after
+    assert res.inits == [(0, 0, 5), *INITS_I16] and res.byte_order == ("big" if target == "stm8" else "little")
+    assert res.raw_states["u"] == [v & 0xFFFF for v in after["u"]]
+    if target in ("avr", "cortex-m0", "cortex-m4", "rv32"):  # deterministic counts: printing is outside the window
+        plain = run_on_target(target, toys["i16"], build_dir=tmp_path / "p", **kw)
+        again = run_on_target(target, toys["i16"], build_dir=tmp_path / "s",
+                              state_fields=[("int16_t", "u"), ("dsmc_x_t", "e_prev")], **kw)
+        assert plain.cycles == again.cycles and plain.states is None
+    fres = run_on_target(target, toys["f32"], prefix="ctl", x_type="float", u_type="float", x0=0.0, u0=0.0,
+                         vectors=V_FLT, build_dir=tmp_path / "f", inits=INITS_FLT, timeout=60,
+                         state_fields=[("ctl_u_t", "u"), ("float", "s_prev")])
+    out, after_init, after = run_model(FltModel(), V_FLT, 0.0, 0.0, INITS_FLT)
+    assert fres.init_states == after_init  # copies: exact even where the float library is not
+    if target not in INEXACT_FLOAT:
+        assert bits(fres.outputs, 4) == bits(out, 4)
+        assert all(bits(fres.states[f], 4) == bits(after[f], 4) for f in after)
 
 
 @pytest.mark.parametrize("target", ALL)

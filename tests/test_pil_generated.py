@@ -1,9 +1,14 @@
-"""The generated step on simulated processors: bit-exact against the integer reference
-where int is 16 bits (AVR) and on a Cortex-M0. The full matrix is bench/pil_table.py."""
+"""The generated step on simulated processors, every output and every state field after
+every init and every step: bit-exact against the integer reference where int is 16 bits
+(AVR, STM8) and on a Cortex-M0; float bit-exact against the emulation of its operations
+where the float library rounds correctly (AVR, Cortex-M0), and within the per-step bound
+of the law from the C's own state where it does not (sdcc on STM8). The full matrix is
+bench/pil_table.py."""
 
 from __future__ import annotations
 
 import os
+import re
 
 import pytest
 
@@ -11,6 +16,8 @@ from dsmc_codegen.errors import VerificationError
 from dsmc_codegen.design.model import GAIN_PRESETS, Design
 from dsmc_codegen.prove.pil import TARGETS
 from dsmc_codegen.prove.on_target import verify_on_target
+
+N_INITS = 17  # the first init and the 16 of the vector set (u0 across the range and beyond the limits)
 
 
 def _need(target):
@@ -27,14 +34,22 @@ def test_generated_step_bit_exact_on_target(generate, target, fmt, gains):
     _need(target)
     d = generate(Design(gains=GAIN_PRESETS[gains]), fmt)
     res = verify_on_target(d, target, n=600)
-    assert res.exact and res.n_steps >= 590
+    assert res.exact and res.against == "the integer reference" and res.n_steps >= 590
+    assert res.n_inits == N_INITS and res.n_fields == 5
     assert res.count_median > 0 and res.step_code_bytes and res.state_ram_bytes > 0
 
 
-def test_float_on_avr_within_tolerance(generate):
-    _need("avr")
-    res = verify_on_target(generate(Design(), "f32"), "avr", n=300)
-    assert not res.exact and res.worst_error <= 1e-2
+@pytest.mark.parametrize("target, fmt, bits", [("avr", "f32", 32), ("avr", "f64", 32), ("cortex-m0", "f32", 32),
+                                               ("cortex-m0", "f64", 64)])
+def test_float_bit_exact_against_the_emulation_on_target(generate, target, fmt, bits):
+    """avr-libc and libgcc's soft float round correctly: outputs and states equal the
+    emulation bit for bit (a double is binary32 on the AVR), and the law holds per step."""
+    _need(target)
+    res = verify_on_target(generate(Design(), fmt), target, n=300)
+    assert res.exact and res.against == f"the emulation of its float operations in binary{bits}"
+    assert res.n_inits == N_INITS and res.n_fields == 5
+    assert res.unit_roundoff == 2.0 ** -(24 if bits == 32 else 53) and 0.0 < res.worst_ratio <= 1.0
+    assert "bit-exact against the emulation" in res.summary()
 
 
 @pytest.mark.parametrize("target", ["avr", "cortex-m0"])
@@ -42,33 +57,68 @@ def test_per_coefficient_grouping_bit_exact_on_target(generate, target):
     """--grouping di (per-coefficient shifts, the other runtime shift path) holds too."""
     _need(target)
     res = verify_on_target(generate(Design(), "q15", grouping="di"), target, n=400)
-    assert res.exact
+    assert res.exact and res.n_fields == 5
+
+
+def test_a_bound_only_the_state_reveals_is_caught_on_avr(generate):
+    """The anti-windup bound of eps_i one LSB wider: every output stays the same, eps_i
+    does not once the pushes against the limits reach it (n=1000 does; 600 does not)."""
+    _need("avr")
+    d = generate(Design(), "q15")
+    c = d / "dsmc.c"
+    text, k = re.subn(r"(#define DSMC_EPS_I_MAX \(\(int32_t\)INT32_C\()(\d+)",
+                      lambda m: m.group(1) + str(int(m.group(2)) + 1), c.read_text())
+    assert k == 1
+    c.write_text(text)
+    with pytest.raises(VerificationError, match=r"^avr: dsmc_step \(q15\) differs from the integer reference at "
+                                                r"step \d+: x_meas=-?\d+, x_ref=-?\d+; state eps_i: C gave "
+                                                r"-?94812161, reference -?94812160 \("):
+        verify_on_target(d, "avr", n=1000)
 
 
 def test_stm8_sdcc_bit_exact_and_slow_steps_still_timed(generate):
-    """A second compiler with 16-bit int; a 64-bit step beyond TIM1's 65535 cycles is
-    timed again with the timer divided by 256 instead of reported as an overflow."""
+    """A second compiler with 16-bit int and a big-endian core; a 64-bit step beyond TIM1's
+    65535 cycles is timed again with the timer divided by 256 instead of reported as an
+    overflow."""
     _need("stm8")
     res = verify_on_target(generate(Design(), "q15", target="stm8"), "stm8", n=300)
-    assert res.exact and res.count_median < 65535
+    assert res.exact and res.n_fields == 5 and res.n_inits == N_INITS and res.count_median < 65535
     slow = verify_on_target(generate(Design(), "q15", acc_bits=64), "stm8", n=6, timeout=300)
     assert slow.exact and slow.count_median is not None and slow.count_median > 65535
     assert slow.count_min % 256 == 0 and "divided by 256" in slow.count_note
 
 
-def test_float_on_target_is_held_to_the_derived_bound(generate):
-    """The target's float is compared with the host's derived per-step bound, not a fixed
-    tolerance: a coefficient off by 1e-4 relative is caught on the AVR."""
-    _need("avr")
+def test_stm8_float_within_the_per_step_bound_from_its_own_state(generate):
+    """sdcc's float library does not round correctly (its + and - chop), so the STM8 float
+    is held to the law from its own state every step with 1 ulp per operation; a
+    coefficient off by 1e-4 relative still exceeds that bound."""
+    _need("stm8")
     d = generate(Design(), "f32")
-    res = verify_on_target(d, "avr", n=300)
-    assert res.worst_error < 1e-4
+    res = verify_on_target(d, "stm8", n=300)
+    assert not res.exact and res.against == "" and res.n_differ > 0 and res.n_inits == N_INITS
+    assert res.unit_roundoff == 2.0**-23 and 0.0 < res.worst_ratio <= 0.5
+    assert "own state" in res.summary()
     c = d / "dsmc.c"
     text = c.read_text()
     line = next(ln for ln in text.splitlines() if ln.startswith("#define DSMC_C_D "))
     value = float(line.split()[2].rstrip("f"))
     c.write_text(text.replace(line, f"#define DSMC_C_D {value * (1 + 1e-4)!r}f"))
-    with pytest.raises(VerificationError, match=r"avr: dsmc_step \(f32\) disagrees with the reference at step \d+.* exceeds the derived bound"):
+    with pytest.raises(VerificationError, match=r"stm8: dsmc_step \(f32\) disagrees with the reference at step \d+.* "
+                                                r"exceeds the derived bound"):
+        verify_on_target(d, "stm8", n=300)
+
+
+def test_float_coefficient_off_by_1e6_is_caught_on_avr(generate):
+    """Bit for bit: a coefficient one part in 1e6 off (a few ulps of binary32) is a difference."""
+    _need("avr")
+    d = generate(Design(), "f32")
+    c = d / "dsmc.c"
+    text = c.read_text()
+    line = next(ln for ln in text.splitlines() if ln.startswith("#define DSMC_C_D "))
+    value = float(line.split()[2].rstrip("f"))
+    c.write_text(text.replace(line, f"#define DSMC_C_D {value * (1 + 1e-6)!r}f"))
+    with pytest.raises(VerificationError, match=r"avr: dsmc_step \(f32\) differs from the reference \(the emulation "
+                                                r"of its float operations in binary32\) at step \d+: .*; output: "):
         verify_on_target(d, "avr", n=300)
 
 
@@ -87,10 +137,12 @@ def test_cli_verify_on_target_json_and_errors(generate, tmp_path):
         return subprocess.run([sys.executable, "-m", "dsmc_codegen.cli", "verify", str(d), *args],
                               capture_output=True, text=True, env=env)
 
-    r = run("--target", "avr", "--vectors", "200", "--json", str(tmp_path / "avr.json"))
-    assert r.returncode == 0 and "steps bit-exact" in r.stdout and r.stdout.startswith("avr q15:"), r.stdout + r.stderr
+    r = run("--target", "avr", "--vectors", "300", "--json", str(tmp_path / "avr.json"))
+    assert r.returncode == 0 and r.stdout.startswith("avr q15:"), r.stdout + r.stderr
+    assert "outputs and 5 state fields bit-exact against the integer reference" in r.stdout
     data = json.loads((tmp_path / "avr.json").read_text())
-    assert data["exact"] and 190 <= data["n_steps"] <= 200 and data["count_kind"] == "cycles" and data["stack_bytes"]
+    assert data["exact"] and 290 <= data["n_steps"] <= 300 and data["count_kind"] == "cycles" and data["stack_bytes"]
+    assert data["n_inits"] == N_INITS and data["n_fields"] == 5 and data["against"] == "the integer reference"
     r = run("--target", "pic")
     assert r.returncode == 2 and r.stderr.count("\n") == 1 and "--target: unknown target; got 'pic'" in r.stderr
     assert "Traceback" not in r.stderr
@@ -109,5 +161,5 @@ def test_generate_with_target_proves_on_the_simulator(tmp_path):
                         "--out", str(tmp_path / "g")], capture_output=True, text=True, env=env)
     assert r.returncode == 0, r.stderr
     line = next(ln for ln in r.stderr.splitlines() if "proof on avr:" in ln)
-    assert "bit-exact" in line and "cycles per step" in line
+    assert "bit-exact against the integer reference" in line and "state fields" in line and "cycles per step" in line
     assert (tmp_path / "g" / "dsmc.c").is_file()

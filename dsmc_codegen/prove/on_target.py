@@ -1,6 +1,24 @@
-"""Processor-in-the-loop proof of generated files: the same vectors on a simulated
-target, every output compared with the Python reference (bit for bit in fixed point),
-plus what the target pays: cycles or instructions per step, code, RAM and stack."""
+"""Processor-in-the-loop proof of generated files: the host's proof (``prove.verify``) on a
+simulated target, plus what the target pays: cycles or instructions per step, code, RAM
+and stack.
+
+The target runs the host's vector set (``prove.vectors.proof_vectors``: init again at its
+``inits``, u0 across the output range and beyond the limits) and prints every output and
+every field of the state after every init and every step (``pil/support/pil_main.c``,
+outside the timed window). They are compared
+
+* fixed point: bit for bit against the kind's integer reference of the plan;
+* float where the target's float operations round correctly (avr-libc, libgcc's soft
+  float on Cortex-M0/M4 and RV32, the M4F's FPU: measured, every step of the proof vectors
+  bit for bit): bit for bit against the kind's emulation of the C's float operations in
+  the width the target gives the C type (a ``double`` has 32 bits on AVR and STM8), then
+  the C's outputs against the float64 law, per step from the C's own state, within the
+  kind's one-step bound with that width's unit roundoff;
+* float where they do not (sdcc's float library on STM8): the outputs against the float64
+  law, per step from the C's own state before the step, within the one-step bound with a
+  unit roundoff of ``Target.float_ulps`` units in the last place per operation (measured).
+  The bound is from the same state every step, so it never grows with the run.
+"""
 
 from __future__ import annotations
 
@@ -8,14 +26,20 @@ import json
 import statistics
 from dataclasses import asdict, dataclass
 from pathlib import Path
+
 import numpy as np
 
+from ..controllers.base import run_traced
 from ..controllers.generate import plan
-from ..fixed.io import fixed_inputs
-from .build import read_io_types
-from .pil.runner import run_on_target
-from .verify import check_bit_exact, check_within_bound, find_prefix, read_config
+from ..errors import VerificationError
+from ..fixed.io import to_words
+from .build import read_io_types, read_state_fields
+from .pil.runner import TARGETS, PilResult, encode, resolve, run_on_target
+from .verify import as_seen, check_within_bound, find_prefix, read_config
 from .vectors import VectorSet, proof_vectors
+
+_FLOAT_DTYPES = {4: np.float32, 8: np.float64}
+_UNIT_ROUNDOFF = {4: 2.0**-24, 8: 2.0**-53}
 
 
 @dataclass(frozen=True)
@@ -23,8 +47,8 @@ class TargetResult:
     target: str
     format: str
     n_steps: int
-    exact: bool
-    worst_error: float
+    exact: bool  # every output and state field bit-exact against ``against``
+    worst_error: float  # float: the C's worst |u - u_law| (V), per step from its own state
     count_kind: str
     count_min: int | None  # None: every step overflowed the target's 16-bit timer (> 65535)
     count_median: float | None
@@ -35,13 +59,29 @@ class TargetResult:
     state_ram_bytes: int
     stack_bytes: int | None
     count_note: str
+    n_inits: int = 1  # calls of init (the first and the vector set's re-inits)
+    n_fields: int = 0  # state fields compared after every init and step
+    against: str = ""  # the bit-exact reference, or "" where there is none (sdcc's float)
+    worst_step: int = 0
+    worst_ratio: float = 0.0  # float: worst |u - u_law| / bound
+    tolerance_at_worst: float = 0.0
+    unit_roundoff: float = 0.0  # float: u_f of the law check
+    n_differ: int = 0  # float without correct rounding: steps whose output or state differs from the emulation
 
     def summary(self) -> str:
-        how = "bit-exact" if self.exact else f"within the derived float bound (worst {self.worst_error:.3g} V)"
-        return (f"{self.target} {self.format}: {self.n_steps} steps {how}; {self.count_kind} per step "
-                f"min/median/max {self.count_min}/{self.count_median}/{self.count_max}; step code "
-                f"{self.step_code_bytes} B, flash {self.flash_bytes} B, state {self.state_ram_bytes} B, stack "
-                f"{self.stack_bytes} B")
+        head = f"{self.target} {self.format}: {self.n_steps} steps ({self.n_inits} inits), "
+        if self.exact:
+            what = f"outputs and {self.n_fields} state fields bit-exact against {self.against}"
+        else:
+            what = (f"outputs within the per-step bound of the float64 law started from the C's own state "
+                    f"({self.n_fields} fields) before every step, u_f {self.unit_roundoff:.3g} (its float does not "
+                    f"round correctly: {self.n_differ} steps differ from the bit-exact emulation)")
+        if self.unit_roundoff:
+            what += (f"; {'the law ' if self.exact else ''}worst |error| {self.worst_error:.3g} V, closest to its "
+                     f"bound at step {self.worst_step} ({self.worst_ratio:.1%} of {self.tolerance_at_worst:.3g} V)")
+        return (f"{head}{what}; {self.count_kind} per step min/median/max {self.count_min}/{self.count_median}/"
+                f"{self.count_max}; step code {self.step_code_bytes} B, flash {self.flash_bytes} B, state "
+                f"{self.state_ram_bytes} B, stack {self.stack_bytes} B")
 
     def to_json(self) -> str:
         return json.dumps(asdict(self), sort_keys=True)
@@ -49,37 +89,115 @@ class TargetResult:
 
 def verify_on_target(c_dir, target: str, prefix: str | None = None, *, n: int = 2000, seed: int = 0,
                      timeout: float = 120.0, fpu: bool = False) -> TargetResult:
+    """Run the files in ``c_dir`` on ``target`` over the proof vectors and compare every
+    output and every state field after every init and step (see the module); raise
+    :class:`VerificationError` at the first difference."""
     c_dir = Path(c_dir)
     prefix = prefix or find_prefix(c_dir)
     design, options = read_config(c_dir, prefix)
     fmt, k = options.format, options.kind
-    x_type, u_type = read_io_types((c_dir / f"{prefix}.h").read_text(), prefix)
+    t = resolve(target, fpu)
+    header = (c_dir / f"{prefix}.h").read_text(encoding="utf-8")
+    x_type, u_type = read_io_types(header, prefix)
+    fields = read_state_fields(header, prefix)
     vs = proof_vectors(design, fmt, n=n, seed=seed)
     if fmt.is_fixed:
-        xm, xr = (a.tolist() for a in fixed_inputs(design, fmt, vs)[:2])
+        seen = to_words(design, fmt, vs)
     else:
-        xm, xr = vs.x_meas.tolist(), vs.x_ref.tolist()
-    res = run_on_target(target, c_dir, prefix=prefix, x_type=x_type, u_type=u_type, x0=0, u0=0,
-                        vectors=list(zip(xm, xr)), timeout=timeout, fpu=fpu)
-    got = np.asarray(res.outputs)
-    what = f"{target}: {prefix}_step ({fmt.name})"
+        seen = as_seen(vs, _FLOAT_DTYPES[t.sizeof(x_type)], _FLOAT_DTYPES[t.sizeof(u_type)])
+    res = run_on_target(target, c_dir, prefix=prefix, x_type=x_type, u_type=u_type, x0=seen.x0, u0=seen.u0,
+                        inits=seen.inits, vectors=list(zip(seen.x_meas.tolist(), seen.x_ref.tolist())),
+                        state_fields=fields, timeout=timeout, fpu=fpu)
+    what = f"{t.name}: {prefix}_step ({fmt.name})"
+    alias = {f"{prefix}_x_t": x_type, f"{prefix}_u_t": u_type}
+    types = {"output": u_type, **{name: alias.get(c, c) for c, name in fields}}
+    extra: dict = {}
     if fmt.is_fixed:
-        check_bit_exact(what, fmt.name, xm, xr, got, k.integer_reference(plan(design, options)).run(xm, xr))
-        worst = 0.0
+        against = "the integer reference"
+        _check_trace(what, against, res, k.integer_reference(plan(design, options)), seen, types)
     else:
-        # Float on targets: the same derived per-step bound as on the host, with the unit
-        # roundoff of the target's float: binary32 where the type has 4 bytes (AVR's double
-        # too). avr-libc, libgcc and the ARM/RISC-V soft float round correctly (test_pil
-        # checks a float step bit for bit there); sdcc's float library does not, so on stm8
-        # each operation is allowed 4 units in the last place, 8 times IEEE's half unit.
-        single = fmt.name == "f32" or res.sizeof_x == 4
-        dt = np.float32 if single else np.float64
-        seen = VectorSet(np.asarray(xm, dt).astype(float), np.asarray(xr, dt).astype(float), 0.0, 0.0)
-        uf = (2.0**-24 if single else 2.0**-53) * (8.0 if target == "stm8" else 1.0)
-        want, bound = k.float_reference(design, uf, seen)
-        worst = check_within_bound(what, fmt.name, seen, got, want, bound).worst_error
+        bits = 8 * t.sizeof(x_type)
+        emu = k.float_emulation(design, bits)
+        if t.float_rounds_correctly:
+            against = f"the emulation of its float operations in binary{bits}"
+            _check_trace(what, f"the reference ({against})", res, emu, seen, types)
+            uf = _UNIT_ROUNDOFF[bits // 8]
+        else:
+            against = ""
+            extra["n_differ"] = _check_trace(what, "", res, emu, seen, types, count=True)
+            uf = 2.0 * t.float_ulps * _UNIT_ROUNDOFF[bits // 8]
+        before = _before(res, seen)
+        law, bound = k.law_check(design, uf, seen.x_meas, seen.x_ref, before)
+        law_res = check_within_bound(what, fmt.name, seen, np.asarray(res.outputs, float), law, bound)
+        extra.update(worst_error=law_res.worst_error, worst_step=law_res.worst_step,
+                     worst_ratio=law_res.worst_ratio, tolerance_at_worst=law_res.tolerance_at_worst, unit_roundoff=uf)
     counts = [c for c in res.cycles if c is not None]
-    return TargetResult(target, fmt.name, len(got), fmt.is_fixed, worst, res.count_kind, min(counts, default=None),
+    return TargetResult(t.name, fmt.name, len(res.outputs), bool(against), extra.pop("worst_error", 0.0),
+                        res.count_kind, min(counts, default=None),
                         statistics.median(counts) if counts else None, max(counts, default=None),
-                        res.call_overhead, res.step_code_bytes,
-                        res.flash_bytes, res.state_ram_bytes, res.stack_bytes, res.count_note)
+                        res.call_overhead, res.step_code_bytes, res.flash_bytes, res.state_ram_bytes,
+                        res.stack_bytes, res.count_note, n_inits=len(res.inits), n_fields=len(fields),
+                        against=against, **extra)
+
+
+def _starts(seen: VectorSet):
+    """Every call of init in the harness's order: (step, x0, u0), the first at step 0."""
+    return [(0, seen.x0, seen.u0), *((int(j), a, b) for j, a, b in seen.inits)]
+
+
+def _check_trace(what: str, against: str, res: PilResult, ref, seen: VectorSet, types: dict[str, str],
+                 count: bool = False) -> int:
+    """Every output and every state field of the target after every init and step equal,
+    bit for bit, to ``ref``'s, segment by segment (as ``prove.verify.check_traced``);
+    raise :class:`VerificationError` at the first difference, or with ``count`` return
+    how many steps differ (in the output or the state after it, each run from its init).
+    ``types``: the C type of the output (key ``output``) and of every state field."""
+    t = TARGETS[res.target]
+    n, differ = len(res.outputs), 0
+    starts = _starts(seen)
+
+    def raw(values, ctype):
+        return [encode(_num(v), ctype, t.sizeof(ctype)) for v in values]
+
+    for j, (a, x0, u0) in enumerate(starts):
+        b = starts[j + 1][0] if j + 1 < len(starts) else n
+        xm, xr = seen.x_meas[a:b].tolist(), seen.x_ref[a:b].tolist()
+        want_u, want_s = run_traced(ref, xm, xr, x0, u0)
+        # (name, C's bits, reference's bits, C's values, reference's values, index of step 0)
+        rows = [("output", res.raw_outputs[a:b], raw(want_u, types["output"]), res.outputs[a:b], want_u, 0)]
+        rows += [(f"state {f}", [res.raw_init_states[j][f], *res.raw_states[f][a:b]], raw(want_s[f], types[f]),
+                  [res.init_states[j][f], *res.states[f][a:b]], want_s[f], 1) for _, f in res.state_fields]
+        # (step, name, index) of every difference; step -1 is the state init left
+        bad = [(i - z, name, i) for name, got, want, _, _, z in rows for i, (g, w) in enumerate(zip(got, want))
+               if g != w]
+        if not bad:
+            continue
+        if count:
+            differ += len({step for step, _, _ in bad if step >= 0})
+            continue
+        step, name, i = min(bad, key=lambda r: r[0])
+        got_v, want_v = next((g, w) for nm, _, _, g, w, _ in rows if nm == name)
+        at = (f"after init(x0={_num(x0)!r}, u0={_num(u0)!r}) before step {a}" if step < 0 else
+              f"at step {a + step}: x_meas={_num(xm[step])!r}, x_ref={_num(xr[step])!r}")
+        raise VerificationError(f"{what} differs from {against} {at}; {name}: C gave {_num(got_v[i])!r}, "
+                                f"reference {_num(want_v[i])!r} ({len(bad)} values differ in this run of "
+                                f"{b - a} steps)")
+    return differ
+
+
+def _before(res: PilResult, seen: VectorSet) -> dict[str, np.ndarray]:
+    """The target's state before every step (``{field: n values}``): after the init that
+    starts a segment, else after the step before."""
+    n = len(res.outputs)
+    out = {name: np.empty(n) for _, name in res.state_fields}
+    starts = _starts(seen)
+    for j, (a, _, _) in enumerate(starts):
+        b = starts[j + 1][0] if j + 1 < len(starts) else n
+        for name in out:
+            out[name][a:b] = [res.init_states[j][name], *res.states[name][a:b - 1]][: b - a]
+    return out
+
+
+def _num(v):
+    """A numpy scalar as the plain Python number it is (for messages and encoding)."""
+    return v.item() if hasattr(v, "item") else v
