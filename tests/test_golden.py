@@ -87,3 +87,45 @@ def test_golden_check_catches_changes():
     assert golden_mismatches(extra, stored) == ["dsmc_extra.h: emitted, not in the golden files"]
     missing = {name: text for name, text in files.items() if name != "dsmc_runtime.h"}
     assert [m.split(":")[0] for m in golden_mismatches(missing, stored)] == ["dsmc_runtime.h"]
+
+
+def _tables(markdown_text: str) -> list[list[int]]:
+    """Cells per row of every table, as a CommonMark (GFM tables) parser reads them."""
+    from markdown_it import MarkdownIt
+
+    tokens = MarkdownIt("commonmark").enable("table").parse(markdown_text)
+    tables, rows, cells = [], None, 0
+    for t in tokens:
+        if t.type == "table_open":
+            rows = []
+        elif t.type == "tr_open":
+            cells = 0
+        elif t.type in ("th_open", "td_open"):
+            cells += 1
+        elif t.type == "tr_close":
+            rows.append(cells)
+        elif t.type == "table_close":
+            tables.append(rows)
+    return tables
+
+
+def test_markdown_the_tool_writes_parses_as_intended(tmp_path):
+    """Every table row of the report and of the simulation's tables has its header's cell
+    count (a |e| bound or a max|e| in a cell used to split it), and a caption with Ki*T
+    stays one emphasis."""
+    from dsmc_codegen.render import markdown as md
+    from dsmc_codegen.sim import study as S
+
+    report = emit(Design(), Options(parse_format("q15")))["dsmc_report.md"]
+    rows = [("Recovery time (to 1.1 x own pre-disturbance max|e|) [s] (DSMC #2/PID #2)", 0.1, 0.2, 50.0),
+            ("Settling time (5 %) [s]", 0.35, 0.0, 100.0)]
+    texts = [report, S.table_markdown(rows, "PID: generated C (Ki*T, Kd per sample); |x| <= 64"),
+             "| h1 | h2 | h3 |\n|---|---|---|\n" + md.row(("a|b", "`c|d`", "Ki*T"))]
+    for text in texts:
+        tables = _tables(text)
+        assert tables, text[:200]
+        for table in tables:
+            assert len(set(table)) == 1, (table, text[:300])
+    from markdown_it import MarkdownIt
+    html = MarkdownIt("commonmark").render(md.caption("PID (Ki*T sum(e), e = xd - x)"))
+    assert html.count("<em>") == 1 and "Ki*T" in html

@@ -387,6 +387,6 @@ def test_pid1_on_discrete_plant_matches_spec_quick_check():
     ref = setpoint_step(T)
     tr = run_closed_loop(PidReference(D1), DiscretePlant(D1), ref)
     ts = settling_time(tr.t, tr.x, t_step=1.0, x_start=0.0, x_final=20.0)
-    assert 0.3 < ts < 0.4  # DSMC-SPEC.md: "settles in about 0.35 s"
+    assert 0.3 < ts < 0.4  # the PID #1 baseline settles in about 0.35 s on plant (5)
     tr2 = run_closed_loop(PidReference(D1, convention="per_sample"), DiscretePlant(D1), ref)
     assert np.abs(tr2.u).max() == 10.0  # per-sample Ki: unstable, ends on the clamp

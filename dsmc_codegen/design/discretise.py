@@ -23,7 +23,7 @@ class DiscreteModel:
 
 @dataclass(frozen=True)
 class LawCoefficients:
-    """The control law (20) regrouped into the well-conditioned form of DSMC-SPEC.md:
+    """The control law (20) regrouped into the well-conditioned form of docs/law.md section 4:
 
         u = u_prev + c_e e + c_d (xd - x1) - c_b (x2 - x1) - c_m (x3 - x2) - c_s sat(s)
 

@@ -43,6 +43,7 @@ from ..controllers.options import Options
 from ..design.discretise import discretise, qsd_width
 from ..design.model import GAIN_PRESETS, PID_PRESETS, Design
 from ..errors import DsmcError
+from ..render import markdown as md
 from . import metrics as M
 from .compiled import CController, parse_format_spec
 from .plants import BoucWen, Creep, Dac, DiscretePlant, ForceStep, Sensor, ZohPlant, run_closed_loop
@@ -342,9 +343,9 @@ def table_text(rows, caption: str) -> str:
 
 
 def table_markdown(rows, caption: str) -> str:
-    lines = [f"*{caption}*", "", "| metric | PID | DSMC | improvement % |", "|---|---:|---:|---:|"]
+    lines = [md.caption(caption), "", "| metric | PID | DSMC | improvement % |", "|---|---:|---:|---:|"]
     for m, p, d, i in rows:
-        lines.append(f"| {m} | {_fmt(p)} | {_fmt(d)} | {_fmt(i)} |")
+        lines.append(md.row((m, _fmt(p), _fmt(d), _fmt(i))))
     return "\n".join(lines) + "\n"
 
 
@@ -369,13 +370,12 @@ def format_text(rows: list[FormatRow]) -> str:
 
 
 def format_markdown(rows: list[FormatRow], caption: str) -> str:
-    lines = [f"*{caption}*", "", "| format | RMSE (1-4 s) um | ratio to f64 | measured max abs(s) um | "
+    lines = [md.caption(caption), "", "| format | RMSE (1-4 s) um | ratio to f64 | measured max abs(s) um | "
              "eq. 26 band um | predicted band um | max abs(du) vs f64 V | prediction |",
              "|---|---:|---:|---:|---:|---:|---:|---|"]
     for r in rows:
-        lines.append(f"| {r.fmt} | {_fmt(r.rmse_um)} | {_fmt(r.ratio_f64)} | {_fmt(r.band_measured_um)} | "
-                     f"{_fmt(r.band_eq26_um)} | {_fmt(r.band_predicted_um)} | {_fmt(r.max_du_vs_f64_V)} | "
-                     f"{r.prediction} |")
+        lines.append(md.row((r.fmt, _fmt(r.rmse_um), _fmt(r.ratio_f64), _fmt(r.band_measured_um), _fmt(r.band_eq26_um),
+                             _fmt(r.band_predicted_um), _fmt(r.max_du_vs_f64_V), r.prediction)))
     return "\n".join(lines) + "\n"
 
 

@@ -108,11 +108,11 @@ class FixedReference:
         """eps in input LSB, whichever form the state keeps it in."""
         if self.plan.layout == "signals":
             m = next((q.mantissa for q, sig in self.plan.sw_terms if sig == "eps_i"), 0)
-            return self.eps // m if m else 0  # exact: eps_i is always M_SI eps
+            return self.eps // m if m else 0  # exact: eps_i is always K_SI eps
         return self.eps
 
     def _step_signals(self, x_meas: int, x_ref: int) -> int:
-        """Grouping sig (quantise's docstring); ``self.eps`` holds eps_i = M_SI eps."""
+        """Grouping sig (quantise's docstring); ``self.eps`` holds eps_i = K_SI eps."""
         p, f = self.plan, self._f
         e = f["wsub"](x_meas, self.xd_prev)
         terms = dict((sig, q) for q, sig in p.sw_terms)

@@ -21,7 +21,7 @@ from .report import report_summary_lines
 @dataclass
 class SlidingObserver:
     """The sliding function recomputed from the inputs the C saw (the C keeps s internal):
-    s = lambda_p e + lambda_i eps with e = x_meas - xd_prev (DSMC-SPEC), in um."""
+    s = lambda_p e + lambda_i eps with e = x_meas - xd_prev (docs/law.md section 3), in um."""
 
     lambda_p: float
     lambda_i: float

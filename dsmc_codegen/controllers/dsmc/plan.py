@@ -22,8 +22,8 @@ Grouping ``sig`` (the default wherever its range proof holds) plans the same law
 small cores, where every product is a library call and every shift a loop:
 
     e      = x_meas - xd_prev
-    eps_i  = clamp(eps_i + M_SI e, -M_SI E, M_SI E)  = M_SI eps, exactly (eps_i is the state)
-    sws    = clamp(shr_round(M_SP e + eps_i, n_s), -C_S, C_S)      = -c_s sat(s/phi)
+    eps_i  = clamp(eps_i + K_SI e, -K_SI E, K_SI E)  = K_SI eps, exactly (eps_i is the state)
+    sws    = clamp(shr_round(K_SP e + eps_i, n_s), -C_S, C_S)      = -c_s sat(s/phi)
     lin    = M_XR x_ref + M_XP xd_prev + M_X1 x_meas + M_X2 x2 + M_X3 x3   (sum of M = 0)
     u_acc  = u_prev + shr_round(lin, n_l) + sws
 
@@ -80,9 +80,9 @@ class FixedPlan(AccumulatorScale):
     notes: tuple[str, ...] = field(default=())
     # grouping "sig" only: the common shifts, the switching clamp and eps_i's bound
     lin_shift: int = 0  # n_l: shift of the per-signal sum
-    sw_shift: int = 0  # n_s: shift of M_SP e + eps_i
+    sw_shift: int = 0  # n_s: shift of K_SP e + eps_i
     sw_clamp: int = 0  # C_S = c_s in accumulator LSB
-    eps_i_bound: int = 0  # |M_SI| E
+    eps_i_bound: int = 0  # |K_SI| E
 
     @property
     def layout(self) -> str:
@@ -90,7 +90,7 @@ class FixedPlan(AccumulatorScale):
 
     @property
     def eps_state_bound(self) -> int:
-        """The anti-windup bound of the eps state as stored (eps_i = M_SI eps for sig)."""
+        """The anti-windup bound of the eps state as stored (eps_i = K_SI eps for sig)."""
         return self.eps_i_bound if self.layout == "signals" else self.eps_bound
 
     @property
@@ -319,7 +319,7 @@ def _plan_signals(design: Design, fmt: FixedFormat, acc_bits: int, rounding: str
     hint = "use --acc 64 (or --grouping di)"
     if not ok:
         raise RepresentationError(f"{where}: grouping sig: the sliding path does not fit {acc_bits} bits; got "
-                                  f"|M_SP| = {abs(mp)}, |M_SI| (E + |e|) = {abs(mi) * (E + dbound)}; expected "
+                                  f"|K_SP| = {abs(mp)}, |K_SI| (E + |e|) = {abs(mi) * (E + dbound)}; expected "
                                   f"< 2^{acc_bits - 1}. hint: {hint}")
     sw_terms = [(QCoef("K_SP", "-c_s lambda_p / phi: e to the switching term", float(kp_real), mp, n_s, mant_ct,
                        dbound, -float(c_s) * g.lambda_p / g.phi, "V/um"), "e")]

@@ -4,7 +4,7 @@ This is the ground truth the generated C is proven against. It deliberately uses
 paper's own grouping of eq. (20), not the regrouped form the C uses, so that a slip in
 the algebra of ``discretise.law_coefficients`` cannot hide in both.
 
-Call convention (DSMC-SPEC.md): ``step(x_meas, x_ref)`` with x_meas = x_k-1 (newest
+Call convention (docs/law.md section 3): ``step(x_meas, x_ref)`` with x_meas = x_k-1 (newest
 measurement) and x_ref = xd_k (the target one sample ahead); returns u_k clamped to
 [u_min, u_max], and the clamped value is stored as u_k-1.
 """

@@ -22,7 +22,7 @@ from .report import report_dict, report_json, report_markdown, report_summary_li
 
 DESCRIPTION = Description("DSMC step", (
     "discrete-time sliding mode controller of Q. Xu, IET Control Theory Appl. 2013,",
-    "7(18):2153-2163, eqs. (12)-(14), (20), (29); call convention of DSMC-SPEC.md."))
+    "7(18):2153-2163, eqs. (12)-(14), (20), (29); call convention: dsmc-codegen docs/law.md section 3."))
 
 
 def design_summary(design: Design) -> list[str]:
@@ -47,7 +47,9 @@ def derived_summary(design: Design) -> list[str]:
     lines = [
         f"discrete (backward Euler, eq. 6): mbar = {dm.mbar:.7g}, bbar = {dm.bbar:.7g}, "
         f"kbar = {dm.kbar:.7g}, dbar = {dm.dbar:.7g}",
-        f"law: c_e = kbar lambda_p/(lambda_a dbar) = {c.c_e:.6g} V/um, c_d = kbar/dbar = {c.c_d:.6g} V/um,",
+        f"law: lambda_a = lambda_p + lambda_i = {design.gains.lambda_a:.6g}, c_i = kbar lambda_i/(lambda_a dbar) = "
+        f"{c.c_i:.6g} V/um,",
+        f"     c_e = kbar lambda_p/(lambda_a dbar) = {c.c_e:.6g} V/um, c_d = kbar/dbar = {c.c_d:.6g} V/um,",
         f"     c_b = bbar/dbar = {c.c_b:.6g} V/um, c_m = mbar/dbar = {c.c_m:.6g} V/um, "
         f"c_s = lambda_s/dbar = {c.c_s:.6g} V",
         f"QSD width (eq. 26, perturbation-free part): {qsd_width(design, dm, 0.0):.6g} um",
@@ -165,7 +167,7 @@ def render_fixed(design: Design, plan: FixedPlan, prefix: str, output: dict,
          StateField(f"{prefix}_x_t", "x3", "x_k-3, input LSB"),
          StateField(f"{prefix}_x_t", "xd_prev", "xd_k-1, input LSB"),
          StateField(plan.acc_ctype, "u_prev", f"u_k-1 as clamped, Q.{plan.f_u} of u_fullscale"),
-         (StateField(plan.acc_ctype, "eps_i", f"M_SI eps (the integral part of the switching "
+         (StateField(plan.acc_ctype, "eps_i", f"K_SI eps (the integral part of the switching "
                      f"term), |eps_i| <= {plan.eps_i_bound}")
           if plan.layout == "signals" else
           StateField(plan.diff_ctype, "eps", f"eps, input LSB, |eps| <= {plan.eps_bound}"))], text,

@@ -27,6 +27,7 @@ from ...contract import MARKER
 from ...design.discretise import discretise, law_coefficients, qsd_width
 from ...design.profiles import advice
 from ...errors import DsmcError
+from ...render import markdown as md
 from .plan import GROUPINGS, FixedPlan, plan_fixed, predicted_step_error
 
 
@@ -229,7 +230,7 @@ def report_markdown(plan: FixedPlan, prefix: str, r: dict | None = None) -> str:
            "zero, c_s in the clamp -- seven W x W-bit products, three shifts; `ed`: c_e e + c_d (xd - x1); "
            "`di`: c_d (xd - xd_prev) - c_i e -- per-coefficient shifts).", "",
            "## Signals and states", "", "| signal | C type | format | LSB | range |", "|---|---|---|---|---|"]
-    out += [f"| {s['signal']} | `{s['type']}` | {s['format']} | {s['lsb']} | {s['range']} |" for s in r["signals"]]
+    out += [md.row((s["signal"], f"`{s['type']}`", s["format"], s["lsb"], s["range"])) for s in r["signals"]]
     out += ["", "## Coefficients", "",
             "K is in output units per input unit (accumulator LSB per input LSB, or per sw LSB); stored as "
             "mantissa x 2^-shift, rounded once by the rule " +
@@ -239,9 +240,9 @@ def report_markdown(plan: FixedPlan, prefix: str, r: dict | None = None) -> str:
             "| name | meaning | real value | K real | mantissa | shift | K stored | rel. error | bits | headroom |",
             "|---|---|---|---|---|---|---|---|---|---|"]
     for c in r["coefficients"]:
-        out.append(f"| {c['name']} | {c['meaning']} | {c['real_value']:.6g} {c['unit']} | {c['K_real']:.8g} | "
-                   f"{c['mantissa']} | {c['shift']} | {c['K_stored']:.8g} | {c['rel_error']:.2e} | "
-                   f"{c['significant_bits']} | {c['product_headroom_bits']:.2f} bits |")
+        out.append(md.row((c["name"], c["meaning"], f"{c['real_value']:.6g} {c['unit']}", f"{c['K_real']:.8g}",
+                           c["mantissa"], c["shift"], f"{c['K_stored']:.8g}", f"{c['rel_error']:.2e}",
+                           c["significant_bits"], f"{c['product_headroom_bits']:.2f} bits")))
     acc = r["accumulator"]
     out += ["", "## Range proof", "",
             f"Every product |M| x |input bound| and the sum |u_prev| + sum |terms| <= {plan.acc_bound} fit "
