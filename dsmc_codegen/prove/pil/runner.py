@@ -789,12 +789,7 @@ def run_on_target(target: str, c_dir, *, prefix: str = "dsmc",
             res.count_note = (f"{res.count_note}; this step exceeds 65535 cycles, so the timer ran divided by "
                               f"{div}: counts are multiples of {div} cycles (+-{div})")
         return res
-    if fpu:
-        if name != "cortex-m4":
-            raise ValueError("fpu=True only applies to cortex-m4")
-        name = "cortex-m4f"
-    if name not in TARGETS:
-        raise ValueError(f"unknown target {target!r}; have {sorted(TARGETS)}")
+    name = resolve(target, fpu).name
     deadline = time.monotonic() + timeout
     vectors = list(vectors)
     table = [(0, x0, u0), *_check_inits(inits, len(vectors))]
