@@ -1,17 +1,43 @@
-"""The Python API: what the CLI calls, for scripts and notebooks.
+"""The Python API: what the CLI calls, for scripts, notebooks and firmware builds.
 
-    from dsmc_codegen.api import Design, Options, generate, prove
-    gen = generate(Design(), Options("q15", target="avr"))
-    print(prove(gen).summary())          # cffi, bit-exact against the integer reference
-    gen.files                            # {filename: text}; write them where you like
+    import dsmc_codegen as dc
+    files = dc.generate()                          # exactly what `dsmc-codegen` writes by default
+    print(dc.prove(files).summary())               # the CLI's proof, in memory
+    dc.write(files, "generated")                   # with the CLI's safety rules
+
+    files = dc.generate(dc.Design(T=1e-3), format="q31", target="cortex-m4")
 """
 
 from __future__ import annotations
 
-from .controllers.generate import Generated, emit, generate, plan
+from pathlib import Path
+
+from .cli.writer import write_files
+from .controllers.generate import Generated, emit, plan
+from .controllers.generate import generate as _generate
 from .controllers.options import DEFAULT_FORMAT, Options
 from .design.model import GAIN_PRESETS, PID_PRESETS, Design, Gains, Limits, PidGains, Plant, Scaling
 from .prove.verify import VerifyResult, prove, verify
 
+
+def generate(design: Design | None = None, options: Options | None = None, **option_values) -> Generated:
+    """Plan and render one controller, nothing written: a mapping ``{filename: text}``
+    (with the plan it was rendered from, for :func:`prove`). ``design`` defaults to the
+    paper's actuator and gains, ``options`` to the CLI's defaults; ``option_values``
+    (``format``, ``controller``, ``prefix``, ``acc_bits``, ``rounding``, ``grouping``,
+    ``target``) override fields of ``options``."""
+    options = options or Options()
+    if option_values:
+        options = options.replace(**option_values)
+    return _generate(design or Design(), options)
+
+
+def write(files, out_dir: str | Path = ".", force: bool = False) -> list[Path]:
+    """Write ``files`` (``{filename: text}``) into ``out_dir`` as the CLI does: checked
+    first (nothing is written if any file may not be), each file replaced atomically, and
+    no file that dsmc-codegen did not generate overwritten unless ``force``."""
+    return write_files(out_dir, dict(files), force)
+
+
 __all__ = ["DEFAULT_FORMAT", "GAIN_PRESETS", "PID_PRESETS", "Design", "Gains", "Generated", "Limits", "Options",
-           "PidGains", "Plant", "Scaling", "VerifyResult", "emit", "generate", "plan", "prove", "verify"]
+           "PidGains", "Plant", "Scaling", "VerifyResult", "emit", "generate", "plan", "prove", "verify", "write"]

@@ -13,9 +13,10 @@ PKG = Path(__file__).resolve().parent.parent / "dsmc_codegen"
 
 # The floor of each stage; a module may import from its own floor or below, never above.
 FLOORS = {
-    "dsmc_codegen": 0, "errors": 0, "contract": 0,
+    "version": 0, "errors": 0, "contract": 0,
     "design": 1, "fixed": 2, "render": 3, "controllers": 4, "prove": 5, "sim": 6,
     "cli": 7, "api": 7, "verify": 7,
+    "dsmc_codegen": 8,  # the package's front door: re-exports the API
 }
 # Inside controllers/: the plug-ins see only the interface; the registry sees the plug-ins.
 CONTROLLER_LAYERS = {"base": 0, "dsmc": 1, "pid": 1, "registry": 2, "options": 3, "generate": 4}

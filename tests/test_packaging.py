@@ -51,3 +51,23 @@ def test_installed_command_runs_from_another_directory(wheel, tmp_path):
     r = subprocess.run([str(py), "-c", "import dsmc_codegen, sys; print(dsmc_codegen.__file__)"], cwd=work,
                        capture_output=True, text=True, env=env)
     assert str(venv) in r.stdout
+
+
+def _readme_block(title: str) -> str:
+    text = (REPO / "README.md").read_text(encoding="utf-8")
+    section = text[text.index(f"## {title}"):]
+    return section[section.index("```python") + len("```python"):section.index("```", section.index("```python") + 9)]
+
+
+def test_readme_python_example_runs(tmp_path, monkeypatch):
+    """The README's 'From Python' block, run as written: the default files are exactly
+    what the CLI writes, and it writes them."""
+    monkeypatch.chdir(tmp_path)
+    exec(compile(_readme_block("From Python"), "README.md", "exec"), {})
+    written = sorted(p.name for p in (tmp_path / "generated").iterdir())
+    assert written == ["dsmc.c", "dsmc.h", "dsmc_fixed.h", "dsmc_report.json", "dsmc_report.md", "dsmc_runtime.h"]
+    r = subprocess.run([sys.executable, "-m", "dsmc_codegen.cli", "--out", str(tmp_path / "cli"), "--no-verify"],
+                       capture_output=True, text=True, env={**os.environ, "PYTHONPATH": str(REPO)})
+    assert r.returncode == 0, r.stderr
+    for name in written:
+        assert (tmp_path / "generated" / name).read_text() == (tmp_path / "cli" / name).read_text()

@@ -7,6 +7,7 @@ the disk) and only the CLI writes.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 from ..design.model import Design
@@ -15,11 +16,23 @@ from .options import Options
 
 
 @dataclass(frozen=True)
-class Generated:
+class Generated(Mapping):
+    """The files of one controller as a read-only mapping ``{filename: text}``, with the
+    design, the options and the plan they were rendered from (for ``prove``)."""
+
     design: Design
     options: Options
     plan: object | None  # the kind's fixed-point plan; None for a float format
     files: dict[str, str]
+
+    def __getitem__(self, name: str) -> str:
+        return self.files[name]
+
+    def __iter__(self):
+        return iter(self.files)
+
+    def __len__(self) -> int:
+        return len(self.files)
 
     @property
     def kind(self) -> ControllerKind:

@@ -83,7 +83,11 @@ class Options:
         return cls(**values)
 
     def replace(self, **changes) -> "Options":
+        """A copy with ``changes``; a prefix that was the old controller's default follows
+        a change of controller (as it would have, given from the start)."""
         values = {f.name: getattr(self, f.name) for f in fields(self)}
+        if "controller" in changes and "prefix" not in changes and self.prefix == self.controller:
+            values["prefix"] = None
         values.update(changes)
         return Options(**values)
 

@@ -22,7 +22,7 @@ from __future__ import annotations
 import json
 import math
 
-from ... import __version__
+from ...version import __version__
 from ...contract import MARKER
 from ...design.discretise import discretise, law_coefficients, qsd_width
 from ...design.profiles import advice
