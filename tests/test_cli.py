@@ -23,7 +23,8 @@ def test_default_run_writes_the_files(tmp_path):
     assert r.returncode == 0, r.stderr
     names = sorted(p.name for p in tmp_path.iterdir())
     assert {"dsmc.h", "dsmc.c", "dsmc_runtime.h"} <= set(names)
-    assert "proof:" in r.stderr and "kbar = 6037200" in r.stderr
+    assert "proof: q15: 2000 vectors, 17 inits," in r.stdout and "kbar = 6037200" in r.stdout  # results: stdout
+    assert r.stderr == ""
 
 
 @pytest.mark.parametrize("args, match", [
@@ -40,7 +41,12 @@ def test_default_run_writes_the_files(tmp_path):
     (["--prefix", "int"], "--prefix: a C keyword"),
     (["--float", "f16"], "--float: unknown float format; got 'f16'"),
     (["--fixed", "q12"], "--fixed: q12 is not a word length"),
-    (["--b", "1"], "plant: incomplete model"),
+    (["--M", "1"], "plant: incomplete model M, B, K, D (eq. 1); got M; missing B, K, D"),
+    (["--M", "1", "--D", "2", "--B", "0"], "plant: incomplete model M, B, K, D (eq. 1); got B, D, M; missing K"),
+    (["--b", "1", "--M", "2"], "plant: more than one model form given; got keys ['M', 'b']"),
+    (["--k", "-5e6", "--d", "0"], "plant.d: the input gain is zero"),  # a negative value is a value
+    (["--d=-1e8", "--u-min", "-2e1", "--u-max", "-3e1"], "limits.u_min: must be below limits.u_max"),
+    (["--vectors", "0"], "--vectors: must be at least 1; got 0"),
     (["--target", "pic"], "--target: unknown target; got 'pic'; expected one of host, avr"),
     (["--float", "f32", "--acc", "64"], "--acc: a fixed-point option; got it with --float f32"),
 ])
@@ -146,9 +152,9 @@ def test_target_shapes_the_files(tmp_path):
     r = run("--target", "avr", "--out", str(tmp_path), "--vectors", "2000")
     assert r.returncode == 0, r.stderr
     assert "#define DSMC_SHIFT_BY_WORDS 1" in (tmp_path / "dsmc.c").read_text()
-    assert "target avr: on avr q15/acc32 is the fastest measured" in r.stderr
+    assert "target avr: on avr q15/acc32 is the fastest measured" in r.stdout
     r = run("--float", "f32", "--target", "cortex-m4f", "--out", str(tmp_path / "m4f"), "--vectors", "2000")
-    assert r.returncode == 0 and "f32 is the fastest measured" in r.stderr, r.stderr
+    assert r.returncode == 0 and "f32 is the fastest measured" in r.stdout, r.stderr
     assert '"target":"cortex-m4f"' in (tmp_path / "m4f" / "dsmc.h").read_text()
 
 
@@ -175,4 +181,143 @@ def test_no_c_compiler_is_one_line_and_writes_nothing(tmp_path):
     assert r.returncode == 1 and "Traceback" not in r.stderr
     last = r.stderr.strip().splitlines()[-1]
     assert "cannot run the C compiler" in last and "--no-verify" in last and "apt-get install gcc" in last
+    assert not (tmp_path / "out").exists()
+
+
+# --- one stream convention: results on stdout, diagnostics and errors on stderr, --quiet ----------
+
+def test_generate_results_on_stdout_quiet_prints_nothing(tmp_path):
+    r = run("--out", str(tmp_path / "a"), "--vectors", "600")
+    assert r.returncode == 0 and r.stderr == "", r.stderr
+    lines = r.stdout.splitlines()
+    assert lines[0].startswith("dsmc-codegen ") and any(ln.startswith("  proof: q15: 600 vectors") for ln in lines)
+    assert f"wrote {tmp_path / 'a' / 'dsmc.c'}" in lines
+    for q in ("-q", "--quiet"):
+        r = run(q, "--out", str(tmp_path / q), "--vectors", "600")
+        assert r.returncode == 0 and r.stdout == "" and r.stderr == ""
+        assert (tmp_path / q / "dsmc.c").read_text() == (tmp_path / "a" / "dsmc.c").read_text()
+    r = run("-q", "--out", str(tmp_path / "bad"), "--T", "0")  # errors still: one line, exit 2
+    assert r.returncode == 2 and r.stdout == "" and r.stderr.count("\n") == 1 and "sampling.T" in r.stderr
+
+
+def test_verify_results_on_stdout_quiet_prints_nothing(tmp_path):
+    assert run("--out", str(tmp_path), "--no-verify").returncode == 0
+    r = run("verify", str(tmp_path), "--vectors", "600")
+    assert r.returncode == 0 and r.stderr == ""
+    assert r.stdout.splitlines() == ["render check: the files are what their config line generates",
+                                     "q15: 600 vectors, 17 inits, outputs and 5 state fields bit-exact against the "
+                                     "integer reference"]
+    for args in (["verify", "-q", str(tmp_path)], ["-q", "verify", str(tmp_path)]):
+        r = run(*args, "--vectors", "600")
+        assert r.returncode == 0 and r.stdout == "" and r.stderr == ""
+    c = tmp_path / "dsmc.c"
+    c.write_text(c.read_text() + "\n")
+    r = run("verify", "-q", str(tmp_path), "--vectors", "600")
+    assert r.returncode == 1 and r.stdout == "" and r.stderr.count("\n") == 1 and "not what its config" in r.stderr
+
+
+def test_simulate_results_on_stdout_quiet_still_writes(tmp_path):
+    r = run("simulate", "--experiments", "setpoint", "--no-plots", "--out", str(tmp_path / "a"))
+    assert r.returncode == 0 and r.stderr == "", r.stderr
+    assert "Table 1" in r.stdout and f"wrote {tmp_path / 'a' / 'table1.md'}" in r.stdout
+    r = run("simulate", "-q", "--experiments", "setpoint", "--no-plots", "--out", str(tmp_path / "q"))
+    assert r.returncode == 0 and r.stdout == "" and r.stderr == ""
+    assert {p.name for p in (tmp_path / "q").iterdir()} == {"table1.md", "table1.csv", "formats.md", "formats.csv"}
+
+
+# --- error messages that name the right thing -------------------------------------------------------
+
+def test_simulate_bad_format_names_formats_and_the_item(tmp_path):
+    r = run("simulate", "--formats", "q15,q17", "--out", str(tmp_path / "o"))
+    assert r.returncode == 2 and r.stderr.count("\n") == 1, r.stderr
+    assert r.stderr.startswith("dsmc-codegen: error: --formats: bad item 'q17': q17 is not a word length")
+    assert "--fixed" not in r.stderr and not (tmp_path / "o").exists()
+
+
+def test_verify_missing_directory_says_so(tmp_path):
+    r = run("verify", str(tmp_path / "nonexistent"))
+    assert r.returncode == 2 and r.stderr.count("\n") == 1
+    assert "verify: DIR does not exist; got" in r.stderr and "--prefix" not in r.stderr
+    (tmp_path / "f").write_text("x")
+    r = run("verify", str(tmp_path / "f"), "--formal")
+    assert r.returncode == 2 and "verify: DIR is not a directory" in r.stderr
+
+
+@pytest.mark.parametrize("neg, eq", [(["--k", "-5e6"], ["--k=-5e6"]),
+                                     (["--den", "-1,-126.8,-5.943e6", "--num", "-1.141e8"], []),
+                                     (["--u-mi", "-1e1", "--lambda-p", "3e1"], ["--u-min=-10"])])
+def test_negative_numbers_are_values(tmp_path, neg, eq):
+    """A value that starts with '-' is a value for every numeric flag, spelled in full or
+    abbreviated, with or without '='; the negated transfer function is the default plant."""
+    a, b = tmp_path / "a", tmp_path / "b"
+    r = run(*neg, "--out", str(a), "--no-verify")
+    assert r.returncode == 0, r.stderr
+    assert run(*eq, "--out", str(b), "--no-verify").returncode == 0
+    assert (a / "dsmc.h").read_text() == (b / "dsmc.h").read_text()
+
+
+def test_one_plant_parameter_overrides_the_default_model(tmp_path):
+    """--b 200 alone: the paper's actuator with b = 200, as --d overrides a value of --config."""
+    runs = {"b": ["--b", "200"], "full": ["--b", "200", "--k", "5.943e6", "--d", "1.141e8"],
+            "cfg": ["--config", str(REPO / "examples" / "plant.toml"), "--b", "200"]}
+    for name, args in runs.items():
+        r = run(*args, "--out", str(tmp_path / name), "--no-verify")
+        assert r.returncode == 0, r.stderr
+    h = (tmp_path / "b" / "dsmc.h").read_text()
+    assert '"b":200.0' in h and '"k":5943000.0' in h
+    for name in ("full", "cfg"):
+        assert (tmp_path / name / "dsmc.h").read_text() == h
+
+
+# --- the numbers match: exactly n vectors, the defaults defined once --------------------------------
+
+def test_vector_counts_are_exact_and_the_defaults_are_one_constant():
+    import inspect
+
+    from dsmc_codegen import verify as user_verify
+    from dsmc_codegen.controllers.generate import generate
+    from dsmc_codegen.controllers.options import Options
+    from dsmc_codegen.design.model import Design
+    from dsmc_codegen.prove import on_target, vectors, verify
+    from dsmc_codegen.prove.verify import VerifyResult
+
+    assert (vectors.GENERATE_VECTORS, vectors.VERIFY_VECTORS, vectors.TARGET_VECTORS) == (20_000, 100_000, 2_000)
+    for n in (1, 5, 6, 7, 20, 1999, 2000, 20_000):
+        assert len(vectors.make_vectors(Design(), n=n)) == n
+    default = lambda f: inspect.signature(f).parameters["n"].default  # noqa: E731
+    assert default(vectors.make_vectors) == default(verify.prove) == vectors.GENERATE_VECTORS
+    assert default(verify.verify) == default(user_verify.verify) == vectors.VERIFY_VECTORS
+    assert default(on_target.verify_on_target) == vectors.TARGET_VECTORS
+    gen = generate(Design(), Options("q15", controller="pid"))
+    probes = gen.options.kind.probes(gen.design, gen.options.format, gen.plan)
+    vs = vectors.proof_vectors(gen.design, gen.options.format, n=1000, probes=probes)
+    assert vs.probe_steps == sum(len(s) for _, _, s in probes) > 0 and len(vs) == 1000 + vs.probe_steps
+    s = VerifyResult("q15", 20_010, True, 0.0, 0, 0.0, 0.0, 17, 5, 10).summary()
+    assert s == "q15: 20000 vectors + 10 probe steps, 17 inits, outputs and 5 state fields bit-exact against the " \
+                "integer reference"
+
+
+def test_cli_reports_exactly_the_vectors_asked_for(tmp_path):
+    r = run("--controller", "pid", "--out", str(tmp_path), "--vectors", "700")
+    assert r.returncode == 0, r.stderr
+    assert "proof: q15: 700 vectors + " in r.stdout and " probe steps, " in r.stdout
+    h = " ".join((run("verify", "--help").stdout + run("generate", "--help").stdout).split())
+    assert "default 100000 on the host" in h and "2000 on a simulated processor" in h and "default 20000" in h
+
+
+def test_missing_cffi_backend_is_one_line(tmp_path):
+    """An installation whose cffi cannot be imported: one line with the way out."""
+    code = ("import sys\n"
+            "class Block:\n"
+            "    def find_spec(self, name, path=None, target=None):\n"
+            "        if name == 'cffi' or name.startswith('_cffi_backend'):\n"
+            "            raise ImportError('no _cffi_backend (blocked by the test)')\n"
+            "sys.meta_path.insert(0, Block())\n"
+            "from dsmc_codegen.cli import main\n"
+            f"sys.exit(main(['--out', {str(tmp_path / 'out')!r}]))\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       env={**os.environ, "PYTHONPATH": str(REPO), "DSMC_CODEGEN_CACHE": str(tmp_path / "cache")})
+    assert r.returncode == 1 and "Traceback" not in r.stderr, r.stderr
+    last = r.stderr.strip().splitlines()[-1]
+    assert "cffi cannot be loaded" in last and "--no-verify" in last
     assert not (tmp_path / "out").exists()

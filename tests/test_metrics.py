@@ -62,8 +62,11 @@ def test_maxe_and_rmse_pct_eq32_eq33():
     assert M.maxe_pct(t, e, xd, w) == pytest.approx(100 * np.abs(e[m]).max() / rng)
     assert M.maxe_pct(t, e, xd, w) == pytest.approx(100 * 0.118 / 8.0, rel=2e-3)  # paper: 1.48 %
     assert M.rmse_pct(t, e, xd, w) == pytest.approx(100 * 0.118 / math.sqrt(2) / 8.0, rel=5e-3)
-    with pytest.raises(DsmcError, match="does not move"):
+    with pytest.raises(DsmcError, match=r"metrics\.maxe_pct \(MAXE %, eq\. 32\): the reference does not move "
+                       r"in the window 2\.4-3\.2 s; got xd = 0 um throughout"):
         M.maxe_pct(t, e, np.zeros_like(t), w)
+    with pytest.raises(DsmcError, match=r"metrics\.rmse_pct \(RMSE %, eq\. 33\): .* window 1-2 s; got xd = 3 um"):
+        M.rmse_pct(t, e, np.full_like(t, 3.0), (1.0, 2.0))
     with pytest.raises(DsmcError, match="holds no samples"):
         M.rmse_pct(t, e, xd, (5.0, 6.0))
 

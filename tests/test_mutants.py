@@ -39,6 +39,8 @@ def mutants(text: str, fmt) -> list[tuple[str, str]]:
     out = []
     for m in _DEFINE.finditer(text):
         name, body = m.group(1), m.group(2)
+        if name.startswith("__STDC_"):  # C++ feature-test macros (their value is not read), not constants
+            continue
         if fmt.is_fixed:
             v = _INT.search(body)
             if not v:

@@ -160,6 +160,6 @@ def test_generate_with_target_proves_on_the_simulator(tmp_path):
     r = subprocess.run([sys.executable, "-m", "dsmc_codegen.cli", "--target", "avr", "--vectors", "1200",
                         "--out", str(tmp_path / "g")], capture_output=True, text=True, env=env)
     assert r.returncode == 0, r.stderr
-    line = next(ln for ln in r.stderr.splitlines() if "proof on avr:" in ln)
+    line = next(ln for ln in r.stdout.splitlines() if "proof on avr:" in ln)
     assert "bit-exact against the integer reference" in line and "state fields" in line and "cycles per step" in line
     assert (tmp_path / "g" / "dsmc.c").is_file()

@@ -239,7 +239,7 @@ def test_cli_without_matplotlib_says_how_to_get_plots(tmp_path, capsys, monkeypa
     monkeypatch.setattr(builtins, "__import__", no_mpl)
     a = _parse(["--experiments", "setpoint", "--out", str(tmp_path)])
     assert C.cmd_simulate(a) == 0
-    assert "plots skipped: pip install matplotlib (or '.[plot]')" in capsys.readouterr().out
+    assert "plots skipped: pip install matplotlib (or '.[plot]')" in capsys.readouterr().err  # a warning
     assert (tmp_path / "table1.md").is_file() and not (tmp_path / "setpoint.png").exists()
 
 
@@ -297,3 +297,131 @@ def test_setpoint_default_design_untouched():
     d = S.design_for("dsmc2")
     assert d.plant == Design().plant and d.gains.lambda_p == 0.5 and d.pid.kp == 0.032
     assert len(setpoint_step(d.T)) == 1001
+
+
+# --- first-use surprises of simulate (item 5) -----------------------------------------
+
+def test_default_format_is_generates(tmp_path, capsys):
+    """One default for generate and simulate: controllers.options.DEFAULT_FORMAT (q15)."""
+    from dsmc_codegen.controllers.options import DEFAULT_FORMAT
+
+    assert S.DEFAULT_FORMATS == DEFAULT_FORMAT == "q15"
+    a = _parse(["--experiments", "setpoint", "--out", str(tmp_path), "--no-plots"])
+    assert C.cmd_simulate(a) == 0
+    text = capsys.readouterr().out
+    assert "DSMC and PID in q15 C" in text
+    assert (tmp_path / "formats.csv").read_text().splitlines()[1].startswith("q15,")
+
+
+def test_format_study_runs_on_the_chosen_plant():
+    """--plant zoh: the format study runs on zoh too (the f64 run overshoots there, so its
+    RMSE is far from the ~1e-16 of plant (5)) and its caption says so."""
+    st = S.run_study(["setpoint"], "zoh", ["f64", "f32"])
+    assert "plant zoh" in st.format_caption and "(5) (discrete)" not in st.format_caption
+    assert "predicted for model (5)" in st.format_caption
+    by = {r.fmt: r for r in st.format_rows}
+    assert by["f64"].rmse_um > 0.1  # plant (5) gives 1.3e-16
+    st5 = S.run_study(["setpoint"], "discrete", ["f64"])
+    assert "plant discrete" in st5.format_caption and st5.format_rows[0].rmse_um < 1e-12
+
+
+def test_format_column_is_the_difference_to_f64_in_um(controllers):
+    """Not RMSE / f64's rounding-level RMSE (1.4e10 for f32): the RMS over 1-4 s of
+    x - x_f64, in um, named so in the headers and the CSV."""
+    rows, traces = S.format_study(["f64", "f32"], controllers=controllers)
+    by = {r.fmt: r for r in rows}
+    assert by["f64"].dx_f64_um == 0.0
+    m = traces["f32"].t >= 1.0 - 1e-12
+    want = float(np.sqrt(np.mean((traces["f32"].x[m] - traces["f64"].x[m]) ** 2)))
+    assert by["f32"].dx_f64_um == pytest.approx(want) and by["f32"].dx_f64_um < 1e-4
+    assert "rms x-x_f64 um" in S.format_text(rows)
+    assert "RMS of x - x_f64 (1-4 s) um" in S.format_markdown(rows, "c")
+    assert "ratio" not in S.format_text(rows) + S.format_markdown(rows, "c")
+    assert S.FORMAT_CSV_HEADER[2] == "rms_dx_vs_f64_um"
+
+
+def test_cli_formats_csv_names_the_column(tmp_path):
+    a = _parse(["--experiments", "setpoint", "--formats", "f32,f64", "--out", str(tmp_path), "--no-plots"])
+    assert C.cmd_simulate(a) == 0
+    head = (tmp_path / "formats.csv").read_text().splitlines()[0].split(",")
+    assert head == list(S.FORMAT_CSV_HEADER)
+
+
+def test_prediction_column_in_words():
+    io = S.HARDWARE_IO
+    d = S.design_for("dsmc1")
+    assert S.predicted_band(d, "f64", S.IDEAL_IO)[2] == "eq. 26"
+    assert S.predicted_band(d, "f32", io)[2] == "eq. 26 + sensor/DAC as delta_p"
+    if _fixed_available("q15"):
+        assert S.predicted_band(d, "q15", S.IDEAL_IO)[2] == "eq. 26 + quantisation of q15"
+        assert S.predicted_band(d, "q15/acc64", io)[2] == "eq. 26 + quantisation of q15/acc64 + sensor + DAC"
+    for f in ("f64", "q15"):
+        assert "qsd_" not in S.predicted_band(d, f, io)[2] and "report" not in S.predicted_band(d, f, io)[2]
+
+
+def test_settling_in_the_first_sample_is_said_in_words(study, tmp_path):
+    """DSMC #1 on plant (5) settles by the first sample: '< T = 4 ms', not '0', in the text
+    and Markdown tables; the CSV keeps the number."""
+    row = _row(study, "Settling")
+    assert row[2] == 0.0 and isinstance(row[2], S.WithinFirstSample)
+    line = next(ln for ln in S.table_text(study.table, "c").splitlines() if ln.startswith("Settling"))
+    assert "< T = 4 ms" in line and " 0 " not in line
+    assert "within the first sample" in S.table_text(study.table, "c")
+    assert "| < T = 4 ms |" in S.table_markdown(study.table, "c")
+    S.write_csv(tmp_path / "t.csv", ("metric", "pid", "dsmc", "improvement_pct"), study.table)
+    settle = (tmp_path / "t.csv").read_text().splitlines()[1].split(",")
+    assert float(settle[2]) == 0.0
+
+
+def test_flat_csv_reference_names_the_window(tmp_path):
+    f = tmp_path / "flat.csv"
+    f.write_text("time,position\n" + "".join(f"{k * 0.01:.2f},{0 if k < 50 else 2.5}\n" for k in range(301)))
+    a = _parse(["--experiments", "setpoint", "--csv", str(f), "--out", str(tmp_path / "o"), "--no-plots",
+                "--ideal-io"])
+    with pytest.raises(DsmcError, match=r"flat\.csv: metrics\.maxe_pct \(MAXE %, eq\. 32\): the reference does "
+                       r"not move in the window 1-3 s; got xd = 2\.5 um") as ei:
+        C.cmd_simulate(a)
+    assert "\n" not in str(ei.value)
+
+
+def _figure(res):
+    import io
+
+    plt = pytest.importorskip("matplotlib.pyplot", reason="pip install '.[test]' brings matplotlib")
+    fig = S.figure(res)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=50)
+    assert buf.getvalue()[:8] == b"\x89PNG\r\n\x1a\n"
+    info = {"title": fig._suptitle.get_text(), "ylim": [fig.axes[i].get_ylim() for i in (0, 1)],
+            "texts": [" ".join(t.get_text() for t in fig.axes[i].texts) for i in (0, 1)]}
+    plt.close(fig)
+    return info
+
+
+def test_plot_clips_a_diverged_run_and_says_so(controllers):
+    """zoh set-point: PID #1 diverges to about 700 um, DSMC #1 overshoots 77 % and settles.
+    The axes follow the reference (and the DSMC), not the PID; the PID's divergence is
+    written in the axes; the title names the plant."""
+    res = S.run_experiment("setpoint", "zoh", "f32", controllers=controllers)
+    assert S.diverged(res.pid) and not S.diverged(res.dsmc)
+    f = _figure(res)
+    assert "plant zoh" in f["title"]
+    (lo, hi), (elo, ehi) = f["ylim"]
+    assert lo < -5.0 and max(26.0, float(np.max(res.dsmc.x))) <= hi < 45.0
+    assert -30.0 < elo < -15.0 and 15.0 < ehi < 30.0
+    peak = float(np.max(np.abs(res.pid.x)))
+    for txt in f["texts"]:
+        assert f"PID diverges (|x| up to {peak:.0f} um)" in txt and "DSMC" not in txt
+
+
+def test_plot_both_diverged_keeps_the_reference_scale(controllers):
+    res = S.run_experiment("sinusoid", "zoh", "f32", controllers=controllers)
+    f = _figure(res)
+    (lo, hi), _ = f["ylim"]
+    assert -8.0 < lo < -4.0 and 4.0 < hi < 8.0  # 8 um span: +-(6 + 0.5)
+    assert "DSMC diverges (|x| up to" in f["texts"][0] and "PID diverges" in f["texts"][0]
+
+
+def test_plot_of_a_good_run_has_no_divergence_note(study):
+    f = _figure(study.results[0])
+    assert "plant discrete" in f["title"] and f["texts"] == ["", ""]

@@ -13,7 +13,9 @@ from ..design.model import GAIN_PRESETS, PID_PRESETS
 def add_design_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument("--config", metavar="FILE", help="TOML file with [plant], [sampling], [gains], [limits], "
                    "[scaling], [pid], [output] (see examples/plant.toml); flags override it")
-    m = p.add_argument_group("plant model (one form; default: the paper's actuator, eq. 30)")
+    m = p.add_argument_group("plant model (one form; default: the paper's actuator, eq. 30: b = 126.8, "
+                             "k = 5.943e6, d = 1.141e8; of b, k, d or num, den, the values not given are its "
+                             "values, so --b 200 alone is that actuator with b = 200; M, B, K, D go together)")
     m.add_argument("--b", type=float, help="damping b = B/M, 1/s")
     m.add_argument("--k", type=float, help="stiffness k = K/M, 1/s^2")
     m.add_argument("--d", type=float, help="input gain d = D/M, um/(V s^2)")
@@ -44,6 +46,9 @@ def _float_list(text: str) -> list[float]:
         return [float(v) for v in text.replace(" ", "").split(",") if v]
     except ValueError:
         raise argparse.ArgumentTypeError(f"not a comma-separated list of numbers: {text!r}") from None
+
+
+_float_list.numeric = True  # takes a negative first value: --den -1,2,3 (cli.main joins it to the flag)
 
 
 def flags_mapping(a: argparse.Namespace) -> dict:

@@ -9,10 +9,13 @@ from pathlib import Path
 from ..design.config import load_toml
 from ..design.model import Design
 from ..errors import DsmcError
-from ..sim.study import (DEFAULT_FORMATS, EXPERIMENTS, PLANTS, Io, PlantOptions, diverged, format_markdown,
-                         format_text, plot, run_study, table_markdown, table_text, write_csv)
+from ..sim.study import (DEFAULT_FORMATS, EXPERIMENTS, FORMAT_CSV_HEADER, PLANTS, Io, PlantOptions, diverged,
+                         format_csv_rows, format_markdown, format_text, plot, run_study, table_markdown, table_text,
+                         write_csv)
+from ..sim.compiled import parse_format_spec
 from ..sim.trajectories import load_csv
 from .flags import add_design_flags, design_and_output, flags_mapping
+from .streams import add_quiet, note, result
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -29,7 +32,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--formats", default=None,
                    help="comma-separated number formats, e.g. f64,f32,q31,q15,q15/acc64,q15/di (fixed point: "
                         "/acc32|/acc64 and /sig|/ed|/di); the first is the DSMC's and the PID's of the table (both "
-                        "generated C), all go into the format study (default f32)")
+                        f"generated C), all go into the format study (default {DEFAULT_FORMATS})")
     p.add_argument("--out", default="simulation", metavar="DIR", help="output directory (default simulation/)")
     p.add_argument("--sensor-noise", type=float, default=0.0, metavar="STD",
                    help="Gaussian sensor noise, um standard deviation (default 0)")
@@ -37,6 +40,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="no sensor quantisation (default 25 nm) and no DAC (default 16 bit +-10 V)")
     p.add_argument("--no-plots", action="store_true", help="do not write PNG plots")
     p.add_argument("--csv", metavar="FILE", help="also run a reference trajectory from a time,position CSV")
+    add_quiet(p)
     p.set_defaults(command="simulate")
     return p
 
@@ -61,6 +65,7 @@ def cmd_simulate(args) -> int:
     if not custom and not any(own):
         base = None
     formats = [f.strip() for f in str(args.formats or output.get("format", DEFAULT_FORMATS)).split(",") if f.strip()]
+    _check_formats(formats, "--formats" if args.formats else "[output] format")
     csv_ref = load_csv(args.csv, (base or Design()).T) if getattr(args, "csv", None) else None
     if not exps and csv_ref is None:
         raise DsmcError("--experiments: empty; expected e.g. setpoint,sinusoid")
@@ -71,28 +76,42 @@ def cmd_simulate(args) -> int:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise DsmcError(f"--out: cannot create the directory; got {exc}; expected a writable path") from None
-    print(table_text(st.table, st.caption))
-    print()
-    print(st.format_caption)
-    print(format_text(st.format_rows))
+    result(args, table_text(st.table, st.caption))
+    result(args)
+    result(args, st.format_caption)
+    result(args, format_text(st.format_rows))
     (out / "table1.md").write_text(table_markdown(st.table, st.caption), encoding="utf-8")
     write_csv(out / "table1.csv", ("metric", "pid", "dsmc", "improvement_pct"), st.table)
     (out / "formats.md").write_text(format_markdown(st.format_rows, st.format_caption), encoding="utf-8")
-    write_csv(out / "formats.csv", ("format", "rmse_um", "ratio_f64", "band_measured_um", "band_eq26_um",
-                                    "band_predicted_um", "prediction", "max_du_vs_f64_V"),
-              [tuple(vars(r).values()) for r in st.format_rows])
+    write_csv(out / "formats.csv", FORMAT_CSV_HEADER, format_csv_rows(st.format_rows))
     for r in st.results:
         for tag, tr in (("pid", r.pid), ("dsmc", r.dsmc)):
             if diverged(tr):
-                print(f"note: {r.name}: {tag.upper()} diverges on plant {args.plant} (|x| or u on the clamp)")
+                note(args, f"dsmc-codegen: warning: {r.name}: {tag.upper()} diverges on plant {args.plant} (|x| or u "
+                           "on the clamp)")
     if not args.no_plots:
         try:
             import matplotlib  # noqa: F401
         except ImportError:
-            print("plots skipped: pip install matplotlib (or '.[plot]')")
+            note(args, "dsmc-codegen: warning: plots skipped: pip install matplotlib (or '.[plot]')")
         else:
             for p in plot(st.results, out):
-                print(f"wrote {p}")
-    print(f"wrote {out / 'table1.md'}, {out / 'table1.csv'}, {out / 'formats.md'}, {out / 'formats.csv'} "
+                result(args, f"wrote {p}")
+    result(args, f"wrote {out / 'table1.md'}, {out / 'table1.csv'}, {out / 'formats.md'}, {out / 'formats.csv'} "
           f"({st.seconds:.1f} s)")
     return 0
+
+
+def _check_formats(formats: list[str], where: str) -> None:
+    """Every item of the format list parses, or one line naming ``where`` and the item
+    (the parsers name the flag of generate, --fixed or --float, which simulate has not)."""
+    for item in formats:
+        try:
+            parse_format_spec(item)
+        except DsmcError as exc:
+            msg = str(exc)
+            for flag in ("--formats: ", "--fixed: ", "--float: "):
+                if msg.startswith(flag):
+                    msg = msg[len(flag):]
+                    break
+            raise DsmcError(f"{where}: bad item {item!r}: {msg}") from None

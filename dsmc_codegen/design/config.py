@@ -92,18 +92,37 @@ def _plant_form(body: Mapping[str, Any]):
     return None
 
 
+def _default_form(form: tuple[str, ...]) -> dict[str, Any]:
+    """The default model (the paper's actuator, eq. 30) in ``form``, where it has one: b, k, d
+    (eq. 2) and num, den of d / (s^2 + b s + k). M, B, K, D has none (the paper gives no mass)."""
+    p = DEFAULT_DESIGN.plant
+    if form == ("b", "k", "d"):
+        return {"b": p.b, "k": p.k, "d": p.d}
+    if form == ("num", "den"):
+        return {"num": [p.d], "den": [1.0, p.b, p.k]}
+    return {}
+
+
 def _plant(body: Mapping[str, Any]) -> Plant:
+    """The plant from one model form; the keys of that form not given are the default
+    model's (``--b 200`` alone: the paper's actuator with b = 200), except for M, B, K, D,
+    which must be given in full."""
     if not body:
         return DEFAULT_DESIGN.plant
-    form = _plant_form(body)
     given = sorted(body)
-    if form is None:
-        raise ConfigError(f"plant: incomplete model; got keys {given}; expected one of b, k, d | M, B, K, D | "
-                          "num, den")
-    extra = [k for k in body if k not in form]
-    if extra:
-        raise ConfigError(f"plant: more than one model form given; got keys {given}; expected only "
-                          f"{', '.join(form)}")
+    forms = [form for form in _PLANT_FORMS if any(key in body for key in form)]
+    if len(forms) > 1:
+        raise ConfigError(f"plant: more than one model form given; got keys {given}; expected the keys of one of "
+                          "b, k, d | M, B, K, D | num, den")
+    form = forms[0]
+    missing = [key for key in form if key not in body]
+    if missing:
+        default = _default_form(form)
+        if not default:
+            raise ConfigError(f"plant: incomplete model {', '.join(form)} (eq. 1); got {', '.join(given)}; missing "
+                              f"{', '.join(missing)}; expected all four (or b, k, d, whose missing keys default to "
+                              "the paper's actuator)")
+        body = {**default, **body}
     if form == ("b", "k", "d"):
         return Plant(body["b"], body["k"], body["d"])
     if form == ("M", "B", "K", "D"):

@@ -22,8 +22,13 @@ import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
-import cffi
 import numpy as np
+
+try:  # the proof needs cffi's compiled backend; rendering does not
+    import cffi
+except ImportError as _exc:  # pragma: no cover - depends on the installation
+    cffi = None
+    _CFFI_MISSING = f"{type(_exc).__name__}: {_exc}"
 
 from ..contract import FUNCTIONS, prototype
 from ..errors import BuildError, DsmcError
@@ -208,6 +213,10 @@ def build_files(files: dict[str, str | bytes], prefix: str = "dsmc", *, sanitize
     The module is cached by the hash of the sources and flags, so rebuilding the same
     files is free. ``sanitize=True`` builds with UBSan, aborting on the first report.
     """
+    if cffi is None:
+        raise BuildError(f"build: cffi cannot be loaded ({_CFFI_MISSING}); expected the cffi package with its compiled "
+                         "backend. hint: pip install --force-reinstall cffi, or pass --no-verify to write the files "
+                         "without the proof")
     sources = {name: (text.encode("utf-8") if isinstance(text, str) else text)
                for name, text in sorted(files.items()) if name.endswith((".c", ".h"))}
     header_name, source_name = f"{prefix}.h", f"{prefix}.c"

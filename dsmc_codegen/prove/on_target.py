@@ -36,7 +36,7 @@ from ..fixed.io import to_words
 from .build import read_io_types, read_state_fields
 from .pil.runner import TARGETS, PilResult, encode, resolve, run_on_target
 from .verify import as_seen, check_within_bound, find_prefix, read_config
-from .vectors import VectorSet, proof_vectors
+from .vectors import TARGET_VECTORS, VectorSet, proof_vectors
 
 _FLOAT_DTYPES = {4: np.float32, 8: np.float64}
 _UNIT_ROUNDOFF = {4: 2.0**-24, 8: 2.0**-53}
@@ -87,7 +87,7 @@ class TargetResult:
         return json.dumps(asdict(self), sort_keys=True)
 
 
-def verify_on_target(c_dir, target: str, prefix: str | None = None, *, n: int = 2000, seed: int = 0,
+def verify_on_target(c_dir, target: str, prefix: str | None = None, *, n: int = TARGET_VECTORS, seed: int = 0,
                      timeout: float = 120.0, fpu: bool = False) -> TargetResult:
     """Run the files in ``c_dir`` on ``target`` over the proof vectors and compare every
     output and every state field after every init and step (see the module); raise

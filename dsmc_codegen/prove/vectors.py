@@ -17,6 +17,14 @@ import numpy as np
 from ..controllers.dsmc.reference import DsmcReference  # the regime the paper's controller runs in
 from ..design.discretise import discretise
 from ..design.model import Design
+from ..errors import DsmcError
+
+# How many vectors a proof runs by default, defined once here (the CLI, the Python API
+# and the README say these numbers): ``make_vectors(n)`` makes exactly n, and a run
+# reports n plus the controller kind's probe steps.
+GENERATE_VECTORS = 20_000  # dsmc-codegen generate, and api.prove()
+VERIFY_VECTORS = 100_000  # dsmc-codegen verify DIR, and dsmc_codegen.verify.verify()
+TARGET_VECTORS = 2_000  # on a simulated processor: verify --target T, generate --target T, verify_on_target()
 
 
 @dataclass(frozen=True)
@@ -29,6 +37,7 @@ class VectorSet:
     x0: float = 0.0
     u0: float = 0.0  # V (or an output word)
     inits: tuple[tuple[int, float, float], ...] = ()
+    probe_steps: int = 0  # of len(): the steps of the kind's probes at the end (``with_probes``)
 
     def __len__(self) -> int:
         return len(self.x_meas)
@@ -63,33 +72,40 @@ def closed_loop_trajectory(design: Design, n: int, rng: np.random.Generator) -> 
     return xm, ref
 
 
-def make_vectors(design: Design, n: int = 20_000, seed: int = 0, x_range: float | None = None) -> VectorSet:
-    """A mixed set of about ``n`` vectors over [-x_range, x_range] um (default: full scale)."""
+def make_vectors(design: Design, n: int = GENERATE_VECTORS, seed: int = 0, x_range: float | None = None) -> VectorSet:
+    """A mixed set of exactly ``n`` vectors over [-x_range, x_range] um (default: full
+    scale): six parts of ``n // 6`` vectors each, the last (the closed loop) taking the
+    remainder too."""
+    n = int(n)
+    if n < 1:
+        raise DsmcError(f"vectors: must be at least 1; got {n}; expected e.g. {TARGET_VECTORS}")
     rng = np.random.default_rng(seed)
     r = design.scaling.x_fullscale if x_range is None else x_range
     parts_m, parts_r = [], []
-    m = max(n // 6, 4)
+    m = n // 6
 
     def add(a, b):
         parts_m.append(np.asarray(a, dtype=float))
         parts_r.append(np.asarray(b, dtype=float))
 
     add(rng.uniform(-r, r, m), rng.uniform(-r, r, m))  # anything in range
-    steps = np.repeat(rng.uniform(-r, r, max(m // 50, 1)), 50)[:m]
+    steps = np.repeat(rng.uniform(-r, r, max(-(-m // 50), 1)), 50)[:m]
     add(np.roll(steps, 3) * 0.9, steps)  # set-point changes, lagging measurement
     t = np.arange(m)
     add(r * np.sin(2 * np.pi * t / 97.0 + 0.3), r * np.sin(2 * np.pi * (t + 1) / 97.0 + 0.3))
     ext = np.where(rng.integers(0, 2, m) == 1, r, -r)
     add(ext, -ext)  # full-scale extremes and sign flips every step
     # Long pushes against each limit, held, then unwound at rest: the output, the integral
-    # states and their anti-windup bounds reach their clamps and leave them again.
-    q = max(m // 3, 2)  # 2 x (q + q/2) = m vectors, as the push it replaces
-    for sign in (1.0, -1.0):
+    # states and their anti-windup bounds reach their clamps and leave them again
+    # (q + q/2 + q + the rest = m vectors).
+    q = m // 3
+    for sign, rest in ((1.0, q // 2), (-1.0, m - 2 * q - q // 2)):
         add(np.full(q, sign * r), np.full(q, -sign * r))
-        add(np.zeros(q // 2), np.zeros(q // 2))
-    xm, xr = closed_loop_trajectory(design, m, rng)
+        add(np.zeros(rest), np.zeros(rest))
+    xm, xr = closed_loop_trajectory(design, n - 5 * m, rng)
     add(xm, xr)
     x_meas, x_ref = np.concatenate(parts_m), np.concatenate(parts_r)
+    assert len(x_meas) == n
     return VectorSet(x_meas, x_ref, inits=_inits(design, len(x_meas), rng))
 
 
@@ -104,16 +120,18 @@ def _inits(design: Design, n: int, rng: np.random.Generator) -> tuple[tuple[int,
     return tuple((int(k), float(x0), float(u0)) for k, x0, u0 in zip(where, x0s, u0s))
 
 
-def proof_vectors(design: Design, fmt, n: int = 20_000, seed: int = 0, probes=()) -> VectorSet:
-    """:func:`make_vectors` over all that the format's inputs can carry (a Qm.n input
+def proof_vectors(design: Design, fmt, n: int = GENERATE_VECTORS, seed: int = 0, probes=()) -> VectorSet:
+    """:func:`make_vectors` (exactly ``n`` vectors) over all that the format's inputs can carry (a Qm.n input
     reaches 2^m full scales, and the extremes of that range are part of the proof), then
-    the controller kind's ``probes`` (``kind.probes``), each after its own init."""
+    the controller kind's ``probes`` (``kind.probes``), each after its own init; their steps
+    are counted in ``probe_steps``."""
     x_range = design.scaling.x_fullscale * 2.0 ** (fmt.int_bits if fmt.is_fixed else 0)
     return with_probes(make_vectors(design, n=n, seed=seed, x_range=x_range), probes)
 
 
 def with_probes(vs: VectorSet, probes) -> VectorSet:
-    """``vs`` followed by runs ``(x0, u0, [(x_meas, x_ref), ...])``, each after an init."""
+    """``vs`` followed by runs ``(x0, u0, [(x_meas, x_ref), ...])``, each after an init
+    (``probe_steps`` counts their steps)."""
     xm, xr, inits = [vs.x_meas], [vs.x_ref], list(vs.inits)
     at = len(vs)
     for x0, u0, steps in probes:
@@ -121,4 +139,5 @@ def with_probes(vs: VectorSet, probes) -> VectorSet:
         xm.append(np.array([a for a, _ in steps], dtype=float))
         xr.append(np.array([b for _, b in steps], dtype=float))
         at += len(steps)
-    return VectorSet(np.concatenate(xm), np.concatenate(xr), vs.x0, vs.u0, tuple(inits))
+    return VectorSet(np.concatenate(xm), np.concatenate(xr), vs.x0, vs.u0, tuple(inits),
+                     vs.probe_steps + at - len(vs))

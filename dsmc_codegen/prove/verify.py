@@ -34,7 +34,7 @@ from ..design.model import Design
 from ..errors import DsmcError, VerificationError
 from ..fixed.io import to_words
 from .build import Controller, build, build_files
-from .vectors import VectorSet, proof_vectors
+from .vectors import GENERATE_VECTORS, VERIFY_VECTORS, VectorSet, proof_vectors
 
 
 @dataclass(frozen=True)
@@ -54,10 +54,12 @@ class VerifyResult:
     tolerance_at_worst: float
     n_inits: int = 1  # calls of init in the vector set (u0 across the range)
     n_fields: int = 0  # state fields compared after init and every step
+    n_probe_steps: int = 0  # of n_steps: the controller kind's probes (the rest are the vectors)
 
     def summary(self) -> str:
-        what = (f"{self.format}: {self.n_steps} steps ({self.n_inits} inits), outputs and {self.n_fields} state "
-                "fields bit-exact against ")
+        probes = f" + {self.n_probe_steps} probe steps" if self.n_probe_steps else ""
+        what = (f"{self.format}: {self.n_steps - self.n_probe_steps} vectors{probes}, {self.n_inits} inits, outputs "
+                f"and {self.n_fields} state fields bit-exact against ")
         if self.worst_ratio == 0.0 and self.tolerance_at_worst == 0.0:
             return what + "the integer reference"
         return (what + "the emulation of the C's float operations; the emulation within the per-step bound of "
@@ -116,11 +118,13 @@ def check_rendered(c_dir: str | Path, files: dict[str, str]) -> None:
                 "--skip-render-check to prove them as they stand with the vectors alone")
 
 
-def prove(gen: Generated, *, n: int = 20_000, seed: int = 0, vectors: VectorSet | None = None,
+def prove(gen: Generated, *, n: int = GENERATE_VECTORS, seed: int = 0, vectors: VectorSet | None = None,
           sanitize: bool = False, controller: Controller | None = None) -> VerifyResult:
     """Compile ``gen.files`` (unless ``controller`` is given), run the vectors through them
     and the reference, compare every output; raise :class:`VerificationError` at the first
-    step that disagrees (bit-exact for fixed point, the derived bound for float)."""
+    step that disagrees (bit-exact for fixed point, the derived bound for float). ``n``:
+    the number of vectors (default ``GENERATE_VECTORS``, 20 000, as ``dsmc-codegen generate``),
+    run with the kind's probes after them."""
     o = gen.options
     ctrl = controller or build_files(gen.files, o.prefix, sanitize=sanitize)
     vs = vectors or proof_vectors(gen.design, o.format, n=n, seed=seed, probes=o.kind.probes(gen.design, o.format, gen.plan))
@@ -128,12 +132,13 @@ def prove(gen: Generated, *, n: int = 20_000, seed: int = 0, vectors: VectorSet 
 
 
 def verify(c_dir: str | Path, prefix: str | None = None, *, design: Design | None = None,
-           vectors: VectorSet | None = None, n: int = 20_000, seed: int = 0, sanitize: bool = False,
+           vectors: VectorSet | None = None, n: int = VERIFY_VECTORS, seed: int = 0, sanitize: bool = False,
            controller: Controller | None = None, render_check: bool = True) -> VerifyResult:
     """:func:`prove` for the files in ``c_dir``: the design and options from the header's
     config line (or ``design=``), the plan made again from them. ``render_check``: first
     render the files again from that line and require the same text (any edit is caught
-    at once); without it the vectors alone prove the files as they stand."""
+    at once); without it the vectors alone prove the files as they stand. ``n``: the number
+    of vectors (default ``VERIFY_VECTORS``, 100 000, as ``dsmc-codegen verify DIR``)."""
     prefix = prefix or find_prefix(c_dir)
     file_design, options = read_config(c_dir, prefix)
     design = design or file_design
@@ -152,7 +157,8 @@ def _compare(design: Design, options: Options, fixed_plan, ctrl: Controller, vs:
     if fmt.is_fixed:
         words = to_words(design, fmt, vs)
         check_traced(what, "the integer reference", ctrl, k.integer_reference(fixed_plan), words)
-        return VerifyResult(fmt.name, len(vs), True, 0.0, 0, 0.0, 0.0, len(vs.inits) + 1, len(ctrl.state_fields))
+        return VerifyResult(fmt.name, len(vs), True, 0.0, 0, 0.0, 0.0, len(vs.inits) + 1, len(ctrl.state_fields),
+                            vs.probe_steps)
     seen = as_seen(vs, ctrl.x_dtype, ctrl.u_dtype)
     bits = 8 * np.dtype(ctrl.x_dtype).itemsize
     emu = k.float_emulation(design, bits)
@@ -161,7 +167,8 @@ def _compare(design: Design, options: Options, fixed_plan, ctrl: Controller, vs:
                           for a, b, x0, u0 in seen.segments()]).astype(float)
     law, bound = k.law_check(design, fmt.unit_roundoff, seen.x_meas, seen.x_ref, before)
     res = check_within_bound(what, fmt.name, seen, got, law, bound)
-    return replace(res, exact=True, n_inits=len(vs.inits) + 1, n_fields=len(ctrl.state_fields))
+    return replace(res, exact=True, n_inits=len(vs.inits) + 1, n_fields=len(ctrl.state_fields),
+                   n_probe_steps=vs.probe_steps)
 
 
 def as_seen(vs: VectorSet, x_dtype, u_dtype) -> VectorSet:

@@ -15,7 +15,7 @@ from typing import Mapping, Sequence
 import jinja2
 import numpy as np
 
-from .. import __version__
+from ..version import __version__
 from ..contract import (CONFIG_TAG, FUNCTIONS, MARKER, RUNTIME_ABI, RUNTIME_FILES_FIXED, RUNTIME_FILES_FLOAT,
                         CFunction, prototype)
 from ..design.config import design_to_json
@@ -119,14 +119,49 @@ def fixed_coefficient(prefix: str, q, mant_ctype: str) -> dict:
                    f"rel err {q.rel_error:.1e}, {q.significant_bits} bits"}
 
 
+def header_int_literal(value: int, ctype: str) -> str:
+    """An integer constant of exactly ``ctype`` (8, 16 or 32 bits) for the header: valid on a
+    16-bit-int target (``long`` has at least 32 bits) and free of ``<stdint.h>``'s macros, which
+    C++ before C++11 defines only on request (``__STDC_CONSTANT_MACROS``), so that the header
+    stays C++-clean whatever the including file defines."""
+    bits = int(ctype[3:-2])
+    if bits not in (8, 16, 32):
+        raise AssertionError(f"header_int_literal: {ctype}")  # fixed formats are 8, 16 or 32 bits
+    if bits == 32:
+        body = f"{value}L" if value > -(1 << 31) else f"-{(1 << 31) - 1}L - 1"
+        return f"(({ctype})({body}))" if value < 0 else f"(({ctype}){body})"
+    return f"(({ctype}){value})" if value >= 0 else f"(({ctype})({value}))"
+
+
+def float32_literal(value: float) -> str:
+    """``value`` rounded to binary32, as a C float literal (``512.0f``)."""
+    return c_float_literal(value, FloatFormat("f32"))
+
+
 def x_from_phys_expr(prefix: str, fmt: FixedFormat, x_fullscale: float) -> str:
-    """Round half away from zero after saturating; only doubles, usable in firmware setup
-    (the C of ``fixed.io.phys_to_q``)."""
+    """Round half away from zero after saturating; only doubles, a constant expression for
+    static initialisers (the C of ``fixed.io.phys_to_q``; evaluates ``v`` up to four times,
+    so run-time values go through ``P_x_from_double``/``P_x_from_float``, :func:`conversions`)."""
     scale = double_literal(2.0**fmt.frac_bits / x_fullscale)
     hi, lo = fmt.max_int, fmt.min_int
     t = f"{prefix}_x_t"
-    return (f"((v) * {scale} >= {hi}.0 ? ({t}){c_int_literal(hi, fmt.ctype)} : (v) * {scale} <= {lo}.0 ? "
-            f"({t}){c_int_literal(lo, fmt.ctype)} : ({t})((v) * {scale} + ((v) >= 0.0 ? 0.5 : -0.5)))")
+    return (f"((v) * {scale} >= {hi}.0 ? ({t}){header_int_literal(hi, fmt.ctype)} : (v) * {scale} <= {lo}.0 ? "
+            f"({t}){header_int_literal(lo, fmt.ctype)} : ({t})((v) * {scale} + ((v) >= 0.0 ? 0.5 : -0.5)))")
+
+
+def conversions(fmt: FixedFormat, x_fullscale: float, u_fullscale: float) -> dict:
+    """What ``controller.h.j2`` needs for the run-time conversions of a fixed-point header,
+    ``P_x_from_double``, ``P_x_from_float``, ``P_u_to_double`` and ``P_u_to_float``: the
+    scales and the saturation bounds as double and as float literals.
+
+    The float bounds are the bounds rounded to binary32 (2^31 for 2^31 - 1): ``y >= 2^31``
+    for a float ``y`` is ``y >= 2^31 - 1``, as no float lies between them."""
+    n = fmt.frac_bits
+    hi, lo = fmt.max_int, fmt.min_int
+    return dict(x_scale_d=double_literal(2.0**n / x_fullscale), x_scale_f=float32_literal(2.0**n / x_fullscale),
+                hi=header_int_literal(hi, fmt.ctype), lo=header_int_literal(lo, fmt.ctype),
+                hi_d=f"{hi}.0", lo_d=f"({lo}.0)", hi_f=f"{int(np.float32(hi))}.0f", lo_f=f"({int(np.float32(lo))}.0f)",
+                u_lsb_d=double_literal(u_fullscale * 2.0**-n), u_lsb_f=float32_literal(u_fullscale * 2.0**-n))
 
 
 def acsl_contract(fn: CFunction, prefix: str, invariant: bool) -> list[str]:
@@ -147,7 +182,8 @@ def acsl_contract(fn: CFunction, prefix: str, invariant: bool) -> list[str]:
 def controller_header(design: Design, fmt: FloatFormat | FixedFormat, prefix: str, state_fields: list[StateField],
                       banner_text: str, functions: Sequence[CFunction] = FUNCTIONS,
                       state_bounds: Mapping[str, tuple[int, int]] | None = None) -> str:
-    """``P.h``: the I/O types of ``fmt`` with their conversions, the state, the design's
+    """``P.h``: the I/O types of ``fmt`` with their conversions (the macros for constant
+    expressions, and ``static inline`` functions for run-time values), the state, the design's
     constants and the prototypes of :data:`~dsmc_codegen.contract.FUNCTIONS`, each with
     its ACSL contract (:func:`acsl_contract`).
 
@@ -169,10 +205,12 @@ def controller_header(design: Design, fmt: FloatFormat | FixedFormat, prefix: st
             u_doc=f"{fmt.name}, u_q = u / {sc.u_fullscale!r} V * 2^{n} ({sc.u_fullscale * 2.0**-n:.6g} V per LSB).",
             x_from_phys=x_from_phys_expr(prefix, fmt, sc.x_fullscale),
             u_to_phys=f"((double)(q) * {double_literal(sc.u_fullscale * 2.0**-n)})",
-            x_conv_doc=", rounded to nearest (half away from zero) and saturated")
+            x_conv_doc=", rounded to nearest (half away from zero) and saturated",
+            conv=conversions(fmt, sc.x_fullscale, sc.u_fullscale))
     else:
         io = dict(x_doc=f"position in um, as a plain {fmt.ctype}.", u_doc=f"voltage in V, as a plain {fmt.ctype}.",
-                  x_from_phys=f"(({prefix}_x_t)(v))", u_to_phys="((double)(q))", x_conv_doc=" (a cast)")
+                  x_from_phys=f"(({prefix}_x_t)(v))", u_to_phys="((double)(q))", x_conv_doc=" (a cast)",
+                  conv=None)
     return environment().get_template("controller.h.j2").render(
         banner=banner_text, guard=f"{prefix.upper()}_H", P=prefix, PU=prefix.upper(),
         x_ctype=fmt.ctype, u_ctype=fmt.ctype, state_fields=fields,

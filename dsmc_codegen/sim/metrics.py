@@ -31,6 +31,16 @@ def _window(t: np.ndarray, t0: float, t1: float) -> np.ndarray:
     return m
 
 
+def _moving_range(xd: np.ndarray, m: np.ndarray, window: tuple[float, float], name: str, what: str) -> float:
+    """max xd - min xd over the window; eqs. (32), (33) divide by it, so it must be > 0."""
+    rng = float(np.max(xd[m]) - np.min(xd[m]))
+    if rng == 0.0:
+        raise DsmcError(f"metrics.{name} ({what}): the reference does not move in the window "
+                        f"{window[0]:g}-{window[1]:g} s; got xd = {float(xd[m][0]):g} um throughout; "
+                        "expected a reference whose max exceeds its min in that window")
+    return rng
+
+
 def settling_time(t: np.ndarray, x: np.ndarray, *, t_step: float, x_start: float, x_final: float,
                   band: float = 0.05) -> float:
     """``band`` (default 5 %) settling time of a step from x_start to x_final at t_step:
@@ -83,9 +93,7 @@ def maxe_pct(t: np.ndarray, e: np.ndarray, xd: np.ndarray, window: tuple[float, 
     (the range of xd is taken over the same window)."""
     t, e, xd = _arrays(t, e, xd)
     m = _window(t, *window)
-    rng = float(np.max(xd[m]) - np.min(xd[m]))
-    if rng == 0.0:
-        raise DsmcError("metrics.maxe_pct: the reference does not move in the window; expected max xd > min xd")
+    rng = _moving_range(xd, m, window, "maxe_pct", "MAXE %, eq. 32")
     return float(100.0 * np.max(np.abs(e[m])) / rng)
 
 
@@ -94,9 +102,7 @@ def rmse_pct(t: np.ndarray, e: np.ndarray, xd: np.ndarray, window: tuple[float, 
     N samples of the window."""
     t, e, xd = _arrays(t, e, xd)
     m = _window(t, *window)
-    rng = float(np.max(xd[m]) - np.min(xd[m]))
-    if rng == 0.0:
-        raise DsmcError("metrics.rmse_pct: the reference does not move in the window; expected max xd > min xd")
+    rng = _moving_range(xd, m, window, "rmse_pct", "RMSE %, eq. 33")
     return float(100.0 * np.sqrt(np.mean(e[m] ** 2)) / rng)
 
 

@@ -18,12 +18,17 @@ Metric windows:
 * disturbance: E_max = max |e| over 1.7-4 s; recovery time to 1.1 x the controller's
   own max |e| over 0.9-1.7 s (metrics.disturbance_response).
 
-Format study (``format_study``): set-point, DSMC #1, for each format: tracking RMSE
-(1-4 s), its ratio to f64, the measured QSD band (max |s| from the first sample after
+Format study (``format_study``): set-point, DSMC #1, on the study's plant, for each format:
+tracking RMSE (1-4 s), the RMS over 1-4 s of x - x_f64 (the position's difference from the
+same run with the f64 C, in um: what the format costs), the measured QSD band (max |s| from the first sample after
 the step at which |s| is inside the predicted band) against the predicted band: eq. (26)
 sampling part lambda_a lambda_s / kbar, widened by the I/O quantisation (sensor
 resolution, DAC LSB) as a perturbation bound, and for fixed point by
-the DSMC report's ``qsd_analysis(plan)['qsd_quantised_um']`` (plus the DAC term).
+the DSMC report's ``qsd_analysis(plan)['qsd_quantised_um']`` (plus the DAC term). The
+predictions are eq. (26)'s, i.e. for plant (5); on the ZOH plants they are for comparison.
+
+Time metrics of 0 s (the run is inside the band from the first sample after the event) are
+:class:`WithinFirstSample`: the number 0 in the CSV, "< T = 4 ms" in the text tables.
 """
 
 from __future__ import annotations
@@ -39,7 +44,7 @@ import numpy as np
 
 from ..controllers.dsmc.report import qsd_analysis
 from ..controllers.generate import plan
-from ..controllers.options import Options
+from ..controllers.options import DEFAULT_FORMAT, Options
 from ..design.discretise import discretise, qsd_width
 from ..design.model import GAIN_PRESETS, PID_PRESETS, Design
 from ..errors import DsmcError
@@ -50,10 +55,12 @@ from .plants import BoucWen, Creep, Dac, DiscretePlant, ForceStep, Sensor, ZohPl
 from .trajectories import Reference, setpoint_step, sinusoid, arbitrary_motion
 
 EXPERIMENTS = ("setpoint", "sinusoid", "arbitrary", "disturbance")
-# The study's table runs the paper's controllers in float unless told otherwise (its numbers
-# are the law's, not a format's); generation defaults to q15 (controllers.options).
-DEFAULT_FORMATS = "f32"
+# One default for generate and simulate: the study runs the format `generate` writes.
+DEFAULT_FORMATS = DEFAULT_FORMAT
 PLANTS = ("discrete", "zoh", "hysteresis")
+# what each --plant is, for captions and plot titles
+PLANT_NAMES = {"discrete": "discrete (model (5))", "zoh": "zoh (exact ZOH of (30))",
+               "hysteresis": "hysteresis (exact ZOH of (30) + Bouc-Wen)"}
 PID_CAPTION = "PID: generated C (--controller pid; Ki*T, Kd per sample, aligned error); DSMC: generated C"
 
 
@@ -136,8 +143,9 @@ class ExperimentResult:
     dsmc: object  # Trace
     rows: list = field(default_factory=list)  # (metric, unit, pid, dsmc)
     design: Design | None = None  # the experiment's design (gains included)
-    fmt_name: str = "f32"
+    fmt_name: str = DEFAULT_FORMAT
     io: object = None  # Io
+    plant: str = "discrete"  # the --plant it ran on
 
 
 def _tracking_rows(label: str, ref: Reference, tr, window) -> dict:
@@ -162,12 +170,16 @@ def _metrics(name: str, ref: Reference, tr) -> dict:
         e_max, t_r, band = M.disturbance_response(t, e, t_d=1.7)
         return {"Disturbance max error (1.7-4 s)": ("um", e_max),
                 "Recovery time (to 1.1 x own pre-disturbance max|e|)": ("s", t_r)}
-    # a CSV trajectory: the whole record after the first second
+    # a CSV trajectory: the whole record after the first second (or after half of it, if shorter)
     w = (min(1.0, float(t[-1]) / 2), float(t[-1]))
-    return _tracking_rows(name, ref, tr, w)
+    try:
+        return _tracking_rows(name, ref, tr, w)
+    except DsmcError as exc:
+        src = ref.events.get("source", name)
+        raise DsmcError(f"--csv {src}: {exc} (the CSV reference's metrics use {w[0]:g}-{w[1]:g} s)") from None
 
 
-def run_experiment(name: str, plant_kind: str = "discrete", fmt_name: str = "f32", *, io: Io = HARDWARE_IO,
+def run_experiment(name: str, plant_kind: str = "discrete", fmt_name: str = DEFAULT_FORMAT, *, io: Io = HARDWARE_IO,
                    base: Design | None = None, csv_ref: Reference | None = None,
                    controllers: dict | None = None, own: tuple[bool, bool] = (False, False),
                    plant_options: PlantOptions | None = None) -> ExperimentResult:
@@ -212,7 +224,8 @@ def run_experiment(name: str, plant_kind: str = "discrete", fmt_name: str = "f32
                            dac=dac)
     md, mp = _metrics(name if name != "csv" else ref.name, ref, tr_d), _metrics(name if name != "csv" else ref.name,
                                                                                ref, tr_p)
-    res = ExperimentResult(name, gains, ref, tr_p, tr_d, design=design, fmt_name=fmt_name, io=io)
+    res = ExperimentResult(name, gains, ref, tr_p, tr_d, design=design, fmt_name=fmt_name, io=io,
+                           plant=plant_kind)
     for k, (unit, vd) in md.items():
         res.rows.append((k, unit, mp[k][1], vd))
     return res
@@ -230,22 +243,24 @@ def diverged(tr, limit_um: float = 1e3) -> bool:
 # ----------------------------------------------------------------------------------------
 
 def predicted_band(design: Design, fmt_name: str, io: Io) -> tuple[float, float, str]:
-    """(eq. 26 sampling part, prediction including quantisation, what it includes)."""
+    """(eq. 26 sampling part, prediction including quantisation, what it includes in words:
+    e.g. "eq. 26 + quantisation of q15 + DAC", "eq. 26 + sensor/DAC as delta_p")."""
     dm = discretise(design)
     la = design.gains.lambda_a
     base = qsd_width(design, dm, 0.0)
     ksum = abs(dm.mbar) + abs(dm.bbar) + abs(dm.kbar)
     dac_lsb = Dac(bits=io.dac_bits).lsb if io.dac_bits else 0.0
-    fmt, opts, _ = parse_format_spec(fmt_name)
+    fmt, opts, spec = parse_format_spec(fmt_name)
+    io_parts = [n for n, v in (("sensor", io.sensor_resolution), ("DAC", dac_lsb)) if v]
     if fmt.is_fixed:
         try:
             qa = qsd_analysis(plan(design, Options(fmt, **opts)), sensor_resolution=io.sensor_resolution or None)
-            pred = qa["qsd_quantised_um"] + la / abs(dm.kbar) * abs(dm.dbar) * dac_lsb / 2
-            return base, pred, "qsd_quantised (report.qsd_analysis) + DAC"
         except Exception as exc:  # noqa: BLE001 -- prediction unavailable: say so, keep the row
-            return base, math.nan, f"no quantised prediction ({type(exc).__name__})"
+            return base, math.nan, f"none: the quantisation analysis of {spec} failed ({type(exc).__name__})"
+        pred = qa["qsd_quantised_um"] + la / abs(dm.kbar) * abs(dm.dbar) * dac_lsb / 2
+        return base, pred, " + ".join(["eq. 26", f"quantisation of {spec}", *io_parts])
     dp = ksum * io.sensor_resolution / 2 + abs(dm.dbar) * dac_lsb / 2
-    return base, base + la / abs(dm.kbar) * dp, "eq. 26 + sensor/DAC as delta_p" if dp else "eq. 26"
+    return base, base + la / abs(dm.kbar) * dp, (f"eq. 26 + {'/'.join(io_parts)} as delta_p" if dp else "eq. 26")
 
 
 def measured_band(tr, band: float, t_from: float) -> float:
@@ -260,9 +275,12 @@ def measured_band(tr, band: float, t_from: float) -> float:
 
 @dataclass
 class FormatRow:
+    """One format of the study. ``dx_f64_um``: RMS of x - x_f64 over 1-4 s, the position's
+    difference from the same run with the f64 C (what the format costs, in um; 0 for f64)."""
+
     fmt: str
     rmse_um: float
-    ratio_f64: float
+    dx_f64_um: float
     band_measured_um: float
     band_eq26_um: float
     band_predicted_um: float
@@ -292,12 +310,13 @@ def format_study(formats, plant_kind: str = "discrete", io: Io = IDEAL_IO, base:
                                      sensor=io.sensor(), dac=io.dac())
     else:
         traces_f64 = traces["f64"]
-    r64 = M.rmse(traces_f64.t, traces_f64.e, (1.0, float(ref.t[-1])))
+    window = (1.0, float(ref.t[-1]))
     rows = []
     for f, tr in traces.items():
-        r = M.rmse(tr.t, tr.e, (1.0, float(ref.t[-1])))
+        r = M.rmse(tr.t, tr.e, window)
+        dx = M.rmse(tr.t, np.asarray(tr.x) - np.asarray(traces_f64.x), window)
         base_w, pred, what = predicted_band(design, f, io)
-        rows.append(FormatRow(parse_format_spec(f)[2], r, r / r64 if r64 > 0 else (1.0 if r == 0 else math.inf),
+        rows.append(FormatRow(parse_format_spec(f)[2], r, dx,
                               measured_band(tr, pred, ref.events["step"]), base_w, pred, what,
                               float(np.max(np.abs(tr.u_cmd - traces_f64.u_cmd)))))
     return rows, traces
@@ -307,9 +326,25 @@ def format_study(formats, plant_kind: str = "discrete", io: Io = IDEAL_IO, base:
 # Output
 # ----------------------------------------------------------------------------------------
 
+class WithinFirstSample(float):
+    """A time metric of 0 s: settled (or recovered) by the first sample after the event, i.e.
+    in less than one sample time. It is the float 0.0 (the CSV keeps the number, arithmetic
+    works); the text tables print ``text``, "< T = 4 ms"."""
+
+    def __new__(cls, T: float):
+        obj = super().__new__(cls, 0.0)
+        obj.text = f"< T = {T * 1e3:g} ms"
+        return obj
+
+
+FIRST_SAMPLE_NOTE = "'< T': within the first sample after the event (a time of 0 on the sample grid)"
+
+
 def _fmt(v: float) -> str:
     if isinstance(v, str):
         return v
+    if getattr(v, "text", None):
+        return v.text
     if v is None or (isinstance(v, float) and math.isnan(v)):
         return "n/a"
     if math.isinf(v):
@@ -324,8 +359,11 @@ def table_rows(results: list[ExperimentResult]) -> list[tuple]:
     out = []
     for r in results:
         pdiv, ddiv = diverged(r.pid), diverged(r.dsmc)
+        T = (r.design or Design()).T
         for metric, unit, p, d in r.rows:
             imp = M.improvement_pct(p, d) if (math.isfinite(d) and not (pdiv or ddiv)) else math.nan
+            if unit == "s":  # a time of 0: within the first sample, which the tables say in words
+                p, d = (WithinFirstSample(T) if v == 0.0 else v for v in (p, d))
             p = "diverged" if pdiv else p
             d = "diverged" if ddiv else d
             pair = {"dsmc1": "DSMC #1/PID #1", "dsmc2": "DSMC #2/PID #2"}.get(r.gains, "given gains")
@@ -334,19 +372,34 @@ def table_rows(results: list[ExperimentResult]) -> list[tuple]:
     return out
 
 
+def _first_sample_note(rows) -> list[str]:
+    return [FIRST_SAMPLE_NOTE] if any(isinstance(v, WithinFirstSample) for r in rows for v in r[1:]) else []
+
+
 def table_text(rows, caption: str) -> str:
     w = max([len(r[0]) for r in rows] + [6])
-    lines = [caption, f"{'metric':<{w}}  {'PID':>10}  {'DSMC':>10}  {'improv. %':>10}"]
+    c = max([10] + [len(_fmt(v)) for r in rows for v in r[1:3]])
+    lines = [caption, f"{'metric':<{w}}  {'PID':>{c}}  {'DSMC':>{c}}  {'improv. %':>10}"]
     for m, p, d, i in rows:
-        lines.append(f"{m:<{w}}  {_fmt(p):>10}  {_fmt(d):>10}  {_fmt(i):>10}")
-    return "\n".join(lines)
+        lines.append(f"{m:<{w}}  {_fmt(p):>{c}}  {_fmt(d):>{c}}  {_fmt(i):>10}")
+    return "\n".join(lines + _first_sample_note(rows))
 
 
 def table_markdown(rows, caption: str) -> str:
     lines = [md.caption(caption), "", "| metric | PID | DSMC | improvement % |", "|---|---:|---:|---:|"]
     for m, p, d, i in rows:
         lines.append(md.row((m, _fmt(p), _fmt(d), _fmt(i))))
-    return "\n".join(lines) + "\n"
+    note = _first_sample_note(rows)
+    return "\n".join(lines + ([""] + note if note else [])) + "\n"
+
+
+FORMAT_CSV_HEADER = ("format", "rmse_um", "rms_dx_vs_f64_um", "band_measured_um", "band_eq26_um",
+                     "band_predicted_um", "prediction", "max_du_vs_f64_V")
+
+
+def format_csv_rows(rows: list[FormatRow]) -> list[tuple]:
+    """formats.csv's rows, in the order of FORMAT_CSV_HEADER."""
+    return [tuple(vars(r).values()) for r in rows]
 
 
 def write_csv(path: Path, header, rows) -> None:
@@ -359,70 +412,125 @@ def write_csv(path: Path, header, rows) -> None:
 
 def format_text(rows: list[FormatRow]) -> str:
     w = max([7] + [len(r.fmt) for r in rows])
-    head = (f"{'format':<{w}} {'RMSE um':>10} {'/f64':>8} {'|s| meas':>10} {'eq26':>10} {'predicted':>10}  "
-            f"{'max|du| vs f64 V':>16}  prediction")
+    head = (f"{'format':<{w}} {'RMSE um':>10} {'rms x-x_f64 um':>14} {'|s| meas':>10} {'eq26':>10} "
+            f"{'predicted':>10}  {'max|du| vs f64 V':>16}  prediction")
     lines = [head]
     for r in rows:
-        lines.append(f"{r.fmt:<{w}} {_fmt(r.rmse_um):>10} {_fmt(r.ratio_f64):>8} {_fmt(r.band_measured_um):>10} "
+        lines.append(f"{r.fmt:<{w}} {_fmt(r.rmse_um):>10} {_fmt(r.dx_f64_um):>14} {_fmt(r.band_measured_um):>10} "
                      f"{_fmt(r.band_eq26_um):>10} {_fmt(r.band_predicted_um):>10}  {_fmt(r.max_du_vs_f64_V):>16}  "
                      f"{r.prediction}")
     return "\n".join(lines)
 
 
 def format_markdown(rows: list[FormatRow], caption: str) -> str:
-    lines = [md.caption(caption), "", "| format | RMSE (1-4 s) um | ratio to f64 | measured max abs(s) um | "
+    lines = [md.caption(caption), "",
+             "| format | RMSE (1-4 s) um | RMS of x - x_f64 (1-4 s) um | measured max abs(s) um | "
              "eq. 26 band um | predicted band um | max abs(du) vs f64 V | prediction |",
              "|---|---:|---:|---:|---:|---:|---:|---|"]
     for r in rows:
-        lines.append(md.row((r.fmt, _fmt(r.rmse_um), _fmt(r.ratio_f64), _fmt(r.band_measured_um), _fmt(r.band_eq26_um),
+        lines.append(md.row((r.fmt, _fmt(r.rmse_um), _fmt(r.dx_f64_um), _fmt(r.band_measured_um), _fmt(r.band_eq26_um),
                              _fmt(r.band_predicted_um), _fmt(r.max_du_vs_f64_V), r.prediction)))
     return "\n".join(lines) + "\n"
 
 
-def plot(results: list[ExperimentResult], out: Path) -> list[Path]:
-    """PNG per experiment in the manner of the paper's Figs. 4-10: reference and position,
-    error, control action, s_k with the predicted QSD band (eq. 26, and with the
-    quantisation widening of the format and the I/O), and its change s_k - s_k-1."""
+def axis_limits(reference_x, traces: dict) -> tuple[tuple[float, float], float, list[str]]:
+    """The position axis, the error axis' half-height and the divergence notes of one plot.
+
+    The axes are set by the reference, not by a run that left: position c +- H with c the
+    middle of the reference and H = 0.75 span + margin (1.5 x the span, margin max(0.5 um,
+    5 % of the span)), widened to hold every run that did not diverge; error +- H, widened
+    likewise. A diverged run (``diverged``) is clipped and named in a note: 'DSMC diverges
+    (|x| up to N um)'."""
+    xr = np.asarray(reference_x, dtype=float)
+    lo_r, hi_r = float(np.min(xr)), float(np.max(xr))
+    span = hi_r - lo_r
+    half = 0.75 * span + max(0.5, 0.05 * span)
+    c = (lo_r + hi_r) / 2
+    lo, hi, e_half = c - half, c + half, half
+    notes = []
+    for label, tr in traces.items():
+        x = np.asarray(tr.x, dtype=float)
+        if diverged(tr):
+            fin = x[np.isfinite(x)]
+            peak = float(np.max(np.abs(fin))) if fin.size else math.inf
+            notes.append(f"{label} diverges (|x| up to {peak:.0f} um)" if math.isfinite(peak) and fin.size == x.size
+                         else f"{label} diverges (|x| not finite)")
+            continue
+        pad = 0.05 * max(float(np.max(x) - np.min(x)), span, 1.0)
+        lo, hi = min(lo, float(np.min(x)) - pad), max(hi, float(np.max(x)) + pad)
+        e_half = max(e_half, 1.05 * float(np.max(np.abs(np.asarray(tr.e, dtype=float)))))
+    return (lo, hi), e_half, notes
+
+
+def _pyplot():
     import matplotlib  # optional (the [plot] extra): imported only when plots are asked for
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    return plt
+
+
+def figure(r: ExperimentResult):
+    """The matplotlib Figure of one experiment (see ``plot``); the caller saves and closes it."""
+    plt = _pyplot()
+    design = r.design or design_for(r.gains)
+    band, pred, _ = predicted_band(design, r.fmt_name, r.io or HARDWARE_IO)
+    fig, ax = plt.subplots(5, 1, figsize=(8, 12), sharex=True)
+    t = r.dsmc.t
+    ax[0].plot(t, r.reference.x, "k--", label="reference")
+    fade = {k: (0.4 if diverged(tr) else 1.0) for k, tr in (("PID", r.pid), ("DSMC", r.dsmc))}  # see the other
+    ax[0].plot(t, r.pid.x, label="PID", alpha=fade["PID"])
+    ax[0].plot(t, r.dsmc.x, label="DSMC", alpha=fade["DSMC"])
+    ax[0].set_ylabel("x (um)")
+    ax[0].legend(loc="upper right")
+    ax[1].plot(t, r.pid.e, label="PID", alpha=fade["PID"])
+    ax[1].plot(t, r.dsmc.e, label="DSMC", alpha=fade["DSMC"])
+    ax[1].set_ylabel("e (um)")
+    (lo, hi), e_half, notes = axis_limits(r.reference.x, {"PID": r.pid, "DSMC": r.dsmc})
+    ax[0].set_ylim(lo, hi)
+    ax[1].set_ylim(-e_half, e_half)
+    if notes:
+        for a in ax[:2]:
+            a.text(0.01, 0.97, "\n".join(notes) + " (axis clipped)", transform=a.transAxes, va="top", ha="left",
+                   color="r", fontsize=8, bbox=dict(facecolor="white", edgecolor="r", alpha=0.8))
+    ax[2].plot(t, r.pid.u, label="PID")
+    ax[2].plot(t, r.dsmc.u, label="DSMC")
+    ax[2].set_ylabel("u (V)")
+    if r.dsmc.s is not None:
+        ax[3].plot(t, r.dsmc.s, label="s (DSMC)")
+    ax[3].axhline(band, color="r", ls=":", label="QSD eq. 26: +-lambda_a lambda_s/kbar")
+    ax[3].axhline(-band, color="r", ls=":")
+    if math.isfinite(pred) and pred != band:
+        ax[3].axhline(pred, color="m", ls="--", label=f"QSD predicted with {r.fmt_name} and I/O quantisation")
+        ax[3].axhline(-pred, color="m", ls="--")
+    ax[3].set_ylabel("s (um)")
+    ax[3].legend(fontsize=7)
+    if r.dsmc.s is not None:
+        ax[4].plot(t[1:], np.diff(r.dsmc.s), label="s_k - s_k-1")
+    ax[4].set_ylabel("ds (um)")
+    ax[4].set_xlabel("t (s)")
+    ax[4].legend(fontsize=7)
+    fig.suptitle(f"{r.name}: DSMC and PID as generated {r.fmt_name} C on plant "
+                 f"{PLANT_NAMES.get(r.plant, r.plant)}", fontsize=10)
+    return fig
+
+
+def plot(results: list[ExperimentResult], out: Path) -> list[Path]:
+    """PNG per experiment in the manner of the paper's Figs. 4-10: reference and position,
+    error, control action, s_k with the predicted QSD band (eq. 26, and with the
+    quantisation widening of the format and the I/O), and its change s_k - s_k-1. The
+    position and error axes follow the reference (``axis_limits``): a diverged run is
+    clipped and named in the axes instead of flattening the other."""
+    plt = _pyplot()
     paths = []
     for r in results:
-        design = r.design or design_for(r.gains)
-        band, pred, _ = predicted_band(design, r.fmt_name, r.io or HARDWARE_IO)
-        fig, ax = plt.subplots(5, 1, figsize=(8, 12), sharex=True)
-        t = r.dsmc.t
-        ax[0].plot(t, r.reference.x, "k--", label="reference")
-        ax[0].plot(t, r.pid.x, label="PID")
-        ax[0].plot(t, r.dsmc.x, label="DSMC")
-        ax[0].set_ylabel("x (um)")
-        ax[0].legend()
-        ax[1].plot(t, r.pid.e, label="PID")
-        ax[1].plot(t, r.dsmc.e, label="DSMC")
-        ax[1].set_ylabel("e (um)")
-        ax[2].plot(t, r.pid.u, label="PID")
-        ax[2].plot(t, r.dsmc.u, label="DSMC")
-        ax[2].set_ylabel("u (V)")
-        if r.dsmc.s is not None:
-            ax[3].plot(t, r.dsmc.s, label="s (DSMC)")
-        ax[3].axhline(band, color="r", ls=":", label="QSD eq. 26: +-lambda_a lambda_s/kbar")
-        ax[3].axhline(-band, color="r", ls=":")
-        if math.isfinite(pred) and pred != band:
-            ax[3].axhline(pred, color="m", ls="--", label=f"QSD predicted with {r.fmt_name} and I/O quantisation")
-            ax[3].axhline(-pred, color="m", ls="--")
-        ax[3].set_ylabel("s (um)")
-        ax[3].legend(fontsize=7)
-        if r.dsmc.s is not None:
-            ax[4].plot(t[1:], np.diff(r.dsmc.s), label="s_k - s_k-1")
-        ax[4].set_ylabel("ds (um)")
-        ax[4].set_xlabel("t (s)")
-        ax[4].legend(fontsize=7)
-        fig.suptitle(f"{r.name}: DSMC and PID as generated {r.fmt_name} C on the simulated plant", fontsize=10)
+        fig = figure(r)
         p = out / f"{r.name}.png"
-        fig.savefig(p, dpi=90)
-        plt.close(fig)
+        try:
+            fig.savefig(p, dpi=90)
+        finally:
+            plt.close(fig)
         paths.append(p)
     return paths
 
@@ -459,14 +567,19 @@ def run_study(experiments=EXPERIMENTS, plant_kind: str = "discrete", formats=(DE
         (f", {io.dac_bits}-bit +-10 V DAC" if io.dac_bits else ", ideal DAC")
     who = ("gains: " + ("the given DSMC gains" if own[0] else "DSMC #1 (set-point) / #2 (tracking)") + ", "
            + ("the given PID gains" if own[1] else "PID #1 / #2") + ("" if base is None else ", the given model"))
-    caption = (f"Table 1 (simulated): plant {plant_kind}, {io_txt}, DSMC and PID in {formats[0]} C; {who}. "
+    caption = (f"Table 1 (simulated): plant {PLANT_NAMES.get(plant_kind, plant_kind)}, {io_txt}, "
+               f"DSMC and PID in {formats[0]} C; {who}. "
                f"{PID_CAPTION}. Improvement = 100 (PID - DSMC) / PID.")
     fio = format_io if format_io is not None else IDEAL_IO
-    frows, _ = format_study(formats, "discrete" if fio == IDEAL_IO else plant_kind, fio, controllers=controllers,
+    frows, _ = format_study(formats, plant_kind, fio, controllers=controllers,
                             base=base, own=own, plant_options=plant_options)
     dsmc_g = "the given DSMC gains" if own[0] else "DSMC #1"
-    fcap = (f"Format study: set-point 20 um at 1 s, {dsmc_g}, plant (5) (discrete), ideal I/O (only the "
-            "format quantises); 'inf' = |s| never inside the predicted band after the step; the ratio to "
-            "f64 is against f64's rounding-level RMSE" if fio == IDEAL_IO else
-            f"Format study: set-point 20 um at 1 s, {dsmc_g}, plant {plant_kind}, {io_txt}")
+    fio_txt = ("ideal I/O (only the format quantises)" if fio == IDEAL_IO else
+               (f"sensor {fio.sensor_resolution * 1e3:g} nm" if fio.sensor_resolution else "ideal sensor")
+               + (f" + noise {fio.sensor_noise:g} um" if fio.sensor_noise else "")
+               + (f", {fio.dac_bits}-bit +-10 V DAC" if fio.dac_bits else ", ideal DAC"))
+    fcap = (f"Format study: set-point 20 um at 1 s, {dsmc_g}, plant {PLANT_NAMES.get(plant_kind, plant_kind)}, "
+            f"{fio_txt}; rms x-x_f64 = RMS over 1-4 s of the position's difference from the same run with the "
+            "f64 C (what the format costs); 'inf' = |s| never inside the predicted band after the step"
+            + ("" if plant_kind == "discrete" else "; the bands are predicted for model (5), not for this plant"))
     return Study(results, table_rows(results), caption, frows, fcap, time.perf_counter() - t0)

@@ -16,6 +16,14 @@
  *   QSD width (eq. 26, perturbation-free part): 0.0513483 um
  * config: {"gains":{"lambda_i":1.0,"lambda_p":30.0,"lambda_s":10000.0,"phi":100.0},"limits":{"u_max":10.0,"u_min":-10.0},"output":{"format":"f32","prefix":"dsmc"},"pid":{"kd":0.0002,"ki":0.534,"kp":0.017},"plant":{"b":126.8,"d":114100000.0,"k":5943000.0},"sampling":{"T":0.004},"scaling":{"u_fullscale":10.0,"x_fullscale":64.0}}
  */
+/* Compiled as C++ before C++11, <stdint.h> defines INT16_MAX, INT32_C and the like only on
+ * request; ask before anything includes it. (C ignores this.) */
+#if defined(__cplusplus) && !defined(__STDC_LIMIT_MACROS)
+#define __STDC_LIMIT_MACROS 1
+#endif
+#if defined(__cplusplus) && !defined(__STDC_CONSTANT_MACROS)
+#define __STDC_CONSTANT_MACROS 1
+#endif
 #include "dsmc.h"
 
 #if DSMC_RUNTIME_ABI != 1

@@ -19,6 +19,8 @@
 #ifndef DSMC_H
 #define DSMC_H
 
+/* C99, and C++ (98 and later): the header uses no <stdint.h> macro, and the generated .c
+ * compiles as C++ too. */
 #include <stdint.h>
 #include "dsmc_runtime.h"
 
@@ -47,10 +49,30 @@ typedef struct {
 #define DSMC_U_MIN        (-10.0)  /* output lower limit, V */
 #define DSMC_U_MAX        10.0  /* output upper limit, V */
 
-/** Physical position (um, a double) to the input type (a cast). */
+/** Physical position (um, a double) to the input type (a cast).
+ *  A constant expression, for static initialisers; it evaluates v more than once and in
+ *  double: for run-time values use dsmc_x_from_float() or dsmc_x_from_double() below. */
 #define DSMC_X_FROM_PHYS(v) ((dsmc_x_t)(v))
-/** Output (the output type) to volts, as a double. */
+/** Output (the output type) to volts, as a double (a constant expression; see dsmc_u_to_float()). */
 #define DSMC_U_TO_PHYS(q) ((double)(q))
+
+/* Run-time conversions: each evaluates its argument once, and the float ones do no double
+ * arithmetic (float literals, float compares: no double routines on a core without a
+ * double FPU). They exist for every number format, so firmware reads the same for all.
+ * sdcc compiles every static function it sees, used or not (here: the float library into
+ * the controller's own .c), so under sdcc they are there only where the including file
+ * defines DSMC_WANT_CONVERSIONS first. */
+#if !defined(__SDCC) || defined(DSMC_WANT_CONVERSIONS)
+
+/** Position in um (a double) to the input type: a cast. */
+static inline dsmc_x_t dsmc_x_from_double(double v) { return (dsmc_x_t)v; }
+/** Position in um (a float) to the input type: a cast. */
+static inline dsmc_x_t dsmc_x_from_float(float v) { return (dsmc_x_t)v; }
+/** Output in V as a double: a cast. */
+static inline double dsmc_u_to_double(dsmc_u_t q) { return (double)q; }
+/** Output in V as a float: a cast. */
+static inline float dsmc_u_to_float(dsmc_u_t q) { return (float)q; }
+#endif
 
 /** Reset the controller: x_k-2 = x_k-3 = xd_k-1 = x0, u_k-1 = u0, eps = 0. */
 /*@ requires \valid(st);

@@ -22,6 +22,8 @@
 #ifndef DSMC_H
 #define DSMC_H
 
+/* C99, and C++ (98 and later): the header uses no <stdint.h> macro, and the generated .c
+ * compiles as C++ too. */
 #include <stdint.h>
 #include "dsmc_runtime.h"
 
@@ -63,10 +65,63 @@ typedef struct {
 #define DSMC_U_MIN        (-10.0)  /* output lower limit, V */
 #define DSMC_U_MAX        10.0  /* output upper limit, V */
 
-/** Physical position (um, a double) to the input type, rounded to nearest (half away from zero) and saturated. */
+/** Physical position (um, a double) to the input type, rounded to nearest (half away from zero) and saturated.
+ *  A constant expression, for static initialisers; it evaluates v more than once and in
+ *  double: for run-time values use dsmc_x_from_float() or dsmc_x_from_double() below. */
 #define DSMC_X_FROM_PHYS(v) ((v) * 512.0 >= 32767.0 ? (dsmc_x_t)((int16_t)32767) : (v) * 512.0 <= -32768.0 ? (dsmc_x_t)((int16_t)(-32768)) : (dsmc_x_t)((v) * 512.0 + ((v) >= 0.0 ? 0.5 : -0.5)))
-/** Output (the output type) to volts, as a double. */
+/** Output (the output type) to volts, as a double (a constant expression; see dsmc_u_to_float()). */
 #define DSMC_U_TO_PHYS(q) ((double)(q) * 0.00030517578125)
+
+/* Run-time conversions: each evaluates its argument once, and the float ones do no double
+ * arithmetic (float literals, float compares: no double routines on a core without a
+ * double FPU). They exist for every number format, so firmware reads the same for all.
+ * sdcc compiles every static function it sees, used or not (here: the float library into
+ * the controller's own .c), so under sdcc they are there only where the including file
+ * defines DSMC_WANT_CONVERSIONS first. */
+#if !defined(__SDCC) || defined(DSMC_WANT_CONVERSIONS)
+
+/** Position in um (a double) to the input type: saturate, else round half away from zero;
+ *  exactly DSMC_X_FROM_PHYS(v) and dsmc_codegen.fixed.io.phys_to_q where double is
+ *  binary64 (NaN gives 0). */
+static inline dsmc_x_t dsmc_x_from_double(double v)
+{
+    const double y = v * 512.0;
+    if (y >= 32767.0) return ((int16_t)32767);
+    if (y > (-32768.0)) return (dsmc_x_t)(v >= 0.0 ? y + 0.5 : y - 0.5);
+    return y <= (-32768.0) ? ((int16_t)(-32768)) : (dsmc_x_t)0;
+}
+
+/** Position in um (a float) to the input type, in float arithmetic only: the product
+ *  y = v * 512.0f is rounded to float, then saturated, else rounded half away
+ *  from zero exactly (NaN gives 0). It rounds the float product, so within float rounding
+ *  of a half-LSB boundary it can differ by one LSB from dsmc_x_from_double(v). */
+static inline dsmc_x_t dsmc_x_from_float(float v)
+{
+    const float y = v * 512.0f;
+    if (y >= 32767.0f) return ((int16_t)32767);
+    if (y > (-32768.0f)) {
+        const dsmc_x_t t = (dsmc_x_t)y;    /* toward zero */
+        const float f = y - (float)t;     /* the fraction of y, exact */
+        if (f >= 0.5f) return (dsmc_x_t)(t + 1);
+        if (f <= -0.5f) return (dsmc_x_t)(t - 1);
+        return t;
+    }
+    return y <= (-32768.0f) ? ((int16_t)(-32768)) : (dsmc_x_t)0;
+}
+
+/** Output to volts, as a double: q * 0.00030517578125, rounded once (the value of DSMC_U_TO_PHYS(q)). */
+static inline double dsmc_u_to_double(dsmc_u_t q)
+{
+    return (double)q * 0.00030517578125;
+}
+
+/** Output to volts, as a float: q * 0.00030517578f in float arithmetic only ((float)q is exact
+ *  for words of up to 24 bits, then the product is rounded once). */
+static inline float dsmc_u_to_float(dsmc_u_t q)
+{
+    return (float)q * 0.00030517578f;
+}
+#endif
 
 /** Reset the controller: x_k-2 = x_k-3 = xd_k-1 = x0, u_k-1 = u0, eps = 0. */
 /*@ requires \valid(st);
