@@ -21,8 +21,8 @@ designs = st.builds(
     Design,
     plant=st.builds(Plant, b=st.floats(1, 2000), k=st.floats(1e3, 1e8), d=st.floats(1e5, 1e10)),
     T=st.floats(1e-4, 1e-2),
-    gains=st.builds(Gains, lambda_p=st.floats(0, 100), lambda_i=st.floats(0.01, 10),
-                    lambda_s=st.floats(0, 1e6), phi=st.floats(0.1, 1000)),
+    gains=st.builds(Gains, lambda_p=st.just(0.0) | st.floats(1e-12, 100), lambda_i=st.floats(0.01, 10),
+                    lambda_s=st.just(0.0) | st.floats(1e-12, 1e6), phi=st.floats(0.1, 1000)),
     limits=st.floats(1, 100).map(lambda v: Limits(-v, v)),
     scaling=st.builds(Scaling, x_fullscale=st.floats(1, 500), u_fullscale=st.floats(1, 200)),
 )

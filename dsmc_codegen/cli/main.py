@@ -129,7 +129,7 @@ def _prove_and_write(a, gen: Generated, out_dir: Path) -> int:
     """Check the destination, print the summary, prove the files through cffi (unless
     --no-verify) and, with --target T, on T's simulator too where its toolchain is
     installed; only then write them: a failed proof writes nothing."""
-    if not a.no_verify and a.vectors < 1:
+    if a.vectors < 1:  # refused with --no-verify too: a bad value given is an error, used or not
         raise DsmcError(f"--vectors: must be at least 1; got {a.vectors}; expected e.g. {GENERATE_VECTORS}")
     check_writable(out_dir, gen.files, a.force)
     result(a, f"dsmc-codegen {__version__}: {gen.title}")
@@ -248,6 +248,25 @@ def _negative_values(parser: argparse.ArgumentParser, argv: list[str]) -> list[s
     return out
 
 
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).splitlines()) or type(exc).__name__
+
+
+def _refuse_empty_values(parser: argparse.ArgumentParser, a: argparse.Namespace) -> None:
+    """A text flag given explicitly with an empty value (``--prefix ""``, ``--fixed ""``) is an
+    error naming the flag, never the default in disguise."""
+    for act in parser._actions:  # argparse keeps no public list of a parser's options
+        value = getattr(a, act.dest, None)
+        if act.option_strings and isinstance(value, str) and not value.strip() and value != act.default:
+            raise DsmcError(f"{act.option_strings[0]}: empty value; got {value!r}; expected a value"
+                            f"{' (' + act.metavar + ')' if act.metavar else ''}, or no {act.option_strings[0]} "
+                            "for the default")
+    for name in ("dir",):  # the positional DIR of verify
+        if getattr(a, name, None) is not None and not str(getattr(a, name)).strip():
+            raise DsmcError(f"verify: empty DIR; got {getattr(a, name)!r}; expected the directory dsmc-codegen "
+                            "wrote the files into")
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if len(argv) > 1 and argv[0] in ("-q", "--quiet") and argv[1] in SUBCOMMANDS:
@@ -259,13 +278,22 @@ def main(argv: list[str] | None = None) -> int:
         argv = [argv[0], *_negative_values(parser.subcommands[argv[0]], argv[1:])]
     a = parser.parse_args(argv)
     try:
+        if a.command in parser.subcommands:
+            _refuse_empty_values(parser.subcommands[a.command], a)
         if a.command == "verify":
             return cmd_verify(a)
         if a.command == "simulate":
             return cmd_simulate(a)
         return cmd_generate(a)
     except DsmcError as exc:
-        print(f"dsmc-codegen: error: {exc}", file=sys.stderr)
+        print(f"dsmc-codegen: error: {_one_line(exc)}", file=sys.stderr)
+        return 2
+    except (OverflowError, ZeroDivisionError, ValueError) as exc:
+        # The net, not the fix: the design objects refuse what the stages cannot carry, so an
+        # arithmetic error escaping a stage is an input the validation missed (a bug to report).
+        print(f"dsmc-codegen: error: {a.command}: the arithmetic failed on this input; got {type(exc).__name__}: "
+              f"{_one_line(exc)[:120]}; expected inputs within the ranges of --help. hint: change the values, and "
+              "please report this input", file=sys.stderr)
         return 2
     except (BuildError, VerificationError) as exc:
         print(f"dsmc-codegen: failed: {exc}", file=sys.stderr)

@@ -11,9 +11,11 @@ from ..errors import DsmcError
 
 
 def _is_ours(path: Path) -> bool:
+    """Whether the file at ``path`` is one the tool wrote: its first line (two for a JSON
+    report) is exactly the generator's (contract.is_generated)."""
     try:
         with path.open("r", encoding="utf-8", errors="replace") as fh:
-            return is_generated(fh.read(400))
+            return is_generated(fh.read(400), path.name)
     except OSError:
         return False
 
@@ -28,6 +30,12 @@ def check_writable(out_dir: Path, files: dict[str, str], force: bool) -> None:
     if not os.access(probe, os.W_OK | os.X_OK):
         raise DsmcError(f"--out: directory is not writable; got {str(out_dir)!r}; expected a directory you can "
                         "write to")
+    for name in sorted(files):  # not even --force replaces a directory (nor anything else not a file)
+        target = out_dir / name
+        if target.is_dir() or (target.exists() and not target.is_file()):
+            raise DsmcError(f"--out: {str(target)!r} is {'a directory' if target.is_dir() else 'not a regular file'}; "
+                            f"got it where the file {name} goes; expected a file or nothing. hint: move it away "
+                            "(--force replaces files only)")
     if force:
         return
     for name in files:

@@ -34,6 +34,70 @@ SCHEMA: dict[str, tuple[str, ...]] = {
     "creep": ("fraction", "tau"),
 }
 _PLANT_FORMS = (("b", "k", "d"), ("M", "B", "K", "D"), ("num", "den"))
+# The value types of the design's and the options' keys: a number is a TOML integer or float
+# (a boolean is not a number, nor is a string that spells one); the lists are of numbers.
+_TEXT_KEYS = {"gains": ("preset",), "pid": ("preset",),
+              "output": ("format", "prefix", "out", "rounding", "grouping", "target", "controller")}
+_LIST_KEYS = {"plant": ("num", "den")}
+_INT_KEYS = {"output": ("acc",)}
+_UNTYPED = ("hysteresis", "creep")  # the simulator's sections: checked where they are read
+
+
+def _type_name(value: Any) -> str:
+    if isinstance(value, bool):
+        return "a boolean"
+    if isinstance(value, str):
+        return "a string"
+    if isinstance(value, int):
+        return "an integer"
+    if isinstance(value, float):
+        return "a float"
+    if isinstance(value, (list, tuple)):
+        return "an array"
+    if isinstance(value, Mapping):
+        return "a table"
+    return f"a {type(value).__name__}"
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def _shown(value: Any) -> str:
+    text = json.dumps(value) if isinstance(value, (bool, str, int, float, list)) else repr(value)
+    return text if len(text) <= 40 else f"{text[:20]}...{text[-8:]} ({len(text)} characters)"
+
+
+def check_types(data: Mapping[str, Any], source: str) -> None:
+    """Every key of a known section has its type: numbers are int or float, never bool or
+    text; text is a non-empty string; the acc width is an integer."""
+    for section, body in data.items():
+        if section in _UNTYPED:
+            continue
+        for key, value in body.items():
+            where = f"{source}: [{section}] {key}"
+            if key in _TEXT_KEYS.get(section, ()):
+                if not isinstance(value, str):
+                    raise ConfigError(f"{where}: not a string but {_type_name(value)}; got {_shown(value)}; "
+                                      "expected a quoted TOML string")
+                if not value.strip():
+                    raise ConfigError(f"{where}: empty; got {_shown(value)}; expected a value, or no {key} key "
+                                      "for the default")
+            elif key in _LIST_KEYS.get(section, ()):
+                if not isinstance(value, (list, tuple)):
+                    raise ConfigError(f"{where}: not an array but {_type_name(value)}; got {_shown(value)}; "
+                                      "expected an array of numbers, e.g. [1, 126.8, 5.943e6]")
+                for i, item in enumerate(value):
+                    if not _is_number(item):
+                        raise ConfigError(f"{where}[{i}]: not a number but {_type_name(item)}; got "
+                                          f"{_shown(item)}; expected an integer or a float")
+            elif key in _INT_KEYS.get(section, ()):
+                if not isinstance(value, int) or isinstance(value, bool):
+                    raise ConfigError(f"{where}: not an integer but {_type_name(value)}; got {_shown(value)}; "
+                                      "expected 32 or 64")
+            elif not _is_number(value):
+                raise ConfigError(f"{where}: not a number but {_type_name(value)}; got {_shown(value)}; "
+                                  "expected an integer or a float (unquoted)")
 
 
 def _did_you_mean(word: str, options) -> str:
@@ -52,6 +116,7 @@ def check_schema(data: Mapping[str, Any], source: str) -> None:
             if key not in SCHEMA[section]:
                 raise ConfigError(f"{source}: unknown key '{key}' in [{section}]; expected one of "
                                   f"{', '.join(SCHEMA[section])}.{_did_you_mean(key, SCHEMA[section])}")
+    check_types(data, source)
 
 
 def load_toml(path: str | Path) -> dict[str, dict[str, Any]]:
@@ -61,6 +126,9 @@ def load_toml(path: str | Path) -> dict[str, dict[str, Any]]:
     except OSError as exc:
         raise ConfigError(f"--config: cannot read {str(p)!r}; got {exc.strerror}; expected a readable TOML file") \
             from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"--config: {p.name} is not UTF-8 text; got byte 0x{exc.object[exc.start]:02x} at offset "
+                          f"{exc.start}; expected a UTF-8 TOML file") from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

@@ -5,7 +5,8 @@ Stage two of the pipeline. Pure functions of a :class:`~dsmc_codegen.model.Desig
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, fields
 
 from ..errors import DsmcError
 from .model import Design
@@ -56,7 +57,7 @@ def law_coefficients(design: Design, dm: DiscreteModel | None = None) -> LawCoef
     g = design.gains
     c_d = dm.kbar / dm.dbar
     c_e = dm.kbar * g.lambda_p / (g.lambda_a * dm.dbar)
-    return LawCoefficients(
+    c = LawCoefficients(
         c_e=c_e,
         c_d=c_d,
         c_b=dm.bbar / dm.dbar,
@@ -67,6 +68,29 @@ def law_coefficients(design: Design, dm: DiscreteModel | None = None) -> LawCoef
         c_i=dm.kbar * g.lambda_i / (g.lambda_a * dm.dbar),
         inv_phi=1.0 / g.phi,
     )
+    _check_coefficients(design, c)
+    return c
+
+
+# The coefficients that are never zero for a valid design (kbar != 0, mbar = 1/T^2 > 0, phi > 0);
+# the others are zero exactly when their gain is (c_e: lambda_p, c_i: lambda_i, c_s: lambda_s) or
+# when bbar = -2/T^2 - b/T is (c_b), which the law carries as a zero term.
+_NONZERO = ("c_d", "c_m", "inv_phi")
+
+
+def _check_coefficients(design: Design, c: LawCoefficients) -> None:
+    """Every coefficient finite, and nonzero where the law divides by or needs it, before any
+    stage uses it: the model's ranges keep them so, this says so where they do not."""
+    p = design.plant
+    given = f"b={p.b:g}, k={p.k:g}, d={p.d:g}, T={design.T:g}"
+    for f in fields(c):
+        v = getattr(c, f.name)
+        if not math.isfinite(v):
+            raise DsmcError(f"plant: the law's coefficient {f.name} is not finite; got {v!r} from {given}; "
+                            "expected a finite coefficient. hint: change T or the plant")
+        if v == 0.0 and f.name in _NONZERO:
+            raise DsmcError(f"plant: the law's coefficient {f.name} underflows to zero; got 0 from {given}; "
+                            "expected a nonzero coefficient. hint: change T or the plant")
 
 
 def qsd_width(design: Design, dm: DiscreteModel | None = None, delta_p: float | None = None) -> float:

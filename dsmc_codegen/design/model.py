@@ -16,28 +16,70 @@ from typing import Sequence
 from ..errors import DsmcError
 
 
+# Every magnitude of the design is 0 (where 0 is allowed) or within [MIN_MAGNITUDE, MAX_MAGNITUDE]
+# of its unit: what the arithmetic downstream carries with room to spare (1/T^2 up to 1e24,
+# the law's coefficients between about 1e-100 and 1e36, all far inside binary64 and the
+# quantiser's exponent range), and wide enough for any physical actuator in um, V and s.
+MIN_MAGNITUDE = 1e-12
+MAX_MAGNITUDE = 1e12
+_RANGE = f"{MIN_MAGNITUDE:g} <= |v| <= {MAX_MAGNITUDE:g}"
+
+
 def _finite(where: str, value: float) -> float:
+    """A real number: an int or a float (a bool or a string is not a number), finite."""
+    if isinstance(value, (bool, str, bytes)) or value is None:
+        kind = "a boolean" if isinstance(value, bool) else "a string" if isinstance(value, (str, bytes)) \
+            else "nothing"
+        raise DsmcError(f"{where}: not a number but {kind}; got {value!r}; expected a finite real number "
+                        "(an integer or a float)")
     try:
         v = float(value)
     except (TypeError, ValueError):
-        raise DsmcError(f"{where}: not a number; got {value!r}; expected a finite real number") from None
+        raise DsmcError(f"{where}: not a number; got {_short(value)}; expected a finite real number") from None
+    except OverflowError:
+        raise DsmcError(f"{where}: too large for a float; got {_short(value)}; expected a finite real number, "
+                        f"|v| <= {MAX_MAGNITUDE:g}") from None
     if not math.isfinite(v):
         raise DsmcError(f"{where}: not finite; got {value!r}; expected a finite real number")
+    return v
+
+
+def _short(value: object) -> str:
+    text = repr(value)
+    return text if len(text) <= 40 else f"{text[:20]}...{text[-8:]} ({len(text)} characters)"
+
+
+def _in_range(where: str, value: float, unit: str = "", zero_ok: bool = True, signed: bool = True) -> float:
+    """A finite number that is 0 (if ``zero_ok``) or of magnitude within [1e-12, 1e12] ``unit``."""
+    v = _finite(where, value)
+    rng = _RANGE if signed else f"{MIN_MAGNITUDE:g} <= v <= {MAX_MAGNITUDE:g}"
+    if v == 0.0:
+        if zero_ok:
+            return 0.0  # -0.0 is 0
+        raise DsmcError(f"{where}: must not be zero; got {v:g}{unit}; expected {rng}{unit}")
+    if not MIN_MAGNITUDE <= abs(v) <= MAX_MAGNITUDE:
+        raise DsmcError(f"{where}: out of range; got {v:g}{unit}; expected "
+                        f"{'0 or ' if zero_ok else ''}{rng}{unit}")
     return v
 
 
 def _positive(where: str, value: float, unit: str = "") -> float:
     v = _finite(where, value)
     if v <= 0.0:
-        raise DsmcError(f"{where}: must be positive; got {v:g}{unit}; expected a value > 0{unit}")
+        raise DsmcError(f"{where}: must be positive; got {v:g}{unit}; expected "
+                        f"{MIN_MAGNITUDE:g} <= v <= {MAX_MAGNITUDE:g}{unit}")
+    if not MIN_MAGNITUDE <= v <= MAX_MAGNITUDE:
+        raise DsmcError(f"{where}: out of range; got {v:g}{unit}; expected "
+                        f"{MIN_MAGNITUDE:g} <= v <= {MAX_MAGNITUDE:g}{unit}")
     return v
 
 
-def _non_negative(where: str, value: float) -> float:
+def _non_negative(where: str, value: float, unit: str = "") -> float:
     v = _finite(where, value)
     if v < 0.0:
-        raise DsmcError(f"{where}: must not be negative; got {v:g}; expected a value >= 0")
-    return v
+        raise DsmcError(f"{where}: must not be negative; got {v:g}{unit}; expected 0 or "
+                        f"{MIN_MAGNITUDE:g} <= v <= {MAX_MAGNITUDE:g}{unit}")
+    return _in_range(where, v, unit, signed=False)
 
 
 @dataclass(frozen=True)
@@ -52,13 +94,13 @@ class Plant:
     d: float
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "b", _finite("plant.b", self.b))
-        object.__setattr__(self, "k", _finite("plant.k", self.k))
+        object.__setattr__(self, "b", _in_range("plant.b", self.b, " 1/s"))
+        object.__setattr__(self, "k", _in_range("plant.k", self.k, " 1/s^2"))
         d = _finite("plant.d", self.d)
         if d == 0.0:
             raise DsmcError("plant.d: the input gain is zero, so the controller cannot act; got 0; "
-                            "expected d != 0 (um/(V s^2))")
-        object.__setattr__(self, "d", d)
+                            f"expected d != 0, {_RANGE} um/(V s^2)")
+        object.__setattr__(self, "d", _in_range("plant.d", d, " um/(V s^2)", zero_ok=False))
 
     @classmethod
     def from_mbkd(cls, M: float, B: float, K: float, D: float) -> "Plant":
@@ -126,7 +168,7 @@ class Gains:
     def __post_init__(self) -> None:
         object.__setattr__(self, "lambda_p", _non_negative("gains.lambda_p", self.lambda_p))
         object.__setattr__(self, "lambda_i", _non_negative("gains.lambda_i", self.lambda_i))
-        object.__setattr__(self, "lambda_s", _non_negative("gains.lambda_s", self.lambda_s))
+        object.__setattr__(self, "lambda_s", _non_negative("gains.lambda_s", self.lambda_s, " um"))
         object.__setattr__(self, "phi", _positive("gains.phi", self.phi, " um"))
         if self.lambda_p + self.lambda_i <= 0.0:
             raise DsmcError("gains.lambda_p: lambda_p + lambda_i must be positive; got "
@@ -152,8 +194,8 @@ class PidGains:
     kd: float
 
     def __post_init__(self) -> None:
-        for name in ("kp", "ki", "kd"):
-            object.__setattr__(self, name, _non_negative(f"pid.{name}", getattr(self, name)))
+        for name, unit in (("kp", " V/um"), ("ki", " V/(um s)"), ("kd", " V/um")):
+            object.__setattr__(self, name, _non_negative(f"pid.{name}", getattr(self, name), unit))
 
 
 @dataclass(frozen=True)
@@ -164,8 +206,8 @@ class Limits:
     u_max: float
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "u_min", _finite("limits.u_min", self.u_min))
-        object.__setattr__(self, "u_max", _finite("limits.u_max", self.u_max))
+        object.__setattr__(self, "u_min", _in_range("limits.u_min", self.u_min, " V"))
+        object.__setattr__(self, "u_max", _in_range("limits.u_max", self.u_max, " V"))
         if not self.u_min < self.u_max:
             raise DsmcError(f"limits.u_min: must be below limits.u_max; got u_min={self.u_min:g} V, "
                             f"u_max={self.u_max:g} V; expected u_min < u_max")
@@ -212,7 +254,7 @@ class Design:
     def __post_init__(self) -> None:
         object.__setattr__(self, "T", _positive("sampling.T", self.T, " s"))
         if self.delta_p is not None:
-            object.__setattr__(self, "delta_p", _non_negative("gains.delta_p", self.delta_p))
+            object.__setattr__(self, "delta_p", _non_negative("gains.delta_p", self.delta_p, " um"))
 
     def with_(self, **changes: object) -> "Design":
         return replace(self, **changes)

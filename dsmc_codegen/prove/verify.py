@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..contract import CONFIG_TAG, RUNTIME_HEADERS, config_json
+from ..contract import CONFIG_TAG, RUNTIME_HEADERS, check_prefix, config_json
 from ..controllers.base import run_traced
 from ..controllers.generate import Generated, generate, plan
 from ..controllers.options import Options
@@ -69,17 +69,31 @@ class VerifyResult:
 
 def read_config(c_dir: str | Path, prefix: str) -> tuple[Design, Options]:
     """The design and the options embedded in ``c_dir/P.h`` by the generator."""
+    check_prefix(prefix)  # a name, never a path
     header = Path(c_dir) / f"{prefix}.h"
     try:
         text = header.read_text(encoding="utf-8")
     except OSError as exc:
         raise DsmcError(f"verify: cannot read {str(header)!r}; got {exc.strerror}; expected a directory "
                         f"written by dsmc-codegen --prefix {prefix}") from None
+    except UnicodeDecodeError as exc:
+        raise DsmcError(f"verify: {header.name} is not UTF-8 text; got byte 0x{exc.object[exc.start]:02x} at "
+                        f"offset {exc.start}; expected a header written by dsmc-codegen. hint: regenerate it") \
+            from None
     found = config_json(text)
     if found is None:
         raise DsmcError(f"verify: {header.name} has no '{CONFIG_TAG.strip()}' line; got a header not written by "
                         "dsmc-codegen (or edited); expected generated files. hint: regenerate them")
-    data = json.loads(found)
+    try:
+        data = json.loads(found)
+    except (ValueError, RecursionError) as exc:
+        raise DsmcError(f"verify: the '{CONFIG_TAG.strip()}' line of {header.name} is not JSON; got "
+                        f"{found[:40]!r} ({str(exc).splitlines()[0][:60]}); expected the JSON object dsmc-codegen "
+                        "wrote. hint: the line was edited; regenerate the files") from None
+    if not isinstance(data, dict) or not isinstance(data.get("output", {}), dict):
+        raise DsmcError(f"verify: the '{CONFIG_TAG.strip()}' line of {header.name} is not a JSON object of "
+                        f"sections; got {found[:40]!r}; expected the JSON line dsmc-codegen wrote. hint: "
+                        "regenerate the files")
     output = data.pop("output", {})
     return design_from_mapping(data, header.name), Options.from_output(output)
 
@@ -87,7 +101,7 @@ def read_config(c_dir: str | Path, prefix: str) -> tuple[Design, Options]:
 def find_prefix(c_dir: str | Path) -> str:
     """The prefix of the single controller in ``c_dir`` (found by its generated header)."""
     found = sorted(p.stem for p in Path(c_dir).glob("*.h")
-                   if p.stem not in RUNTIME_HEADERS and CONFIG_TAG in p.read_text(errors="replace"))
+                   if p.stem not in RUNTIME_HEADERS and p.is_file() and CONFIG_TAG in p.read_text(errors="replace"))
     if len(found) != 1:
         raise DsmcError(f"verify: cannot tell which controller to verify in {str(c_dir)!r}; got "
                         f"{found or 'no generated header'}; expected exactly one. hint: pass --prefix")
