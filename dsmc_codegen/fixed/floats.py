@@ -31,3 +31,17 @@ def number(value: float | str | Fraction, bits: int):
         if d_c < d_b or (d_c == d_b and int(np.float32(c).view(np.uint32)) % 2 == 0):
             best = c
     return np.float32(best)
+
+
+def limit(value: float, bits: int, upper: bool):
+    """An output limit as the C's literal holds it: the binary``bits`` nearest to ``value``
+    on the inside (at most an upper limit, at least a lower one), so that the clamped
+    output never lies outside the limit the user gave."""
+    v = number(value, bits)
+    t = TYPES[bits]
+    exact = Fraction(value)
+    if upper and Fraction(float(v)) > exact:
+        v = np.nextafter(v, t(-np.inf))
+    elif not upper and Fraction(float(v)) < exact:
+        v = np.nextafter(v, t(np.inf))
+    return t(v)

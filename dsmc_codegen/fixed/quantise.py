@@ -119,3 +119,21 @@ def fixed_options(fmt: FixedFormat, acc_bits: int | None, rounding: str) -> int:
         raise DsmcError(f"--acc: a 32-bit accumulator cannot hold the 33-bit differences of {fmt.name} "
                         "inputs; got --acc 32; expected --acc 64 for 32-bit words")
     return acc_bits
+
+
+def output_limits(u_min: float, u_max: float, u_fullscale: float, fmt: FixedFormat, f_u: int,
+                  where: str) -> tuple[int, int]:
+    """The clamp bounds of u in the accumulator (Q.f_u of u_fullscale): the limits rounded
+    inward onto the output word's grid, so that the output, rounded either way and read
+    back as volts, never lies outside [u_min, u_max] (a limit is a promise to the
+    amplifier). Refuses limits that leave fewer than two output words between them."""
+    n = fmt.frac_bits
+    lo = math.ceil(Fraction(u_min) / Fraction(u_fullscale) * 2**n)
+    hi = math.floor(Fraction(u_max) / Fraction(u_fullscale) * 2**n)
+    if hi <= lo:
+        lsb = u_fullscale * 2.0**-n
+        raise RepresentationError(
+            f"{where}: limits.u_min .. limits.u_max = {u_min:g} .. {u_max:g} V hold {max(hi - lo + 1, 0)} output "
+            f"word(s) of {lsb:.6g} V; got at most one; expected at least two. hint: a smaller --u-fullscale or a "
+            "wider word")
+    return lo << (f_u - n), hi << (f_u - n)

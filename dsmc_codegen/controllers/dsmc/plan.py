@@ -47,8 +47,8 @@ from ...design.discretise import law_coefficients
 from ...design.model import Design
 from ...errors import DsmcError, RepresentationError
 from ...fixed.formats import FixedFormat, c_int_type
-from ...fixed.quantise import (MIN_SIGNIFICANT_BITS, AccumulatorScale, QCoef, fixed_options, quantise_coef,
-                               round_rule)
+from ...fixed.quantise import (MIN_SIGNIFICANT_BITS, AccumulatorScale, QCoef, fixed_options, output_limits,
+                               quantise_coef, round_rule)
 
 GROUPINGS = ("sig", "ed", "di")  # sig: per signal, one scale (above); ed: c_e e + c_d (xd - x1);
 #                                 di: c_d (xd - xd_prev) - c_i e
@@ -196,8 +196,7 @@ def plan_fixed(design: Design, fmt: FixedFormat, *, acc_bits: int | None = None,
     for name, doc, k, sig, bound, unit in u_specs:
         K = k * per_unit[unit] / acc_lsb
         u_terms.append((quantise_coef(name, doc, K, bound, mant_bits, acc_bits, rounding, k, unit, where), sig))
-    u_min_acc = math.ceil(Fraction(lim.u_min) / Fraction(sc.u_fullscale) * 2**f_u)
-    u_max_acc = math.floor(Fraction(lim.u_max) / Fraction(sc.u_fullscale) * 2**f_u)
+    u_min_acc, u_max_acc = output_limits(lim.u_min, lim.u_max, sc.u_fullscale, fmt, f_u, where)
     acc_bound = max(abs(u_min_acc), abs(u_max_acc)) + sum(q.term_bound() for q, _ in u_terms)
     if acc_bound > (1 << (acc_bits - 1)) - 1 and not saturating:
         raise AssertionError("range analysis: bound exceeds the accumulator after choosing f_u")  # a bug, not input
@@ -334,8 +333,7 @@ def _plan_signals(design: Design, fmt: FixedFormat, acc_bits: int, rounding: str
                 f"{hint}; eps must reach (phi + lambda_p |e|max) / lambda_i before sat() saturates")
     eps_i_bound = abs(mi) * E
     sw_pre_bound = abs(mp) * dbound + eps_i_bound
-    u_min_acc = math.ceil(Fraction(lim.u_min) / Fraction(sc.u_fullscale) * 2**f_u)
-    u_max_acc = math.floor(Fraction(lim.u_max) / Fraction(sc.u_fullscale) * 2**f_u)
+    u_min_acc, u_max_acc = output_limits(lim.u_min, lim.u_max, sc.u_fullscale, fmt, f_u, where)
     acc_bound = (max(abs(u_min_acc), abs(u_max_acc)) + (sum(map(abs, m_lin)) * xbound >> n_l) + 1 + sw_clamp)
     if not _fits(acc_bound, acc_bits):
         raise RepresentationError(f"{where}: grouping sig: the increment does not fit {acc_bits} bits; got "

@@ -43,7 +43,7 @@ from ...design.model import Design
 from ...errors import RepresentationError
 from ...fixed import primitives as fp
 from ...fixed.formats import FixedFormat, c_int_type
-from ...fixed.quantise import AccumulatorScale, QCoef, fixed_options, quantise_coef  # one rule for every kind
+from ...fixed.quantise import AccumulatorScale, QCoef, fixed_options, output_limits, quantise_coef  # one rule for every kind
 
 PID_CONVENTION = "ki_T"  # the only convention generated as C (PidReference's default)
 _PID = {"what": "PID coefficient", "hint": "--acc 64 or a wider word (--fixed q31)"}
@@ -151,8 +151,7 @@ def plan_pid_fixed(design: Design, fmt: FixedFormat, *, acc_bits: int | None = N
         qd = quantise_coef("K_D", "Kd x_lsb / acc_lsb: e_k - e_k-1 to u", Fraction(kd_s) * xl / acc_lsb, 2 * DB,
                            mant_bits, acc_bits, rounding, kd_s, "V/um", where, **_PID)
         pd_bound = sum(q.term_bound() for q in (qp, qd) if q.mantissa)
-        u_min_acc = math.ceil(Fraction(lim.u_min) / Fraction(sc.u_fullscale) * 2**f_u)
-        u_max_acc = math.floor(Fraction(lim.u_max) / Fraction(sc.u_fullscale) * 2**f_u)
+        u_min_acc, u_max_acc = output_limits(lim.u_min, lim.u_max, sc.u_fullscale, fmt, f_u, where)
         hold_target = pd_bound + max(u_max_acc, -u_min_acc, 0)
         if ki_s > 0:
             qi = quantise_coef("K_I", "Ki T x_lsb / acc_lsb: sum of e to u", Fraction(ki_s) * xl / acc_lsb, s_guess,

@@ -14,6 +14,7 @@ from __future__ import annotations
 from ...contract import FUNCTIONS, CFunction
 from ...design.model import Design
 from ...design.profiles import TargetProfile, advice
+from ...fixed.floats import limit
 from ...fixed.formats import FloatFormat
 from ...render.c_text import (ABI_CHECK, Description, StateField, banner, c_float_literal, c_int_literal,
                               controller_header, environment, file_set, fixed_coefficient, float_coefficients,
@@ -58,6 +59,8 @@ def target_lines(prof: TargetProfile | None, fmt_name: str, acc_bits: int | None
 def render_float(design: Design, fmt: FloatFormat, prefix: str, output: dict,
                  prof: TargetProfile | None) -> dict[str, str]:
     kp, ki_s, kd_s = per_sample_gains(design)
+    bits = 32 if fmt.name == "f32" else 64  # the limits rounded inward onto the format, as the emulation does
+    lo, hi = float(limit(design.limits.u_min, bits, False)), float(limit(design.limits.u_max, bits, True))
     text = banner(design, output, DESCRIPTION, pid_design_summary(design),
                   pid_derived_summary(design) + target_lines(prof, fmt.name, None))
     header = controller_header(
@@ -66,8 +69,8 @@ def render_float(design: Design, fmt: FloatFormat, prefix: str, output: dict,
          StateField(fmt.ctype, "e_prev", "e of the last call (xd - x), um"),
          StateField(fmt.ctype, "integral", "sum of e, um (times Ki T it is V)")], text, FUNCTIONS_PID)
     coefficients = [("KP", kp, "Kp, V/um"), ("KI_T", ki_s, "Ki T, V/um per sample"),
-                    ("KD", kd_s, "Kd, V/um per sample"), ("U_MIN_Q", design.limits.u_min, "u_min, V"),
-                    ("U_MAX_Q", design.limits.u_max, "u_max, V")]
+                    ("KD", kd_s, "Kd, V/um per sample"), ("U_MIN_Q", lo, "u_min, V"),
+                    ("U_MAX_Q", hi, "u_max, V")]
     body = environment().get_template("pid_float.c.j2").render(
         banner=text, P=prefix, PU=prefix.upper(), abi_check=ABI_CHECK, fmt=fmt.name, ctype=fmt.ctype,
         zero=c_float_literal(0.0, fmt), has_i=ki_s != 0.0, coefficients=float_coefficients(prefix, fmt, coefficients))
