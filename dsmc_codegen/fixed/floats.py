@@ -33,6 +33,11 @@ def number(value: float | str | Fraction, bits: int):
     return np.float32(best)
 
 
+def limits(u_min: float, u_max: float, bits: int):
+    """(u_min, u_max) as the float C's literals hold them: each rounded inward (:func:`limit`)."""
+    return limit(u_min, bits, False), limit(u_max, bits, True)
+
+
 def limit(value: float, bits: int, upper: bool):
     """An output limit as the C's literal holds it: the binary``bits`` nearest to ``value``
     on the inside (at most an upper limit, at least a lower one), so that the clamped

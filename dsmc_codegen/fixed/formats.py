@@ -33,6 +33,10 @@ class FloatFormat:
         return "f" if self.name == "f32" else ""
 
     @property
+    def bits(self) -> int:
+        return 32 if self.name == "f32" else 64
+
+    @property
     def unit_roundoff(self) -> float:
         return 2.0**-24 if self.name == "f32" else 2.0**-53
 

@@ -40,10 +40,3 @@ def to_words(design, fmt, vs):
 
     return replace(vs, x_meas=x_from_phys(vs.x_meas, fmt, sc.x_fullscale), x_ref=x_from_phys(vs.x_ref, fmt, sc.x_fullscale),
                    x0=xw(vs.x0), u0=uw(vs.u0), inits=tuple((k, xw(a), uw(b)) for k, a, b in vs.inits))
-
-
-def fixed_inputs(design, fmt, vs):
-    """A physical vector set as the fixed-point step sees it: (x_meas, x_ref, x0, u0)."""
-    sc = design.scaling
-    return (x_from_phys(vs.x_meas, fmt, sc.x_fullscale), x_from_phys(vs.x_ref, fmt, sc.x_fullscale),
-            int(x_from_phys([vs.x0], fmt, sc.x_fullscale)[0]), int(x_from_phys([vs.u0], fmt, sc.u_fullscale)[0]))

@@ -54,6 +54,7 @@ from pathlib import Path
 
 from ..controllers.generate import plan
 from ..errors import BuildError, DsmcError, VerificationError
+from .build import read_state_fields
 from .verify import find_prefix, read_config
 
 MACHDEPS = ("x86_16", "x86_32")  # int of 16 bits (AVR, MSP430, STM8) and of 32 bits (Cortex-M, RISC-V)
@@ -140,7 +141,7 @@ def prove_formal(c_dir: str | Path, prefix: str | None = None, machdeps: tuple[s
         raise DsmcError(f"verify --formal: no {file} in {str(c_dir)!r}; expected the generated files")
     if not machdeps:
         raise DsmcError("verify --formal: no machine model; got none; expected e.g. x86_16, x86_32")
-    fields = [name for _, name in state_fields(c_dir / f"{prefix}.h", prefix)]
+    fields = [name for _, name in read_state_fields((c_dir / f"{prefix}.h").read_text(encoding="utf-8"), prefix)]
     if fmt.is_fixed:
         bounds = kind.state_bounds(plan(design, options))
         if list(bounds) != fields:
@@ -209,19 +210,6 @@ def prove_formal(c_dir: str | Path, prefix: str | None = None, machdeps: tuple[s
 
 
 # --------------------------------------------------------------------------- driver
-
-_FIELD = re.compile(r"^\s+([A-Za-z_][A-Za-z0-9_]*)\s+([A-Za-z_][A-Za-z0-9_]*);")
-
-
-def state_fields(header: Path, prefix: str) -> list[tuple[str, str]]:
-    """``[(ctype, name)]`` of ``P_state_t`` as the header on disk declares it."""
-    text = header.read_text(encoding="utf-8")
-    m = re.search(r"typedef struct \{\n(.*?)\n\} " + re.escape(prefix) + r"_state_t;", text, re.S)
-    if m is None:
-        raise DsmcError(f"verify --formal: {header.name} declares no {prefix}_state_t; got another header; "
-                        "expected one written by dsmc-codegen")
-    return [(f.group(1), f.group(2)) for f in map(_FIELD.match, m.group(1).splitlines()) if f]
-
 
 def overshoot_cuts(bounds: dict[str, tuple[int, int]], after: dict[str, tuple[int, int]]
                    ) -> dict[str, tuple[int, int]]:

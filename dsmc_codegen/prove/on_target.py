@@ -35,7 +35,7 @@ from ..errors import VerificationError
 from ..fixed.io import to_words
 from .build import read_io_types, read_state_fields
 from .pil.runner import TARGETS, PilResult, encode, resolve, run_on_target
-from .verify import as_seen, check_within_bound, find_prefix, read_config
+from .verify import as_seen, check_within_bound, find_prefix, plain, read_config
 from .vectors import TARGET_VECTORS, VectorSet, proof_vectors
 
 _FLOAT_DTYPES = {4: np.float32, 8: np.float64}
@@ -140,11 +140,6 @@ def verify_on_target(c_dir, target: str, prefix: str | None = None, *, n: int = 
                         against=against, **extra)
 
 
-def _starts(seen: VectorSet):
-    """Every call of init in the harness's order: (step, x0, u0), the first at step 0."""
-    return [(0, seen.x0, seen.u0), *((int(j), a, b) for j, a, b in seen.inits)]
-
-
 def _check_trace(what: str, against: str, res: PilResult, ref, seen: VectorSet, types: dict[str, str],
                  count: bool = False) -> int:
     """Every output and every state field of the target after every init and step equal,
@@ -153,14 +148,12 @@ def _check_trace(what: str, against: str, res: PilResult, ref, seen: VectorSet, 
     how many steps differ (in the output or the state after it, each run from its init).
     ``types``: the C type of the output (key ``output``) and of every state field."""
     t = TARGETS[res.target]
-    n, differ = len(res.outputs), 0
-    starts = _starts(seen)
+    differ = 0
 
     def raw(values, ctype):
-        return [encode(_num(v), ctype, t.sizeof(ctype)) for v in values]
+        return [encode(plain(v), ctype, t.sizeof(ctype)) for v in values]
 
-    for j, (a, x0, u0) in enumerate(starts):
-        b = starts[j + 1][0] if j + 1 < len(starts) else n
+    for j, (a, b, x0, u0) in enumerate(seen.runs()):  # j: the harness's init record
         xm, xr = seen.x_meas[a:b].tolist(), seen.x_ref[a:b].tolist()
         want_u, want_s = run_traced(ref, xm, xr, x0, u0)
         # (name, C's bits, reference's bits, C's values, reference's values, index of step 0)
@@ -177,10 +170,10 @@ def _check_trace(what: str, against: str, res: PilResult, ref, seen: VectorSet, 
             continue
         step, name, i = min(bad, key=lambda r: r[0])
         got_v, want_v = next((g, w) for nm, _, _, g, w, _ in rows if nm == name)
-        at = (f"after init(x0={_num(x0)!r}, u0={_num(u0)!r}) before step {a}" if step < 0 else
-              f"at step {a + step}: x_meas={_num(xm[step])!r}, x_ref={_num(xr[step])!r}")
-        raise VerificationError(f"{what} differs from {against} {at}; {name}: C gave {_num(got_v[i])!r}, "
-                                f"reference {_num(want_v[i])!r} ({len(bad)} values differ in this run of "
+        at = (f"after init(x0={plain(x0)!r}, u0={plain(u0)!r}) before step {a}" if step < 0 else
+              f"at step {a + step}: x_meas={plain(xm[step])!r}, x_ref={plain(xr[step])!r}")
+        raise VerificationError(f"{what} differs from {against} {at}; {name}: C gave {plain(got_v[i])!r}, "
+                                f"reference {plain(want_v[i])!r} ({len(bad)} values differ in this run of "
                                 f"{b - a} steps)")
     return differ
 
@@ -188,16 +181,8 @@ def _check_trace(what: str, against: str, res: PilResult, ref, seen: VectorSet, 
 def _before(res: PilResult, seen: VectorSet) -> dict[str, np.ndarray]:
     """The target's state before every step (``{field: n values}``): after the init that
     starts a segment, else after the step before."""
-    n = len(res.outputs)
-    out = {name: np.empty(n) for _, name in res.state_fields}
-    starts = _starts(seen)
-    for j, (a, _, _) in enumerate(starts):
-        b = starts[j + 1][0] if j + 1 < len(starts) else n
+    out = {name: np.empty(len(res.outputs)) for _, name in res.state_fields}
+    for j, (a, b, _, _) in enumerate(seen.runs()):
         for name in out:
             out[name][a:b] = [res.init_states[j][name], *res.states[name][a:b - 1]][: b - a]
     return out
-
-
-def _num(v):
-    """A numpy scalar as the plain Python number it is (for messages and encoding)."""
-    return v.item() if hasattr(v, "item") else v

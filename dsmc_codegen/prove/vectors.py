@@ -42,13 +42,16 @@ class VectorSet:
     def __len__(self) -> int:
         return len(self.x_meas)
 
-    def segments(self):
-        """``(start, stop, x0, u0)``: the runs between two calls of ``init``."""
+    def runs(self):
+        """``(start, stop, x0, u0)`` for every call of ``init`` (the first at step 0), in
+        order, empty runs included (two inits before the same step leave one empty)."""
         starts = [(0, self.x0, self.u0), *self.inits]
         for j, (a, x0, u0) in enumerate(starts):
-            b = starts[j + 1][0] if j + 1 < len(starts) else len(self)
-            if b > a:
-                yield a, b, x0, u0
+            yield a, starts[j + 1][0] if j + 1 < len(starts) else len(self), x0, u0
+
+    def segments(self):
+        """``(start, stop, x0, u0)``: the non-empty runs between two calls of ``init``."""
+        return ((a, b, x0, u0) for a, b, x0, u0 in self.runs() if b > a)
 
 
 def closed_loop_trajectory(design: Design, n: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:

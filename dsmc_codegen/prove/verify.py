@@ -176,9 +176,7 @@ def _compare(design: Design, options: Options, fixed_plan, ctrl: Controller, vs:
     seen = as_seen(vs, ctrl.x_dtype, ctrl.u_dtype)
     bits = 8 * np.dtype(ctrl.x_dtype).itemsize
     emu = k.float_emulation(design, bits)
-    before = check_traced(what, "the reference (the emulation of its float operations)", ctrl, emu, seen)
-    got = np.concatenate([run_traced(emu, seen.x_meas[a:b], seen.x_ref[a:b], x0, u0)[0]
-                          for a, b, x0, u0 in seen.segments()]).astype(float)
+    got, before = check_traced(what, "the reference (the emulation of its float operations)", ctrl, emu, seen)
     law, bound = k.law_check(design, fmt.unit_roundoff, seen.x_meas, seen.x_ref, before)
     res = check_within_bound(what, fmt.name, seen, got, law, bound)
     return replace(res, exact=True, n_inits=len(vs.inits) + 1, n_fields=len(ctrl.state_fields),
@@ -194,7 +192,7 @@ def as_seen(vs: VectorSet, x_dtype, u_dtype) -> VectorSet:
                    x0=x(vs.x0), u0=float(u_dtype(vs.u0)), inits=tuple((j, x(a), float(u_dtype(b))) for j, a, b in vs.inits))
 
 
-def _py(v):
+def plain(v):
     """A numpy scalar as the plain Python number it is, for messages."""
     return v.item() if hasattr(v, "item") else v
 
@@ -205,11 +203,14 @@ def _bits(a: np.ndarray) -> np.ndarray:
     return a.view(f"u{a.dtype.itemsize}") if a.dtype.kind == "f" else a.astype(np.int64)
 
 
-def check_traced(what: str, against: str, ctrl: Controller, ref, vs: VectorSet) -> dict[str, np.ndarray]:
+def check_traced(what: str, against: str, ctrl: Controller, ref, vs: VectorSet
+                 ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """Every output and every state field after init and after each step of the compiled
     ``ctrl`` equal, bit for bit, to ``ref``'s (``init``/``step``/``c_state``), segment by
-    segment; raise :class:`VerificationError` at the first difference. Returns the C's
-    state before each step (``{field: n values}``)."""
+    segment; raise :class:`VerificationError` at the first difference. Returns the outputs
+    (as floats; the reference's too, since they are equal) and the C's state before each
+    step (``{field: n values}``)."""
+    outputs: list = []
     before: dict[str, list] = {n: [] for _, n in ctrl.state_fields}
     for a, b, x0, u0 in vs.segments():
         xm, xr = vs.x_meas[a:b], vs.x_ref[a:b]
@@ -223,17 +224,18 @@ def check_traced(what: str, against: str, ctrl: Controller, ref, vs: VectorSet) 
         if bad:
             j, name, g, w = min(bad, key=lambda t: t[0])
             step = a + j
-            at = (f"after init(x0={_py(x0)!r}, u0={_py(u0)!r}) before step {a}" if j < 0 else
-                  f"at step {step}: x_meas={_py(xm[j])!r}, x_ref={_py(xr[j])!r}")
+            at = (f"after init(x0={plain(x0)!r}, u0={plain(u0)!r}) before step {a}" if j < 0 else
+                  f"at step {step}: x_meas={plain(xm[j])!r}, x_ref={plain(xr[j])!r}")
             i = j + 1 if name != "output" else j
             gv = got_u[j] if name == "output" else got_s[name.split()[1]][i]
             wv = want_u[j] if name == "output" else want_s[name.split()[1]][i]
             n_bad = sum(int(np.count_nonzero(g != w)) for _, g, w, _ in rows)
-            raise VerificationError(f"{what} differs from {against} {at}; {name}: C gave {_py(gv)!r}, reference {_py(wv)!r} "
+            raise VerificationError(f"{what} differs from {against} {at}; {name}: C gave {plain(gv)!r}, reference {plain(wv)!r} "
                                     f"({n_bad} values differ in this run of {b - a} steps)")
+        outputs.extend(got_u.tolist())
         for n in before:
             before[n].extend(got_s[n][:-1].tolist())
-    return {n: np.asarray(v) for n, v in before.items()}
+    return np.asarray(outputs, float), {n: np.asarray(v) for n, v in before.items()}
 
 
 def check_within_bound(what: str, fmt_name: str, seen: VectorSet, got, want, bound) -> VerifyResult:
@@ -250,15 +252,3 @@ def check_within_bound(what: str, fmt_name: str, seen: VectorSet, got, want, bou
     k = int(np.argmax(ratio)) if len(ratio) else 0
     return VerifyResult(fmt_name, len(err), False, float(err.max(initial=0.0)), k,
                         float(ratio[k]) if len(ratio) else 0.0, float(bound[k]) if len(bound) else 0.0)
-
-
-def check_bit_exact(what: str, fmt_name: str, xm, xr, got, want) -> VerifyResult:
-    """Fixed-point C against an integer reference: every output of every step equal."""
-    got, want = np.asarray(got, np.int64), np.asarray(want, np.int64)
-    bad = np.flatnonzero(got != want)
-    if bad.size:
-        k = int(bad[0])
-        raise VerificationError(
-            f"{what} differs from the integer reference at step {k}: x_meas={int(xm[k])}, x_ref={int(xr[k])}; "
-            f"C gave {int(got[k])}, reference {int(want[k])} ({bad.size} of {len(got)} steps differ)")
-    return VerifyResult(fmt_name, len(got), True, 0.0, 0, 0.0, 0.0)

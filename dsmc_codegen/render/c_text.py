@@ -83,7 +83,7 @@ def c_float_literal(value: float, fmt: FloatFormat) -> str:
     reference uses: the nearest binary32/binary64 of ``value``, written with the
     fewest digits that round-trip it (so ``0.01f``, not ``0.00999999978f``);
     negative values are parenthesised so that a macro expands safely."""
-    text = str(np.float32(value)) if fmt.name == "f32" else repr(float(value))
+    text = str(np.float32(value)) if fmt.bits == 32 else repr(float(value))
     if not any(ch in text for ch in ".en"):
         text += ".0"
     text += fmt.literal_suffix

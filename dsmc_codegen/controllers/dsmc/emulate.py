@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from ...design.discretise import law_coefficients
 from ...design.model import Design
-from ...fixed.floats import TYPES, limit, number
+from ...fixed.floats import TYPES, limits, number
 
 
 class DsmcFloatEmulation:
@@ -22,7 +22,7 @@ class DsmcFloatEmulation:
         k = {name: number(v, bits) for name, v in (
             ("lambda_p", g.lambda_p), ("lambda_i", g.lambda_i), ("phi", g.phi), ("inv_phi", c.inv_phi),
             ("c_e", c.c_e), ("c_d", c.c_d), ("c_b", c.c_b), ("c_m", c.c_m), ("c_s", c.c_s))}
-        k["u_min"], k["u_max"] = limit(lim.u_min, bits, False), limit(lim.u_max, bits, True)
+        k["u_min"], k["u_max"] = limits(lim.u_min, lim.u_max, bits)
         self.k = k
         self.one = self.t(1.0)
         self.init(0.0, 0.0)

@@ -75,7 +75,7 @@ class Dsmc(ControllerKind):
         return FixedReference(plan)
 
     def probes(self, design: Design, fmt, plan) -> list:
-        return [] if fmt.is_fixed else float_probes(design, 32 if fmt.name == "f32" else 64)
+        return [] if fmt.is_fixed else float_probes(design, fmt.bits)
 
     def float_emulation(self, design: Design, bits: int) -> DsmcFloatEmulation:
         return DsmcFloatEmulation(design, bits)

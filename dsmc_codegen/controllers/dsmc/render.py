@@ -12,7 +12,7 @@ from __future__ import annotations
 from ...design.discretise import discretise, law_coefficients, qsd_width
 from ...design.model import Design
 from ...design.profiles import TargetProfile, advice
-from ...fixed.floats import limit
+from ...fixed.floats import limits
 from ...fixed.formats import FloatFormat
 from ...render.c_text import (ABI_CHECK, Description, StateField, banner, c_float_literal, c_int_literal,
                               controller_header, environment, file_set, fixed_coefficient, float_coefficients,
@@ -64,13 +64,6 @@ def target_lines(prof: TargetProfile | None, fmt_name: str) -> list[str]:
     return [f"target {prof.name}: {a}" for a in advice(prof, fmt_name, None)] if prof else []
 
 
-def _limits(design: Design, fmt: FloatFormat) -> tuple[float, float]:
-    """The output limits as the float C holds them: rounded inward onto the format (a
-    binary32 nearest to 100.3 is above 100.3; the clamp must not return more)."""
-    bits = 32 if fmt.name == "f32" else 64
-    return float(limit(design.limits.u_min, bits, False)), float(limit(design.limits.u_max, bits, True))
-
-
 def render_float(design: Design, fmt: FloatFormat, prefix: str, output: dict,
                  prof: TargetProfile | None) -> dict[str, str]:
     """``prof``: the target's profile; the header then says what this format costs there."""
@@ -85,7 +78,7 @@ def render_float(design: Design, fmt: FloatFormat, prefix: str, output: dict,
          StateField(f"{prefix}_x_t", "xd_prev", "xd_k-1, um"),
          StateField(f"{prefix}_u_t", "u_prev", "u_k-1 as clamped, V"),
          StateField(fmt.ctype, "eps", "eps: sum of position errors, um")], text)
-    lo, hi = _limits(design, fmt)
+    lo, hi = (float(v) for v in limits(design.limits.u_min, design.limits.u_max, fmt.bits))  # rounded inward
     coefficients = [
         ("LAMBDA_P", g.lambda_p, "lambda_p"),
         ("LAMBDA_I", g.lambda_i, "lambda_i"),

@@ -4,7 +4,7 @@ the C's IEEE type (see ``controllers/dsmc/emulate.py`` for the rules)."""
 from __future__ import annotations
 
 from ...design.model import Design
-from ...fixed.floats import TYPES, limit, number
+from ...fixed.floats import TYPES, limits, number
 from .fixed import per_sample_gains
 
 
@@ -14,7 +14,7 @@ class PidFloatEmulation:
         kp, ki_s, kd_s = per_sample_gains(design)
         self.has_i = ki_s != 0.0
         self.kp, self.ki, self.kd = number(kp, bits), number(ki_s, bits), number(kd_s, bits)
-        self.u_min, self.u_max = limit(design.limits.u_min, bits, False), limit(design.limits.u_max, bits, True)
+        self.u_min, self.u_max = limits(design.limits.u_min, design.limits.u_max, bits)
         self.zero = self.t(0.0)
         self.init(0.0, 0.0)
 

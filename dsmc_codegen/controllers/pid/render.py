@@ -14,7 +14,7 @@ from __future__ import annotations
 from ...contract import FUNCTIONS, CFunction
 from ...design.model import Design
 from ...design.profiles import TargetProfile, advice
-from ...fixed.floats import limit
+from ...fixed.floats import limits
 from ...fixed.formats import FloatFormat
 from ...render.c_text import (ABI_CHECK, Description, StateField, banner, c_float_literal, c_int_literal,
                               controller_header, environment, file_set, fixed_coefficient, float_coefficients,
@@ -59,8 +59,7 @@ def target_lines(prof: TargetProfile | None, fmt_name: str, acc_bits: int | None
 def render_float(design: Design, fmt: FloatFormat, prefix: str, output: dict,
                  prof: TargetProfile | None) -> dict[str, str]:
     kp, ki_s, kd_s = per_sample_gains(design)
-    bits = 32 if fmt.name == "f32" else 64  # the limits rounded inward onto the format, as the emulation does
-    lo, hi = float(limit(design.limits.u_min, bits, False)), float(limit(design.limits.u_max, bits, True))
+    lo, hi = (float(v) for v in limits(design.limits.u_min, design.limits.u_max, fmt.bits))  # rounded inward
     text = banner(design, output, DESCRIPTION, pid_design_summary(design),
                   pid_derived_summary(design) + target_lines(prof, fmt.name, None))
     header = controller_header(
