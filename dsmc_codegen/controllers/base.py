@@ -19,8 +19,9 @@ from typing import Any, Protocol, Sequence
 import numpy as np
 
 from ..contract import CFunction
-from ..design.model import Design
+from ..design.model import Design, Limits
 from ..design.profiles import TargetProfile
+from ..design.stability import LoopAnalysis, LoopStep, analyse
 
 
 class Stepper(Protocol):
@@ -155,3 +156,22 @@ class ControllerKind:
         """An object with ``init(x0)`` and ``step(x_meas, x_ref)`` that recomputes internals
         the C keeps private (the DSMC's sliding function), or None."""
         return None
+
+    # --- the loop on the real plant --------------------------------------------------------
+    def loop_law(self, design: Design) -> tuple[LoopStep, int, float]:
+        """The float64 law as a map (state vector, x_meas) -> (u, next state vector) at
+        xd = 0 with the output limits opened (``open_limits``), its state size, and a
+        perturbation size inside the region where the law is linear (the DSMC's boundary
+        layer): what ``design.stability`` linearises the loop from."""
+        raise NotImplementedError
+
+    def closed_loop(self, design: Design) -> LoopAnalysis:
+        """The loop linearised on model (5) and on the exact ZOH model of (2), and a set-point
+        step through the output limits on the ZOH model with :meth:`float_model`."""
+        law, n, scale = self.loop_law(design)
+        return analyse(design, law, n, scale, self.float_model(design))
+
+
+def open_limits(design: Design) -> Design:
+    """The design with output limits no linearisation perturbation can reach."""
+    return design.with_(limits=Limits(-1e12, 1e12))

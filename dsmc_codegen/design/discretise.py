@@ -1,15 +1,19 @@
-"""Backward-Euler discretisation (eqs. 3-6) and the control-law coefficients it implies.
+"""Backward-Euler discretisation (eqs. 3-6) and the control-law coefficients it implies, and the
+exact zero-order-hold discretisation of the continuous model (2), the plant the law meets.
 
 Stage two of the pipeline. Pure functions of a :class:`~dsmc_codegen.model.Design`.
 """
 
 from __future__ import annotations
 
+import cmath
 import math
 from dataclasses import dataclass, fields
 
+import numpy as np
+
 from ..errors import DsmcError
-from .model import Design
+from .model import Design, Plant
 
 
 @dataclass(frozen=True)
@@ -106,3 +110,88 @@ def qsd_width(design: Design, dm: DiscreteModel | None = None, delta_p: float | 
     if dp:
         width += g.lambda_a / abs(dm.kbar) * dp
     return width
+
+
+# ----------------------------------------------------------------------------------------
+# Exact discretisation of the linear part (the plant the law meets, not the one it is built on)
+# ----------------------------------------------------------------------------------------
+
+def state_matrices(plant: Plant) -> tuple[np.ndarray, np.ndarray]:
+    """Continuous state space of eq. (2) with state [x, x']: A = [[0, 1], [-k, -b]],
+    B = [0, 1] for a unit forcing term (multiply by d for u, by 1 for p)."""
+    A = np.array([[0.0, 1.0], [-plant.k, -plant.b]])
+    B = np.array([0.0, 1.0])
+    return A, B
+
+
+def expm(M: np.ndarray) -> np.ndarray:
+    """Matrix exponential by scaling and squaring of a degree-18 Taylor polynomial.
+
+    General (any square matrix); used for the augmented [[A, B], [0, 0]] exponential
+    where the closed form below does not apply (k = 0) and as a cross-check in tests.
+    After scaling ||M/2^s||_1 <= 0.5, so the truncation error of the series is below
+    0.5^19 / 19! ~ 1e-23 relative, far under float64 rounding.
+    """
+    M = np.asarray(M, dtype=float)
+    norm = np.linalg.norm(M, 1)
+    s = max(0, int(math.ceil(math.log2(norm / 0.5)))) if norm > 0.5 else 0
+    X = M / (2.0 ** s)
+    E = np.eye(M.shape[0])
+    term = np.eye(M.shape[0])
+    for i in range(1, 19):
+        term = term @ X / i
+        E = E + term
+    for _ in range(s):
+        E = E @ E
+    return E
+
+
+def zoh_matrices(plant: Plant, T: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact ZOH discretisation of eq. (2): X_{j+1} = Phi X_j + Gamma f_j for a forcing
+    f (um/s^2) held constant over the period; X = [x, x'].
+
+    Phi = exp(A T) in closed form for a 2x2 matrix,
+        exp(A T) = e^{tr T/2} [cosh(mu T) I + sinh(mu T)/mu (A - tr/2 I)],
+        mu = sqrt(tr^2/4 - det), complex for an underdamped plant,
+    and Gamma = A^{-1} (Phi - I) B (A is invertible whenever k != 0; for k = 0 the
+    augmented-matrix exponential is used instead).
+    """
+    A, B = state_matrices(plant)
+    tr = -plant.b
+    det = plant.k
+    mu = cmath.sqrt(tr * tr / 4.0 - det)
+    muT = mu * T
+    if abs(muT) < 1e-6:
+        shc = T * (1.0 + muT * muT / 6.0)  # sinh(mu T)/mu
+        ch = 1.0 + muT * muT / 2.0
+    else:
+        shc = cmath.sinh(muT) / mu
+        ch = cmath.cosh(muT)
+    g = math.exp(tr * T / 2.0)
+    Phi = g * (ch.real * np.eye(2) + shc.real * (A - tr / 2.0 * np.eye(2)))
+    if plant.k != 0.0:
+        Gamma = np.linalg.solve(A, (Phi - np.eye(2)) @ B)
+    else:
+        aug = np.zeros((3, 3))
+        aug[:2, :2] = A
+        aug[:2, 2] = B
+        E = expm(aug * T)
+        Phi, Gamma = E[:2, :2], E[:2, 2]
+    return Phi, Gamma
+
+
+def euler_loop_model(design: Design) -> tuple[np.ndarray, np.ndarray]:
+    """Model (5) as the loop sees it: X_k = A X_k-1 + B u_k with X_k = [x_k, x_k-1], um and V;
+    the call that returns u_k measures x_k-1 = X_k-1[0] (docs/law.md section 3)."""
+    dm = discretise(design)
+    A = np.array([[-dm.bbar / dm.kbar, -dm.mbar / dm.kbar], [1.0, 0.0]])
+    return A, np.array([dm.dbar / dm.kbar, 0.0])
+
+
+def zoh_loop_model(design: Design) -> tuple[np.ndarray, np.ndarray]:
+    """The continuous model (2) under an exact zero-order hold at the design's T, in the same
+    form: X_k = A X_k-1 + B u_k with X = [x, x'] at the sample instants; u_k, computed from
+    x_k-1 = X_k-1[0], is held over the period that ends at x_k (the one-sample delay of the
+    call convention)."""
+    Phi, Gamma = zoh_matrices(design.plant, design.T)
+    return Phi, Gamma * design.plant.d

@@ -78,14 +78,13 @@ hanging weight, a shorter free length); this is stated, not tuned.
 
 from __future__ import annotations
 
-import cmath
 import math
 from dataclasses import dataclass
 from typing import Callable, Optional, Protocol, Sequence, Union
 
 import numpy as np
 
-from ..design.discretise import discretise
+from ..design.discretise import discretise, expm, state_matrices, zoh_matrices  # noqa: F401 (re-exported)
 from ..errors import DsmcError
 from ..design.model import Design, Plant
 
@@ -96,68 +95,8 @@ Perturbation = Union[None, Callable[[float], float], Sequence[float], np.ndarray
 # Exact discretisation of the linear part
 # ----------------------------------------------------------------------------------------
 
-def state_matrices(plant: Plant) -> tuple[np.ndarray, np.ndarray]:
-    """Continuous state space of eq. (2) with state [x, x']: A = [[0, 1], [-k, -b]],
-    B = [0, 1] for a unit forcing term (multiply by d for u, by 1 for p)."""
-    A = np.array([[0.0, 1.0], [-plant.k, -plant.b]])
-    B = np.array([0.0, 1.0])
-    return A, B
-
-
-def expm(M: np.ndarray) -> np.ndarray:
-    """Matrix exponential by scaling and squaring of a degree-18 Taylor polynomial.
-
-    General (any square matrix); used for the augmented [[A, B], [0, 0]] exponential
-    where the closed form below does not apply (k = 0) and as a cross-check in tests.
-    After scaling ||M/2^s||_1 <= 0.5, so the truncation error of the series is below
-    0.5^19 / 19! ~ 1e-23 relative, far under float64 rounding.
-    """
-    M = np.asarray(M, dtype=float)
-    norm = np.linalg.norm(M, 1)
-    s = max(0, int(math.ceil(math.log2(norm / 0.5)))) if norm > 0.5 else 0
-    X = M / (2.0 ** s)
-    E = np.eye(M.shape[0])
-    term = np.eye(M.shape[0])
-    for i in range(1, 19):
-        term = term @ X / i
-        E = E + term
-    for _ in range(s):
-        E = E @ E
-    return E
-
-
-def zoh_matrices(plant: Plant, T: float) -> tuple[np.ndarray, np.ndarray]:
-    """Exact ZOH discretisation of eq. (2): X_{j+1} = Phi X_j + Gamma f_j for a forcing
-    f (um/s^2) held constant over the period; X = [x, x'].
-
-    Phi = exp(A T) in closed form for a 2x2 matrix,
-        exp(A T) = e^{tr T/2} [cosh(mu T) I + sinh(mu T)/mu (A - tr/2 I)],
-        mu = sqrt(tr^2/4 - det), complex for an underdamped plant,
-    and Gamma = A^{-1} (Phi - I) B (A is invertible whenever k != 0; for k = 0 the
-    augmented-matrix exponential is used instead).
-    """
-    A, B = state_matrices(plant)
-    tr = -plant.b
-    det = plant.k
-    mu = cmath.sqrt(tr * tr / 4.0 - det)
-    muT = mu * T
-    if abs(muT) < 1e-6:
-        shc = T * (1.0 + muT * muT / 6.0)  # sinh(mu T)/mu
-        ch = 1.0 + muT * muT / 2.0
-    else:
-        shc = cmath.sinh(muT) / mu
-        ch = cmath.cosh(muT)
-    g = math.exp(tr * T / 2.0)
-    Phi = g * (ch.real * np.eye(2) + shc.real * (A - tr / 2.0 * np.eye(2)))
-    if plant.k != 0.0:
-        Gamma = np.linalg.solve(A, (Phi - np.eye(2)) @ B)
-    else:
-        aug = np.zeros((3, 3))
-        aug[:2, :2] = A
-        aug[:2, 2] = B
-        E = expm(aug * T)
-        Phi, Gamma = E[:2, :2], E[:2, 2]
-    return Phi, Gamma
+# state_matrices, expm and zoh_matrices live in design/discretise.py (the report's stability
+# analysis needs the ZOH model on a lower floor); imported above, and kept importable from here.
 
 
 # ----------------------------------------------------------------------------------------

@@ -13,6 +13,7 @@ from .emulate import DsmcFloatEmulation
 from .probes import float_probes
 from .integer import FixedReference
 from .plan import GROUPINGS, FixedPlan, plan_fixed
+from .loop import closed_loop, loop_law
 from .reference import DsmcReference
 from .render import derived_summary, design_summary, render_fixed, render_float, target_lines
 from .report import report_summary_lines
@@ -88,6 +89,12 @@ class Dsmc(ControllerKind):
 
     def observer(self, design: Design) -> SlidingObserver:
         return SlidingObserver(design.gains.lambda_p, design.gains.lambda_i)
+
+    def loop_law(self, design: Design):
+        return loop_law(design)
+
+    def closed_loop(self, design: Design):
+        return closed_loop(design)  # the same analysis the report shows
 
 
 DSMC = Dsmc()

@@ -53,6 +53,10 @@ from ...fixed.quantise import (MIN_SIGNIFICANT_BITS, AccumulatorScale, QCoef, fi
 GROUPINGS = ("sig", "ed", "di")  # sig: per signal, one scale (above); ed: c_e e + c_d (xd - x1);
 #                                 di: c_d (xd - xd_prev) - c_i e
 MIN_GUARD_BITS = 4  # u_prev keeps at least this many bits below the output LSB
+# The accuracy the default program must reach: the per-step bound within about one output LSB.
+# With round-to-nearest that is <= 1.1 LSB including the output's own 1/2 LSB, i.e. 0.6 LSB of
+# arithmetic error; with floor the output rounding costs 1 LSB, so the same 0.6 on top of it.
+ARITHMETIC_BAR_LSB = 0.6
 
 
 @dataclass(frozen=True)
@@ -102,23 +106,10 @@ class FixedPlan(AccumulatorScale):
 def plan_fixed(design: Design, fmt: FixedFormat, *, acc_bits: int | None = None, rounding: str = "nearest",
                grouping: str | None = None) -> FixedPlan:
     """Scale, quantise and prove the fixed-point step for ``design`` in ``fmt``."""
+    if grouping is None:
+        return choose_program(design, fmt, acc_bits, rounding)
     acc_bits = fixed_options(fmt, acc_bits, rounding)
     W = fmt.word
-    if grouping is None:
-        # With a 32-bit accumulator (the small-core path) sig wherever it can be proved: it
-        # is the fast one on every target. With 64 bits the products are 64-bit whatever
-        # the grouping, so the most exact one; sig only where the others cannot be planned.
-        plans, refusals = [], []
-        for g in GROUPINGS:
-            try:
-                plans.append(plan_fixed(design, fmt, acc_bits=acc_bits, rounding=rounding, grouping=g))
-            except RepresentationError as exc:
-                refusals.append(exc)
-            if plans and plans[0].grouping == "sig" and acc_bits == 32:
-                return plans[0]
-        if not plans:
-            raise refusals[-1]
-        return min(plans, key=lambda p: (predicted_step_error(p), p.grouping == "sig"))
     if grouping not in GROUPINGS:
         raise DsmcError(f"--grouping: unknown grouping; got {grouping!r}; expected one of {', '.join(GROUPINGS)}")
     sc, lim, g = design.scaling, design.limits, design.gains
@@ -209,6 +200,62 @@ def plan_fixed(design: Design, fmt: FixedFormat, *, acc_bits: int | None = None,
                      eps_bound=eps_bound, u_min_acc=u_min_acc, u_max_acc=u_max_acc, sw_terms=tuple(sw_terms),
                      u_terms=tuple(u_terms), acc_bound=acc_bound, sw_pre_bound=sw_pre_bound,
                      saturating=saturating, notes=tuple(notes))
+
+
+def output_rounding_lsb(rounding: str) -> float:
+    return 0.5 if rounding == "nearest" else 1.0
+
+
+def bar_lsb(rounding: str) -> float:
+    """The accuracy bar of the per-step bound, output LSB, output rounding included (1.1 for nearest)."""
+    return output_rounding_lsb(rounding) + ARITHMETIC_BAR_LSB
+
+
+def bound_lsb(plan: "FixedPlan") -> float:
+    """The plan's per-step bound (output rounding included), in output LSB."""
+    return predicted_step_error(plan) / plan.u_lsb
+
+
+def meets_bar(plan: "FixedPlan") -> bool:
+    return bound_lsb(plan) <= bar_lsb(plan.rounding)
+
+
+def program_tiers(fmt: FixedFormat, acc_bits: int | None) -> list[tuple[int, tuple[str, ...]]]:
+    """The programs of a format in cost order: sig with a 32-bit accumulator (seven W x W
+    products, three shifts), then ed or di with 32 bits (nine products and shifts: 2-3x the
+    cycles of sig on 8-bit cores), then any grouping with 64 bits (6x on AVR and M0: 64-bit
+    products are library calls there; the only accumulator of 32-bit words). ``acc_bits``
+    given: only its tiers."""
+    accs = [acc_bits] if acc_bits is not None else ([64] if fmt.word == 32 else [32, 64])
+    tiers: list[tuple[int, tuple[str, ...]]] = []
+    for a in accs:
+        tiers += [(32, ("sig",)), (32, ("ed", "di"))] if a == 32 else [(64, GROUPINGS)]
+    return tiers
+
+
+def choose_program(design: Design, fmt: FixedFormat, acc_bits: int | None, rounding: str) -> "FixedPlan":
+    """The default program: the first tier of :func:`program_tiers` that holds a plan within
+    the accuracy bar (the smallest bound of a tier's plans, as before); if none does,
+    the plan with the smallest bound of all (the report and the console then warn). A
+    grouping whose range cannot be proved is skipped (RepresentationError); if none can be
+    planned, the cheapest tier's refusal is raised."""
+    fixed_options(fmt, acc_bits, rounding)  # the option errors first, as for an explicit program
+    plans, refusals = [], []
+    for acc, groupings in program_tiers(fmt, acc_bits):
+        tier = []
+        for g in groupings:
+            try:
+                tier.append(plan_fixed(design, fmt, acc_bits=acc, rounding=rounding, grouping=g))
+            except RepresentationError as exc:
+                refusals.append(exc)
+        if tier:
+            best = min(tier, key=lambda p: (predicted_step_error(p), p.grouping == "sig"))
+            if meets_bar(best):
+                return best
+            plans.append(best)
+    if not plans:
+        raise refusals[0]
+    return min(plans, key=predicted_step_error)  # min keeps the first (cheapest) of equal bounds
 
 
 def _fits(v: int, bits: int) -> bool:

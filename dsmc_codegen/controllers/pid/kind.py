@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import numpy as np
+
 from ...design.model import Design
-from ..base import ControllerKind, Request
+from ..base import ControllerKind, Request, open_limits
 from .bound import law_check
 from .emulate import PidFloatEmulation
 from .probes import threshold_probes
 from .fixed import PidFixedPlan, PidFixedReference, plan_pid_fixed, plan_summary_lines
-from .reference import PidReference
+from .reference import PidReference, PidState
 from .render import FUNCTIONS_PID, pid_derived_summary, pid_design_summary, render_fixed, render_float, target_lines
 
 
@@ -59,6 +61,16 @@ class Pid(ControllerKind):
 
     def float_model(self, design: Design) -> PidReference:
         return PidReference(design)
+
+    def loop_law(self, design: Design):
+        ref = PidReference(open_limits(design))
+
+        def law(z, x_meas):  # the state [integral, e_prev] at xd = 0
+            ref.state = PidState(integral=z[0], e_prev=z[1], xd_prev=0.0, u_prev=0.0)
+            u = ref.step(x_meas, 0.0)
+            return u, np.array([ref.state.integral, ref.state.e_prev])
+
+        return law, 2, 1e-6 * design.scaling.x_fullscale  # linear everywhere once the limits are open
 
 
 PID = Pid()
