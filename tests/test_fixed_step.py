@@ -183,8 +183,10 @@ def test_limits_outside_the_format_are_refused():
 
 def test_tiny_coefficient_refused_with_the_fix():
     with pytest.raises(RepresentationError, match=r"K_I .* keeps 1 significant bits.*hint: use --acc 64"):
-        plan_fixed(Design(gains=Gains(100, 0.001, 1e4, 1)), parse_fixed("q15"))
+        plan_fixed(Design(gains=Gains(100, 0.001, 1e4, 1)), parse_fixed("q15"), acc_bits=32)
     plan_fixed(Design(gains=Gains(100, 0.001, 1e4, 1)), parse_fixed("q15"), acc_bits=64)  # the fix works
+    # ... and the default, which goes on to the 64-bit programs when no 32-bit one can be planned
+    assert plan_fixed(Design(gains=Gains(100, 0.001, 1e4, 1)), parse_fixed("q15")).acc_bits == 64
 
 
 def test_report_reads_like_one(generate):

@@ -172,6 +172,18 @@ class ControllerKind:
         return analyse(design, law, n, scale, self.float_model(design))
 
 
+    def warnings(self, design: Design, req: Request, plan, files: dict[str, str]) -> list[str]:
+        """One line per warning (``generate`` prints them on stderr and writes the files): here
+        the loop unstable, or chattering at the limits, on the ZOH model."""
+        w = self.closed_loop(design).warning(f"the {self.name.upper()} with these gains")
+        return [w] if w else []
+
+    def implausible(self, design: Design, plan) -> str | None:
+        """The one-line refusal of a plan whose error is a sizeable part of the output range
+        (``generate`` refuses it unless --accept-inaccurate), or None."""
+        return None
+
+
 def open_limits(design: Design) -> Design:
     """The design with output limits no linearisation perturbation can reach."""
     return design.with_(limits=Limits(-1e12, 1e12))

@@ -46,6 +46,14 @@ class Generated(Mapping):
     def summary(self) -> list[str]:
         return self.kind.summary(self.design, self.options.request(), self.plan, self.files)
 
+    def warnings(self) -> list[str]:
+        """One line each: the loop on the real plant, the accuracy of the program, the QSD band."""
+        return self.kind.warnings(self.design, self.options.request(), self.plan, self.files)
+
+    def implausible(self) -> str | None:
+        """Why these files are too inaccurate to write unless forced (--accept-inaccurate), or None."""
+        return self.kind.implausible(self.design, self.plan)
+
 
 def plan(design: Design, options: Options):
     """The kind's fixed-point plan for ``options`` (None for a float format)."""

@@ -127,10 +127,10 @@ class LoopAnalysis:
                        + (f" +-{abs(p.imag):.3f}j" if abs(p.imag) > 1e-12 else "") + f", |z| = {abs(p):.3f})")
         if self.chatters:
             why.append(f"a {self.step.step_um:.3g} um step ends in a limit cycle between the output limits")
-        return (f"stability: {what} is {' and '.join(why)}; got |z|max {self.zoh.radius:.4f} on ZOH against "
-                f"{self.be.radius:.4f} on the model (5) the law is built on; expected a stable loop on the plant. "
-                "hint: the gains fit (5), not the plant at this T; lower lambda_i/lambda_p or change T "
-                "(see the report or bench/investigate_closed_loop.py)")
+        return (f"stability: {what} is {' and '.join(why)}; got |z|max {self.zoh.radius:.4f} on ZOH "
+                f"({self.be.radius:.4f} on the backward-Euler model (5)); expected a stable loop on the plant. "
+                "hint: retune the gains on the ZOH model of the plant at this T (bench/investigate_closed_loop.py "
+                "shows why the paper's gains fail there)")
 
     def as_dict(self) -> dict:
         def poles(lp: LoopPoles) -> dict:
@@ -159,10 +159,11 @@ def loop_matrix(A: np.ndarray, B: np.ndarray, law: LoopStep, n_ctrl: int, scale:
 
 
 def _sorted_poles(M: np.ndarray) -> tuple[complex, ...]:
-    ev = np.linalg.eigvals(M)
-    # largest |z| first; a stable order for equal moduli (so the report's text is deterministic)
-    return tuple(complex(round(v.real, 12), round(v.imag, 12))
-                 for v in sorted(ev, key=lambda v: (-round(abs(v), 12), -round(v.real, 12), -round(v.imag, 12))))
+    # Rounded to 1e-4 (what the report shows): a multiple pole at 0 (the dead-beat part) comes out of LAPACK scattered
+    # by ~1e-5 in directions that depend on the build, and the report must be the same text
+    # wherever verify DIR renders it again. Largest |z| first, equal moduli in a fixed order.
+    ev = [complex(round(v.real, 4) + 0.0, round(v.imag, 4) + 0.0) for v in np.linalg.eigvals(M)]
+    return tuple(sorted(ev, key=lambda v: (-abs(v), -v.real, -v.imag)))
 
 
 def step_run(design: Design, ctrl: Stepper) -> StepRun:

@@ -16,7 +16,7 @@ from .plan import GROUPINGS, FixedPlan, plan_fixed
 from .loop import closed_loop, loop_law
 from .reference import DsmcReference
 from .render import derived_summary, design_summary, render_fixed, render_float, target_lines
-from .report import report_summary_lines
+from .report import implausible, report_summary_lines
 
 
 @dataclass
@@ -61,10 +61,23 @@ class Dsmc(ControllerKind):
 
     def summary(self, design: Design, req: Request, plan: FixedPlan | None, files: dict[str, str]) -> list[str]:
         if plan is None:
-            extra = target_lines(req.target, req.fmt.name)
+            extra = target_lines(req.target, req.fmt.name) + self.closed_loop(design).lines()
         else:
-            extra = report_summary_lines(plan, r=json.loads(files[f"{req.prefix}_report.json"]))
+            r = self._report(req, files)  # the report already holds the loop's analysis
+            extra = report_summary_lines(plan, r=r) + r["stability"]["lines"]
         return design_summary(design) + derived_summary(design) + extra
+
+    @staticmethod
+    def _report(req: Request, files: dict[str, str]) -> dict:
+        return json.loads(files[f"{req.prefix}_report.json"])
+
+    def warnings(self, design: Design, req: Request, plan, files: dict[str, str]) -> list[str]:
+        if plan is None:
+            return super().warnings(design, req, plan, files)
+        return self._report(req, files)["warnings"]  # the report's own top block
+
+    def implausible(self, design: Design, plan) -> str | None:
+        return implausible(plan) if plan is not None else None
 
     def state_bounds(self, plan: FixedPlan) -> dict[str, tuple[int, int]]:
         x = (plan.fmt.min_int, plan.fmt.max_int)

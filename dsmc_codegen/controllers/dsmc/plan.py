@@ -238,7 +238,8 @@ def choose_program(design: Design, fmt: FixedFormat, acc_bits: int | None, round
     the accuracy bar (the smallest bound of a tier's plans, as before); if none does,
     the plan with the smallest bound of all (the report and the console then warn). A
     grouping whose range cannot be proved is skipped (RepresentationError); if none can be
-    planned, the cheapest tier's refusal is raised."""
+    planned, the refusal of the last grouping tried at the first accumulator width is raised
+    (di's at 32 bits: its hint names the fix)."""
     fixed_options(fmt, acc_bits, rounding)  # the option errors first, as for an explicit program
     plans, refusals = [], []
     for acc, groupings in program_tiers(fmt, acc_bits):
@@ -247,14 +248,15 @@ def choose_program(design: Design, fmt: FixedFormat, acc_bits: int | None, round
             try:
                 tier.append(plan_fixed(design, fmt, acc_bits=acc, rounding=rounding, grouping=g))
             except RepresentationError as exc:
-                refusals.append(exc)
+                refusals.append((acc, exc))
         if tier:
             best = min(tier, key=lambda p: (predicted_step_error(p), p.grouping == "sig"))
             if meets_bar(best):
                 return best
             plans.append(best)
     if not plans:
-        raise refusals[0]
+        first = program_tiers(fmt, acc_bits)[0][0]
+        raise [exc for acc, exc in refusals if acc == first][-1]
     return min(plans, key=predicted_step_error)  # min keeps the first (cheapest) of equal bounds
 
 

@@ -28,7 +28,16 @@ from ...design.discretise import discretise, law_coefficients, qsd_width
 from ...design.profiles import advice
 from ...errors import DsmcError
 from ...render import markdown as md
-from .plan import GROUPINGS, FixedPlan, plan_fixed, predicted_step_error
+from .loop import closed_loop
+from .plan import (GROUPINGS, FixedPlan, bar_lsb, bound_lsb, choose_program, meets_bar, plan_fixed,
+                   predicted_step_error)
+
+QSD_WARN_FRACTION = 0.10  # a quasi-sliding band beyond a tenth of the full scale is worth a warning
+# Refused unless --accept-inaccurate: a per-step bound above 2 % of u_max - u_min. At 2 % of +-10 V
+# one step's error alone (0.4 V) moves the paper's actuator by 0.4 V x 19.2 um/V = 7.7 um, 12 % of its
+# 64 um full scale: not a controller. (The suggested 5 % would pass the 0.93 V of --T 1e-5 on q15's
+# 32-bit programs, 4.7 % of the range.)
+IMPLAUSIBLE_FRACTION = 0.02
 
 
 def qsd_analysis(plan: FixedPlan, sensor_resolution: float | None = None) -> dict:
@@ -149,6 +158,61 @@ PROOF = {
 }
 
 
+def _program(plan: FixedPlan) -> str:
+    return f"{plan.fmt.name} {plan.grouping}/acc{plan.acc_bits}"
+
+
+def _wider(fmt_name: str, word: int) -> str:
+    return {8: "--fixed q15", 16: "--fixed q31"}.get(word, "")
+
+
+def accuracy_warning(plan: FixedPlan) -> str | None:
+    """One line when the plan's per-step bound is above the bar (whether the program was
+    forced or is the best the format has: the text depends on the plan only, so that
+    verify DIR renders the same report again from the config line)."""
+    if meets_bar(plan):
+        return None
+    b = predicted_step_error(plan)
+    best = choose_program(plan.design, plan.fmt, None, plan.rounding)
+    if meets_bar(best):
+        hint = (f"--acc {best.acc_bits} --grouping {best.grouping} gives {bound_lsb(best):.2f} LSB (the default, "
+                "without --acc and --grouping, picks the cheapest program within the bar)")
+    else:
+        wider = _wider(plan.fmt.name, plan.fmt.word)
+        hint = (f"no program of {plan.fmt.name} is within the bar at this T (best {best.grouping}/acc"
+                f"{best.acc_bits}, {bound_lsb(best):.2f} LSB)" + (f"; a wider word ({wider})" if wider else "")
+                + "; a longer T shrinks the coefficients that grow as 1/T^2")
+    return (f"accuracy: {_program(plan)} has a per-step bound of {bound_lsb(plan):.3g} output LSB ({b:.3g} V); "
+            f"expected at most {bar_lsb(plan.rounding):.2g} LSB. hint: {hint}")
+
+
+def qsd_warning(plan: FixedPlan, q: dict) -> str | None:
+    fs = plan.design.scaling.x_fullscale
+    band = q["qsd_quantised_um"]
+    if band <= QSD_WARN_FRACTION * fs:
+        return None
+    wider = _wider(plan.fmt.name, plan.fmt.word)
+    return (f"quantisation: {plan.fmt.name}'s predicted quasi-sliding band is {band:.3g} um, {band / fs:.0%} of the "
+            f"{fs:g} um full scale; expected at most {QSD_WARN_FRACTION:.0%}. hint: "
+            + (f"a wider word ({wider})" if wider else "a larger lambda_s / kbar share of the band (eq. 26)"))
+
+
+def implausible(plan: FixedPlan) -> str | None:
+    """The one-line refusal of a design whose per-step bound is a sizeable part of the output
+    range, or None (the CLI refuses it unless --accept-inaccurate)."""
+    lim = plan.design.limits
+    b = predicted_step_error(plan)
+    span = lim.u_max - lim.u_min
+    if b <= IMPLAUSIBLE_FRACTION * span:
+        return None
+    best = choose_program(plan.design, plan.fmt, None, plan.rounding)
+    fix = (f"--acc {best.acc_bits} --grouping {best.grouping} ({bound_lsb(best):.2f} LSB), or "
+           if predicted_step_error(best) <= IMPLAUSIBLE_FRACTION * span and best != plan else "")
+    return (f"plausibility: {_program(plan)} has a per-step bound of {b:.3g} V ({bound_lsb(plan):.0f} output LSB), "
+            f"{b / span:.1%} of the output range u_max - u_min = {span:g} V; got that design; expected at most "
+            f"{IMPLAUSIBLE_FRACTION:.0%}. hint: {fix}--accept-inaccurate to write it anyway")
+
+
 def report_dict(plan: FixedPlan, prefix: str, target=None) -> dict:
     """``target``: a profiles.TargetProfile, or None (no target named)."""
     coefs = [{"name": q.name, "meaning": q.doc, "real_value": q.unit_real, "unit": q.unit,
@@ -168,7 +232,13 @@ def report_dict(plan: FixedPlan, prefix: str, target=None) -> dict:
                f"output: rounded to {plan.fmt.name} and saturated (only the top LSB can be cut)"]
     if plan.saturating:
         sat_ops.append("increment sum: saturating adds (range not provable)")
+    qsd = qsd_analysis(plan)
+    loop = closed_loop(plan.design)
+    warnings = [w for w in (loop.warning("the DSMC with these gains"), accuracy_warning(plan),
+                            qsd_warning(plan, qsd)) if w]
     return {
+        "warnings": warnings,
+        "stability": {**loop.as_dict(), "lines": loop.lines()},
         "_generator": f"{MARKER} {__version__} -- do not edit; regenerate instead",
         "prefix": prefix, "format": plan.fmt.name, "word_bits": W, "acc_bits": plan.acc_bits,
         "rounding": plan.rounding, "grouping": plan.grouping, "signals": signals, "coefficients": coefs,
@@ -182,7 +252,7 @@ def report_dict(plan: FixedPlan, prefix: str, target=None) -> dict:
         "per_step_error_bound_V": predicted_step_error(plan),
         "per_step_error_bound_without_output_rounding_V": predicted_step_error(plan, include_output=False),
         "alternatives_per_step_error_V": _alternatives(plan),
-        "qsd": qsd_analysis(plan), "suggested_min_word_bits": suggest_word_length(plan),
+        "qsd": qsd, "suggested_min_word_bits": suggest_word_length(plan),
         "notes": list(plan.notes),
         "proof": PROOF,
         "target": ({"name": target.name, "description": target.description,
@@ -220,6 +290,10 @@ def report_summary_lines(plan: FixedPlan, short: bool = False, r: dict | None = 
     return lines
 
 
+def _warning_block(warnings: list[str]) -> list[str]:
+    return ["## Warnings", ""] + [f"- **{w}**" for w in warnings] + [""] if warnings else []
+
+
 def report_markdown(plan: FixedPlan, prefix: str, r: dict | None = None) -> str:
     r = r or report_dict(plan, prefix)
     d = plan.design
@@ -229,6 +303,7 @@ def report_markdown(plan: FixedPlan, prefix: str, r: dict | None = None) -> str:
            f"**{plan.grouping}** (`sig`: one product per input word, mantissas on a common scale summing to "
            "zero, c_s in the clamp -- seven W x W-bit products, three shifts; `ed`: c_e e + c_d (xd - x1); "
            "`di`: c_d (xd - xd_prev) - c_i e -- per-coefficient shifts).", "",
+           *_warning_block(r["warnings"]),
            "## Signals and states", "", "| signal | C type | format | LSB | range |", "|---|---|---|---|---|"]
     out += [md.row((s["signal"], f"`{s['type']}`", s["format"], s["lsb"], s["range"])) for s in r["signals"]]
     out += ["", "## Coefficients", "",
@@ -276,6 +351,11 @@ def report_markdown(plan: FixedPlan, prefix: str, r: dict | None = None) -> str:
     if r["suggested_min_word_bits"]:
         out.append(f"- smallest word whose quantisation part stays below the sampling part (LSB terms): "
                    f"~{r['suggested_min_word_bits']} bits")
+    out += ["", "## Stability on the plant", "",
+            "The loop linearised inside the boundary layer (no clamp) on the model (5) the law is built on and on "
+            "the exact zero-order-hold model of (2) at the same T (u_k computed from x_k-1 and held over the next "
+            "period), and a set-point step simulated through the output limits on the ZOH model with the float64 "
+            "law (design/stability.py):", ""] + [f"- {line}" for line in r["stability"]["lines"]]
     if r.get("target"):
         t = r["target"]
         out += ["", f"## Target: {t['name']}", "", f"{t['description']}.", ""] + [f"- {a}" for a in t["advice"]]

@@ -38,7 +38,8 @@ class Pid(ControllerKind):
         lines = pid_design_summary(design) + pid_derived_summary(design)
         if plan is not None:
             lines += plan_summary_lines(plan)
-        return lines + target_lines(req.target, req.fmt.name, plan.acc_bits if plan else None)
+        return (lines + target_lines(req.target, req.fmt.name, plan.acc_bits if plan else None)
+                + self.closed_loop(design).lines())
 
     def state_bounds(self, plan: PidFixedPlan) -> dict[str, tuple[int, int]]:
         return {"xd_prev": (plan.fmt.min_int, plan.fmt.max_int), "e_prev": (-plan.dbound, plan.dbound),
