@@ -1,0 +1,106 @@
+"""The design space beyond the paper's point: T x plant x format.
+
+Run: ``python bench/design_space.py`` (a few minutes: it compiles a q15 and an f64 file set per
+T and plant through cffi; the build cache makes a rerun faster). ``--quick`` runs three T only.
+
+Per row, with the paper's DSMC #1 gains, +-10 V, 64 um / 10 V full scale:
+
+- program: what ``generate`` picks by default (grouping/accumulator; the float format itself);
+- bound: the plan's predicted per-step |u_fixed - u_float|, in output LSB, output rounding
+  included (the default must reach <= 1.1 where the format can);
+- loop: the stability verdict on the exact ZOH model of (2) (design/stability.py): stable,
+  UNSTABLE (a pole outside the unit circle) and/or "limit cycle" (a 20 um step ends with u
+  banging between the limits);
+- replay (q15 rows): the open-loop replay of the issue: the same quantised inputs into the
+  compiled q15 and f64 files (x_ref a 20 um step at 50 ms, then from 100 ms a 10 um 5 Hz sine
+  about it, 0.5 s; x_meas = x_ref of the previous call, perfect tracking), max and mean of
+  |u_q15 - u_f64| in q15 output LSB.
+
+Cycles on AVR and M0 are not measured here (bench/pil_table.py measures them per file set).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from dsmc_codegen.api import Options, generate  # noqa: E402
+from dsmc_codegen.controllers.dsmc.plan import bound_lsb  # noqa: E402
+from dsmc_codegen.controllers.registry import kind  # noqa: E402
+from dsmc_codegen.design.model import Design, Plant  # noqa: E402
+from dsmc_codegen.fixed.formats import parse_format  # noqa: E402
+from dsmc_codegen.fixed.io import x_from_phys  # noqa: E402
+from dsmc_codegen.prove.build import build_files  # noqa: E402
+
+TS = (1e-2, 4e-3, 1e-3, 2e-4, 1e-4, 5e-5, 2e-5)
+PAPER = Plant(b=126.8, k=5.943e6, d=1.141e8)
+PLANTS = {"paper": PAPER,
+          "k x10": Plant(b=PAPER.b, k=PAPER.k * 10, d=PAPER.d), "k /10": Plant(b=PAPER.b, k=PAPER.k / 10, d=PAPER.d),
+          "d x10": Plant(b=PAPER.b, k=PAPER.k, d=PAPER.d * 10), "d /10": Plant(b=PAPER.b, k=PAPER.k, d=PAPER.d / 10)}
+FORMATS = ("q15", "q31", "f32")
+
+
+def replay_inputs(design: Design) -> tuple[np.ndarray, np.ndarray]:
+    T = design.T
+    t = np.arange(round(0.5 / T)) * T
+    x_ref = np.where(t >= 0.05, 20.0, 0.0) + np.where(t >= 0.1, 10.0 * np.sin(2 * math.pi * 5.0 * (t - 0.1)), 0.0)
+    x_meas = np.concatenate([[0.0], x_ref[:-1]])
+    return x_meas, x_ref
+
+
+def replay_error(design: Design) -> tuple[float, float]:
+    """max and mean |u_q15 - u_f64| in q15 output LSB, the same quantised inputs into both."""
+    q15, f64 = parse_format("q15"), parse_format("f64")
+    x_meas, x_ref = replay_inputs(design)
+    wm, wr = (x_from_phys(v, q15, design.scaling.x_fullscale) for v in (x_meas, x_ref))
+    x_lsb = design.scaling.x_fullscale * 2.0**-q15.frac_bits
+    u_lsb = design.scaling.u_fullscale * 2.0**-q15.frac_bits
+    cq = build_files(generate(design, Options(q15)).files, "dsmc")
+    cf = build_files(generate(design, Options(f64)).files, "dsmc")
+    uq = cq.run(wm, wr).astype(float) * u_lsb
+    uf = cf.run(wm * x_lsb, wr * x_lsb)
+    d = np.abs(uq - uf) / u_lsb
+    return float(d.max()), float(d.mean())
+
+
+def verdict(design: Design) -> str:
+    a = kind("dsmc").closed_loop(design)
+    parts = (["UNSTABLE (|z| %.3f)" % a.zoh.radius] if a.unstable else []) + (["limit cycle"] if a.chatters else [])
+    return ", ".join(parts) or "stable (overshoot %.0f %%)" % a.step.overshoot_pct
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--quick", action="store_true", help="T = 4 ms, 100 us, 20 us only")
+    args = ap.parse_args()
+    ts = (4e-3, 1e-4, 2e-5) if args.quick else TS
+    t0 = time.perf_counter()
+    print("| T | plant | format | program | bound (LSB) | loop on ZOH | replay q15 vs f64 max / mean (LSB) |")
+    print("|---|---|---|---|---|---|---|")
+    for T in ts:
+        for pname, plant in PLANTS.items():
+            design = Design(T=T, plant=plant)
+            loop = verdict(design)
+            for fname in FORMATS:
+                g = generate(design, Options(parse_format(fname)))
+                if g.plan is None:
+                    program, bound = fname, "-"
+                else:
+                    program, bound = f"{g.plan.grouping}/acc{g.plan.acc_bits}", f"{bound_lsb(g.plan):.2f}"
+                rep = "-"
+                if fname == "q15":
+                    mx, mean = replay_error(design)
+                    rep = f"{mx:.1f} / {mean:.2f}"
+                print(f"| {T * 1e6:g} us | {pname} | {fname} | {program} | {bound} | {loop} | {rep} |", flush=True)
+    print(f"\n{time.perf_counter() - t0:.0f} s")
+
+
+if __name__ == "__main__":
+    main()
