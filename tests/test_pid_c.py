@@ -302,7 +302,9 @@ def test_cli_generate_and_verify(tmp_path, fmt):
     r = run("--controller", "pid", "--pid", "pid2", *fmt, "--out", str(tmp_path), "--vectors", "3000")
     assert r.returncode == 0, r.stderr
     assert {"pid.h", "pid.c", "dsmc_runtime.h"} <= {p.name for p in tmp_path.iterdir()}
-    assert "PID step (eq. 31)" in r.stdout and "proof:" in r.stdout and "kp = 0.032" in r.stdout and r.stderr == ""
+    assert "PID step (eq. 31)" in r.stdout and "proof:" in r.stdout and "kp = 0.032" in r.stdout
+    # PID #2 at 4 ms is unstable on the ZOH model of (30) (pole -1.81): that one warning, nothing else
+    assert r.stderr.startswith("dsmc-codegen: warning: stability: the PID") and r.stderr.count("\n") == 1
     v = run("verify", str(tmp_path), "--vectors", "5000")
     assert v.returncode == 0, v.stderr
     assert "bit-exact" in v.stdout
