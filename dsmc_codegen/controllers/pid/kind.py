@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import numpy as np
+
 from ...design.model import Design
-from ..base import ControllerKind, Request
+from ..base import ControllerKind, Request, open_limits
 from .bound import law_check
 from .emulate import PidFloatEmulation
 from .probes import threshold_probes
 from .fixed import PidFixedPlan, PidFixedReference, plan_pid_fixed, plan_summary_lines
-from .reference import PidReference
+from .reference import PidReference, PidState
 from .render import FUNCTIONS_PID, pid_derived_summary, pid_design_summary, render_fixed, render_float, target_lines
 
 
@@ -36,7 +38,8 @@ class Pid(ControllerKind):
         lines = pid_design_summary(design) + pid_derived_summary(design)
         if plan is not None:
             lines += plan_summary_lines(plan)
-        return lines + target_lines(req.target, req.fmt.name, plan.acc_bits if plan else None)
+        return (lines + target_lines(req.target, req.fmt.name, plan.acc_bits if plan else None)
+                + self.closed_loop(design).lines())
 
     def state_bounds(self, plan: PidFixedPlan) -> dict[str, tuple[int, int]]:
         return {"xd_prev": (plan.fmt.min_int, plan.fmt.max_int), "e_prev": (-plan.dbound, plan.dbound),
@@ -59,6 +62,16 @@ class Pid(ControllerKind):
 
     def float_model(self, design: Design) -> PidReference:
         return PidReference(design)
+
+    def loop_law(self, design: Design):
+        ref = PidReference(open_limits(design))
+
+        def law(z, x_meas):  # the state [integral, e_prev] at xd = 0
+            ref.state = PidState(integral=z[0], e_prev=z[1], xd_prev=0.0, u_prev=0.0)
+            u = ref.step(x_meas, 0.0)
+            return u, np.array([ref.state.integral, ref.state.e_prev])
+
+        return law, 2, 1e-6 * design.scaling.x_fullscale  # linear everywhere once the limits are open
 
 
 PID = Pid()
