@@ -20,8 +20,9 @@ Q15 = parse_fixed("q15")
 
 @pytest.mark.parametrize("T, program", [
     (4e-3, ("sig", 32)),  # the paper point: sig at 1.06 LSB, files unchanged (tests/test_golden.py)
-    (1e-2, ("di", 32)),  # sig 1.21 LSB, di 0.74
-    (1e-3, ("di", 64)),  # every 32-bit program above 1.1 LSB (sig 1.12, di 1.11)
+    (1e-2, ("sig", 32)),  # sig 1.21 LSB: about one LSB, and di/32 costs 2-3x on 8-bit cores
+    (1e-3, ("sig", 32)),  # sig 1.12
+    (2e-4, ("di", 64)),  # every 32-bit program above 1.25 LSB (sig 8.47, di 3.58)
     (1e-4, ("di", 64)),  # sig 23.4 LSB: the case
     (2e-5, ("di", 64)),
 ])

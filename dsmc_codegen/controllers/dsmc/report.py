@@ -29,7 +29,7 @@ from ...design.profiles import advice
 from ...errors import DsmcError
 from ...render import markdown as md
 from .loop import closed_loop
-from .plan import (GROUPINGS, FixedPlan, bar_lsb, bound_lsb, choose_program, meets_bar, plan_fixed,
+from .plan import (GROUPINGS, FixedPlan, bar_volts, bound_lsb, choose_program, meets_bar, plan_fixed,
                    predicted_step_error)
 
 QSD_WARN_FRACTION = 0.10  # a quasi-sliding band beyond a tenth of the full scale is worth a warning
@@ -183,7 +183,7 @@ def accuracy_warning(plan: FixedPlan) -> str | None:
                 f"{best.acc_bits}, {bound_lsb(best):.2f} LSB)" + (f"; a wider word ({wider})" if wider else "")
                 + "; a longer T shrinks the coefficients that grow as 1/T^2")
     return (f"accuracy: {_program(plan)} has a per-step bound of {bound_lsb(plan):.3g} output LSB ({b:.3g} V); "
-            f"expected at most {bar_lsb(plan.rounding):.2g} LSB. hint: {hint}")
+            f"expected at most {bar_volts(plan) / plan.u_lsb:.3g} LSB ({bar_volts(plan):.3g} V). hint: {hint}")
 
 
 def qsd_warning(plan: FixedPlan, q: dict) -> str | None:
