@@ -4,6 +4,11 @@
   ``dsmc-codegen verify DIR`` rebuild the design and the options from the files alone;
 * the runtime ABI number that every generated ``.c`` checks against ``dsmc_runtime.h``,
   and the runtime headers that go beside it;
+* the inputs digest that every file of one generated set carries (and the ``.c`` checks
+  against its header), so that a set mixed from two generations does not compile and
+  ``verify DIR`` refuses it;
+* the name pattern of the writer's temporary files, so that a later run can recognise
+  the ones a killed run left;
 * the C API of a generated controller as one table: the header's prototypes and the
   cffi ``cdef`` of the build step are both rendered from :data:`FUNCTIONS`;
 * the rule for a prefix that makes valid C names.
@@ -15,6 +20,7 @@ goes up with it.
 from __future__ import annotations
 
 from dataclasses import dataclass
+import hashlib
 import re
 
 from .errors import DsmcError
@@ -53,6 +59,36 @@ def is_generated(head: str, filename: str) -> bool:
     if name.endswith(".json"):
         return first == "{" and len(lines) > 1 and bool(REPORT_JSON_GENERATOR.match("\n".join(lines[:2])))
     return False
+
+
+# The inputs digest: a hash of what determines a file set (the config line's JSON, which
+# holds the design and every option, and the generator's version), 32 bits so that the C
+# preprocessor compares it as an unsigned long constant on every compiler (a 64-bit
+# constant is a C++98/C90 pedantic warning). Written as DIGEST_TEXT in every file's
+# header comment; the controller header also defines it as <P>_INPUTS_DIGEST.
+DIGEST_TEXT = "inputs digest: {digest}"
+_DIGEST_FOUND = re.compile(r'inputs[ _]digest"?: "?(?:0x)?([0-9a-f]{8})\b')
+
+
+def inputs_digest(version: str, config: str) -> str:
+    """Eight hex digits of sha256 over the generator version and the config line's JSON:
+    deterministic (no time stamp, path or hash seed), equal exactly for equal inputs."""
+    return hashlib.sha256(f"{version}\n{config}".encode("utf-8")).hexdigest()[:8]
+
+
+def carried_digest(text: str) -> str | None:
+    """The inputs digest a generated file's text carries (its header comment's ``inputs
+    digest: ...``, or a JSON report's ``"inputs_digest"`` key), or None if it carries none
+    (the runtime headers: the same for every design, checked by their ABI number)."""
+    found = _DIGEST_FOUND.search(text)
+    return found.group(1) if found else None
+
+
+# The writer's temporary files: ``.<name>.<random>.dsmc-tmp`` beside their target. A run
+# killed between writing them and renaming them leaves them; the next run removes those
+# whose name matches and whose text is a generated file of that name (never anything else).
+TEMP_SUFFIX = ".dsmc-tmp"
+TEMP_NAME = re.compile(r"^\.(?P<name>.+)\.[A-Za-z0-9_]{6,16}" + re.escape(TEMP_SUFFIX) + "$")
 
 
 def config_json(header_text: str) -> str | None:

@@ -25,7 +25,7 @@ from ..prove.formal import prove_formal
 from ..prove.on_target import verify_on_target
 from ..prove.pil.runner import TARGETS, PilError
 from ..prove.vectors import GENERATE_VECTORS, TARGET_VECTORS, VERIFY_VECTORS
-from ..prove.verify import prove, verify
+from ..prove.verify import check_one_generation, find_prefix, prove, verify
 from .flags import add_design_flags, design_and_output
 from .simulate import add_parser as add_simulate
 from .simulate import cmd_simulate
@@ -170,6 +170,8 @@ def cmd_verify(a) -> int:
         what = "is not a directory" if d.exists() else "does not exist"
         raise DsmcError(f"verify: DIR {what}; got {a.dir!r}; expected the directory dsmc-codegen wrote the files "
                         "into (its --out)")
+    if a.formal or a.target != "host":  # a mixed set refused in one line (verify() checks it itself)
+        check_one_generation(d, a.prefix or find_prefix(d))
     if a.formal:  # --- verify --formal: Frama-C EVA on the files (prove/formal.py)
         given = [f for f, v in (("--target", a.target != "host"), ("--vectors", a.vectors is not None),
                                 ("--sanitize", a.sanitize), ("--json", a.json is not None)) if v]

@@ -1,13 +1,30 @@
-"""Writing generated files: all or nothing, atomically, never over a user's own file."""
+"""Writing generated files: all or nothing, atomically, never over a user's own file.
+
+A file set is written in two phases: every file to a temporary beside its target first
+(``.<name>.<random>.dsmc-tmp``, contract.TEMP_NAME), then the renames. A failure before
+the renames leaves the directory as it was (the temporaries are removed). The renames
+themselves are one per file, so a run killed between two of them leaves files of two
+generations side by side; that set cannot pass for one: every ``.c`` refuses to compile
+against a header of another inputs digest (render.c_text.abi_check) and ``verify DIR``
+refuses it. The next run removes the temporaries a killed run left (only files of our
+name pattern whose text is a generated file of that name) and writes the set whole.
+Two generations into one directory at the same time are not supported (each would take
+the other's temporaries for stale ones).
+"""
 
 from __future__ import annotations
 
 import os
+import re
 import tempfile
 from pathlib import Path
 
-from ..contract import is_generated
+from ..contract import RUNTIME_HEADERS, TEMP_NAME, TEMP_SUFFIX, is_generated
 from ..errors import DsmcError
+
+# The temporaries of the writer before TEMP_SUFFIX (tempfile's default: 8 characters
+# after ".<name>."), which a run killed by then can have left too.
+_LEGACY_TEMP_NAME = re.compile(r"^\.(?P<name>.+\.(?:c|h|md|json))\.[a-z0-9_]{8}$")
 
 
 def _is_ours(path: Path) -> bool:
@@ -46,24 +63,89 @@ def check_writable(out_dir: Path, files: dict[str, str], force: bool) -> None:
                             "away or pass --force")
 
 
+def stale_temporaries(out_dir: Path) -> list[Path]:
+    """The temporaries an earlier, killed run of the writer left in ``out_dir``: files
+    (not links, not directories) named by our pattern whose text is a generated file of
+    the name the pattern gives. Anything else of any name is left alone."""
+    found = []
+    try:
+        entries = sorted(out_dir.iterdir())
+    except OSError:
+        return []
+    for path in entries:
+        m = TEMP_NAME.match(path.name) or _LEGACY_TEMP_NAME.match(path.name)
+        if m and path.is_file() and not path.is_symlink():
+            try:
+                with path.open("r", encoding="utf-8", errors="replace") as fh:
+                    head = fh.read(400)
+            except OSError:
+                continue
+            if is_generated(head, m.group("name")):
+                found.append(path)
+    return found
+
+
+def _fsynced(path: Path, text: str) -> None:
+    """Write ``text`` to the new file at ``path`` and flush it to the disk, so that a rename
+    after it never publishes a file whose content is not there yet (a power cut)."""
+    with path.open("w", encoding="utf-8", newline="\n") as fh:
+        fh.write(text)
+        fh.flush()
+        os.fsync(fh.fileno())
+
+
 def write_files(out_dir: str | Path, files: dict[str, str], force: bool = False) -> list[Path]:
+    """Write ``files`` (``{name: text}``) into ``out_dir``: checked first (check_writable),
+    every file to a temporary, then every temporary renamed over its target; the stale
+    temporaries of a killed earlier run removed first. On any failure the temporaries not
+    yet renamed are removed; an OSError is one line (DsmcError)."""
     out = Path(out_dir)
     check_writable(out, files, force)
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise DsmcError(f"--out: cannot create {str(out)!r}; got {exc.strerror}; expected a writable path") from None
-    written = []
-    for name in sorted(files):
-        target = out / name
-        fd, tmp = tempfile.mkstemp(prefix=f".{name}.", dir=out)
-        try:
-            with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as fh:
-                fh.write(files[name])
+    for stale in stale_temporaries(out):
+        stale.unlink(missing_ok=True)
+    # The controller's own files first, the runtime headers (the same for every design of a
+    # version) last: an interruption after the first rename leaves a set that is already
+    # visibly mixed, to the compiler and to verify, not one that looks old and is not.
+    names = sorted(files, key=lambda n: (n.endswith(".h") and n[:-2] in RUNTIME_HEADERS, n))
+    temps: dict[str, Path] = {}
+    renamed = 0
+    try:
+        for name in names:
+            fd, tmp = tempfile.mkstemp(prefix=f".{name}.", suffix=TEMP_SUFFIX, dir=out)
+            os.close(fd)
+            temps[name] = Path(tmp)
+            _fsynced(temps[name], files[name])
             os.chmod(tmp, 0o644)
-            os.replace(tmp, target)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
-        written.append(target)
-    return written
+        for name in names:
+            os.replace(temps[name], out / name)
+            del temps[name]
+            renamed += 1
+        _sync_directory(out)
+    except OSError as exc:
+        done = (f"; {renamed} of {len(names)} files were replaced before it, so the set is mixed (its .c does not "
+                "compile against the old header)" if renamed else "; nothing was replaced")
+        raise DsmcError(f"--out: cannot write into {str(out)!r}; got {exc.strerror or exc}{done}; expected a "
+                        "writable directory with space. hint: fix that and run again, which completes the set") \
+            from None
+    finally:
+        for tmp in temps.values():  # not renamed: ours, and of no use
+            tmp.unlink(missing_ok=True)
+    return [out / name for name in names]
+
+
+def _sync_directory(out: Path) -> None:
+    """Flush the renames themselves to the disk where the system allows it (POSIX)."""
+    try:
+        fd = os.open(out, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass  # not every file system syncs a directory; the renames are done either way
+    finally:
+        os.close(fd)

@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..contract import CONFIG_TAG, RUNTIME_HEADERS, check_prefix, config_json
+from ..contract import CONFIG_TAG, RUNTIME_HEADERS, carried_digest, check_prefix, config_json
 from ..controllers.base import run_traced
 from ..controllers.generate import Generated, generate, plan
 from ..controllers.options import Options
@@ -98,6 +98,30 @@ def read_config(c_dir: str | Path, prefix: str) -> tuple[Design, Options]:
     return design_from_mapping(data, header.name), Options.from_output(output)
 
 
+def check_one_generation(c_dir: str | Path, prefix: str) -> None:
+    """The controller's files in ``c_dir`` (``P.h``, ``P.c`` and the reports there are) all
+    carry the header's inputs digest: a set mixed by an interrupted generation (or by
+    hand) is refused in one line, naming the file and both digests, before anything is
+    compiled. (The runtime headers are the same for every design: their ABI number is
+    checked by the compiler.)"""
+    check_prefix(prefix)  # a name, never a path
+    c_dir = Path(c_dir)
+    names = [f"{prefix}.h", f"{prefix}.c", f"{prefix}_report.md", f"{prefix}_report.json"]
+    seen = {}
+    for name in names:
+        try:
+            seen[name] = carried_digest((c_dir / name).read_text(encoding="utf-8", errors="replace"))
+        except OSError:
+            continue  # absent (a report the user did not keep; a missing .c fails the build)
+    want = seen.get(f"{prefix}.h")
+    for name, digest in seen.items():
+        if digest != want:
+            raise DsmcError(f"verify: a mixed file set in {str(c_dir)!r}: {name} carries inputs digest "
+                            f"{digest or 'none'}, {prefix}.h {want or 'none'}; expected one generation (the "
+                            "same digest in every file). hint: a generation was interrupted or files were "
+                            "copied together; regenerate the whole set")
+
+
 def find_prefix(c_dir: str | Path) -> str:
     """The prefix of the single controller in ``c_dir`` (found by its generated header)."""
     found = sorted(p.stem for p in Path(c_dir).glob("*.h")
@@ -155,6 +179,7 @@ def verify(c_dir: str | Path, prefix: str | None = None, *, design: Design | Non
     of vectors (default ``VERIFY_VECTORS``, 100 000, as ``dsmc-codegen verify DIR``)."""
     prefix = prefix or find_prefix(c_dir)
     file_design, options = read_config(c_dir, prefix)
+    check_one_generation(c_dir, prefix)
     design = design or file_design
     if render_check:
         check_rendered(c_dir, generate(design, options).files)

@@ -8,7 +8,6 @@ ordering): identical inputs give byte-identical text. A controller kind renders 
 
 from __future__ import annotations
 
-import hashlib
 from dataclasses import dataclass
 from typing import Mapping, Sequence
 
@@ -16,8 +15,8 @@ import jinja2
 import numpy as np
 
 from ..version import __version__
-from ..contract import (CONFIG_TAG, FUNCTIONS, MARKER, RUNTIME_ABI, RUNTIME_FILES_FIXED, RUNTIME_FILES_FLOAT,
-                        CFunction, prototype)
+from ..contract import (CONFIG_TAG, DIGEST_TEXT, FUNCTIONS, MARKER, RUNTIME_ABI, RUNTIME_FILES_FIXED,
+                        RUNTIME_FILES_FLOAT, CFunction, carried_digest, inputs_digest, prototype)
 from ..design.config import design_to_json
 from ..design.model import Design
 from ..fixed.formats import FixedFormat, FloatFormat
@@ -28,6 +27,23 @@ from .resources import read_runtime, read_template
 ABI_CHECK = (f"#if DSMC_RUNTIME_ABI != {RUNTIME_ABI}\n"
              '#error "dsmc_runtime.h does not match this file: regenerate both with the same dsmc-codegen"\n'
              "#endif")
+
+
+def abi_check(prefix: str, banner_text: str) -> str:
+    """What every generated ``.c`` checks before its code: the runtime's ABI (:data:`ABI_CHECK`)
+    and that ``P.h`` is of the same generation, by the inputs digest the file's own banner
+    carries. Files are renamed one by one, so a run killed between two renames can leave a
+    new ``.c`` beside an old header of another design: that pair compiles warning-free and
+    is wrong; with this check it does not compile."""
+    digest = carried_digest(banner_text)
+    if digest is None:
+        raise AssertionError("abi_check: the banner carries no inputs digest")  # a bug of the caller
+    PU = prefix.upper()
+    return (f"{ABI_CHECK}\n"
+            f"#if !defined({PU}_INPUTS_DIGEST) || {PU}_INPUTS_DIGEST != 0x{digest}u\n"
+            f'#error "{prefix}.h is not of the same generation as this file (inputs digest {digest}): '
+            'a generation was interrupted or files were mixed; regenerate the whole set with dsmc-codegen"\n'
+            "#endif")
 
 
 @dataclass(frozen=True)
@@ -64,11 +80,11 @@ def banner(design: Design, output: dict, description: Description, inputs: Seque
     design and the options from the files alone.
     """
     config = design_to_json(design, output)
-    digest = hashlib.sha256(f"{__version__}\n{config}".encode()).hexdigest()[:16]
+    digest = inputs_digest(__version__, config)
     lines = [f"/* {MARKER} {__version__} -- do not edit; regenerate instead.",
              f" * {description.what}: {description.source[0]}",
              f" * {description.source[1]}",
-             f" * format: {output['format']}; prefix: {output['prefix']}; inputs digest: {digest}",
+             f" * format: {output['format']}; prefix: {output['prefix']}; {DIGEST_TEXT.format(digest=digest)}",
              " * inputs:"]
     lines += [f" *   {line}" for line in inputs]
     lines.append(" * derived:")
@@ -212,7 +228,8 @@ def controller_header(design: Design, fmt: FloatFormat | FixedFormat, prefix: st
                   x_from_phys=f"(({prefix}_x_t)(v))", u_to_phys="((double)(q))", x_conv_doc=" (a cast)",
                   conv=None)
     return environment().get_template("controller.h.j2").render(
-        banner=banner_text, guard=f"{prefix.upper()}_H", P=prefix, PU=prefix.upper(),
+        banner=banner_text, digest=carried_digest(banner_text), guard=f"{prefix.upper()}_H", P=prefix,
+        PU=prefix.upper(),
         x_ctype=fmt.ctype, u_ctype=fmt.ctype, state_fields=fields,
         T_lit=double_literal(design.T), xfs_lit=double_literal(sc.x_fullscale),
         ufs_lit=double_literal(sc.u_fullscale), umin_lit=double_literal(design.limits.u_min),

@@ -9,12 +9,13 @@ the reference cannot drift apart.
 
 from __future__ import annotations
 
+from ...contract import carried_digest
 from ...design.discretise import discretise, law_coefficients, qsd_width
 from ...design.model import Design
 from ...design.profiles import TargetProfile, advice
 from ...fixed.floats import limits
 from ...fixed.formats import FloatFormat
-from ...render.c_text import (ABI_CHECK, Description, StateField, banner, c_float_literal, c_int_literal,
+from ...render.c_text import (Description, StateField, abi_check, banner, c_float_literal, c_int_literal,
                               controller_header, environment, file_set, fixed_coefficient, float_coefficients,
                               rounding_doc)
 from .integer import step_ops
@@ -93,7 +94,7 @@ def render_float(design: Design, fmt: FloatFormat, prefix: str, output: dict,
         ("U_MAX_Q", hi, "u_max, V"),
     ]
     body = environment().get_template("float.c.j2").render(
-        banner=text, P=prefix, PU=prefix.upper(), abi_check=ABI_CHECK, fmt=fmt.name, ctype=fmt.ctype,
+        banner=text, P=prefix, PU=prefix.upper(), abi_check=abi_check(prefix, text), fmt=fmt.name, ctype=fmt.ctype,
         zero=c_float_literal(0.0, fmt), one=c_float_literal(1.0, fmt),
         coefficients=float_coefficients(prefix, fmt, coefficients))
     return file_set(prefix, fmt, header, body)
@@ -206,7 +207,7 @@ def render_fixed(design: Design, plan: FixedPlan, prefix: str, output: dict,
            "sig": "u = u_prev + c_d xd + (c_i - c_d) xd_prev + (c_b - c_i) x1 + (c_m - c_b) x2 - c_m x3\n"
                   " *       + clamp(-(c_s / phi) (lambda_p e + lambda_i eps), -c_s, c_s)"}[plan.grouping]
     body = environment().get_template("fixed.c.j2").render(
-        banner=text, P=prefix, PU=PU, abi_check=ABI_CHECK, fmt=fmt.name, acc_bits=plan.acc_bits,
+        banner=text, P=prefix, PU=PU, abi_check=abi_check(prefix, text), fmt=fmt.name, acc_bits=plan.acc_bits,
         coefficients=coefs, eps_max=c_int_literal(plan.eps_bound, plan.diff_ctype),
         eps_doc=f"{plan.eps_bound * plan.x_lsb:.6g} um", sw_one=c_int_literal(1 << plan.swf, ct), swf=plan.swf,
         u_min_acc=c_int_literal(plan.u_min_acc, ct), u_max_acc=c_int_literal(plan.u_max_acc, ct), f_u=plan.f_u,
@@ -221,6 +222,7 @@ def render_fixed(design: Design, plan: FixedPlan, prefix: str, output: dict,
         rounding=rounding_doc(plan.rounding), law_doc=law, signals=signals, diff_ctype=plan.diff_ctype, acc_ctype=ct,
         sw_terms=term_list(plan.sw_terms), u_terms=term_list(plan.u_terms))
     files = file_set(prefix, fmt, header, body)
+    r["inputs_digest"] = carried_digest(text)  # the reports are of this generation too
     files[f"{prefix}_report.md"] = report_markdown(plan, prefix, r)
     files[f"{prefix}_report.json"] = report_json(plan, prefix, r)
     return files

@@ -23,7 +23,7 @@ import json
 import math
 
 from ...version import __version__
-from ...contract import MARKER
+from ...contract import DIGEST_TEXT, MARKER
 from ...design.discretise import discretise, law_coefficients, qsd_width
 from ...design.profiles import advice
 from ...errors import DsmcError
@@ -224,7 +224,10 @@ def report_markdown(plan: FixedPlan, prefix: str, r: dict | None = None) -> str:
     r = r or report_dict(plan, prefix)
     d = plan.design
     q = r["qsd"]
-    out = [f"<!-- {r['_generator']} -->", f"# Quantisation report: `{prefix}` in {plan.fmt.name}", "",
+    out = [f"<!-- {r['_generator']} -->"]
+    if r.get("inputs_digest"):  # set by render_fixed: which generation this report is of
+        out.append(f"<!-- {DIGEST_TEXT.format(digest=r['inputs_digest'])} -->")
+    out += [f"# Quantisation report: `{prefix}` in {plan.fmt.name}", "",
            f"{plan.fmt.word}-bit I/O, {plan.acc_bits}-bit accumulator, rounding **{plan.rounding}**, grouping "
            f"**{plan.grouping}** (`sig`: one product per input word, mantissas on a common scale summing to "
            "zero, c_s in the clamp -- seven W x W-bit products, three shifts; `ed`: c_e e + c_d (xd - x1); "

@@ -16,7 +16,7 @@ from ...design.model import Design
 from ...design.profiles import TargetProfile, advice
 from ...fixed.floats import limits
 from ...fixed.formats import FloatFormat
-from ...render.c_text import (ABI_CHECK, Description, StateField, banner, c_float_literal, c_int_literal,
+from ...render.c_text import (Description, StateField, abi_check, banner, c_float_literal, c_int_literal,
                               controller_header, environment, file_set, fixed_coefficient, float_coefficients,
                               rounding_doc)
 from .fixed import PID_CONVENTION, PidFixedPlan, pid_ops, plan_summary_lines, per_sample_gains
@@ -71,7 +71,7 @@ def render_float(design: Design, fmt: FloatFormat, prefix: str, output: dict,
                     ("KD", kd_s, "Kd, V/um per sample"), ("U_MIN_Q", lo, "u_min, V"),
                     ("U_MAX_Q", hi, "u_max, V")]
     body = environment().get_template("pid_float.c.j2").render(
-        banner=text, P=prefix, PU=prefix.upper(), abi_check=ABI_CHECK, fmt=fmt.name, ctype=fmt.ctype,
+        banner=text, P=prefix, PU=prefix.upper(), abi_check=abi_check(prefix, text), fmt=fmt.name, ctype=fmt.ctype,
         zero=c_float_literal(0.0, fmt), has_i=ki_s != 0.0, coefficients=float_coefficients(prefix, fmt, coefficients))
     return file_set(prefix, fmt, header, body)
 
@@ -129,7 +129,7 @@ def render_fixed(design: Design, plan: PidFixedPlan, prefix: str, output: dict,
         pd_expr = f"{ops.add}({terms[0]},\n                 {terms[1]})"
     ct = plan.acc_ctype
     body = environment().get_template("pid_fixed.c.j2").render(
-        banner=text, P=prefix, PU=PU, abi_check=ABI_CHECK, fmt=fmt.name, acc_bits=plan.acc_bits, coefficients=coefs,
+        banner=text, P=prefix, PU=PU, abi_check=abi_check(prefix, text), fmt=fmt.name, acc_bits=plan.acc_bits, coefficients=coefs,
         u_min_acc=c_int_literal(plan.u_min_acc, ct), u_max_acc=c_int_literal(plan.u_max_acc, ct), f_u=plan.f_u,
         out_shift=plan.out_shift, has_i=plan.ki is not None, has_d=bool(plan.kd.mantissa),
         init_clamped=plan.init_clamped,
