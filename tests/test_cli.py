@@ -46,7 +46,7 @@ def test_default_run_writes_the_files(tmp_path):
     (["--b", "1", "--M", "2"], "plant: more than one model form given; got keys ['M', 'b']"),
     (["--k", "-5e6", "--d", "0"], "plant.d: the input gain is zero"),  # a negative value is a value
     (["--d=-1e8", "--u-min", "-2e1", "--u-max", "-3e1"], "limits.u_min: must be below limits.u_max"),
-    (["--vectors", "0"], "--vectors: must be at least 1; got 0"),
+    (["--vectors", "0"], "--vectors: out of range; got 0; expected 1 <= N <= 2000000"),
     (["--target", "pic"], "--target: unknown target; got 'pic'; expected one of host, avr"),
     (["--float", "f32", "--acc", "64"], "--acc: a fixed-point option; got it with --float f32"),
 ])

@@ -14,6 +14,7 @@ from hypothesis import strategies as st
 
 from dsmc_codegen.cli import main
 from dsmc_codegen.contract import is_generated
+from dsmc_codegen.sim.plants import BoucWen
 
 NUMERIC_FLAGS = ("--b", "--k", "--d", "--T", "--lambda-p", "--lambda-i", "--lambda-s", "--phi", "--delta-p",
                  "--u-min", "--u-max", "--x-fullscale", "--u-fullscale", "--kp", "--ki", "--kd",
@@ -71,10 +72,12 @@ def test_numeric_flags_never_trace_back(tmp_path_factory, capsys, flags, control
     (["--prefix", ""], "--prefix: empty value"),
     (["--float", " "], "--float: empty value"),
     (["--out", ""], "--out: empty value"),
-    (["--vectors", "0"], "--vectors: must be at least 1"),
-    (["--vectors", "-5"], "--vectors: must be at least 1"),
+    (["--vectors", "0"], "--vectors: out of range; got"),
+    (["--vectors", "-5"], "--vectors: out of range; got"),
     (["--prefix", "dsmc_fixed"], "--prefix: the name of a runtime header; got 'dsmc_fixed'"),
     (["--prefix", "dsmc_runtime"], "--prefix: the name of a runtime header; got 'dsmc_runtime'"),
+    (["--vectors", "2000001"], "--vectors: out of range; got 2000001; expected 1 <= N <= 2000000"),
+    (["--vectors", "9" * 30], "--vectors: out of range; got 1e+30; expected 1 <= N <= 2000000"),
 ])
 def test_named_cases(tmp_path, capsys, args, match):
     out = tmp_path / "out"
@@ -161,10 +164,13 @@ def test_verify_on_a_broken_header(tmp_path, capsys, edit, match):
 
 
 @pytest.mark.parametrize("args, match", [
-    (["--vectors", "0"], "--vectors: must be at least 1"),
-    (["--vectors", "-5"], "--vectors: must be at least 1"),
+    (["--vectors", "0"], "--vectors: out of range; got"),
+    (["--vectors", "-5"], "--vectors: out of range; got"),
     (["--prefix", ""], "--prefix: empty value"),
     (["--prefix", "../dsmc"], "--prefix: not a C identifier"),
+    (["--vectors", "2000001"], "--vectors: out of range; got 2000001; expected 1 <= N <= 2000000"),
+    (["--seed", "-1"], "--seed: out of range; got -1; expected 0 <= seed < 2^63"),
+    (["--seed", str(2**63)], "--seed: out of range; got 9.22e+18"),
 ])
 def test_verify_refuses_bad_flags(tmp_path, capsys, args, match):
     code, _, err = run(capsys, "--no-verify", "--out", tmp_path)
@@ -179,3 +185,49 @@ def test_the_report_json_first_key_is_the_generator(tmp_path, capsys):
     assert code == 0, err
     text = (tmp_path / "dsmc_report.json").read_text()
     assert next(iter(json.loads(text))) == "_generator"
+
+
+def test_the_vector_bound_is_inclusive(tmp_path, capsys):
+    code, _, err = run(capsys, "--no-verify", "--out", tmp_path, "--vectors", "2000000")
+    assert code == 0, err
+
+
+SIM = ("simulate", "-q", "--no-plots", "--experiments", "setpoint", "--formats", "f64")
+
+
+@pytest.mark.parametrize("toml, args, match", [
+    (b"", ["--sensor-noise", "1e308"], "--sensor-noise: out of range; got 1e+308 um; expected 0 <= STD <= "
+                                       "x_fullscale = 64 um"),
+    (b"", ["--sensor-noise", "nan"], "--sensor-noise: out of range; got nan"),
+    (b"", ["--T", "1e-12"], "trajectory: too many samples; got 4e+12 (4 s at T = 1e-12 s); expected at most 1000000"),
+    (b"[creep]\nfraction = 1e308\n", ["--plant", "zoh"], "creep.fraction: out of range; got 1e+308; expected 0 <= "
+                                                         "fraction <= 1"),
+    (b"[creep]\nfraction = 0.5\ntau = 1e308\n", ["--plant", "zoh"], "creep.tau: out of range; got 1e+308 s"),
+    (b"[creep]\nfraction = 0.5\ntau = " + b"9" * 400 + b"\n", ["--plant", "zoh"],
+     "[creep] tau: too large for a float; got 999"),
+    (b"[hysteresis]\nalpha = " + b"9" * 400 + b"\n", ["--plant", "hysteresis"], "[hysteresis] alpha: too large"),
+    (b"[hysteresis]\nbeta = 1e308\ngamma = -1e308\n", ["--plant", "hysteresis"],
+     "hysteresis.beta: out of range; got 1e+308 1/V; expected |v| <= 1e6 1/V"),
+    (b"[hysteresis]\nnormalise_gain = 1\n", ["--plant", "hysteresis"],
+     "[hysteresis] normalise_gain: not a boolean but an integer; got 1; expected true or false"),
+    (b"[creep]\nfraction = true\n", ["--plant", "zoh"], "[creep] fraction: not a number but a boolean"),
+    (b'[hysteresis]\nalpha = "0.3"\n', ["--plant", "hysteresis"], "[hysteresis] alpha: not a number but a string"),
+])
+def test_simulate_named_cases(tmp_path, capsys, toml, args, match):
+    cfg = tmp_path / "c.toml"
+    cfg.write_bytes(toml)
+    code, _, err = run(capsys, *SIM, "--out", tmp_path / "sim", "--config", cfg, *args)
+    assert code == 2 and match in err, err
+    assert_clean(code, err)
+
+
+def test_hysteresis_with_gamma_minus_beta_runs(tmp_path, capsys):
+    """beta = -gamma is allowed (h bounded): the closed form took c = beta + gamma = 0 as a
+    divisor; it is the linear branch."""
+    cfg = tmp_path / "c.toml"
+    cfg.write_bytes(b"[hysteresis]\nbeta = 0.06\ngamma = -0.06\n")
+    code, _, err = run(capsys, *SIM, "--out", tmp_path / "sim", "--config", cfg, "--plant", "hysteresis",
+                       "--ideal-io")
+    assert code == 0, err
+    bw = BoucWen(beta=0.06, gamma=-0.06)
+    assert bw.jump(0.0, 0.0, 1.0) == pytest.approx(bw.alpha)  # c = 0 from h = 0 up: dh/du = alpha

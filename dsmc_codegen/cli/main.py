@@ -33,6 +33,18 @@ from .streams import add_quiet, note, result
 from .writer import check_writable, write_files
 
 SUBCOMMANDS = ("generate", "verify", "simulate")
+# The most vectors a proof takes: the host's proof keeps every output and state of every
+# vector, about 360 bytes and 20-28 us each (bench/input_cost.py), so 2 M is ~0.7 GB and
+# 40-55 s; more is a mistyped count, not a stronger proof.
+MAX_VECTORS = 2_000_000
+
+
+def _check_vectors(n: int | None, example: int) -> None:
+    """--vectors N within 1..MAX_VECTORS, refused with --no-verify too (a bad value given is
+    an error, used or not)."""
+    if n is not None and not 1 <= n <= MAX_VECTORS:
+        raise DsmcError(f"--vectors: out of range; got {n if abs(n) < 10**12 else f'{n:.3g}'}; expected "
+                        f"1 <= N <= {MAX_VECTORS}, e.g. {example}")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -129,8 +141,7 @@ def _prove_and_write(a, gen: Generated, out_dir: Path) -> int:
     """Check the destination, print the summary, prove the files through cffi (unless
     --no-verify) and, with --target T, on T's simulator too where its toolchain is
     installed; only then write them: a failed proof writes nothing."""
-    if a.vectors < 1:  # refused with --no-verify too: a bad value given is an error, used or not
-        raise DsmcError(f"--vectors: must be at least 1; got {a.vectors}; expected e.g. {GENERATE_VECTORS}")
+    _check_vectors(a.vectors, GENERATE_VECTORS)
     check_writable(out_dir, gen.files, a.force)
     result(a, f"dsmc-codegen {__version__}: {gen.title}")
     for line in gen.summary():
@@ -180,8 +191,10 @@ def cmd_verify(a) -> int:
                             "expected --formal alone (with DIR and --prefix)")
         result(a, prove_formal(a.dir, a.prefix).summary())
         return 0
-    if a.vectors is not None and a.vectors < 1:
-        raise DsmcError(f"--vectors: must be at least 1; got {a.vectors}; expected e.g. {TARGET_VECTORS}")
+    _check_vectors(a.vectors, TARGET_VECTORS)
+    if not 0 <= a.seed < 2**63:
+        raise DsmcError(f"--seed: out of range; got {a.seed if abs(a.seed) < 10**12 else f'{a.seed:.3g}'}; expected "
+                        "0 <= seed < 2^63")
     if a.target != "host":
         names = [t for t in TARGETS if t != "host"]
         if a.target not in names:

@@ -53,13 +53,15 @@ def cmd_simulate(args) -> int:
                             f"{','.join(EXPERIMENTS)}")
     if args.plant not in PLANTS:
         raise DsmcError(f"--plant: unknown plant; got {args.plant!r}; expected one of {', '.join(PLANTS)}")
-    noise = float(getattr(args, "sensor_noise", 0.0) or 0.0)
-    if not (math.isfinite(noise) and noise >= 0.0):
-        raise DsmcError(f"--sensor-noise: must be >= 0; got {noise!r}; expected a standard deviation in um")
-    io = Io(0.0, noise, 0) if args.ideal_io else Io(0.025, noise, 16)
     flags = flags_mapping(args)
     cfg = load_toml(args.config) if args.config else {}  # read once: design, and which sections were given
     base, output = design_and_output(args, cfg)
+    noise = float(getattr(args, "sensor_noise", 0.0) or 0.0)
+    fs = base.scaling.x_fullscale
+    if not (math.isfinite(noise) and 0.0 <= noise <= fs):  # beyond the full scale the sensor reads noise only
+        raise DsmcError(f"--sensor-noise: out of range; got {noise!r} um; expected 0 <= STD <= x_fullscale = "
+                        f"{fs:g} um, a standard deviation")
+    io = Io(0.0, noise, 0) if args.ideal_io else Io(0.025, noise, 16)
     custom = bool(args.config) or any(flags[k] for k in ("plant", "sampling", "limits", "scaling"))
     own = (bool(flags["gains"] or cfg.get("gains")), bool(flags["pid"] or cfg.get("pid")))
     if not custom and not any(own):

@@ -40,7 +40,10 @@ _TEXT_KEYS = {"gains": ("preset",), "pid": ("preset",),
               "output": ("format", "prefix", "out", "rounding", "grouping", "target", "controller")}
 _LIST_KEYS = {"plant": ("num", "den")}
 _INT_KEYS = {"output": ("acc",)}
-_UNTYPED = ("hysteresis", "creep")  # the simulator's sections: checked where they are read
+_BOOL_KEYS = {"hysteresis": ("normalise_gain",)}
+# The simulator's sections: typed here, their ranges checked by the plant elements
+# (sim.plants.BoucWen, Creep), which take floats: an integer beyond binary64 is refused here.
+_SIM_SECTIONS = ("hysteresis", "creep")
 
 
 def _type_name(value: Any) -> str:
@@ -63,6 +66,14 @@ def _is_number(value: Any) -> bool:
     return isinstance(value, (int, float)) and not isinstance(value, bool)
 
 
+def _fits_float(value: int | float) -> bool:
+    try:
+        float(value)
+    except OverflowError:
+        return False
+    return True
+
+
 def _shown(value: Any) -> str:
     text = json.dumps(value) if isinstance(value, (bool, str, int, float, list)) else repr(value)
     return text if len(text) <= 40 else f"{text[:20]}...{text[-8:]} ({len(text)} characters)"
@@ -72,8 +83,6 @@ def check_types(data: Mapping[str, Any], source: str) -> None:
     """Every key of a known section has its type: numbers are int or float, never bool or
     text; text is a non-empty string; the acc width is an integer."""
     for section, body in data.items():
-        if section in _UNTYPED:
-            continue
         for key, value in body.items():
             where = f"{source}: [{section}] {key}"
             if key in _TEXT_KEYS.get(section, ()):
@@ -95,9 +104,16 @@ def check_types(data: Mapping[str, Any], source: str) -> None:
                 if not isinstance(value, int) or isinstance(value, bool):
                     raise ConfigError(f"{where}: not an integer but {_type_name(value)}; got {_shown(value)}; "
                                       "expected 32 or 64")
+            elif key in _BOOL_KEYS.get(section, ()):
+                if not isinstance(value, bool):
+                    raise ConfigError(f"{where}: not a boolean but {_type_name(value)}; got {_shown(value)}; "
+                                      "expected true or false")
             elif not _is_number(value):
                 raise ConfigError(f"{where}: not a number but {_type_name(value)}; got {_shown(value)}; "
                                   "expected an integer or a float (unquoted)")
+            elif section in _SIM_SECTIONS and not _fits_float(value):
+                raise ConfigError(f"{where}: too large for a float; got {_shown(value)}; expected a number "
+                                  "below 1.8e308 in magnitude")
 
 
 def _did_you_mean(word: str, options) -> str:

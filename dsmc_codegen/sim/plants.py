@@ -193,6 +193,10 @@ class BoucWen:
             v = getattr(self, name)
             if not math.isfinite(v):
                 raise DsmcError(f"hysteresis.{name}: not finite; got {v!r}; expected a finite number")
+        for name in ("beta", "gamma"):  # beyond it beta +- gamma overflows; h would be < alpha 1e-6 V anyway
+            if abs(getattr(self, name)) > 1e6:
+                raise DsmcError(f"hysteresis.{name}: out of range; got {getattr(self, name):g} 1/V; expected "
+                                "|v| <= 1e6 1/V")
         if not 0.0 < self.alpha < 1.0:
             raise DsmcError(f"hysteresis.alpha: out of range; got {self.alpha:g}; expected 0 < alpha < 1")
         if self.beta < abs(self.gamma) or self.beta <= 0.0:
@@ -227,8 +231,8 @@ class BoucWen:
                 return sigma * g
             w -= w0
             g = 0.0
-        c = self.beta + self.gamma
-        g = a / c + (g - a / c) * math.exp(-c * w)
+        c = self.beta + self.gamma  # 0 where gamma = -beta (allowed): then h grows linearly
+        g = g + a * w if c == 0.0 else a / c + (g - a / c) * math.exp(-c * w)
         return sigma * g
 
 
@@ -244,10 +248,11 @@ class Creep:
     tau: float = 1.0
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.fraction) and self.fraction >= 0.0):
-            raise DsmcError(f"creep.fraction: must be >= 0; got {self.fraction!r}; expected e.g. 0.05")
-        if not (math.isfinite(self.tau) and self.tau > 0.0):
-            raise DsmcError(f"creep.tau: must be positive; got {self.tau!r} s; expected e.g. 1.0 s")
+        if not (math.isfinite(self.fraction) and 0.0 <= self.fraction <= 1.0):  # a part of the displacement
+            raise DsmcError(f"creep.fraction: out of range; got {self.fraction!r}; expected 0 <= fraction <= 1, "
+                            "e.g. 0.05")
+        if not (math.isfinite(self.tau) and 1e-12 <= self.tau <= 1e12):
+            raise DsmcError(f"creep.tau: out of range; got {self.tau!r} s; expected 1e-12 <= tau <= 1e12 s, e.g. 1.0 s")
 
 
 # K = 3 E I / L^3 of the paper's bimorph, see the module docstring.

@@ -47,12 +47,20 @@ class Reference:
         return int(self.x.size)
 
 
+# The longest reference a simulation takes: a run keeps every signal of every sample.
+MAX_SAMPLES = 1_000_000
+
+
 def _grid(T: float, duration: float) -> np.ndarray:
     if not (math.isfinite(T) and T > 0.0):
         raise DsmcError(f"trajectory.T: must be positive; got {T!r} s; expected e.g. 0.004")
     if not (math.isfinite(duration) and duration >= 2 * T):
         raise DsmcError(f"trajectory.duration: too short; got {duration!r} s; expected at least 2 T = {2 * T:g} s")
     n = int(math.floor(duration / T + 1e-9)) + 1
+    if n > MAX_SAMPLES:
+        raise DsmcError(f"trajectory: too many samples; got {n:.3g} ({duration:g} s at T = {T:g} s); expected at most "
+                        f"{MAX_SAMPLES} (bench/input_cost.py: about 0.4 kB and 10 us per sample and controller run). "
+                        "hint: a larger T, or a shorter reference")
     return np.arange(n) * T
 
 
