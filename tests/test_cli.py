@@ -119,7 +119,8 @@ def test_verify_subcommand(tmp_path):
     r = run("verify", str(tmp_path), "--vectors", "5000")
     assert r.returncode == 0 and "bit-exact against the emulation" in r.stdout
     c = tmp_path / "dsmc.c"
-    c.write_text(c.read_text().replace("st->eps = st->eps + e;", "st->eps = st->eps + e + e;"))
+    assert " eps = st->eps + e;" in c.read_text()
+    c.write_text(c.read_text().replace(" eps = st->eps + e;", " eps = st->eps + e + e;"))
     r = run("verify", str(tmp_path), "--vectors", "5000", "--skip-render-check")
     assert r.returncode == 1 and "differs from the reference" in r.stderr
     r = run("verify", str(tmp_path), "--vectors", "5000")

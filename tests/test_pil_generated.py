@@ -18,6 +18,7 @@ from dsmc_codegen.prove.pil import TARGETS
 from dsmc_codegen.prove.on_target import verify_on_target
 
 N_INITS = 17  # the first init and the 16 of the vector set (u0 across the range and beyond the limits)
+N_INITS_FLOAT = N_INITS + 4  # and the float formats' runs with NaN and +-inf (prove.vectors.nonfinite_runs)
 
 
 def _need(target):
@@ -47,7 +48,7 @@ def test_float_bit_exact_against_the_emulation_on_target(generate, target, fmt, 
     _need(target)
     res = verify_on_target(generate(Design(), fmt), target, n=300)
     assert res.exact and res.against == f"the emulation of its float operations in binary{bits}"
-    assert res.n_inits == N_INITS and res.n_fields == 5
+    assert res.n_inits == N_INITS_FLOAT and res.n_fields == 5
     assert res.unit_roundoff == 2.0 ** -(24 if bits == 32 else 53) and 0.0 < res.worst_ratio <= 1.0
     assert "bit-exact against the emulation" in res.summary()
 

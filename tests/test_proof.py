@@ -60,7 +60,8 @@ def test_law_check_is_per_step_and_not_vacuous(fmt):
         assert np.all(err <= bound)
         assert bound.max() < 1e-3 if bits == 32 else bound.max() < 1e-11  # per step: no growth with n
         if bits == 32:
-            assert (err / bound).max() > 1e-2
+            live = bound > 0  # the held steps (a non-finite input) are exact: bound 0
+            assert (err[live] / bound[live]).max() > 1e-2 and np.all(err[~live] == 0)
     bad = kind.float_emulation(d, bits)
     slip = ("c_d", 1.0001) if bits == 32 else ("c_s", 1.004)
     bad.k = dict(bad.k, **{slip[0]: bad.k[slip[0]] * bad.t(slip[1])})

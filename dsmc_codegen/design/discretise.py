@@ -93,6 +93,22 @@ def _check_coefficients(design: Design, c: LawCoefficients) -> None:
                             "expected a nonzero coefficient. hint: change T or the plant")
 
 
+def eps_max(design: Design, x_top: float | None = None) -> float:
+    """The anti-windup bound of eps, in um, that every format clamps eps_k-1 to (docs/law.md,
+    DSMC-SPEC "Anti-windup"): eps_max = (phi + lambda_p e_max) / lambda_i with e_max = 2 x_top,
+    the largest error two positions of magnitude at most ``x_top`` make (default x_fullscale;
+    a fixed-point plan passes what its input word carries, 2^m x_fullscale for Qm.n).
+
+    Beyond it |s| = |lambda_p e + lambda_i eps| > phi for every such e, so sat(s/phi) is
+    saturated and the clamp changes nothing while it holds; it only stops eps from winding
+    up. With lambda_i = 0, eps never enters the law and is held at 0 (the bound is 0)."""
+    g = design.gains
+    if g.lambda_i == 0.0:
+        return 0.0
+    x = design.scaling.x_fullscale if x_top is None else x_top
+    return (g.phi + g.lambda_p * 2 * x) / g.lambda_i
+
+
 def qsd_width(design: Design, dm: DiscreteModel | None = None, delta_p: float | None = None) -> float:
     """Eq. (26): QSD = lambda_a lambda_s / kbar + (lambda_a / kbar) delta_p, in um.
 

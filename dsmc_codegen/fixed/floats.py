@@ -50,3 +50,12 @@ def limit(value: float, bits: int, upper: bool):
     elif not upper and Fraction(float(v)) < exact:
         v = np.nextafter(v, t(np.inf))
     return t(v)
+
+
+def bound_at_least(value: float, bits: int):
+    """A non-negative bound as the float C's literal holds it: the smallest binary32 not below
+    ``value``, as a binary``bits``. Rounded up, so that the bound never shrinks (the float
+    twin of the fixed plan's ceil); a binary32 value, so that it is exact in every C float
+    type and the literal means the same where ``double`` has 32 bits (AVR, STM8) as on the
+    host. For the float step's anti-windup bound eps_max."""
+    return TYPES[bits](limit(value, 32, False))

@@ -9,15 +9,17 @@ import numpy as np
 
 
 def phys_to_q(v: float, scale: float, lo: int, hi: int) -> int:
-    """The header's P_X_FROM_PHYS in Python, for one value: saturate, else round half
-    away from zero, in the same double arithmetic as the C macro (``int()`` truncates
+    """The header's P_X_FROM_PHYS in Python, for one value: saturate (+-inf included), else
+    round half away from zero, NaN to 0, in the same double arithmetic as the C macro (``int()`` truncates
     toward zero like the C cast). ``scale`` is LSB per physical unit."""
     y = v * scale
     if y >= hi:
         return hi
+    if y > lo:
+        return int(y + 0.5) if v >= 0.0 else int(y - 0.5)
     if y <= lo:
         return lo
-    return int(y + 0.5) if v >= 0.0 else int(y - 0.5)
+    return 0  # NaN: every comparison is false (the C macro's last branch, never a cast of NaN)
 
 
 def x_from_phys(values, fmt, x_fullscale: float) -> np.ndarray:

@@ -100,7 +100,9 @@ def verify_on_target(c_dir, target: str, prefix: str | None = None, *, n: int = 
     header = (c_dir / f"{prefix}.h").read_text(encoding="utf-8")
     x_type, u_type = read_io_types(header, prefix)
     fields = read_state_fields(header, prefix)
-    vs = proof_vectors(design, fmt, n=n, seed=seed)
+    # sdcc's float library, the one that does not round correctly, has no NaN or infinity
+    # either (it takes their bits as huge numbers): the non-finite runs are not for it.
+    vs = proof_vectors(design, fmt, n=n, seed=seed, nonfinite=t.float_rounds_correctly)
     if fmt.is_fixed:
         seen = to_words(design, fmt, vs)
     else:

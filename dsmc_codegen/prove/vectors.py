@@ -123,13 +123,32 @@ def _inits(design: Design, n: int, rng: np.random.Generator) -> tuple[tuple[int,
     return tuple((int(k), float(x0), float(u0)) for k, x0, u0 in zip(where, x0s, u0s))
 
 
-def proof_vectors(design: Design, fmt, n: int = GENERATE_VECTORS, seed: int = 0, probes=()) -> VectorSet:
+def proof_vectors(design: Design, fmt, n: int = GENERATE_VECTORS, seed: int = 0, probes=(),
+                  nonfinite: bool = True) -> VectorSet:
     """:func:`make_vectors` (exactly ``n`` vectors) over all that the format's inputs can carry (a Qm.n input
     reaches 2^m full scales, and the extremes of that range are part of the proof), then
     the controller kind's ``probes`` (``kind.probes``), each after its own init; their steps
-    are counted in ``probe_steps``."""
+    are counted in ``probe_steps``. For a float format the probes begin with
+    :func:`nonfinite_runs`, unless ``nonfinite`` is False (a float library without IEEE NaN
+    and infinities: sdcc's)."""
     x_range = design.scaling.x_fullscale * 2.0 ** (fmt.int_bits if fmt.is_fixed else 0)
+    if nonfinite and not fmt.is_fixed:  # a float step takes NaN and +-inf as they come; the proof covers them
+        probes = (*nonfinite_runs(design), *probes)
     return with_probes(make_vectors(design, n=n, seed=seed, x_range=x_range), probes)
+
+
+def nonfinite_runs(design: Design) -> tuple[tuple[float, float, tuple[tuple[float, float], ...]], ...]:
+    """Runs ``(x0, u0, steps)`` with NaN and +-inf (float formats only: a fixed-point step
+    takes words, and the header's conversions map these to words): in init, in x_meas, in
+    x_ref, in both, one at a time between finite steps, and in the middle of a push that
+    holds the output at a limit, so that holding the state and the last output is proved
+    bit for bit like every other step."""
+    fs, nan, inf = design.scaling.x_fullscale, float("nan"), float("inf")
+    mixed = ((0.1 * fs, 0.2 * fs), (nan, 0.2 * fs), (0.1 * fs, nan), (0.15 * fs, 0.2 * fs), (inf, 0.0),
+             (0.0, -inf), (-inf, inf), (nan, nan), (0.3 * fs, 0.1 * fs), (-inf, 0.1 * fs), (0.2 * fs, inf),
+             (0.25 * fs, 0.1 * fs))
+    push = ((fs, -fs),) * 40 + ((nan, -fs), (fs, inf), (-inf, -fs)) + ((fs, -fs),) * 5 + ((-fs, fs),) * 10
+    return ((nan, inf, mixed), (inf, nan, mixed[::-1]), (-inf, -inf, push), (0.0, 0.0, push))
 
 
 def with_probes(vs: VectorSet, probes) -> VectorSet:

@@ -139,14 +139,17 @@ def float32_literal(value: float) -> str:
 
 
 def x_from_phys_expr(prefix: str, fmt: FixedFormat, x_fullscale: float) -> str:
-    """Round half away from zero after saturating; only doubles, a constant expression for
-    static initialisers (the C of ``fixed.io.phys_to_q``; evaluates ``v`` up to four times,
+    """Round half away from zero after saturating (+-inf saturate, NaN gives 0); only doubles,
+    a constant expression for static initialisers (the C of ``fixed.io.phys_to_q``; evaluates ``v`` up to five times,
     so run-time values go through ``P_x_from_double``/``P_x_from_float``, :func:`conversions`)."""
     scale = double_literal(2.0**fmt.frac_bits / x_fullscale)
     hi, lo = fmt.max_int, fmt.min_int
     t = f"{prefix}_x_t"
-    return (f"((v) * {scale} >= {hi}.0 ? ({t}){header_int_literal(hi, fmt.ctype)} : (v) * {scale} <= {lo}.0 ? "
-            f"({t}){header_int_literal(lo, fmt.ctype)} : ({t})((v) * {scale} + ((v) >= 0.0 ? 0.5 : -0.5)))")
+    # Total: +-inf and huge values saturate, and NaN, which fails every comparison, gives 0
+    # rather than reaching the cast (converting NaN to an integer is undefined behaviour).
+    return (f"((v) * {scale} >= {hi}.0 ? ({t}){header_int_literal(hi, fmt.ctype)} : (v) * {scale} > {lo}.0 ? "
+            f"({t})((v) * {scale} + ((v) >= 0.0 ? 0.5 : -0.5)) : (v) * {scale} <= {lo}.0 ? "
+            f"({t}){header_int_literal(lo, fmt.ctype)} : ({t})0)")
 
 
 def conversions(fmt: FixedFormat, x_fullscale: float, u_fullscale: float) -> dict:
@@ -205,7 +208,7 @@ def controller_header(design: Design, fmt: FloatFormat | FixedFormat, prefix: st
             u_doc=f"{fmt.name}, u_q = u / {sc.u_fullscale!r} V * 2^{n} ({sc.u_fullscale * 2.0**-n:.6g} V per LSB).",
             x_from_phys=x_from_phys_expr(prefix, fmt, sc.x_fullscale),
             u_to_phys=f"((double)(q) * {double_literal(sc.u_fullscale * 2.0**-n)})",
-            x_conv_doc=", rounded to nearest (half away from zero) and saturated",
+            x_conv_doc=", rounded to nearest (half away from zero) and saturated (+-inf too); NaN gives 0",
             conv=conversions(fmt, sc.x_fullscale, sc.u_fullscale))
     else:
         io = dict(x_doc=f"position in um, as a plain {fmt.ctype}.", u_doc=f"voltage in V, as a plain {fmt.ctype}.",

@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass
 
 from ...contract import FUNCTIONS
+from ...design.discretise import eps_max
 from ...design.model import Design
 from ..base import ControllerKind, Request
 from .bound import law_check
@@ -21,10 +23,12 @@ from .report import report_summary_lines
 @dataclass
 class SlidingObserver:
     """The sliding function recomputed from the inputs the C saw (the C keeps s internal):
-    s = lambda_p e + lambda_i eps with e = x_meas - xd_prev (docs/law.md section 3), in um."""
+    s = lambda_p e + lambda_i eps with e = x_meas - xd_prev (docs/law.md section 3), in um,
+    eps held at +-eps_max as every format holds it (``discretise.eps_max``)."""
 
     lambda_p: float
     lambda_i: float
+    eps_max: float = math.inf
     s: float = 0.0
     eps: float = 0.0
     xd_prev: float = 0.0
@@ -34,7 +38,7 @@ class SlidingObserver:
 
     def step(self, x_meas: float, x_ref: float) -> None:
         e = x_meas - self.xd_prev
-        self.eps += e
+        self.eps = min(max(self.eps + e, -self.eps_max), self.eps_max)
         self.s = self.lambda_p * e + self.lambda_i * self.eps
         self.xd_prev = x_ref
 
@@ -87,7 +91,7 @@ class Dsmc(ControllerKind):
         return DsmcReference(design)
 
     def observer(self, design: Design) -> SlidingObserver:
-        return SlidingObserver(design.gains.lambda_p, design.gains.lambda_i)
+        return SlidingObserver(design.gains.lambda_p, design.gains.lambda_i, eps_max(design))
 
 
 DSMC = Dsmc()

@@ -43,7 +43,7 @@ import math
 from dataclasses import dataclass, field
 from fractions import Fraction
 
-from ...design.discretise import law_coefficients
+from ...design.discretise import eps_max, law_coefficients
 from ...design.model import Design
 from ...errors import DsmcError, RepresentationError
 from ...fixed.formats import FixedFormat, c_int_type
@@ -141,7 +141,7 @@ def plan_fixed(design: Design, fmt: FixedFormat, *, acc_bits: int | None = None,
     # saturated whatever e does, so eps is held there (anti-windup) - and eps then fits.
     swf = 15 if acc_bits == 32 else 30
     if g.lambda_i > 0:
-        eps_real = (g.phi + g.lambda_p * 2 * (1 << (W - 1)) * x_lsb) / g.lambda_i
+        eps_real = eps_max(design, (1 << (W - 1)) * x_lsb)  # the one definition, shared with the float step
         eps_bound = min(math.ceil(eps_real / x_lsb), (1 << (diff_bits - 1)) - 1 - dbound)
     else:
         eps_bound = 0

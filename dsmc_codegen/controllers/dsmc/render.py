@@ -9,10 +9,10 @@ the reference cannot drift apart.
 
 from __future__ import annotations
 
-from ...design.discretise import discretise, law_coefficients, qsd_width
+from ...design.discretise import discretise, eps_max, law_coefficients, qsd_width
 from ...design.model import Design
 from ...design.profiles import TargetProfile, advice
-from ...fixed.floats import limits
+from ...fixed.floats import bound_at_least, limits
 from ...fixed.formats import FloatFormat
 from ...render.c_text import (ABI_CHECK, Description, StateField, banner, c_float_literal, c_int_literal,
                               controller_header, environment, file_set, fixed_coefficient, float_coefficients,
@@ -91,6 +91,9 @@ def render_float(design: Design, fmt: FloatFormat, prefix: str, output: dict,
         ("C_S", c.c_s, "lambda_s / dbar, V"),
         ("U_MIN_Q", lo, "u_min, V"),
         ("U_MAX_Q", hi, "u_max, V"),
+        # the fixed plan's bound (design.discretise.eps_max), rounded up to a binary32
+        ("EPS_MAX", float(bound_at_least(eps_max(design), fmt.bits)),
+         "anti-windup bound of eps, (phi + 2 lambda_p x_fullscale) / lambda_i, um"),
     ]
     body = environment().get_template("float.c.j2").render(
         banner=text, P=prefix, PU=prefix.upper(), abi_check=ABI_CHECK, fmt=fmt.name, ctype=fmt.ctype,

@@ -32,7 +32,8 @@ def law_check(design: Design, unit_roundoff: float, x_meas, x_ref, before: dict)
       differ by e there (this covers both outcomes); otherwise S + e adds d_e + w|S|;
     * the clamp is 1-Lipschitz; its limit literal adds uf |limit| when either side clamps.
 
-    Doubled to cover the neglected second-order terms.
+    Doubled to cover the neglected second-order terms. A step with a non-finite input
+    returns u_prev in both: bound 0.
     """
     uf, u64 = unit_roundoff, 2.0**-53
     w = uf + u64
@@ -44,7 +45,11 @@ def law_check(design: Design, unit_roundoff: float, x_meas, x_ref, before: dict)
     out_u, bound = np.empty(n), np.empty(n)
     for j, (a, b) in enumerate(zip(*xs)):
         st = ref.state
-        st.integral, st.e_prev, st.xd_prev = (float(before[k][j]) for k in ("integral", "e_prev", "xd_prev"))
+        st.integral, st.e_prev, st.xd_prev, st.u_prev = (float(before[k][j]) for k in
+                                                         ("integral", "e_prev", "xd_prev", "u_prev"))
+        if not (np.isfinite(a) and np.isfinite(b)):  # both hold: u = u_prev exactly, the state as it was
+            out_u[j], bound[j] = ref.step(a, b), 0.0
+            continue
         s_old, e_prev = st.integral, st.e_prev
         out_u[j] = ref.step(a, b)
         e = st.e_prev

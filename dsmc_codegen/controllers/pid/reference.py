@@ -29,12 +29,17 @@ e instead would freeze the sum whenever one sample's Ki' e alone crosses the ran
 which with the per-sample convention's large Ki' stalls the loop off target.)
 
 ``init(x0, u0)``: e_prev = 0, xd_prev = x0, and the integral preset so that the output is
-u0 at zero error (bumpless start; no preset possible when the integral gain is 0).
+u0 at zero error (bumpless start; no preset possible when the integral gain is 0); u_prev
+is u0 clamped into the limits. A non-finite x0 or u0 is taken as 0.
+
+Non-finite inputs (the generated float C does the same): a step whose x_ref or unclamped
+u is not finite leaves the state as it was and returns u_prev, the last output.
 """
 
 from __future__ import annotations
 
 import enum
+import math
 from dataclasses import dataclass
 
 from ...errors import DsmcError
@@ -78,8 +83,10 @@ class PidReference:
         self.state = PidState(0.0, 0.0, 0.0, 0.0)
 
     def init(self, x0: float, u0: float) -> None:
-        integral = float(u0) / self.ki_s if self.ki_s != 0.0 else 0.0
-        self.state = PidState(integral=integral, e_prev=0.0, xd_prev=float(x0), u_prev=float(u0))
+        x0, u0 = (float(v) if math.isfinite(v) else 0.0 for v in (x0, u0))
+        integral = u0 / self.ki_s if self.ki_s != 0.0 else 0.0
+        lim = self.design.limits
+        self.state = PidState(integral=integral, e_prev=0.0, xd_prev=x0, u_prev=min(max(u0, lim.u_min), lim.u_max))
 
     def step(self, x_meas: float, x_ref: float) -> float:
         st = self.state
@@ -93,6 +100,8 @@ class PidReference:
         else:
             integral = st.integral + e
         u = pd + self.ki_s * integral
+        if not (math.isfinite(u) and math.isfinite(x_ref)):
+            return st.u_prev  # a non-finite input: the state as it was, the last output
         u = min(max(u, lim.u_min), lim.u_max)
         st.integral, st.e_prev, st.xd_prev, st.u_prev = integral, e, float(x_ref), u
         return u

@@ -66,7 +66,9 @@ def render_float(design: Design, fmt: FloatFormat, prefix: str, output: dict,
         design, fmt, prefix,
         [StateField(f"{prefix}_x_t", "xd_prev", "xd_k-1, um"),
          StateField(fmt.ctype, "e_prev", "e of the last call (xd - x), um"),
-         StateField(fmt.ctype, "integral", "sum of e, um (times Ki T it is V)")], text, FUNCTIONS_PID)
+         StateField(fmt.ctype, "integral", "sum of e, um (times Ki T it is V)"),
+         StateField(f"{prefix}_u_t", "u_prev", "the last output, V (held on a non-finite input)")],
+        text, FUNCTIONS_PID)
     coefficients = [("KP", kp, "Kp, V/um"), ("KI_T", ki_s, "Ki T, V/um per sample"),
                     ("KD", kd_s, "Kd, V/um per sample"), ("U_MIN_Q", lo, "u_min, V"),
                     ("U_MAX_Q", hi, "u_max, V")]

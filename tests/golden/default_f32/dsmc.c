@@ -42,9 +42,25 @@
 #define DSMC_C_S 8.764242e-05f  /* lambda_s / dbar, V: 8.764241893076249e-05 */
 #define DSMC_U_MIN_Q (-10.0f)  /* u_min, V: -10.0 */
 #define DSMC_U_MAX_Q 10.0f  /* u_max, V: 10.0 */
+#define DSMC_EPS_MAX 3940.0f  /* anti-windup bound of eps, (phi + 2 lambda_p x_fullscale) / lambda_i, um: 3940.0 */
+
+/* Non-finite values are tested as (v - v) == 0, which is false exactly for NaN and +-inf
+ * and needs no <math.h>. Do not compile this file with -ffast-math or -ffinite-math-only:
+ * they let the compiler assume no NaN or infinity and fold the test to true. */
 
 void dsmc_init(dsmc_state_t *st, dsmc_x_t x0, dsmc_u_t u0)
 {
+    if (!((x0 - x0) == 0.0f)) {
+        x0 = 0.0f;                   /* non-finite: 0, as the fixed-point conversions take NaN */
+    }
+    if (!((u0 - u0) == 0.0f)) {
+        u0 = 0.0f;
+    }
+    if (u0 > DSMC_U_MAX_Q) {                /* u_prev is always inside the limits */
+        u0 = DSMC_U_MAX_Q;
+    } else if (u0 < DSMC_U_MIN_Q) {
+        u0 = DSMC_U_MIN_Q;
+    }
     st->x2 = x0;
     st->x3 = x0;
     st->xd_prev = x0;
@@ -55,22 +71,33 @@ void dsmc_init(dsmc_state_t *st, dsmc_x_t x0, dsmc_u_t u0)
 /**
  * One DSMC period (Xu 2013, eqs. 12-14, 20, 29), in float.
  *
- * Scaling and overflow: physical units throughout (um in, V out); no overflow is
- * possible for finite inputs of physical size. The law is evaluated in the regrouped
- * form of docs/law.md section 4 (dsmc-codegen),
+ * Scaling and overflow: physical units throughout (um in, V out). The law is evaluated in
+ * the regrouped form of docs/law.md section 4 (dsmc-codegen),
  *   u = u_prev + c_e e + c_d (xd - x1) - c_b (x2 - x1) - c_m (x3 - x2) - c_s sat(s),
  * which is exact in real arithmetic and never subtracts large, nearly equal terms, so
  * the increment is exactly zero at rest on the target.
+ * Anti-windup: right after eps takes e_k-1, and before s is formed, eps is clamped to
+ * +-DSMC_EPS_MAX = (phi + lambda_p e_max) / lambda_i with e_max = 2 x_fullscale, the bound
+ * of the fixed-point files (beyond it sat(s/phi) is saturated for every in-range e).
+ * Non-finite inputs: when the unclamped u is not finite (a NaN or infinite x_meas or x_ref,
+ * both of which reach u through c_d != 0, or an overflow of inputs far beyond full scale),
+ * the step leaves the state exactly as it was and returns u_prev, the last output, which
+ * is inside [u_min, u_max]. The state therefore stays finite.
  */
 dsmc_u_t dsmc_step(dsmc_state_t *st, dsmc_x_t x_meas, dsmc_x_t x_ref)
 {
     const float e = x_meas - st->xd_prev;            /* e_k-1, um */
+    float eps = st->eps + e;                          /* eps_k-1, um */
     float s;
     float sw;
     float u;
 
-    st->eps = st->eps + e;                               /* eps_k-1, um */
-    s = DSMC_LAMBDA_P * e + DSMC_LAMBDA_I * st->eps;    /* s_k-1, um */
+    if (eps > DSMC_EPS_MAX) {                            /* anti-windup */
+        eps = DSMC_EPS_MAX;
+    } else if (eps < -DSMC_EPS_MAX) {
+        eps = -DSMC_EPS_MAX;
+    }
+    s = DSMC_LAMBDA_P * e + DSMC_LAMBDA_I * eps;        /* s_k-1, um */
     if (s > DSMC_PHI) {
         sw = 1.0f;
     } else if (s < -DSMC_PHI) {
@@ -84,6 +111,9 @@ dsmc_u_t dsmc_step(dsmc_state_t *st, dsmc_x_t x_meas, dsmc_x_t x_ref)
         - DSMC_C_B * (st->x2 - x_meas)
         - DSMC_C_M * (st->x3 - st->x2)
         - DSMC_C_S * sw;
+    if (!((u - u) == 0.0f)) {
+        return st->u_prev;                                 /* not finite: hold (see above) */
+    }
     if (u > DSMC_U_MAX_Q) {
         u = DSMC_U_MAX_Q;
     } else if (u < DSMC_U_MIN_Q) {
@@ -93,5 +123,6 @@ dsmc_u_t dsmc_step(dsmc_state_t *st, dsmc_x_t x_meas, dsmc_x_t x_ref)
     st->x2 = x_meas;
     st->xd_prev = x_ref;
     st->u_prev = u;
+    st->eps = eps;
     return u;
 }

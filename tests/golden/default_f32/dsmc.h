@@ -64,7 +64,8 @@ typedef struct {
  * defines DSMC_WANT_CONVERSIONS first. */
 #if !defined(__SDCC) || defined(DSMC_WANT_CONVERSIONS)
 
-/** Position in um (a double) to the input type: a cast. */
+/** Position in um (a double) to the input type: a cast (NaN stays NaN; to float, beyond
+ *  the float range gives +-inf, IEEE 754). dsmc_step() holds on a non-finite input. */
 static inline dsmc_x_t dsmc_x_from_double(double v) { return (dsmc_x_t)v; }
 /** Position in um (a float) to the input type: a cast. */
 static inline dsmc_x_t dsmc_x_from_float(float v) { return (dsmc_x_t)v; }

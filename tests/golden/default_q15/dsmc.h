@@ -65,10 +65,10 @@ typedef struct {
 #define DSMC_U_MIN        (-10.0)  /* output lower limit, V */
 #define DSMC_U_MAX        10.0  /* output upper limit, V */
 
-/** Physical position (um, a double) to the input type, rounded to nearest (half away from zero) and saturated.
+/** Physical position (um, a double) to the input type, rounded to nearest (half away from zero) and saturated (+-inf too); NaN gives 0.
  *  A constant expression, for static initialisers; it evaluates v more than once and in
  *  double: for run-time values use dsmc_x_from_float() or dsmc_x_from_double() below. */
-#define DSMC_X_FROM_PHYS(v) ((v) * 512.0 >= 32767.0 ? (dsmc_x_t)((int16_t)32767) : (v) * 512.0 <= -32768.0 ? (dsmc_x_t)((int16_t)(-32768)) : (dsmc_x_t)((v) * 512.0 + ((v) >= 0.0 ? 0.5 : -0.5)))
+#define DSMC_X_FROM_PHYS(v) ((v) * 512.0 >= 32767.0 ? (dsmc_x_t)((int16_t)32767) : (v) * 512.0 > -32768.0 ? (dsmc_x_t)((v) * 512.0 + ((v) >= 0.0 ? 0.5 : -0.5)) : (v) * 512.0 <= -32768.0 ? (dsmc_x_t)((int16_t)(-32768)) : (dsmc_x_t)0)
 /** Output (the output type) to volts, as a double (a constant expression; see dsmc_u_to_float()). */
 #define DSMC_U_TO_PHYS(q) ((double)(q) * 0.00030517578125)
 
@@ -82,7 +82,8 @@ typedef struct {
 
 /** Position in um (a double) to the input type: saturate, else round half away from zero;
  *  exactly DSMC_X_FROM_PHYS(v) and dsmc_codegen.fixed.io.phys_to_q where double is
- *  binary64 (NaN gives 0). */
+ *  binary64. Total: +-inf and values beyond the range saturate, NaN gives 0 (it fails
+ *  every comparison, so it never reaches the cast, which would be undefined behaviour). */
 static inline dsmc_x_t dsmc_x_from_double(double v)
 {
     const double y = v * 512.0;
@@ -93,7 +94,7 @@ static inline dsmc_x_t dsmc_x_from_double(double v)
 
 /** Position in um (a float) to the input type, in float arithmetic only: the product
  *  y = v * 512.0f is rounded to float, then saturated, else rounded half away
- *  from zero exactly (NaN gives 0). It rounds the float product, so within float rounding
+ *  from zero exactly (total like the double version: +-inf saturate, NaN gives 0). It rounds the float product, so within float rounding
  *  of a half-LSB boundary it can differ by one LSB from dsmc_x_from_double(v). */
 static inline dsmc_x_t dsmc_x_from_float(float v)
 {
