@@ -34,8 +34,20 @@ def number(value: float | str | Fraction, bits: int):
 
 
 def limits(u_min: float, u_max: float, bits: int):
-    """(u_min, u_max) as the float C's literals hold them: each rounded inward (:func:`limit`)."""
-    return limit(u_min, bits, False), limit(u_max, bits, True)
+    """(u_min, u_max) as the float C's literals hold them, as binary``bits``: each rounded
+    inward to a binary32 (:func:`limit`), whatever the format. A binary32 is exact in every
+    C float type, so the literal means the same where ``double`` has 32 bits (AVR, STM8) as
+    on the host; the binary64 inward value, written as a double literal, would be rounded to
+    the nearest binary32 there, which can lie outside the limit. For f64 this holds the
+    output at most one binary32 unit inside a limit that binary32 cannot hold exactly."""
+    return TYPES[bits](limit(u_min, 32, False)), TYPES[bits](limit(u_max, 32, True))
+
+
+def limit_offset(u_min: float, u_max: float) -> float:
+    """How far (V) the float C's limits lie inside the given ones, at most: for the
+    per-step bounds of the law checks, where the C and the law clamp."""
+    lo, hi = limits(u_min, u_max, 64)
+    return max(float(lo) - u_min, u_max - float(hi))
 
 
 def limit(value: float, bits: int, upper: bool):

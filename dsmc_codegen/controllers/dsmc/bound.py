@@ -13,7 +13,7 @@ import numpy as np
 
 from ...design.discretise import eps_max, law_coefficients
 from ...design.model import Design
-from ...fixed.floats import bound_at_least
+from ...fixed.floats import bound_at_least, limit_offset
 from .reference import DsmcReference, DsmcState
 
 
@@ -24,7 +24,8 @@ def law_check(design: Design, unit_roundoff: float, x_meas, x_ref, before: dict)
     One step of first-order (Wilkinson) analysis with unit roundoff u_f of the C's float,
     from the same state: every rounded operation contributes u_f times the magnitude of
     its result, each coefficient literal is off by u_f relative; sat() is 1/phi-Lipschitz
-    and bounded by 1 and the clamp is 1-Lipschitz (its literals off by u_f relative). The
+    and bounded by 1 and the clamp is 1-Lipschitz (its literals, binary32 values inside the
+    limits, off by their rounding, ``fixed.floats.limit_offset``). The
     law's own error is gamma_12 (float64) times the sum of the magnitudes of the terms of
     eq. (20) before they cancel. Doubled to cover the neglected second-order terms. The
     anti-windup clamp is 1-Lipschitz, its literal (a binary32 at or above eps_max) off by its
@@ -59,5 +60,5 @@ def law_check(design: Design, unit_roundoff: float, x_meas, x_ref, before: dict)
         terms.append(np.full(n, abs(c.c_s)))
         d_inc = (abs(c.c_e) * d_e + sum(abs(k) * uf * np.abs(d) for k, d in zip((c.c_d, c.c_b, c.c_m), diffs))
                  + abs(c.c_s) * d_sw + 2 * uf * sum(terms) + 6 * uf * (np.abs(cols["u_prev"]) + sum(terms))
-                 + uf * max(abs(lim.u_min), abs(lim.u_max)))
+                 + uf * max(abs(lim.u_min), abs(lim.u_max)) + limit_offset(lim.u_min, lim.u_max))
         return u, np.where(held, 0.0, 2.0 * (d_inc + 12 * u64 * mag))

@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from ...design.model import Design
+from ...fixed.floats import limit_offset
 from .reference import PidReference
 
 
@@ -30,7 +31,8 @@ def law_check(design: Design, unit_roundoff: float, x_meas, x_ref, before: dict)
     * the branch: when the law's u_held lies within 2 d(u_held) + uf |limit| of the limit
       it tests (and e points beyond it) the C may decide the other way, so the sums may
       differ by e there (this covers both outcomes); otherwise S + e adds d_e + w|S|;
-    * the clamp is 1-Lipschitz; its limit literal adds uf |limit| when either side clamps.
+    * the clamp is 1-Lipschitz; its limit literal (a binary32 inside the limit) adds
+      uf |limit| and its offset from the limit when either side clamps.
 
     Doubled to cover the neglected second-order terms. A step with a non-finite input
     returns u_prev in both: bound 0.
@@ -40,6 +42,7 @@ def law_check(design: Design, unit_roundoff: float, x_meas, x_ref, before: dict)
     ref = PidReference(design)
     kp, ki, kd = abs(ref.kp), abs(ref.ki_s), abs(ref.kd_s)
     lim = design.limits
+    offset = limit_offset(lim.u_min, lim.u_max)  # the C's limits: binary32 values inside these
     n = len(x_meas)
     xs = (np.asarray(x_meas, float).tolist(), np.asarray(x_ref, float).tolist())
     out_u, bound = np.empty(n), np.empty(n)
@@ -70,5 +73,5 @@ def law_check(design: Design, unit_roundoff: float, x_meas, x_ref, before: dict)
             d_s = 0.0
         d_u = d_pd + ki * d_s + 5 * w * ki * abs(st.integral)
         near = u_raw >= lim.u_max - d_u or u_raw <= lim.u_min + d_u
-        bound[j] = 2.0 * (d_u + (uf * max(abs(lim.u_max), abs(lim.u_min)) if near else 0.0))
+        bound[j] = 2.0 * (d_u + (uf * max(abs(lim.u_max), abs(lim.u_min)) + offset if near else 0.0))
     return out_u, bound
