@@ -34,9 +34,10 @@ split keeps the proof sound; the summary says where it split.
 
 A float file has no proved invariant (a float law keeps no range: the DSMC's eps is a
 plain sum). There the driver takes inputs in [-x_fullscale, x_fullscale], ``u0`` in
-[-u_fullscale, u_fullscale] and every state field within a wide box, and EVA proves that
-step and init raise no run-time error and make no NaN or infinity, and that step's output
-is in [u_min, u_max]. Not proved: that the state stays in the box, or how large the
+[-u_fullscale, u_fullscale] and every state field within a wide box (u_prev, which init and
+step store clamped, within [u_min, u_max]), and EVA proves that step and init raise no
+run-time error and make no NaN or infinity, and that step's output and u_prev are in
+[u_min, u_max]. Not proved: that the state stays in the box, or how large the
 rounding error is (that is ``verify``'s bound).
 """
 
@@ -290,13 +291,20 @@ def float_driver(prefix: str, fields: list[str], x_fs: float, u_fs: float, box: 
                      "init; the output\n * asserted clamped and every field finite after each.")
     lines += ["static void formal_step(void)", "{", f"    {P}_state_t st;", f"    {P}_x_t x_meas, x_ref;",
               f"    {P}_u_t u;"]
-    lines += [f"    st.{f} = Frama_C_double_interval({-box!r}, {box!r});" for f in fields]
+    # u_prev is the one field a float state keeps in a range: init and step store it clamped
+    # (and a step with a non-finite u returns it), so it is taken in the limits, and asserted so.
+    lines += [f"    st.{f} = Frama_C_double_interval({u_min!r}, {u_max!r});" if f == "u_prev" else
+              f"    st.{f} = Frama_C_double_interval({-box!r}, {box!r});" for f in fields]
     lines += [f"    x_meas = {x_any};", f"    x_ref = {x_any};", f"    u = {P}_step(&st, x_meas, x_ref);",
               f"    /*@ assert step_output_clamped: {u_min!r} <= u <= {u_max!r}; */"]
     lines += [f"    /*@ assert step_keeps_{f}_finite: \\is_finite(st.{f}); */" for f in fields]
+    if "u_prev" in fields:
+        lines.append(f"    /*@ assert step_keeps_u_prev_clamped: {u_min!r} <= st.u_prev <= {u_max!r}; */")
     lines += ["}", "", "static void formal_init(void)", "{", f"    {P}_state_t st;",
               f"    {P}_init(&st, {x_any}, Frama_C_double_interval({-u_fs!r}, {u_fs!r}));"]
     lines += [f"    /*@ assert init_makes_{f}_finite: \\is_finite(st.{f}); */" for f in fields]
+    if "u_prev" in fields:
+        lines.append(f"    /*@ assert init_makes_u_prev_clamped: {u_min!r} <= st.u_prev <= {u_max!r}; */")
     return _finish(lines)
 
 

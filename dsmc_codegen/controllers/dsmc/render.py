@@ -26,6 +26,10 @@ DESCRIPTION = Description("DSMC step", (
     "7(18):2153-2163, eqs. (12)-(14), (20), (29); call convention: dsmc-codegen docs/law.md section 3."))
 
 
+# The float step's rule for NaN and +-inf (templates/float.c.j2), for the header comment.
+NONFINITE_LINE = "non-finite x_meas or x_ref (NaN, +-inf): the state is left as it was, the last output returned"
+
+
 def design_summary(design: Design) -> list[str]:
     """The inputs, one line each, for the header comment and the CLI summary."""
     p, g, lim, sc = design.plant, design.gains, design.limits, design.scaling
@@ -69,8 +73,12 @@ def render_float(design: Design, fmt: FloatFormat, prefix: str, output: dict,
     """``prof``: the target's profile; the header then says what this format costs there."""
     c = law_coefficients(design)
     g = design.gains
+    eps_lit = bound_at_least(eps_max(design), fmt.bits)
+    anti_windup = [f"anti-windup: eps held within +-eps_max = (phi + lambda_p 2 x_fullscale) / lambda_i = "
+                   f"{eps_max(design):.7g} um (the fixed-point bound), as {fmt.ctype} {float(eps_lit)!r}",
+                   NONFINITE_LINE]
     text = banner(design, output, DESCRIPTION, design_summary(design),
-                  derived_summary(design) + target_lines(prof, fmt.name))
+                  derived_summary(design) + anti_windup + target_lines(prof, fmt.name))
     header = controller_header(
         design, fmt, prefix,
         [StateField(f"{prefix}_x_t", "x2", "x_k-2, um"),
@@ -92,7 +100,7 @@ def render_float(design: Design, fmt: FloatFormat, prefix: str, output: dict,
         ("U_MIN_Q", lo, "u_min, V"),
         ("U_MAX_Q", hi, "u_max, V"),
         # the fixed plan's bound (design.discretise.eps_max), rounded up to a binary32
-        ("EPS_MAX", float(bound_at_least(eps_max(design), fmt.bits)),
+        ("EPS_MAX", float(eps_lit),
          "anti-windup bound of eps, (phi + 2 lambda_p x_fullscale) / lambda_i, um"),
     ]
     body = environment().get_template("float.c.j2").render(

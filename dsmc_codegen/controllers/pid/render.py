@@ -36,6 +36,10 @@ FUNCTIONS_PID = (
 )
 
 
+# The float step's rule for NaN and +-inf (templates/pid_float.c.j2), for the header comment.
+NONFINITE_LINE = "non-finite x_meas or x_ref (NaN, +-inf): the state is left as it was, the last output returned"
+
+
 def pid_design_summary(design: Design) -> list[str]:
     p, g, lim, sc = design.plant, design.pid, design.limits, design.scaling
     return [
@@ -61,7 +65,7 @@ def render_float(design: Design, fmt: FloatFormat, prefix: str, output: dict,
     kp, ki_s, kd_s = per_sample_gains(design)
     lo, hi = (float(v) for v in limits(design.limits.u_min, design.limits.u_max, fmt.bits))  # rounded inward
     text = banner(design, output, DESCRIPTION, pid_design_summary(design),
-                  pid_derived_summary(design) + target_lines(prof, fmt.name, None))
+                  pid_derived_summary(design) + [NONFINITE_LINE] + target_lines(prof, fmt.name, None))
     header = controller_header(
         design, fmt, prefix,
         [StateField(f"{prefix}_x_t", "xd_prev", "xd_k-1, um"),

@@ -14,6 +14,8 @@
  *        c_e = kbar lambda_p/(lambda_a dbar) = 0.0512047 V/um, c_d = kbar/dbar = 0.0529115 V/um,
  *        c_b = bbar/dbar = -0.00137336 V/um, c_m = mbar/dbar = 0.000547765 V/um, c_s = lambda_s/dbar = 8.76424e-05 V
  *   QSD width (eq. 26, perturbation-free part): 0.0513483 um
+ *   anti-windup: eps held within +-eps_max = (phi + lambda_p 2 x_fullscale) / lambda_i = 3940 um (the fixed-point bound), as float 3940.0
+ *   non-finite x_meas or x_ref (NaN, +-inf): the state is left as it was, the last output returned
  * config: {"gains":{"lambda_i":1.0,"lambda_p":30.0,"lambda_s":10000.0,"phi":100.0},"limits":{"u_max":10.0,"u_min":-10.0},"output":{"format":"f32","prefix":"dsmc"},"pid":{"kd":0.0002,"ki":0.534,"kp":0.017},"plant":{"b":126.8,"d":114100000.0,"k":5943000.0},"sampling":{"T":0.004},"scaling":{"u_fullscale":10.0,"x_fullscale":64.0}}
  */
 #ifndef DSMC_H
