@@ -10,10 +10,10 @@ the reference cannot drift apart.
 from __future__ import annotations
 
 from ...contract import carried_digest
-from ...design.discretise import discretise, law_coefficients, qsd_width
+from ...design.discretise import discretise, eps_max, law_coefficients, qsd_width
 from ...design.model import Design
 from ...design.profiles import TargetProfile, advice
-from ...fixed.floats import limits
+from ...fixed.floats import bound_at_least, limits
 from ...fixed.formats import FloatFormat
 from ...render.c_text import (Description, StateField, abi_check, banner, c_float_literal, c_int_literal,
                               controller_header, environment, file_set, fixed_coefficient, float_coefficients,
@@ -25,6 +25,10 @@ from .report import report_dict, report_json, report_markdown, report_summary_li
 DESCRIPTION = Description("DSMC step", (
     "discrete-time sliding mode controller of Q. Xu, IET Control Theory Appl. 2013,",
     "7(18):2153-2163, eqs. (12)-(14), (20), (29); call convention: dsmc-codegen docs/law.md section 3."))
+
+
+# The float step's rule for NaN and +-inf (templates/float.c.j2), for the header comment.
+NONFINITE_LINE = "non-finite x_meas or x_ref (NaN, +-inf): the state is left as it was, the last output returned"
 
 
 def design_summary(design: Design) -> list[str]:
@@ -70,8 +74,12 @@ def render_float(design: Design, fmt: FloatFormat, prefix: str, output: dict,
     """``prof``: the target's profile; the header then says what this format costs there."""
     c = law_coefficients(design)
     g = design.gains
+    eps_lit = bound_at_least(eps_max(design), fmt.bits)
+    anti_windup = [f"anti-windup: eps held within +-eps_max = (phi + lambda_p 2 x_fullscale) / lambda_i = "
+                   f"{eps_max(design):.7g} um (the fixed-point bound), as {fmt.ctype} {float(eps_lit)!r}",
+                   NONFINITE_LINE]
     text = banner(design, output, DESCRIPTION, design_summary(design),
-                  derived_summary(design) + target_lines(prof, fmt.name))
+                  derived_summary(design) + anti_windup + target_lines(prof, fmt.name))
     header = controller_header(
         design, fmt, prefix,
         [StateField(f"{prefix}_x_t", "x2", "x_k-2, um"),
@@ -92,6 +100,9 @@ def render_float(design: Design, fmt: FloatFormat, prefix: str, output: dict,
         ("C_S", c.c_s, "lambda_s / dbar, V"),
         ("U_MIN_Q", lo, "u_min, V"),
         ("U_MAX_Q", hi, "u_max, V"),
+        # the fixed plan's bound (design.discretise.eps_max), rounded up to a binary32
+        ("EPS_MAX", float(eps_lit),
+         "anti-windup bound of eps, (phi + 2 lambda_p x_fullscale) / lambda_i, um"),
     ]
     body = environment().get_template("float.c.j2").render(
         banner=text, P=prefix, PU=prefix.upper(), abi_check=abi_check(prefix, text), fmt=fmt.name, ctype=fmt.ctype,

@@ -14,6 +14,8 @@
  *        c_e = kbar lambda_p/(lambda_a dbar) = 0.0512047 V/um, c_d = kbar/dbar = 0.0529115 V/um,
  *        c_b = bbar/dbar = -0.00137336 V/um, c_m = mbar/dbar = 0.000547765 V/um, c_s = lambda_s/dbar = 8.76424e-05 V
  *   QSD width (eq. 26, perturbation-free part): 0.0513483 um
+ *   anti-windup: eps held within +-eps_max = (phi + lambda_p 2 x_fullscale) / lambda_i = 3940 um (the fixed-point bound), as float 3940.0
+ *   non-finite x_meas or x_ref (NaN, +-inf): the state is left as it was, the last output returned
  * config: {"gains":{"lambda_i":1.0,"lambda_p":30.0,"lambda_s":10000.0,"phi":100.0},"limits":{"u_max":10.0,"u_min":-10.0},"output":{"format":"f32","prefix":"dsmc"},"pid":{"kd":0.0002,"ki":0.534,"kp":0.017},"plant":{"b":126.8,"d":114100000.0,"k":5943000.0},"sampling":{"T":0.004},"scaling":{"u_fullscale":10.0,"x_fullscale":64.0}}
  */
 /* Compiled as C++ before C++11, <stdint.h> defines INT16_MAX, INT32_C and the like only on
@@ -45,9 +47,25 @@
 #define DSMC_C_S 8.764242e-05f  /* lambda_s / dbar, V: 8.764241893076249e-05 */
 #define DSMC_U_MIN_Q (-10.0f)  /* u_min, V: -10.0 */
 #define DSMC_U_MAX_Q 10.0f  /* u_max, V: 10.0 */
+#define DSMC_EPS_MAX 3940.0f  /* anti-windup bound of eps, (phi + 2 lambda_p x_fullscale) / lambda_i, um: 3940.0 */
+
+/* Non-finite values are tested as (v - v) == 0, which is false exactly for NaN and +-inf
+ * and needs no <math.h>. Do not compile this file with -ffast-math or -ffinite-math-only:
+ * they let the compiler assume no NaN or infinity and fold the test to true. */
 
 void dsmc_init(dsmc_state_t *st, dsmc_x_t x0, dsmc_u_t u0)
 {
+    if (!((x0 - x0) == 0.0f)) {
+        x0 = 0.0f;                   /* non-finite: 0, as the fixed-point conversions take NaN */
+    }
+    if (!((u0 - u0) == 0.0f)) {
+        u0 = 0.0f;
+    }
+    if (u0 > DSMC_U_MAX_Q) {                /* u_prev is always inside the limits */
+        u0 = DSMC_U_MAX_Q;
+    } else if (u0 < DSMC_U_MIN_Q) {
+        u0 = DSMC_U_MIN_Q;
+    }
     st->x2 = x0;
     st->x3 = x0;
     st->xd_prev = x0;
@@ -58,22 +76,33 @@ void dsmc_init(dsmc_state_t *st, dsmc_x_t x0, dsmc_u_t u0)
 /**
  * One DSMC period (Xu 2013, eqs. 12-14, 20, 29), in float.
  *
- * Scaling and overflow: physical units throughout (um in, V out); no overflow is
- * possible for finite inputs of physical size. The law is evaluated in the regrouped
- * form of docs/law.md section 4 (dsmc-codegen),
+ * Scaling and overflow: physical units throughout (um in, V out). The law is evaluated in
+ * the regrouped form of docs/law.md section 4 (dsmc-codegen),
  *   u = u_prev + c_e e + c_d (xd - x1) - c_b (x2 - x1) - c_m (x3 - x2) - c_s sat(s),
  * which is exact in real arithmetic and never subtracts large, nearly equal terms, so
  * the increment is exactly zero at rest on the target.
+ * Anti-windup: right after eps takes e_k-1, and before s is formed, eps is clamped to
+ * +-DSMC_EPS_MAX = (phi + lambda_p e_max) / lambda_i with e_max = 2 x_fullscale, the bound
+ * of the fixed-point files (beyond it sat(s/phi) is saturated for every in-range e).
+ * Non-finite inputs: when the unclamped u is not finite (a NaN or infinite x_meas or x_ref,
+ * both of which reach u through c_d != 0, or an overflow of inputs far beyond full scale),
+ * the step leaves the state exactly as it was and returns u_prev, the last output, which
+ * is inside [u_min, u_max]. The state therefore stays finite.
  */
 dsmc_u_t dsmc_step(dsmc_state_t *st, dsmc_x_t x_meas, dsmc_x_t x_ref)
 {
     const float e = x_meas - st->xd_prev;            /* e_k-1, um */
+    float eps = st->eps + e;                          /* eps_k-1, um */
     float s;
     float sw;
     float u;
 
-    st->eps = st->eps + e;                               /* eps_k-1, um */
-    s = DSMC_LAMBDA_P * e + DSMC_LAMBDA_I * st->eps;    /* s_k-1, um */
+    if (eps > DSMC_EPS_MAX) {                            /* anti-windup */
+        eps = DSMC_EPS_MAX;
+    } else if (eps < -DSMC_EPS_MAX) {
+        eps = -DSMC_EPS_MAX;
+    }
+    s = DSMC_LAMBDA_P * e + DSMC_LAMBDA_I * eps;        /* s_k-1, um */
     if (s > DSMC_PHI) {
         sw = 1.0f;
     } else if (s < -DSMC_PHI) {
@@ -87,6 +116,9 @@ dsmc_u_t dsmc_step(dsmc_state_t *st, dsmc_x_t x_meas, dsmc_x_t x_ref)
         - DSMC_C_B * (st->x2 - x_meas)
         - DSMC_C_M * (st->x3 - st->x2)
         - DSMC_C_S * sw;
+    if (!((u - u) == 0.0f)) {
+        return st->u_prev;                                 /* not finite: hold (see above) */
+    }
     if (u > DSMC_U_MAX_Q) {
         u = DSMC_U_MAX_Q;
     } else if (u < DSMC_U_MIN_Q) {
@@ -96,5 +128,6 @@ dsmc_u_t dsmc_step(dsmc_state_t *st, dsmc_x_t x_meas, dsmc_x_t x_ref)
     st->x2 = x_meas;
     st->xd_prev = x_ref;
     st->u_prev = u;
+    st->eps = eps;
     return u;
 }
