@@ -46,7 +46,7 @@ def is_generated(head: str, filename: str) -> bool:
     first = lines[0] if lines else ""
     if name.endswith(".h") and name[:-2] in RUNTIME_HEADERS:
         return first == RUNTIME_FIRST_LINE.format(name=name)
-    if name.endswith((".h", ".c")):
+    if name.endswith((".h", ".c", ".v")):  # a Verilog module opens with the C's block comment
         return bool(CONTROLLER_FIRST_LINE.match(first))
     if name.endswith(".md"):
         return bool(REPORT_MD_FIRST_LINE.match(first))

@@ -66,6 +66,9 @@ def _parser() -> argparse.ArgumentParser:
                    "pid: the PID baseline of eq. (31) with the [pid] gains (--pid pid1|pid2, --kp --ki --kd)")
     g.add_argument("--target", help="the processor the files are for: " + ", ".join(PROFILES) + "; shapes the "
                    "runtime's shift path and says in the report which format is the faster choice there")
+    g.add_argument("--backend", choices=("c", "verilog"), help="c (default): P.h, P.c and the runtime headers; "
+                   "verilog: P.v, one synthesizable Verilog-2005 module of the fixed-point step, proven by "
+                   "co-simulation (Icarus Verilog) against the same integer reference")
     g.add_argument("--prefix", help="prefix of every C symbol and the file names (default dsmc, or pid for "
                    "--controller pid)")
     g.add_argument("--out", metavar="DIR", help="output directory (default: the current directory)")
@@ -115,7 +118,8 @@ def _options(a, output: dict) -> Options:
     if a.float_fmt:
         output = {k: v for k, v in output.items() if k not in _FILE_FIXED_KEYS}
     return Options.from_output(output, format=fmt, controller=a.controller, prefix=a.prefix, acc_bits=a.acc,
-                               rounding=a.rounding, grouping=a.grouping, target=a.target)
+                               rounding=a.rounding, grouping=a.grouping, target=a.target,
+                               backend=a.backend)
 
 
 def cmd_generate(a) -> int:

@@ -65,6 +65,7 @@ class Request:
     rounding: str
     grouping: str | None
     target: TargetProfile | None
+    backend: str = "c"  # "c", or "verilog" (fixed point only: the plan's step as an HDL module)
 
 
 class ControllerKind:
@@ -76,6 +77,7 @@ class ControllerKind:
     takes: frozenset[str] = frozenset()  # the optional options it accepts: acc_bits, rounding, grouping, target
     groupings: tuple[str, ...] = ()  # the values --grouping may take, if it takes it
     refusal: dict[str, str] = {}  # why it refuses an option it does not take (shown in the error)
+    backends: tuple[str, ...] = ("c",)  # the --backend values it renders
 
     # --- generation -------------------------------------------------------------------
     config_keys: dict = {}  # what the config line's [output] always says of this kind
@@ -89,11 +91,15 @@ class ControllerKind:
         """``{filename: text}``; ``output`` is the ``[output]`` section for the config line."""
         if plan is None:
             return self.render_float(design, req, output)
+        if req.backend == "verilog":
+            return self.render_verilog(design, req, plan, output)
         return self.render_fixed(design, req, plan, output)
 
     def output(self, req: Request, plan) -> dict:
         """The ``[output]`` section the config line records: enough to plan again exactly."""
         out = {"format": req.fmt.name, "prefix": req.prefix, **self.config_keys}
+        if req.backend != "c":  # the C's config line stays as it was
+            out["backend"] = req.backend
         if plan is not None:
             out.update(self.plan_keys(plan))
         if req.target is not None:
@@ -112,6 +118,16 @@ class ControllerKind:
         raise NotImplementedError
 
     def render_fixed(self, design: Design, req: Request, plan, output: dict) -> dict[str, str]:
+        raise NotImplementedError
+
+    def render_verilog(self, design: Design, req: Request, plan, output: dict) -> dict[str, str]:
+        """``{P.v, reports}``: the fixed-point plan's step as one Verilog module (a kind that
+        lists "verilog" in :attr:`backends`)."""
+        raise NotImplementedError
+
+    def hdl_module(self, design: Design, plan, prefix: str):
+        """The ``render.verilog.HdlModule`` that ``render_verilog`` renders: what the
+        co-simulation reads (ports, state registers, latency)."""
         raise NotImplementedError
 
     def summary(self, design: Design, req: Request, plan, files: dict[str, str]) -> list[str]:

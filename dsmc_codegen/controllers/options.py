@@ -21,6 +21,7 @@ from .registry import KINDS, kind
 
 DEFAULT_FORMAT = "q15"
 DEFAULT_ROUNDING = "nearest"
+BACKENDS = ("c", "verilog")
 # option field -> the flag and the [output] key that set it
 _FLAGS = {"acc_bits": ("--acc", "acc"), "rounding": ("--rounding", "rounding"),
           "grouping": ("--grouping", "grouping"), "target": ("--target", "target")}
@@ -41,6 +42,7 @@ class Options:
     rounding: str | None = None
     grouping: str | None = None
     target: str | None = None
+    backend: str = "c"
 
     def __post_init__(self) -> None:
         k = kind(self.controller)
@@ -68,6 +70,18 @@ class Options:
             raise DsmcError(f"--acc: unsupported accumulator width; got {self.acc_bits!r}; expected 32 or 64")
         if fmt.is_fixed:
             fixed_options(fmt, self.acc_bits, self.rounding if self.rounding is not None else DEFAULT_ROUNDING)
+        if self.backend not in BACKENDS:
+            raise DsmcError(f"--backend: unknown backend; got {self.backend!r}; expected one of {', '.join(BACKENDS)}")
+        if self.backend not in k.backends:
+            raise DsmcError(f"--backend: the {k.name.upper()} has no {self.backend} backend; got --backend "
+                            f"{self.backend} with --controller {k.name}; expected one of {', '.join(k.backends)}")
+        if self.backend == "verilog":
+            if not fmt.is_fixed:
+                raise DsmcError(f"--backend verilog: the HDL is the fixed-point step; got --float {fmt.name}; "
+                                "expected --fixed FMT (q15, q31, Qm.n)")
+            if self.target is not None:
+                raise DsmcError(f"--target: chooses a processor for the C; got --target {self.target} with --backend "
+                                "verilog; expected no --target (the module is the same for every FPGA)")
         if self.grouping is not None and self.grouping not in k.groupings:
             raise DsmcError(f"--grouping: unknown grouping; got {self.grouping!r}; expected one of "
                             f"{', '.join(k.groupings)}")
@@ -77,7 +91,7 @@ class Options:
         """From an ``[output]`` section (a TOML file's, or a header's config line), with
         ``override`` (the CLI's flags, None = not given) taking precedence key by key."""
         values = {"format": output.get("format", DEFAULT_FORMAT), "controller": output.get("controller", "dsmc"),
-                  "prefix": output.get("prefix")}
+                  "prefix": output.get("prefix"), "backend": output.get("backend", "c")}
         values.update({name: output.get(key) for name, (_, key) in _FLAGS.items()})
         values.update({k: v for k, v in override.items() if v is not None})
         return cls(**values)
@@ -99,4 +113,4 @@ class Options:
         """What a controller kind reads: the defaults resolved, the target as its profile."""
         return Request(fmt=self.format, prefix=self.prefix, acc_bits=self.acc_bits,
                        rounding=self.rounding if self.rounding is not None else DEFAULT_ROUNDING,
-                       grouping=self.grouping, target=profile(self.target))
+                       grouping=self.grouping, target=profile(self.target), backend=self.backend)

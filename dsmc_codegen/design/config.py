@@ -28,7 +28,7 @@ SCHEMA: dict[str, tuple[str, ...]] = {
     "limits": ("u_min", "u_max"),
     "scaling": ("x_fullscale", "u_fullscale"),
     "pid": ("preset", "kp", "ki", "kd"),
-    "output": ("format", "prefix", "out", "acc", "rounding", "grouping", "target", "controller"),
+    "output": ("format", "prefix", "out", "acc", "rounding", "grouping", "target", "controller", "backend"),
     # for `dsmc-codegen simulate` only (the plant simulator, not the controller)
     "hysteresis": ("alpha", "beta", "gamma", "normalise_gain"),
     "creep": ("fraction", "tau"),
@@ -37,7 +37,7 @@ _PLANT_FORMS = (("b", "k", "d"), ("M", "B", "K", "D"), ("num", "den"))
 # The value types of the design's and the options' keys: a number is a TOML integer or float
 # (a boolean is not a number, nor is a string that spells one); the lists are of numbers.
 _TEXT_KEYS = {"gains": ("preset",), "pid": ("preset",),
-              "output": ("format", "prefix", "out", "rounding", "grouping", "target", "controller")}
+              "output": ("format", "prefix", "out", "rounding", "grouping", "target", "controller", "backend")}
 _LIST_KEYS = {"plant": ("num", "den")}
 _INT_KEYS = {"output": ("acc",)}
 _UNTYPED = ("hysteresis", "creep")  # the simulator's sections: checked where they are read

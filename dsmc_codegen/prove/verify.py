@@ -34,6 +34,7 @@ from ..design.model import Design
 from ..errors import DsmcError, VerificationError
 from ..fixed.io import to_words
 from .build import Controller, build, build_files
+from .cosim import verilog_controller
 from .vectors import GENERATE_VECTORS, VERIFY_VECTORS, VectorSet, proof_vectors
 
 
@@ -71,6 +72,8 @@ def read_config(c_dir: str | Path, prefix: str) -> tuple[Design, Options]:
     """The design and the options embedded in ``c_dir/P.h`` by the generator."""
     check_prefix(prefix)  # a name, never a path
     header = Path(c_dir) / f"{prefix}.h"
+    if not header.exists() and (Path(c_dir) / f"{prefix}.v").exists():
+        header = Path(c_dir) / f"{prefix}.v"  # --backend verilog: the module carries the same config line
     try:
         text = header.read_text(encoding="utf-8")
     except OSError as exc:
@@ -100,8 +103,8 @@ def read_config(c_dir: str | Path, prefix: str) -> tuple[Design, Options]:
 
 def find_prefix(c_dir: str | Path) -> str:
     """The prefix of the single controller in ``c_dir`` (found by its generated header)."""
-    found = sorted(p.stem for p in Path(c_dir).glob("*.h")
-                   if p.stem not in RUNTIME_HEADERS and p.is_file() and CONFIG_TAG in p.read_text(errors="replace"))
+    found = sorted({p.stem for p in [*Path(c_dir).glob("*.h"), *Path(c_dir).glob("*.v")]
+                    if p.stem not in RUNTIME_HEADERS and p.is_file() and CONFIG_TAG in p.read_text(errors="replace")})
     if len(found) != 1:
         raise DsmcError(f"verify: cannot tell which controller to verify in {str(c_dir)!r}; got "
                         f"{found or 'no generated header'}; expected exactly one. hint: pass --prefix")
@@ -115,7 +118,7 @@ def check_rendered(c_dir: str | Path, files: dict[str, str]) -> None:
     c_dir = Path(c_dir)
     for name in sorted(files):
         path = c_dir / name
-        if not path.exists() and not name.endswith((".h", ".c")):
+        if not path.exists() and not name.endswith((".h", ".c", ".v")):
             continue  # a report the user did not keep
         try:
             have = path.read_text(encoding="utf-8")
@@ -140,6 +143,8 @@ def prove(gen: Generated, *, n: int = GENERATE_VECTORS, seed: int = 0, vectors: 
     the number of vectors (default ``GENERATE_VECTORS``, 20 000, as ``dsmc-codegen generate``),
     run with the kind's probes after them."""
     o = gen.options
+    if controller is None and o.backend == "verilog":  # co-simulation of P.v (prove.cosim)
+        controller = verilog_controller(gen.files, o.kind.hdl_module(gen.design, gen.plan, o.prefix))
     ctrl = controller or build_files(gen.files, o.prefix, sanitize=sanitize)
     vs = vectors or proof_vectors(gen.design, o.format, n=n, seed=seed, probes=o.kind.probes(gen.design, o.format, gen.plan))
     return _compare(gen.design, o, gen.plan, ctrl, vs)
@@ -158,16 +163,26 @@ def verify(c_dir: str | Path, prefix: str | None = None, *, design: Design | Non
     design = design or file_design
     if render_check:
         check_rendered(c_dir, generate(design, options).files)
-    ctrl = controller or build(c_dir, prefix, sanitize=sanitize)
     fixed_plan = plan(design, options)
+    if controller is None and options.backend == "verilog":  # P.v as it stands on disk, co-simulated
+        v_files = {f"{prefix}.v": _read_text(Path(c_dir) / f"{prefix}.v")}
+        controller = verilog_controller(v_files, options.kind.hdl_module(design, fixed_plan, prefix))
+    ctrl = controller or build(c_dir, prefix, sanitize=sanitize)
     vs = vectors or proof_vectors(design, options.format, n=n, seed=seed,
                                   probes=options.kind.probes(design, options.format, fixed_plan))
     return _compare(design, options, fixed_plan, ctrl, vs)
 
 
+def _read_text(path: Path) -> str:
+    try:
+        return path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise DsmcError(f"verify: cannot read {path.name} ({exc}); expected the module dsmc-codegen wrote") from None
+
+
 def _compare(design: Design, options: Options, fixed_plan, ctrl: Controller, vs: VectorSet) -> VerifyResult:
     fmt, k = options.format, options.kind
-    what = f"{options.prefix}.c ({k.name.upper()}, {fmt.name})"
+    what = f"{options.prefix}.{'v' if options.backend == 'verilog' else 'c'} ({k.name.upper()}, {fmt.name})"
     if fmt.is_fixed:
         words = to_words(design, fmt, vs)
         check_traced(what, "the integer reference", ctrl, k.integer_reference(fixed_plan), words)

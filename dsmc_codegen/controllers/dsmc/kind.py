@@ -14,6 +14,7 @@ from .probes import float_probes
 from .integer import FixedReference
 from .plan import GROUPINGS, FixedPlan, plan_fixed
 from .reference import DsmcReference
+from .verilog import hdl_module, render_verilog
 from .render import derived_summary, design_summary, render_fixed, render_float, target_lines
 from .report import report_summary_lines
 
@@ -45,6 +46,7 @@ class Dsmc(ControllerKind):
     functions = FUNCTIONS
     takes = frozenset({"acc_bits", "rounding", "grouping", "target"})
     groupings = GROUPINGS
+    backends = ("c", "verilog")
 
     def plan_fixed(self, design: Design, req: Request) -> FixedPlan:
         return plan_fixed(design, req.fmt, acc_bits=req.acc_bits, rounding=req.rounding, grouping=req.grouping)
@@ -57,6 +59,12 @@ class Dsmc(ControllerKind):
 
     def render_fixed(self, design: Design, req: Request, plan: FixedPlan, output: dict) -> dict[str, str]:
         return render_fixed(design, plan, req.prefix, output, req.target, self.state_bounds(plan))
+
+    def render_verilog(self, design: Design, req: Request, plan: FixedPlan, output: dict) -> dict[str, str]:
+        return render_verilog(design, plan, req.prefix, output)
+
+    def hdl_module(self, design: Design, plan: FixedPlan, prefix: str):
+        return hdl_module(plan, prefix)
 
     def summary(self, design: Design, req: Request, plan: FixedPlan | None, files: dict[str, str]) -> list[str]:
         if plan is None:

@@ -1,0 +1,171 @@
+"""The DSMC's fixed-point step as a Verilog program: the plan's integer program (the
+one ``integer.FixedReference`` runs and ``templates/fixed.c.j2`` writes), action by action,
+for the shared-multiplier datapath of ``render.verilog``.
+
+Every constant is read from the plan (mantissas, shifts, clamps, bounds); the rounding of
+every shift is the plan's, and the sums are the C's: exact where the plan proves they fit
+(then the order of the terms does not matter, and the products of e are formed as
+x_meas * K - xd_prev * K, so that with 16-bit words every product is 16 x 16 bits and fits
+one iCE40 SB_MAC16), saturating at the accumulator's bounds in the C's order where it
+does not.
+"""
+
+from __future__ import annotations
+
+from ...render.c_text import banner
+from ...render.verilog import Action, HdlModule, Reg, bits_for, clamp, render_module, schedule, shr
+from .plan import FixedPlan
+from .render import DESCRIPTION, derived_summary, design_summary
+from .report import report_dict, report_json, report_markdown, report_summary_lines
+
+# the C names of the differences of grouping ed/di: name -> (a, b) of a - b
+_DIFFS = {"e": ("x_meas", "xd_prev"), "d_ref": ("x_ref", "x_meas"), "d_refp": ("x_ref", "xd_prev"),
+          "d_x2": ("x2", "x_meas"), "d_x3": ("x3", "x2")}
+_LATCHED = {"x_meas": "xm", "x_ref": "xr"}  # an input as the step reads it after cycle 0
+
+
+def hdl_module(plan: FixedPlan, prefix: str, header: str = "") -> HdlModule:
+    """The datapath of ``plan``'s step, scheduled."""
+    W, A, r = plan.fmt.word, plan.acc_bits, plan.rounding
+    iw = max(A + 2, W + plan.out_shift + 2)  # every partial sum below, and u0 * 2^OUT_SHIFT, exactly
+    signals = plan.layout == "signals"
+    eps = "eps_i" if signals else "eps"
+    # The state at the widths its range proof gives it (the C's types are wider where a C type
+    # must be a standard width): the same values in fewer flip-flops.
+    eps_width = bits_for(plan.eps_state_bound)
+    u_width = bits_for(max(abs(plan.u_min_acc), abs(plan.u_max_acc)))
+    regs = [Reg("x2", W, "x_k-2, input LSB", True), Reg("x3", W, "x_k-3, input LSB", True),
+            Reg("xd_prev", W, "xd_k-1, input LSB", True),
+            Reg("u_prev", u_width, f"u_k-1 as clamped, Q.{plan.f_u} of u_fullscale", True),
+            Reg(eps, eps_width, ("K_SI eps" if signals else "eps, input LSB") + f", |{eps}| <= "
+                f"{plan.eps_state_bound}", True),
+            Reg("xm", W, "x_meas, latched in cycle 0"), Reg("xr", W, "x_ref, latched in cycle 0")]
+    params = [("U_MIN_ACC", iw, plan.u_min_acc, f"u_min in u_prev's Q.{plan.f_u} of u_fullscale"),
+              ("U_MAX_ACC", iw, plan.u_max_acc, f"u_max in u_prev's Q.{plan.f_u} of u_fullscale")]
+    mb = int(plan.mant_ctype[3:-2])
+    for q, _ in plan.sw_terms + plan.u_terms:
+        params.append((q.name, mb, q.mantissa, f"{q.doc.split(':')[0]} (mantissa, >> {q.shift})"))
+    P = {name: name for name, *_ in params}
+    acts = [Action("xm", "x_meas_x", doc="x_k-1 = x_meas"), Action("xr", "x_ref_x", doc="xd_k = x_ref")]
+
+    def add(a: str, b: str) -> str:  # dsmc_add_i<A> (proved) or dsmc_add_sat_i<A>
+        return f"({a} + {b})" if not plan.saturating else clamp(f"({a} + {b})", "ACC_MIN", "ACC_MAX")
+
+    if plan.saturating:
+        params += [("ACC_MIN", iw, -(1 << (A - 1)), f"INT{A}_MIN"), ("ACC_MAX", iw, (1 << (A - 1)) - 1,
+                                                                      f"INT{A}_MAX")]
+    if signals:
+        terms = {sig: q for q, sig in plan.sw_terms}
+        params += [("EPS_I_MAX", iw, plan.eps_i_bound, "anti-windup bound of eps_i = K_SI eps"),
+                   ("SW_CLAMP", iw, plan.sw_clamp, "c_s in u_prev's scale: the switching term's bound")]
+        regs += [Reg("t_si", iw, "xd_prev * K_SI"), Reg("t_sp", iw, "xd_prev * K_SP"),
+                 Reg("s", iw, "K_SP e + eps_i: -(c_s / phi) s_k-1, scaled"),
+                 Reg("sws", iw, "-c_s sat(s_k-1 / phi) in u_prev's scale"), Reg("lin", iw, "the per-signal sum")]
+        if "eps_i" in terms:
+            acts += [Action("t_si", "prod_x", mul=("xd_prev", "K_SI"), doc="xd_prev * K_SI"),
+                     Action("eps_i", clamp("(eps_i_x + prod_x - t_si)", "-EPS_I_MAX", "EPS_I_MAX"),
+                            ("eps_i", "t_si"), ("xm", "K_SI"), "eps_i + K_SI e, held at +-EPS_I_MAX")]
+        acts += [Action("t_sp", "prod_x", mul=("xd_prev", "K_SP"), doc="xd_prev * K_SP"),
+                 Action("s", "(prod_x - t_sp + eps_i_x)", ("t_sp", "eps_i"), ("xm", "K_SP"), "K_SP e + eps_i"),
+                 Action("sws", clamp(shr("s", plan.sw_shift, r, iw), "-SW_CLAMP", "SW_CLAMP"), ("s",),
+                        doc=f"clamp(shr_{r}(s, {plan.sw_shift}), -SW_CLAMP, SW_CLAMP)")]
+        src = {"x_ref": "xr", "xd_prev": "xd_prev", "x_meas": "xm", "x2": "x2", "x3": "x3"}
+        for k, (q, sig) in enumerate(plan.u_terms):
+            acts.append(Action("lin", "prod_x" if k == 0 else "(lin + prod_x)", () if k == 0 else ("lin",),
+                               (src[sig], P[q.name]), f"lin += {sig} * {q.name}"))
+        acts.append(Action("u_acc", f"(u_prev_x + {shr('lin', plan.lin_shift, r, iw)} + sws)",
+                           ("u_prev", "lin", "sws"), doc=f"u_prev + shr_{r}(lin, {plan.lin_shift}) + sws, eq. (20)"))
+        regs.append(Reg("u_acc", iw, "u_k before its clamp"))
+        ma = W
+    else:
+        used = {s for _, s in plan.sw_terms + plan.u_terms} | {"e"}
+        diffs = [d for d in _DIFFS if d in used]
+        regs += [Reg(d, W + 1, f"{_DIFFS[d][0]} - {_DIFFS[d][1]}, cycle 0") for d in diffs]
+        port = {"x_meas": "x_meas_x", "x_ref": "x_ref_x", "x2": "x2_x", "x3": "x3_x", "xd_prev": "xd_prev_x"}
+        acts += [Action(d, f"({port[_DIFFS[d][0]]} - {port[_DIFFS[d][1]]})", ("x2", "x3", "xd_prev"),
+                        doc=f"{d} = {_DIFFS[d][0]} - {_DIFFS[d][1]}") for d in diffs]
+        params += [("EPS_MAX", iw, plan.eps_bound, "anti-windup bound of eps, input LSB"),
+                   ("SW_ONE", iw, 1 << plan.swf, f"sat(s/phi) = 1 in Q.{plan.swf}")]
+        acts.append(Action("eps", clamp("(eps_x + e_x)", "-EPS_MAX", "EPS_MAX"), ("eps", "e"),
+                           doc="eps + e, held at +-EPS_MAX"))
+        sw_bits = bits_for(1 << plan.swf)
+        regs += [Reg("sw_acc", iw, "the argument of sat(), Q.swf"), Reg("sw", sw_bits, f"sat(s_k-1 / phi), Q.{plan.swf}"),
+                 Reg("u_acc", iw, "u_k before its clamp")]
+        for k, (q, sig) in enumerate(plan.sw_terms):
+            term = shr("prod_x", q.shift, r, iw)
+            acts.append(Action("sw_acc", term if k == 0 else add("sw_acc", term), () if k == 0 else ("sw_acc",),
+                               (sig, P[q.name]), f"sw_acc += shr_{r}({sig} * {q.name}, {q.shift})"))
+        acts.append(Action("sw", clamp("sw_acc", "-SW_ONE", "SW_ONE"), ("sw_acc",), doc="sat(s/phi), eq. (29)"))
+        for k, (q, sig) in enumerate(plan.u_terms):
+            term = shr("prod_x", q.shift, r, iw)
+            acts.append(Action("u_acc", add("u_prev_x" if k == 0 else "u_acc", term),
+                               ("u_prev",) if k == 0 else ("u_acc",), (sig, P[q.name]),
+                               f"u_acc += shr_{r}({sig} * {q.name}, {q.shift})"))
+        ma = max(max(W + 1, bits_for(plan.eps_bound) if any(s == "eps" for _, s in plan.sw_terms) else 0),
+                 sw_bits if any(s == "sw" for _, s in plan.u_terms) else 0)
+    acts.append(Action("u_prev", clamp("u_acc", "U_MIN_ACC", "U_MAX_ACC"), ("u_acc",),
+                       doc="u_prev = clamp(u, U_MIN_ACC, U_MAX_ACC)"))
+    params += [("OUT_MIN", iw, plan.fmt.min_int, f"the output word's range: {plan.fmt.name}"),
+               ("OUT_MAX", iw, plan.fmt.max_int, f"the output word's range: {plan.fmt.name}")]
+    ready = {"xm": 1, "xr": 1, "x2": 0, "x3": 0, "xd_prev": 0, "u_prev": 0, eps: 0}
+    steps, last = schedule(acts, ready)
+    init_u = clamp(f"(u0_x <<< {plan.out_shift})", "U_MIN_ACC", "U_MAX_ACC")
+    inits = (("x2", "x_meas_x"), ("x3", "x_meas_x"), ("xd_prev", "x_meas_x"), ("u_prev", init_u),
+             (eps, _zero(iw)))
+    return HdlModule(name=prefix, word=W, iw=iw, ma=ma, mb=mb, pw=min(ma + mb, A), regs=tuple(regs),
+                     params=tuple(params), steps=tuple(steps), latency=last + 2, init_actions=inits,
+                     out_expr=clamp(shr("u_prev_x", plan.out_shift, r, iw), "OUT_MIN", "OUT_MAX"),
+                     final=(("x3", "x2"), ("x2", "xm"), ("xd_prev", "xr")), header=header)
+
+
+def _zero(iw: int) -> str:
+    return f"{iw}'sh0"
+
+
+def hdl_summary(m: HdlModule, plan: FixedPlan) -> dict:
+    """What the report says of the module: its architecture, from the schedule."""
+    return {
+        "module": m.name, "latency_cycles": m.latency, "step_period_cycles": m.latency,
+        "multiplier": f"one shared {m.ma} x {m.mb}-bit signed multiplier, registered ({m.pw}-bit product)",
+        "products_per_step": m.n_products,
+        "internal_width_bits": m.iw,
+        "state_registers": {r.name: r.width for r in m.state},
+        "ports": {"clk": 1, "rst": 1, "init": 1, "u0": m.word, "start": 1, "x_meas": m.word, "x_ref": m.word,
+                  "u": m.word, "done": 1, "busy": 1},
+        "resources": "bench/fpga_table.py (yosys synth_ice40 / synth_ecp5, nextpnr-ice40 --up5k); see the README",
+    }
+
+
+def _report_markdown(base: str, h: dict, plan: FixedPlan) -> str:
+    why = ("every product is 16 x 16 bits (the products of e are formed as x_meas K - xd_prev K), so the "
+           "multiplier is one iCE40 UP5K SB_MAC16 (16 x 16) or one ECP5 MULT18X18D"
+           if h["multiplier"].startswith("one shared 16 x 16") else
+           "the plan's products are wider than one MAC block, so the synthesiser splits the one multiplier "
+           "over several (bench/fpga_table.py counts them)")
+    lines = ["", "## Verilog module", "",
+             f"`{h['module']}.v`: the plan above as one Verilog-2005 module, the same mantissas, shifts, clamps and "
+             "rounding as the C, bit-exact against the same integer reference in co-simulation (Icarus Verilog).", "",
+             f"- Architecture: a multi-cycle datapath around {h['multiplier']}, {h['products_per_step']} products per "
+             f"step issued one per cycle and scheduled at generation time; {why}.",
+             f"- Latency: {h['latency_cycles']} cycles from the cycle `start` is sampled in to the `done` pulse; the next "
+             f"`start` is taken in the `done` cycle, so one step every {h['step_period_cycles']} cycles.",
+             f"- Arithmetic: {h['internal_width_bits']}-bit signed internally (every partial sum is exact); state "
+             "registers at the widths of their range proof: " +
+             ", ".join(f"`{n}` {w} bits" for n, w in h["state_registers"].items()) + ".",
+             "- Ports: " + ", ".join(f"`{n}`" + (f" [{w - 1}:0]" if w > 1 else "") for n, w in h["ports"].items()) +
+             " (data ports signed two's complement).",
+             f"- Resources and Fmax: measured by {h['resources']}.", ""]
+    return base + "\n".join(lines)
+
+
+def render_verilog(design, plan: FixedPlan, prefix: str, output: dict) -> dict[str, str]:
+    """``{P.v, P_report.md, P_report.json}``: the plan's step as a Verilog module, with the
+    C backend's quantisation report and a section on the module."""
+    r = report_dict(plan, prefix)
+    text = banner(design, output, DESCRIPTION, design_summary(design),
+                  derived_summary(design) + report_summary_lines(plan, short=True, r=r))
+    m = hdl_module(plan, prefix, text)
+    h = hdl_summary(m, plan)
+    r = {**r, "verilog": h}
+    return {f"{prefix}.v": render_module(m), f"{prefix}_report.md": _report_markdown(report_markdown(plan, prefix, r), h, plan),
+            f"{prefix}_report.json": report_json(plan, prefix, r)}

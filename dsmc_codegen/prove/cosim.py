@@ -1,0 +1,145 @@
+"""Co-simulation of a generated Verilog module with Icarus Verilog: the HDL twin of
+``prove.build``'s compiled C.
+
+:class:`VerilogController` has the interface ``prove.verify`` compares through
+(``run_traced``, ``state_fields``), so the Verilog takes the same path as the C: the same
+vector sets, every output and every state register after init and after every step,
+bit for bit against the kind's integer reference. A run writes the commands to a file
+(``$readmemh``), the generated testbench (``render.verilog.render_testbench``) drives the
+ports with the module's timing and prints the output and the state registers (read
+hierarchically) after every command, and the cycles from start to done, which must be the
+module's stated latency every step.
+
+The testbench and the module are compiled once per distinct text (and memory depth),
+cached by content under the build cache like the C (``DSMC_CODEGEN_CACHE`` or
+``$TMPDIR/dsmc-codegen-$UID``).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import shutil
+import subprocess
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import BuildError, DsmcError, VerificationError
+from ..render.verilog import HdlModule, render_testbench
+from .build import _cache_root as build_cache_root
+
+TOOLS = ("iverilog", "vvp")
+
+
+def missing_tools() -> list[str]:
+    return [t for t in TOOLS if shutil.which(t) is None]
+
+
+def _cache_root() -> Path:
+    path = build_cache_root() / "verilog"
+    path.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+def _depth(n: int) -> int:
+    """The testbench's command memory: a power of two >= n, at least 2^10, so that a few
+    depths (and compiles) serve every run."""
+    return max(1 << 10, 1 << max(n - 1, 1).bit_length())
+
+
+@dataclass
+class VerilogController:
+    """A generated module under Icarus Verilog, stepped like the compiled C."""
+
+    module: HdlModule  # the plan's datapath: ports, state registers, latency
+    source: str  # the text of P.v being proved (from memory or from disk)
+
+    @property
+    def prefix(self) -> str:
+        return self.module.name
+
+    @property
+    def state_fields(self) -> tuple[tuple[str, str], ...]:
+        return tuple((f"reg signed [{r.width - 1}:0]", r.name) for r in self.module.state)
+
+    x_dtype = np.int64
+    u_dtype = np.int64
+
+    def _simulator(self, depth: int) -> Path:
+        tb = render_testbench(self.module, depth)
+        key = hashlib.sha256("\0".join((self.source, tb, str(depth))).encode()).hexdigest()[:24]
+        work = _cache_root() / key
+        exe = work / "sim.vvp"
+        if exe.is_file():
+            return exe
+        missing = missing_tools()
+        if missing:
+            raise BuildError(f"cosim: {', '.join(missing)} not found; expected Icarus Verilog on PATH. hint: "
+                             "apt-get install iverilog (Debian 12: Icarus Verilog 11)")
+        tmp = Path(tempfile.mkdtemp(prefix=key + ".", dir=_cache_root()))
+        (tmp / f"{self.prefix}.v").write_text(self.source, encoding="utf-8")
+        (tmp / "tb.v").write_text(tb, encoding="utf-8")
+        proc = subprocess.run(["iverilog", "-g2005", "-Wall", "-o", "sim.vvp", f"{self.prefix}.v", "tb.v"], cwd=tmp,
+                              capture_output=True, text=True)
+        if proc.returncode != 0:
+            first = (proc.stderr or proc.stdout).strip().splitlines()
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise BuildError(f"cosim: iverilog cannot compile {self.prefix}.v: {first[0] if first else proc.returncode}")
+        try:
+            tmp.rename(work)  # atomic: a concurrent build of the same text wins or loses whole
+        except OSError:
+            shutil.rmtree(tmp, ignore_errors=True)
+        return exe
+
+    def run_traced(self, x_meas, x_ref, x0, u0) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """init(x0, u0), then one step per pair: the outputs, and every state register after
+        init and after every step (n + 1 values each), as ``Controller.run_traced``."""
+        W = self.module.word
+        mask = (1 << W) - 1
+        digits = W // 4
+
+        def line(op: int, a: int, b: int) -> str:
+            return f"{op:x}{int(a) & mask:0{digits}x}{int(b) & mask:0{digits}x}"
+
+        lines = [line(0, x0, u0)] + [line(1, a, b) for a, b in zip(np.asarray(x_meas).tolist(),
+                                                                    np.asarray(x_ref).tolist())]
+        exe = self._simulator(_depth(len(lines)))
+        with tempfile.TemporaryDirectory(prefix="dsmc-cosim-") as tmp:
+            vec, out = Path(tmp, "vectors.hex"), Path(tmp, "out.txt")
+            vec.write_text("\n".join(lines) + "\n", encoding="ascii")
+            proc = subprocess.run(["vvp", "-n", str(exe), f"+vectors={vec}", f"+out={out}", f"+n={len(lines)}"],
+                                  cwd=tmp, capture_output=True, text=True)
+            if proc.returncode != 0 or not out.is_file():
+                raise BuildError(f"cosim: vvp failed ({proc.returncode}): {(proc.stderr or proc.stdout).strip()[:200]}")
+            rows = out.read_text(encoding="ascii").splitlines()
+        if len(rows) != len(lines):
+            raise VerificationError(f"cosim: {self.prefix}.v: the testbench answered {len(rows)} of {len(lines)} "
+                                    "commands; expected one line per command")
+        names = [r.name for r in self.module.state]
+        first = rows[0].split()
+        if first[0] != "I":
+            raise VerificationError(f"cosim: {self.prefix}.v: unexpected testbench line {rows[0]!r}")
+        states = {n: [int(v)] for n, v in zip(names, first[1:])}
+        outs = []
+        for k, row in enumerate(rows[1:]):
+            f = row.split()
+            cycles, busy = int(f[1]), int(f[2])
+            if cycles != self.module.latency or busy != 1:
+                raise VerificationError(
+                    f"{self.prefix}.v: step {k} took {cycles} cycles from start to done with busy={busy} in "
+                    f"cycle 1; expected the stated latency of {self.module.latency} cycles, busy high")
+            outs.append(int(f[3]))
+            for n, v in zip(names, f[4:]):
+                states[n].append(int(v))
+        return np.asarray(outs, dtype=np.int64), {n: np.asarray(v, dtype=np.int64) for n, v in states.items()}
+
+
+def verilog_controller(files: dict[str, str], module: HdlModule) -> VerilogController:
+    """The module of ``files`` (``{filename: text}``; ``P.v`` must be among them)."""
+    name = f"{module.name}.v"
+    if name not in files:
+        raise DsmcError(f"cosim: missing {name}; expected the files written by dsmc-codegen --backend verilog "
+                        f"--prefix {module.name}")
+    return VerilogController(module, files[name])
