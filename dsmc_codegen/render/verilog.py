@@ -201,3 +201,58 @@ def render_testbench(m: HdlModule, max_steps: int) -> str:
     ``+out=PATH``: the output word (steps) and every state register, in decimal, and the
     cycles from start to done. ``max_steps``: the depth of the command memory."""
     return environment().get_template("testbench.v.j2").render(m=m, depth=max_steps, cmd_w=4 + 2 * m.word)
+
+
+# The proof of a module, as its report states it (the C's, with the co-simulation for the
+# compiled C and no Frama-C: EVA reads C, not Verilog).
+PROOF = {
+    "render_check": "verify DIR first renders the files again from the module's config line and requires the "
+                    "same text (--skip-render-check proves the files as they stand, with the vectors alone)",
+    "vectors": "the C's vector sets: random over the whole input range, set-point steps, sinusoids, full-scale "
+               "extremes with sign flips, long pushes against each limit held and unwound, a closed-loop "
+               "trajectory, init again with u0 across the output range and beyond its limits; 20 000 at "
+               "generation, 100 000 for verify DIR",
+    "comparison": "co-simulation with Icarus Verilog (a generated testbench reads the vectors with $readmemh): "
+                  "every output and every state register after init and after every step, bit for bit against "
+                  "the integer-only reference of the plan, and the cycles from start to done equal to the stated "
+                  "latency at every step",
+    "lint": "verilator --lint-only -Wall: no warning (tests/test_verilog.py)",
+}
+
+
+def module_report(m: HdlModule) -> dict:
+    """What a report says of the module: its architecture, from the schedule (the
+    resources and Fmax are measured by bench/fpga_table.py, not here: generated files
+    depend on their inputs only)."""
+    return {
+        "module": m.name, "latency_cycles": m.latency, "step_period_cycles": m.latency,
+        "multiplier": f"one shared {m.ma} x {m.mb}-bit signed multiplier, registered ({m.pw}-bit product)",
+        "products_per_step": m.n_products, "internal_width_bits": m.iw,
+        "state_registers": {r.name: r.width for r in m.state},
+        "ports": {"clk": 1, "rst": 1, "init": 1, "u0": m.word, "start": 1, "x_meas": m.word, "x_ref": m.word,
+                  "u": m.word, "done": 1, "busy": 1},
+        "resources": "bench/fpga_table.py (yosys synth_ice40 / synth_ecp5, nextpnr-ice40 --up5k); see the README",
+    }
+
+
+def module_report_markdown(h: dict) -> str:
+    """The report's section on the module, from :func:`module_report`."""
+    why = ("both operands fit 16 bits, so the multiplier is one iCE40 UP5K SB_MAC16 (16 x 16) or one ECP5 "
+           "MULT18X18D" if h["multiplier"].startswith("one shared 16 x 16") else
+           "the plan's products are wider than one 16 x 16 MAC block, so the synthesiser spreads the one "
+           "multiplier over several (bench/fpga_table.py counts them)")
+    return "\n".join([
+        "", "## Verilog module", "",
+        f"`{h['module']}.v`: the plan above as one synthesizable Verilog-2005 module, with the same mantissas, "
+        "shifts, clamps and rounding as the C, proved bit-exact (every output and every state register, every "
+        "step) against the same integer reference by co-simulation with Icarus Verilog.", "",
+        f"- Architecture: a multi-cycle datapath around {h['multiplier']}; {h['products_per_step']} products per "
+        f"step, issued one per cycle and scheduled at generation time; {why}.",
+        f"- Latency: {h['latency_cycles']} cycles from the cycle `start` is sampled in to the `done` pulse; the next "
+        f"`start` is taken in the `done` cycle, so one step every {h['step_period_cycles']} cycles.",
+        f"- Arithmetic: {h['internal_width_bits']}-bit signed inside (every partial sum exact); the state "
+        "registers at the widths of their range proof: "
+        + ", ".join(f"`{n}` {w} bits" for n, w in h["state_registers"].items()) + ".",
+        "- Ports: " + ", ".join(f"`{n}`" + (f" [{w - 1}:0]" if w > 1 else "") for n, w in h["ports"].items())
+        + " (data ports signed two's complement).",
+        f"- Resources and Fmax: measured by {h['resources']}.", ""])

@@ -13,7 +13,8 @@ does not.
 from __future__ import annotations
 
 from ...render.c_text import banner
-from ...render.verilog import Action, HdlModule, Reg, bits_for, clamp, render_module, schedule, shr
+from ...render.verilog import (PROOF, Action, HdlModule, Reg, bits_for, clamp, module_report, module_report_markdown,
+                               render_module, schedule, shr)
 from .plan import FixedPlan
 from .render import DESCRIPTION, derived_summary, design_summary
 from .report import report_dict, report_json, report_markdown, report_summary_lines
@@ -122,42 +123,6 @@ def _zero(iw: int) -> str:
     return f"{iw}'sh0"
 
 
-def hdl_summary(m: HdlModule, plan: FixedPlan) -> dict:
-    """What the report says of the module: its architecture, from the schedule."""
-    return {
-        "module": m.name, "latency_cycles": m.latency, "step_period_cycles": m.latency,
-        "multiplier": f"one shared {m.ma} x {m.mb}-bit signed multiplier, registered ({m.pw}-bit product)",
-        "products_per_step": m.n_products,
-        "internal_width_bits": m.iw,
-        "state_registers": {r.name: r.width for r in m.state},
-        "ports": {"clk": 1, "rst": 1, "init": 1, "u0": m.word, "start": 1, "x_meas": m.word, "x_ref": m.word,
-                  "u": m.word, "done": 1, "busy": 1},
-        "resources": "bench/fpga_table.py (yosys synth_ice40 / synth_ecp5, nextpnr-ice40 --up5k); see the README",
-    }
-
-
-def _report_markdown(base: str, h: dict, plan: FixedPlan) -> str:
-    why = ("every product is 16 x 16 bits (the products of e are formed as x_meas K - xd_prev K), so the "
-           "multiplier is one iCE40 UP5K SB_MAC16 (16 x 16) or one ECP5 MULT18X18D"
-           if h["multiplier"].startswith("one shared 16 x 16") else
-           "the plan's products are wider than one MAC block, so the synthesiser splits the one multiplier "
-           "over several (bench/fpga_table.py counts them)")
-    lines = ["", "## Verilog module", "",
-             f"`{h['module']}.v`: the plan above as one Verilog-2005 module, the same mantissas, shifts, clamps and "
-             "rounding as the C, bit-exact against the same integer reference in co-simulation (Icarus Verilog).", "",
-             f"- Architecture: a multi-cycle datapath around {h['multiplier']}, {h['products_per_step']} products per "
-             f"step issued one per cycle and scheduled at generation time; {why}.",
-             f"- Latency: {h['latency_cycles']} cycles from the cycle `start` is sampled in to the `done` pulse; the next "
-             f"`start` is taken in the `done` cycle, so one step every {h['step_period_cycles']} cycles.",
-             f"- Arithmetic: {h['internal_width_bits']}-bit signed internally (every partial sum is exact); state "
-             "registers at the widths of their range proof: " +
-             ", ".join(f"`{n}` {w} bits" for n, w in h["state_registers"].items()) + ".",
-             "- Ports: " + ", ".join(f"`{n}`" + (f" [{w - 1}:0]" if w > 1 else "") for n, w in h["ports"].items()) +
-             " (data ports signed two's complement).",
-             f"- Resources and Fmax: measured by {h['resources']}.", ""]
-    return base + "\n".join(lines)
-
-
 def render_verilog(design, plan: FixedPlan, prefix: str, output: dict) -> dict[str, str]:
     """``{P.v, P_report.md, P_report.json}``: the plan's step as a Verilog module, with the
     C backend's quantisation report and a section on the module."""
@@ -165,7 +130,8 @@ def render_verilog(design, plan: FixedPlan, prefix: str, output: dict) -> dict[s
     text = banner(design, output, DESCRIPTION, design_summary(design),
                   derived_summary(design) + report_summary_lines(plan, short=True, r=r))
     m = hdl_module(plan, prefix, text)
-    h = hdl_summary(m, plan)
-    r = {**r, "verilog": h}
-    return {f"{prefix}.v": render_module(m), f"{prefix}_report.md": _report_markdown(report_markdown(plan, prefix, r), h, plan),
+    h = module_report(m)
+    r = {**r, "verilog": h, "proof": PROOF}
+    return {f"{prefix}.v": render_module(m),
+            f"{prefix}_report.md": report_markdown(plan, prefix, r) + module_report_markdown(h),
             f"{prefix}_report.json": report_json(plan, prefix, r)}

@@ -9,6 +9,7 @@ from .emulate import PidFloatEmulation
 from .probes import threshold_probes
 from .fixed import PidFixedPlan, PidFixedReference, plan_pid_fixed, plan_summary_lines
 from .reference import PidReference
+from .verilog import hdl_module, render_verilog
 from .render import FUNCTIONS_PID, pid_derived_summary, pid_design_summary, render_fixed, render_float, target_lines
 
 
@@ -18,6 +19,7 @@ class Pid(ControllerKind):
     functions = FUNCTIONS_PID
     takes = frozenset({"acc_bits", "rounding", "target"})
     refusal = {"grouping": "the PID has one grouping"}
+    backends = ("c", "verilog")
     config_keys = {"controller": "pid"}  # the DSMC, the default, says nothing (its files predate the PID)
 
     def plan_fixed(self, design: Design, req: Request) -> PidFixedPlan:
@@ -31,6 +33,12 @@ class Pid(ControllerKind):
 
     def render_fixed(self, design: Design, req: Request, plan: PidFixedPlan, output: dict) -> dict[str, str]:
         return render_fixed(design, plan, req.prefix, output, req.target, self.state_bounds(plan))
+
+    def render_verilog(self, design: Design, req: Request, plan: PidFixedPlan, output: dict) -> dict[str, str]:
+        return render_verilog(design, plan, req.prefix, output)
+
+    def hdl_module(self, design: Design, plan: PidFixedPlan, prefix: str):
+        return hdl_module(plan, prefix)
 
     def summary(self, design: Design, req: Request, plan: PidFixedPlan | None, files: dict[str, str]) -> list[str]:
         lines = pid_design_summary(design) + pid_derived_summary(design)
