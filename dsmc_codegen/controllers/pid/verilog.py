@@ -52,16 +52,17 @@ def hdl_module(plan: PidFixedPlan, prefix: str, header: str = "") -> HdlModule:
     if plan.ki is not None:
         qi, qv = plan.ki, plan.kinv
         params += [(qi.name, mb, qi.mantissa, f"{qi.doc.split(':')[0]} (mantissa, >> {qi.shift})"),
-                   ("K_INV", iw, qv.mantissa, f"{qv.doc.split(':')[0]} (mantissa, >> {qv.shift})"),
-                   ("S_MAX", iw, plan.s_max, "anti-windup bound of the integral, input LSB")]
+                   ("K_INV", iw, qv.mantissa, f"{qv.doc.split(':')[0]} (mantissa, >> {qv.shift})")]
         ti = shr("prod_x", qi.shift, r, iw)
         acts += [Action("acc1", f"(pd + {ti})", ("pd",), ("integral", qi.name), "pd + I(S)"),
                  Action("integral", "(((acc1 >= U_MAX_ACC) && (e_x > 0)) || ((acc1 <= U_MIN_ACC) && (e_x < 0))) "
                         "? integral_x : (integral_x + e_x)", ("acc1", "e", "integral"),
                         doc="S takes e unless the output is at a limit and e pushes further"),
                  Action("acc", f"(pd + {ti})", ("pd",), ("integral", qi.name), "pd + I(S), S updated")]
-        preset = shr(f"(u0_x * K_INV)", qv.shift, r, iw)
-        s_init = clamp(preset, "-S_MAX", "S_MAX")  # the C clamps only where it could act: the same value
+        s_init = shr("(u0_x * K_INV)", qv.shift, r, iw)
+        if plan.init_clamped:  # as the C: only where some output word's preset passes the bound
+            params.append(("S_MAX", iw, plan.s_max, "anti-windup bound of the integral, input LSB"))
+            s_init = clamp(s_init, "-S_MAX", "S_MAX")
     else:
         acts.append(Action("acc", "pd", ("pd",), doc="no integral term"))
         s_init = f"{iw}'sh0"
