@@ -23,7 +23,7 @@ from dsmc_codegen.errors import DsmcError, VerificationError
 from dsmc_codegen.prove.verify import prove, verify
 from dsmc_codegen.render.verilog import Action, lit, schedule
 
-from conftest import have, write
+from conftest import REPO, have, write
 
 needs_iverilog = pytest.mark.skipif(not (have("iverilog") and have("vvp")),
                                     reason="Icarus Verilog not installed (apt-get install iverilog)")
@@ -222,3 +222,17 @@ def test_q15_fits_one_sb_mac16(tmp_path):
     assert r.returncode == 0, r.stderr
     stat = (d / "stat.txt").read_text()
     assert re.search(r"SB_MAC16\s+1\n", stat), stat
+
+
+@pytest.mark.skipif(not (have("yosys") and have("nextpnr-ice40")), reason="yosys or nextpnr-ice40 not installed "
+                    "(apt-get install yosys nextpnr-ice40 fpga-icestorm)")
+def test_q15_places_on_an_up5k_for_microsecond_sampling():
+    """bench/fpga_table.py end to end for the default q15: synthesised and placed on an iCE40
+    UP5K, one SB_MAC16, and a step (latency / Fmax) well under the microsecond."""
+    r = subprocess.run([sys.executable, str(REPO / "bench" / "fpga_table.py"), "--configs", "q15"],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    row = [c.strip() for c in r.stdout.strip().splitlines()[-1].strip("|").split("|")]
+    latency, luts, macs, fmax, step_ns = int(row[1]), int(row[2]), int(row[4]), float(row[6]), float(row[7])
+    assert macs == 1 and luts < 5280 and latency == 14, row  # 5280 LUT4 on an UP5K
+    assert fmax > 14.0 and step_ns < 1000.0, row
