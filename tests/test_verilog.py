@@ -53,8 +53,8 @@ def test_the_files_and_their_config_line():
     assert json.loads(config_json(v))["output"]["backend"] == "verilog"
     assert re.search(r"^module dsmc \(", v, re.M) and "`default_nettype none" in v
     report = json.loads(gen.files["dsmc_report.json"])
-    assert report["verilog"]["latency_cycles"] == 14 and report["verilog"]["products_per_step"] == 9
-    assert "Latency: 14 clock cycles" in v and "**" not in v
+    assert report["verilog"]["latency_cycles"] == 15 and report["verilog"]["products_per_step"] == 9
+    assert "Latency: 15 clock cycles" in v and "**" not in v
     # the C backend is the default and its config line does not change
     assert "backend" not in json.loads(config_json(generate(Design(), Options("q15")).files["dsmc.h"]))["output"]
 
@@ -234,5 +234,5 @@ def test_q15_places_on_an_up5k_for_microsecond_sampling():
     assert r.returncode == 0, r.stderr
     row = [c.strip() for c in r.stdout.strip().splitlines()[-1].strip("|").split("|")]
     latency, luts, macs, fmax, step_ns = int(row[1]), int(row[2]), int(row[4]), float(row[6]), float(row[7])
-    assert macs == 1 and luts < 5280 and latency == 14, row  # 5280 LUT4 on an UP5K
+    assert macs == 1 and luts < 5280 and latency == 15, row  # 5280 LUT4 on an UP5K
     assert fmax > 14.0 and step_ns < 1000.0, row

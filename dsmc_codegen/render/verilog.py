@@ -120,6 +120,24 @@ def shr(v: str, n: int, rounding: str, iw: int) -> str:
     return f"(({v} + {lit(1 << (n - 1), iw)}) >>> {n})"
 
 
+def rounding_half(n: int, rounding: str, iw: int) -> str | None:
+    """The literal 2^(n-1) that a ``nearest`` shift by ``n`` adds before it shifts, or None."""
+    return lit(1 << (n - 1), iw) if rounding == "nearest" and n > 0 else None
+
+
+def plus_half(v: str, n: int, rounding: str, iw: int) -> str:
+    """``v`` plus the rounding half of a shift by ``n`` (if it has one): the first half of
+    :func:`shr`, so that the add and the shift can sit in different cycles
+    (shr(v, n) == plus_half(v, n) >>> n, and the half may join any exact sum that v is)."""
+    h = rounding_half(n, rounding, iw)
+    return f"({v} + {h})" if h else v
+
+
+def floor_shr(v: str, n: int) -> str:
+    """The second half of :func:`shr`: an arithmetic shift (floor), of a signed value."""
+    return f"({v} >>> {n})" if n else v
+
+
 def clamp(v: str, lo: str, hi: str) -> str:
     """lo if v < lo, hi if v > hi, else v (``dsmc_clamp_i*``; lo <= hi)."""
     return f"clamp({v}, {lo}, {hi})"

@@ -14,7 +14,8 @@ from __future__ import annotations
 
 from ...render.c_text import banner
 from ...render.verilog import (PROOF, Action, HdlModule, Reg, bits_for, clamp, module_report, module_report_markdown,
-                               render_module, schedule, shr)
+                               floor_shr, plus_half, render_module, rounding_half,
+                               schedule)
 from .plan import FixedPlan
 from .render import DESCRIPTION, derived_summary, design_summary
 from .report import report_dict, report_json, report_markdown, report_summary_lines
@@ -59,24 +60,37 @@ def hdl_module(plan: FixedPlan, prefix: str, header: str = "") -> HdlModule:
         terms = {sig: q for q, sig in plan.sw_terms}
         params += [("EPS_I_MAX", iw, plan.eps_i_bound, "anti-windup bound of eps_i = K_SI eps"),
                    ("SW_CLAMP", iw, plan.sw_clamp, "c_s in u_prev's scale: the switching term's bound")]
-        regs += [Reg("t_si", iw, "xd_prev * K_SI"), Reg("t_sp", iw, "xd_prev * K_SP"),
-                 Reg("s", iw, "K_SP e + eps_i: -(c_s / phi) s_k-1, scaled"),
-                 Reg("sws", iw, "-c_s sat(s_k-1 / phi) in u_prev's scale"), Reg("lin", iw, "the per-signal sum")]
+        regs += [Reg("t_sp", iw, "xd_prev * K_SP, less the rounding half of the switching path's shift"),
+                 Reg("d_sp", iw, "K_SP e, plus the rounding half"),
+                 Reg("s", iw, "K_SP e + eps_i (+ half): -(c_s / phi) s_k-1, scaled"),
+                 Reg("sws", iw, "-c_s sat(s_k-1 / phi) in u_prev's scale"),
+                 Reg("lin", iw, "the per-signal sum (+ the rounding half of its shift)"),
+                 Reg("us", iw, "u_prev + sws"), Reg("u_acc", iw, "u_k before its clamp")]
+        # One adder or one clamp per cycle (the UP5K's carry chains set Fmax): the rounding
+        # halves join the sums early, the shifts are floor shifts of the exact sums.
         if "eps_i" in terms:
+            regs += [Reg("t_si", iw, "xd_prev * K_SI"), Reg("d_si", iw, "K_SI e"),
+                     Reg("eps_pre", iw, "eps_i + K_SI e, before its clamp")]
             acts += [Action("t_si", "prod_x", mul=("xd_prev", "K_SI"), doc="xd_prev * K_SI"),
-                     Action("eps_i", clamp("(eps_i_x + prod_x - t_si)", "-EPS_I_MAX", "EPS_I_MAX"),
-                            ("eps_i", "t_si"), ("xm", "K_SI"), "eps_i + K_SI e, held at +-EPS_I_MAX")]
-        acts += [Action("t_sp", "prod_x", mul=("xd_prev", "K_SP"), doc="xd_prev * K_SP"),
-                 Action("s", "(prod_x - t_sp + eps_i_x)", ("t_sp", "eps_i"), ("xm", "K_SP"), "K_SP e + eps_i"),
-                 Action("sws", clamp(shr("s", plan.sw_shift, r, iw), "-SW_CLAMP", "SW_CLAMP"), ("s",),
-                        doc=f"clamp(shr_{r}(s, {plan.sw_shift}), -SW_CLAMP, SW_CLAMP)")]
+                     Action("d_si", "(prod_x - t_si)", ("t_si",), ("xm", "K_SI"), "K_SI e = (x_meas - xd_prev) K_SI"),
+                     Action("eps_pre", "(eps_i_x + d_si)", ("eps_i", "d_si"), doc="eps_i + K_SI e"),
+                     Action("eps_i", clamp("eps_pre", "-EPS_I_MAX", "EPS_I_MAX"), ("eps_pre",),
+                            doc="held at +-EPS_I_MAX (anti-windup)")]
+        # t_sp = xd_prev K_SP - half, so prod - t_sp = K_SP e + half: shr(K_SP e + eps_i) = s >>> n_s
+        h = rounding_half(plan.sw_shift, r, iw)
+        t_sp = f"(prod_x - {h})" if h else "prod_x"
+        acts += [Action("t_sp", t_sp, mul=("xd_prev", "K_SP"), doc="xd_prev * K_SP - half"),
+                 Action("d_sp", "(prod_x - t_sp)", ("t_sp",), ("xm", "K_SP"), "K_SP e + half"),
+                 Action("s", "(d_sp + eps_i_x)", ("d_sp", "eps_i"), doc="K_SP e + eps_i + half"),
+                 Action("sws", clamp(floor_shr("s", plan.sw_shift), "-SW_CLAMP", "SW_CLAMP"), ("s",),
+                        doc=f"clamp(shr_{r}(K_SP e + eps_i, {plan.sw_shift}), -SW_CLAMP, SW_CLAMP)")]
         src = {"x_ref": "xr", "xd_prev": "xd_prev", "x_meas": "xm", "x2": "x2", "x3": "x3"}
         for k, (q, sig) in enumerate(plan.u_terms):
-            acts.append(Action("lin", "prod_x" if k == 0 else "(lin + prod_x)", () if k == 0 else ("lin",),
-                               (src[sig], P[q.name]), f"lin += {sig} * {q.name}"))
-        acts.append(Action("u_acc", f"(u_prev_x + {shr('lin', plan.lin_shift, r, iw)} + sws)",
-                           ("u_prev", "lin", "sws"), doc=f"u_prev + shr_{r}(lin, {plan.lin_shift}) + sws, eq. (20)"))
-        regs.append(Reg("u_acc", iw, "u_k before its clamp"))
+            acts.append(Action("lin", plus_half("prod_x", plan.lin_shift, r, iw) if k == 0 else "(lin + prod_x)",
+                               () if k == 0 else ("lin",), (src[sig], P[q.name]), f"lin += {sig} * {q.name}"))
+        acts += [Action("us", "(u_prev_x + sws)", ("u_prev", "sws"), doc="u_prev + sws"),
+                 Action("u_acc", f"(us + {floor_shr('lin', plan.lin_shift)})", ("us", "lin"),
+                        doc=f"u_prev + shr_{r}(lin, {plan.lin_shift}) + sws, eq. (20)")]
         ma = W
     else:
         used = {s for _, s in plan.sw_terms + plan.u_terms} | {"e"}
@@ -87,25 +101,36 @@ def hdl_module(plan: FixedPlan, prefix: str, header: str = "") -> HdlModule:
                         doc=f"{d} = {_DIFFS[d][0]} - {_DIFFS[d][1]}") for d in diffs]
         params += [("EPS_MAX", iw, plan.eps_bound, "anti-windup bound of eps, input LSB"),
                    ("SW_ONE", iw, 1 << plan.swf, f"sat(s/phi) = 1 in Q.{plan.swf}")]
-        acts.append(Action("eps", clamp("(eps_x + e_x)", "-EPS_MAX", "EPS_MAX"), ("eps", "e"),
-                           doc="eps + e, held at +-EPS_MAX"))
         sw_bits = bits_for(1 << plan.swf)
-        regs += [Reg("sw_acc", iw, "the argument of sat(), Q.swf"), Reg("sw", sw_bits, f"sat(s_k-1 / phi), Q.{plan.swf}"),
+        regs += [Reg("eps_pre", iw, "eps + e, before its clamp"), Reg("pr", iw, "a product plus its rounding half"),
+                 Reg("sw_acc", iw, "the argument of sat(), Q.swf"), Reg("sw", sw_bits, f"sat(s_k-1 / phi), Q.{plan.swf}"),
                  Reg("u_acc", iw, "u_k before its clamp")]
+        acts += [Action("eps_pre", "(eps_x + e_x)", ("eps", "e"), doc="eps + e"),
+                 Action("eps", clamp("eps_pre", "-EPS_MAX", "EPS_MAX"), ("eps_pre",), doc="held at +-EPS_MAX")]
+
+        def term(dest: str, q, sig: str, onto: tuple[str, str] | None) -> list[Action]:
+            """dest = onto + shr(sig * q) (``onto``: (expression, register), or None for 0): the
+            product plus its rounding half in one cycle, the shift and the add in the next."""
+            shifted = floor_shr("pr", q.shift)
+            return [Action("pr", plus_half("prod_x", q.shift, r, iw), (), (sig, P[q.name]), f"{sig} * {q.name} + half"),
+                    Action(dest, add(onto[0], shifted) if onto else shifted, ("pr",) + ((onto[1],) if onto else ()),
+                           doc=f"{dest} += shr_{r}({sig} * {q.name}, {q.shift})")]
+
         for k, (q, sig) in enumerate(plan.sw_terms):
-            term = shr("prod_x", q.shift, r, iw)
-            acts.append(Action("sw_acc", term if k == 0 else add("sw_acc", term), () if k == 0 else ("sw_acc",),
-                               (sig, P[q.name]), f"sw_acc += shr_{r}({sig} * {q.name}, {q.shift})"))
+            acts += term("sw_acc", q, sig, None if k == 0 else ("sw_acc", "sw_acc"))
         acts.append(Action("sw", clamp("sw_acc", "-SW_ONE", "SW_ONE"), ("sw_acc",), doc="sat(s/phi), eq. (29)"))
         for k, (q, sig) in enumerate(plan.u_terms):
-            term = shr("prod_x", q.shift, r, iw)
-            acts.append(Action("u_acc", add("u_prev_x" if k == 0 else "u_acc", term),
-                               ("u_prev",) if k == 0 else ("u_acc",), (sig, P[q.name]),
-                               f"u_acc += shr_{r}({sig} * {q.name}, {q.shift})"))
+            acts += term("u_acc", q, sig, ("u_prev_x", "u_prev") if k == 0 else ("u_acc", "u_acc"))
         ma = max(max(W + 1, bits_for(plan.eps_bound) if any(s == "eps" for _, s in plan.sw_terms) else 0),
                  sw_bits if any(s == "sw" for _, s in plan.u_terms) else 0)
     acts.append(Action("u_prev", clamp("u_acc", "U_MIN_ACC", "U_MAX_ACC"), ("u_acc",),
                        doc="u_prev = clamp(u, U_MIN_ACC, U_MAX_ACC)"))
+    out_expr = clamp(floor_shr("uh", plan.out_shift), "OUT_MIN", "OUT_MAX")
+    if plus_half("u_prev_x", plan.out_shift, r, iw) != "u_prev_x":
+        regs.append(Reg("uh", iw, "u_prev plus the output shift's rounding half"))
+        acts.append(Action("uh", plus_half("u_prev_x", plan.out_shift, r, iw), ("u_prev",), doc="u_prev + half"))
+    else:
+        out_expr = clamp(floor_shr("u_prev_x", plan.out_shift), "OUT_MIN", "OUT_MAX")
     params += [("OUT_MIN", iw, plan.fmt.min_int, f"the output word's range: {plan.fmt.name}"),
                ("OUT_MAX", iw, plan.fmt.max_int, f"the output word's range: {plan.fmt.name}")]
     ready = {"xm": 1, "xr": 1, "x2": 0, "x3": 0, "xd_prev": 0, "u_prev": 0, eps: 0}
@@ -115,7 +140,7 @@ def hdl_module(plan: FixedPlan, prefix: str, header: str = "") -> HdlModule:
              (eps, _zero(iw)))
     return HdlModule(name=prefix, word=W, iw=iw, ma=ma, mb=mb, pw=min(ma + mb, A), regs=tuple(regs),
                      params=tuple(params), steps=tuple(steps), latency=last + 2, init_actions=inits,
-                     out_expr=clamp(shr("u_prev_x", plan.out_shift, r, iw), "OUT_MIN", "OUT_MAX"),
+                     out_expr=out_expr,
                      final=(("x3", "x2"), ("x2", "xm"), ("xd_prev", "xr")), header=header)
 
 
