@@ -27,7 +27,8 @@ from conftest import REPO, have, write
 
 needs_iverilog = pytest.mark.skipif(not (have("iverilog") and have("vvp")),
                                     reason="Icarus Verilog not installed (apt-get install iverilog)")
-needs_verilator = pytest.mark.skipif(not have("verilator"), reason="Verilator not installed (apt-get install verilator)")
+needs_verilator = pytest.mark.skipif(not have("verilator"),
+                                     reason="Verilator not installed (apt-get install verilator)")
 needs_yosys = pytest.mark.skipif(not have("yosys"), reason="yosys not installed (apt-get install yosys)")
 
 CONFIGS = {  # the three, and the other groupings and word lengths the plan makes
@@ -119,7 +120,8 @@ def test_toml_output_backend(tmp_path):
 
 
 @pytest.mark.parametrize("args, match", [
-    (("--float", "f32", "--backend", "verilog"), r"--backend verilog: the HDL is the fixed-point step; got --float f32"),
+    (("--float", "f32", "--backend", "verilog"),
+     r"--backend verilog: the HDL is the fixed-point step; got --float f32"),
     (("--fixed", "q15", "--backend", "verilog", "--target", "avr"), r"--target: .* with --backend verilog"),
     (("--backend", "vhdl"), r"invalid choice: 'vhdl'"),
 ])
@@ -127,6 +129,21 @@ def test_refused_one_line_exit_2(tmp_path, args, match):
     r = run(*args, "--out", str(tmp_path / "o"))
     assert r.returncode == 2 and re.search(match, r.stderr), r.stderr
     assert len(r.stderr.strip().splitlines()) == 1 and not (tmp_path / "o").exists()
+
+
+def test_verify_refuses_the_c_only_proofs(tmp_path):
+    d = write(generate(Design(), CONFIGS["q15"]).files, tmp_path)
+    for flag in (["--formal"], ["--target", "avr"], ["--sanitize"]):
+        r = run("verify", str(d), *flag)
+        assert r.returncode == 2 and f"verify: dsmc.v is a Verilog module; got {flag[0]};" in r.stderr, r.stderr
+        assert len(r.stderr.strip().splitlines()) == 1
+
+
+def test_no_icarus_is_one_line_exit_1(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "dsmc_codegen.cli", "--backend", "verilog", "--out", str(tmp_path / "o")],
+                       capture_output=True, text=True, env={"PATH": str(tmp_path)})
+    assert r.returncode == 1 and not (tmp_path / "o").exists(), r.stderr
+    assert r.stderr.strip().splitlines() == [r.stderr.strip()] and "iverilog, vvp not found" in r.stderr
 
 
 def test_refused_from_python():

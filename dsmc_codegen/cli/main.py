@@ -25,7 +25,7 @@ from ..prove.formal import prove_formal
 from ..prove.on_target import verify_on_target
 from ..prove.pil.runner import TARGETS, PilError
 from ..prove.vectors import GENERATE_VECTORS, TARGET_VECTORS, VERIFY_VECTORS
-from ..prove.verify import prove, verify
+from ..prove.verify import find_prefix, prove, verify
 from .flags import add_design_flags, design_and_output
 from .simulate import add_parser as add_simulate
 from .simulate import cmd_simulate
@@ -174,6 +174,13 @@ def cmd_verify(a) -> int:
         what = "is not a directory" if d.exists() else "does not exist"
         raise DsmcError(f"verify: DIR {what}; got {a.dir!r}; expected the directory dsmc-codegen wrote the files "
                         "into (its --out)")
+    c_only = [f for f, v in (("--formal", a.formal), ("--target", a.target != "host"), ("--sanitize", a.sanitize)) if v]
+    if c_only:  # these prove C; a Verilog module is proved by co-simulation (prove/cosim.py)
+        prefix = a.prefix or find_prefix(d)
+        if (d / f"{prefix}.v").is_file() and not (d / f"{prefix}.h").is_file():
+            raise DsmcError(f"verify: {prefix}.v is a Verilog module; got {c_only[0]}; expected verify DIR without "
+                            "--formal, --target or --sanitize (they prove C; the module is co-simulated with Icarus "
+                            "Verilog)")
     if a.formal:  # --- verify --formal: Frama-C EVA on the files (prove/formal.py)
         given = [f for f, v in (("--target", a.target != "host"), ("--vectors", a.vectors is not None),
                                 ("--sanitize", a.sanitize), ("--json", a.json is not None)) if v]

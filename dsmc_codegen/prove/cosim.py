@@ -72,12 +72,12 @@ class VerilogController:
         key = hashlib.sha256("\0".join((self.source, tb, str(depth))).encode()).hexdigest()[:24]
         work = _cache_root() / key
         exe = work / "sim.vvp"
-        if exe.is_file():
-            return exe
-        missing = missing_tools()
+        missing = missing_tools()  # vvp runs even a cached build
         if missing:
             raise BuildError(f"cosim: {', '.join(missing)} not found; expected Icarus Verilog on PATH. hint: "
                              "apt-get install iverilog (Debian 12: Icarus Verilog 11)")
+        if exe.is_file():
+            return exe
         tmp = Path(tempfile.mkdtemp(prefix=key + ".", dir=_cache_root()))
         (tmp / f"{self.prefix}.v").write_text(self.source, encoding="utf-8")
         (tmp / "tb.v").write_text(tb, encoding="utf-8")
@@ -86,7 +86,8 @@ class VerilogController:
         if proc.returncode != 0:
             first = (proc.stderr or proc.stdout).strip().splitlines()
             shutil.rmtree(tmp, ignore_errors=True)
-            raise BuildError(f"cosim: iverilog cannot compile {self.prefix}.v: {first[0] if first else proc.returncode}")
+            why = first[0] if first else f"exit status {proc.returncode}"
+            raise BuildError(f"cosim: iverilog cannot compile {self.prefix}.v: {why}")
         try:
             tmp.rename(work)  # atomic: a concurrent build of the same text wins or loses whole
         except OSError:

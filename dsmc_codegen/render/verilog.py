@@ -38,7 +38,8 @@ from .c_text import environment
 @dataclass(frozen=True)
 class Reg:
     """A register of the datapath: ``state`` registers are the C's ``P_state_t`` fields
-    (same names, widths of their C types), the others are the step's working registers."""
+    (same names and values, at the widths their range proof gives them), the others are the step's working
+    registers."""
 
     name: str
     width: int

@@ -103,7 +103,8 @@ def hdl_module(plan: FixedPlan, prefix: str, header: str = "") -> HdlModule:
                    ("SW_ONE", iw, 1 << plan.swf, f"sat(s/phi) = 1 in Q.{plan.swf}")]
         sw_bits = bits_for(1 << plan.swf)
         regs += [Reg("eps_pre", iw, "eps + e, before its clamp"), Reg("pr", iw, "a product plus its rounding half"),
-                 Reg("sw_acc", iw, "the argument of sat(), Q.swf"), Reg("sw", sw_bits, f"sat(s_k-1 / phi), Q.{plan.swf}"),
+                 Reg("sw_acc", iw, "the argument of sat(), Q.swf"),
+                 Reg("sw", sw_bits, f"sat(s_k-1 / phi), Q.{plan.swf}"),
                  Reg("u_acc", iw, "u_k before its clamp")]
         acts += [Action("eps_pre", "(eps_x + e_x)", ("eps", "e"), doc="eps + e"),
                  Action("eps", clamp("eps_pre", "-EPS_MAX", "EPS_MAX"), ("eps_pre",), doc="held at +-EPS_MAX")]
