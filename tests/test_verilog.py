@@ -218,6 +218,31 @@ def test_a_shift_nudged_is_caught(tmp_path):
         verify(d, n=2000, render_check=False)
 
 
+@needs_iverilog
+def test_reset_is_init_0_0(tmp_path):
+    """rst is checked too: a reset value nudged is caught before any step."""
+    gen = generate(Design(), CONFIGS["q15"])
+    text = gen.files["dsmc.v"]
+    old = "rst_x2_nx = 34'sh000000000;"
+    assert old in text
+    d = write({**gen.files, "dsmc.v": text.replace(old, "rst_x2_nx = 34'sh000000001;")}, tmp_path)
+    with pytest.raises(VerificationError, match=r"rst leaves the state .*'x2': 1.*expected init\(0, 0\)"):
+        verify(d, n=100, render_check=False)
+
+
+@needs_iverilog
+def test_u_must_hold_until_done(tmp_path):
+    """The testbench checks the handshake, not only the values: a module whose u moves
+    while it is busy is caught even though every value after done is right."""
+    gen = generate(Design(), CONFIGS["q15"])
+    text = gen.files["dsmc.v"]
+    old = "                running <= 1'b1;\n"
+    assert text.count(old) == 1
+    d = write({**gen.files, "dsmc.v": text.replace(old, old + "                u <= ~u;\n")}, tmp_path)
+    with pytest.raises(VerificationError, match=r"step 0 took 15 cycles .*u held until done: 0\)"):
+        verify(d, n=100, render_check=False)
+
+
 def test_schedule_respects_operands_and_old_values():
     """The scheduler: a product is read two cycles after its issue, one issue per cycle, an
     operand only once written, and never a register overwritten before an earlier action

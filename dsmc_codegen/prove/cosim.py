@@ -55,6 +55,7 @@ class VerilogController:
 
     module: HdlModule  # the plan's datapath: ports, state registers, latency
     source: str  # the text of P.v being proved (from memory or from disk)
+    reset_state: dict  # the reference's state after init(0, 0): what rst must give
 
     @property
     def prefix(self) -> str:
@@ -115,32 +116,39 @@ class VerilogController:
             if proc.returncode != 0 or not out.is_file():
                 raise BuildError(f"cosim: vvp failed ({proc.returncode}): {(proc.stderr or proc.stdout).strip()[:200]}")
             rows = out.read_text(encoding="ascii").splitlines()
-        if len(rows) != len(lines):
-            raise VerificationError(f"cosim: {self.prefix}.v: the testbench answered {len(rows)} of {len(lines)} "
+        if len(rows) != len(lines) + 1:
+            raise VerificationError(f"cosim: {self.prefix}.v: the testbench answered {len(rows) - 1} of {len(lines)} "
                                     "commands; expected one line per command")
         names = [r.name for r in self.module.state]
-        first = rows[0].split()
-        if first[0] != "I":
-            raise VerificationError(f"cosim: {self.prefix}.v: unexpected testbench line {rows[0]!r}")
+        reset, first = rows[0].split(), rows[1].split()
+        if reset[0] != "R" or first[0] != "I":
+            raise VerificationError(f"cosim: {self.prefix}.v: unexpected testbench lines {rows[:2]!r}")
+        after_rst = dict(zip(names, map(int, reset[1:])))
+        if after_rst != {n: int(self.reset_state[n]) for n in names}:
+            raise VerificationError(f"{self.prefix}.v: rst leaves the state {after_rst}; expected init(0, 0): "
+                                    f"{self.reset_state}")
         states = {n: [int(v)] for n, v in zip(names, first[1:])}
         outs = []
-        for k, row in enumerate(rows[1:]):
+        for k, row in enumerate(rows[2:]):
             f = row.split()
-            cycles, busy = int(f[1]), int(f[2])
-            if cycles != self.module.latency or busy != 1:
+            cycles, busy, held = int(f[1]), int(f[2]), int(f[3])
+            if cycles != self.module.latency or busy != 1 or held != 1:
                 raise VerificationError(
-                    f"{self.prefix}.v: step {k} took {cycles} cycles from start to done with busy={busy} in "
-                    f"cycle 1; expected the stated latency of {self.module.latency} cycles, busy high")
-            outs.append(int(f[3]))
-            for n, v in zip(names, f[4:]):
+                    f"{self.prefix}.v: step {k} took {cycles} cycles from start to done (busy and done low in "
+                    f"cycle 1: {busy}, u held until done: {held}); expected the stated latency of "
+                    f"{self.module.latency} cycles, 1, 1")
+            outs.append(int(f[4]))
+            for n, v in zip(names, f[5:]):
                 states[n].append(int(v))
         return np.asarray(outs, dtype=np.int64), {n: np.asarray(v, dtype=np.int64) for n, v in states.items()}
 
 
-def verilog_controller(files: dict[str, str], module: HdlModule) -> VerilogController:
-    """The module of ``files`` (``{filename: text}``; ``P.v`` must be among them)."""
+def verilog_controller(files: dict[str, str], module: HdlModule, reference) -> VerilogController:
+    """The module of ``files`` (``{filename: text}``; ``P.v`` must be among them); ``reference``:
+    the kind's integer reference of the plan (its init(0, 0) is what rst must give)."""
     name = f"{module.name}.v"
     if name not in files:
         raise DsmcError(f"cosim: missing {name}; expected the files written by dsmc-codegen --backend verilog "
                         f"--prefix {module.name}")
-    return VerilogController(module, files[name])
+    reference.init(0, 0)
+    return VerilogController(module, files[name], reference.c_state())

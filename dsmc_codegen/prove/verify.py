@@ -144,7 +144,8 @@ def prove(gen: Generated, *, n: int = GENERATE_VECTORS, seed: int = 0, vectors: 
     run with the kind's probes after them."""
     o = gen.options
     if controller is None and o.backend == "verilog":  # co-simulation of P.v (prove.cosim)
-        controller = verilog_controller(gen.files, o.kind.hdl_module(gen.design, gen.plan, o.prefix))
+        controller = verilog_controller(gen.files, o.kind.hdl_module(gen.design, gen.plan, o.prefix),
+                                        o.kind.integer_reference(gen.plan))
     ctrl = controller or build_files(gen.files, o.prefix, sanitize=sanitize)
     vs = vectors or proof_vectors(gen.design, o.format, n=n, seed=seed, probes=o.kind.probes(gen.design, o.format, gen.plan))
     return _compare(gen.design, o, gen.plan, ctrl, vs)
@@ -166,7 +167,8 @@ def verify(c_dir: str | Path, prefix: str | None = None, *, design: Design | Non
     fixed_plan = plan(design, options)
     if controller is None and options.backend == "verilog":  # P.v as it stands on disk, co-simulated
         v_files = {f"{prefix}.v": _read_text(Path(c_dir) / f"{prefix}.v")}
-        controller = verilog_controller(v_files, options.kind.hdl_module(design, fixed_plan, prefix))
+        controller = verilog_controller(v_files, options.kind.hdl_module(design, fixed_plan, prefix),
+                                        options.kind.integer_reference(fixed_plan))
     ctrl = controller or build(c_dir, prefix, sanitize=sanitize)
     vs = vectors or proof_vectors(design, options.format, n=n, seed=seed,
                                   probes=options.kind.probes(design, options.format, fixed_plan))
