@@ -80,7 +80,9 @@ def test_cosimulation_is_bit_exact(name):
     gen = generate(Design(), CONFIGS[name])
     res = prove(gen, n=3000)
     assert res.exact and res.n_steps >= 3000 and res.n_fields in (3, 5) and res.n_inits >= 17
-    assert res.summary().endswith("bit-exact against the integer reference")
+    latency = json.loads(gen.files[f"{CONFIGS[name].prefix}_report.json"])["verilog"]["latency_cycles"]
+    assert res.summary().endswith(f"bit-exact against the integer reference (Icarus Verilog co-simulation; "
+                                  f"{latency} cycles from start to done at every step)")
 
 
 @needs_iverilog

@@ -33,7 +33,8 @@ class Options:
     """``format`` may be given as text (q15, Q3.12, f32, ...); after construction it is a
     :class:`FloatFormat` or :class:`FixedFormat`, and ``prefix`` is resolved (default: the
     controller's name). None means "the default" for the others: the accumulator and the
-    grouping that the plan picks for the format, rounding to nearest, no target."""
+    grouping that the plan picks for the format, rounding to nearest, no target. ``backend``: "c"
+    (the default) or "verilog" (fixed point only: the plan's step as one Verilog module)."""
 
     format: FloatFormat | FixedFormat | str = DEFAULT_FORMAT
     controller: str = "dsmc"

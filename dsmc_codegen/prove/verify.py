@@ -56,13 +56,14 @@ class VerifyResult:
     n_inits: int = 1  # calls of init in the vector set (u0 across the range)
     n_fields: int = 0  # state fields compared after init and every step
     n_probe_steps: int = 0  # of n_steps: the controller kind's probes (the rest are the vectors)
+    via: str = ""  # how the files ran, where it is not the cffi build (the Verilog's co-simulation)
 
     def summary(self) -> str:
         probes = f" + {self.n_probe_steps} probe steps" if self.n_probe_steps else ""
         what = (f"{self.format}: {self.n_steps - self.n_probe_steps} vectors{probes}, {self.n_inits} inits, outputs "
                 f"and {self.n_fields} state fields bit-exact against ")
         if self.worst_ratio == 0.0 and self.tolerance_at_worst == 0.0:
-            return what + "the integer reference"
+            return what + "the integer reference" + (f" ({self.via})" if self.via else "")
         return (what + "the emulation of the C's float operations; the emulation within the per-step bound of "
                 f"the float64 law from the same state: worst |error| {self.worst_error:.3g} V, closest to its "
                 f"bound at step {self.worst_step} ({self.worst_ratio:.1%} of {self.tolerance_at_worst:.3g} V)")
@@ -188,8 +189,10 @@ def _compare(design: Design, options: Options, fixed_plan, ctrl: Controller, vs:
     if fmt.is_fixed:
         words = to_words(design, fmt, vs)
         check_traced(what, "the integer reference", ctrl, k.integer_reference(fixed_plan), words)
+        via = (f"Icarus Verilog co-simulation; {ctrl.module.latency} cycles from start to done at every step"
+               if options.backend == "verilog" else "")
         return VerifyResult(fmt.name, len(vs), True, 0.0, 0, 0.0, 0.0, len(vs.inits) + 1, len(ctrl.state_fields),
-                            vs.probe_steps)
+                            vs.probe_steps, via)
     seen = as_seen(vs, ctrl.x_dtype, ctrl.u_dtype)
     bits = 8 * np.dtype(ctrl.x_dtype).itemsize
     emu = k.float_emulation(design, bits)
