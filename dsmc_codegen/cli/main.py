@@ -78,6 +78,9 @@ def _parser() -> argparse.ArgumentParser:
                    "pid: the PID baseline of eq. (31) with the [pid] gains (--pid pid1|pid2, --kp --ki --kd)")
     g.add_argument("--target", help="the processor the files are for: " + ", ".join(PROFILES) + "; shapes the "
                    "runtime's shift path and says in the report which format is the faster choice there")
+    g.add_argument("--backend", choices=("c", "verilog"), help="c (default): P.h, P.c and the runtime headers; "
+                   "verilog: P.v, one synthesizable Verilog-2005 module of the fixed-point step, proven by "
+                   "co-simulation (Icarus Verilog) against the same integer reference")
     g.add_argument("--prefix", help="prefix of every C symbol and the file names (default dsmc, or pid for "
                    "--controller pid)")
     g.add_argument("--out", metavar="DIR", help="output directory (default: the current directory)")
@@ -129,7 +132,8 @@ def _options(a, output: dict) -> Options:
     if a.float_fmt:
         output = {k: v for k, v in output.items() if k not in _FILE_FIXED_KEYS}
     return Options.from_output(output, format=fmt, controller=a.controller, prefix=a.prefix, acc_bits=a.acc,
-                               rounding=a.rounding, grouping=a.grouping, target=a.target)
+                               rounding=a.rounding, grouping=a.grouping, target=a.target,
+                               backend=a.backend)
 
 
 def cmd_generate(a) -> int:
@@ -189,6 +193,13 @@ def cmd_verify(a) -> int:
         what = "is not a directory" if d.exists() else "does not exist"
         raise DsmcError(f"verify: DIR {what}; got {a.dir!r}; expected the directory dsmc-codegen wrote the files "
                         "into (its --out)")
+    c_only = [f for f, v in (("--formal", a.formal), ("--target", a.target != "host"), ("--sanitize", a.sanitize)) if v]
+    if c_only:  # these prove C; a Verilog module is proved by co-simulation (prove/cosim.py)
+        prefix = a.prefix or find_prefix(d)
+        if (d / f"{prefix}.v").is_file() and not (d / f"{prefix}.h").is_file():
+            raise DsmcError(f"verify: {prefix}.v is a Verilog module; got {c_only[0]}; expected verify DIR without "
+                            "--formal, --target or --sanitize (they prove C; the module is co-simulated with Icarus "
+                            "Verilog)")
     if a.formal or a.target != "host":  # a mixed set refused in one line (verify() checks it itself)
         check_one_generation(d, a.prefix or find_prefix(d))
     if a.formal:  # --- verify --formal: Frama-C EVA on the files (prove/formal.py)

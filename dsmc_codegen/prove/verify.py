@@ -34,6 +34,7 @@ from ..design.model import Design
 from ..errors import DsmcError, VerificationError
 from ..fixed.io import to_words
 from .build import Controller, build, build_files
+from .cosim import verilog_controller
 from .vectors import GENERATE_VECTORS, VERIFY_VECTORS, VectorSet, proof_vectors
 
 
@@ -55,13 +56,14 @@ class VerifyResult:
     n_inits: int = 1  # calls of init in the vector set (u0 across the range)
     n_fields: int = 0  # state fields compared after init and every step
     n_probe_steps: int = 0  # of n_steps: the controller kind's probes (the rest are the vectors)
+    via: str = ""  # how the files ran, where it is not the cffi build (the Verilog's co-simulation)
 
     def summary(self) -> str:
         probes = f" + {self.n_probe_steps} probe steps" if self.n_probe_steps else ""
         what = (f"{self.format}: {self.n_steps - self.n_probe_steps} vectors{probes}, {self.n_inits} inits, outputs "
                 f"and {self.n_fields} state fields bit-exact against ")
         if self.worst_ratio == 0.0 and self.tolerance_at_worst == 0.0:
-            return what + "the integer reference"
+            return what + "the integer reference" + (f" ({self.via})" if self.via else "")
         return (what + "the emulation of the C's float operations; the emulation within the per-step bound of "
                 f"the float64 law from the same state: worst |error| {self.worst_error:.3g} V, closest to its "
                 f"bound at step {self.worst_step} ({self.worst_ratio:.1%} of {self.tolerance_at_worst:.3g} V)")
@@ -71,6 +73,8 @@ def read_config(c_dir: str | Path, prefix: str) -> tuple[Design, Options]:
     """The design and the options embedded in ``c_dir/P.h`` by the generator."""
     check_prefix(prefix)  # a name, never a path
     header = Path(c_dir) / f"{prefix}.h"
+    if not header.exists() and (Path(c_dir) / f"{prefix}.v").exists():
+        header = Path(c_dir) / f"{prefix}.v"  # --backend verilog: the module carries the same config line
     try:
         text = header.read_text(encoding="utf-8")
     except OSError as exc:
@@ -124,8 +128,8 @@ def check_one_generation(c_dir: str | Path, prefix: str) -> None:
 
 def find_prefix(c_dir: str | Path) -> str:
     """The prefix of the single controller in ``c_dir`` (found by its generated header)."""
-    found = sorted(p.stem for p in Path(c_dir).glob("*.h")
-                   if p.stem not in RUNTIME_HEADERS and p.is_file() and CONFIG_TAG in p.read_text(errors="replace"))
+    found = sorted({p.stem for p in [*Path(c_dir).glob("*.h"), *Path(c_dir).glob("*.v")]
+                    if p.stem not in RUNTIME_HEADERS and p.is_file() and CONFIG_TAG in p.read_text(errors="replace")})
     if len(found) != 1:
         raise DsmcError(f"verify: cannot tell which controller to verify in {str(c_dir)!r}; got "
                         f"{found or 'no generated header'}; expected exactly one. hint: pass --prefix")
@@ -139,7 +143,7 @@ def check_rendered(c_dir: str | Path, files: dict[str, str]) -> None:
     c_dir = Path(c_dir)
     for name in sorted(files):
         path = c_dir / name
-        if not path.exists() and not name.endswith((".h", ".c")):
+        if not path.exists() and not name.endswith((".h", ".c", ".v")):
             continue  # a report the user did not keep
         try:
             have = path.read_text(encoding="utf-8")
@@ -164,6 +168,9 @@ def prove(gen: Generated, *, n: int = GENERATE_VECTORS, seed: int = 0, vectors: 
     the number of vectors (default ``GENERATE_VECTORS``, 20 000, as ``dsmc-codegen generate``),
     run with the kind's probes after them."""
     o = gen.options
+    if controller is None and o.backend == "verilog":  # co-simulation of P.v (prove.cosim)
+        controller = verilog_controller(gen.files, o.kind.hdl_module(gen.design, gen.plan, o.prefix),
+                                        o.kind.integer_reference(gen.plan))
     ctrl = controller or build_files(gen.files, o.prefix, sanitize=sanitize)
     vs = vectors or proof_vectors(gen.design, o.format, n=n, seed=seed, probes=o.kind.probes(gen.design, o.format, gen.plan))
     return _compare(gen.design, o, gen.plan, ctrl, vs)
@@ -183,21 +190,34 @@ def verify(c_dir: str | Path, prefix: str | None = None, *, design: Design | Non
     design = design or file_design
     if render_check:
         check_rendered(c_dir, generate(design, options).files)
-    ctrl = controller or build(c_dir, prefix, sanitize=sanitize)
     fixed_plan = plan(design, options)
+    if controller is None and options.backend == "verilog":  # P.v as it stands on disk, co-simulated
+        v_files = {f"{prefix}.v": _read_text(Path(c_dir) / f"{prefix}.v")}
+        controller = verilog_controller(v_files, options.kind.hdl_module(design, fixed_plan, prefix),
+                                        options.kind.integer_reference(fixed_plan))
+    ctrl = controller or build(c_dir, prefix, sanitize=sanitize)
     vs = vectors or proof_vectors(design, options.format, n=n, seed=seed,
                                   probes=options.kind.probes(design, options.format, fixed_plan))
     return _compare(design, options, fixed_plan, ctrl, vs)
 
 
+def _read_text(path: Path) -> str:
+    try:
+        return path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise DsmcError(f"verify: cannot read {path.name} ({exc}); expected the module dsmc-codegen wrote") from None
+
+
 def _compare(design: Design, options: Options, fixed_plan, ctrl: Controller, vs: VectorSet) -> VerifyResult:
     fmt, k = options.format, options.kind
-    what = f"{options.prefix}.c ({k.name.upper()}, {fmt.name})"
+    what = f"{options.prefix}.{'v' if options.backend == 'verilog' else 'c'} ({k.name.upper()}, {fmt.name})"
     if fmt.is_fixed:
         words = to_words(design, fmt, vs)
         check_traced(what, "the integer reference", ctrl, k.integer_reference(fixed_plan), words)
+        via = (f"Icarus Verilog co-simulation; {ctrl.module.latency} cycles from start to done at every step"
+               if options.backend == "verilog" else "")
         return VerifyResult(fmt.name, len(vs), True, 0.0, 0, 0.0, 0.0, len(vs.inits) + 1, len(ctrl.state_fields),
-                            vs.probe_steps)
+                            vs.probe_steps, via)
     seen = as_seen(vs, ctrl.x_dtype, ctrl.u_dtype)
     bits = 8 * np.dtype(ctrl.x_dtype).itemsize
     emu = k.float_emulation(design, bits)
