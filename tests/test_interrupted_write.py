@@ -141,6 +141,21 @@ def test_verify_refuses_any_file_of_another_generation(tmp_path, capsys, name):
     assert f"{name} carries inputs digest {carried_digest((b / name).read_text())}" in err, err
 
 
+@pytest.mark.parametrize("controller, name", [("dsmc", "dsmc_report.md"), ("dsmc", "dsmc_report.json"),
+                                              ("pid", "pid_report.md"), ("pid", "pid_report.json")])
+def test_verify_refuses_a_report_of_another_generation_beside_a_verilog_module(tmp_path, capsys, controller, name):
+    """A Verilog set is one generation too: the module is the anchor, as the header is for C."""
+    a, b = tmp_path / "a", tmp_path / "b"
+    for d, extra in ((a, []), (b, ["--u-max", "9"])):
+        assert main(["--controller", controller, "--backend", "verilog", "--out", str(d), "--no-verify", "-q",
+                     *extra]) == 0
+    (a / name).write_text((b / name).read_text())
+    capsys.readouterr()
+    assert main(["verify", str(a), "--vectors", "10", "--skip-render-check"]) == 2
+    err = capsys.readouterr().err
+    assert f"{name} carries inputs digest {carried_digest((b / name).read_text())}" in err, err
+
+
 def replace_then(after: int, exc: BaseException):
     real = os.replace
     calls = []

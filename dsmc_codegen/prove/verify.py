@@ -103,21 +103,21 @@ def read_config(c_dir: str | Path, prefix: str) -> tuple[Design, Options]:
 
 
 def check_one_generation(c_dir: str | Path, prefix: str) -> None:
-    """The controller's files in ``c_dir`` (``P.h``, ``P.c`` and the reports there are) all
+    """The controller's files in ``c_dir`` (``P.h``, ``P.c`` or ``P.v``, and the reports there are) all
     carry the header's inputs digest: a set mixed by an interrupted generation (or by
     hand) is refused in one line, naming the file and both digests, before anything is
     compiled. (The runtime headers are the same for every design: their ABI number is
     checked by the compiler.)"""
     check_prefix(prefix)  # a name, never a path
     c_dir = Path(c_dir)
-    names = [f"{prefix}.h", f"{prefix}.c", f"{prefix}_report.md", f"{prefix}_report.json"]
+    names = [f"{prefix}.h", f"{prefix}.c", f"{prefix}.v", f"{prefix}_report.md", f"{prefix}_report.json"]
     seen = {}
     for name in names:
         try:
             seen[name] = carried_digest((c_dir / name).read_text(encoding="utf-8", errors="replace"))
         except OSError:
             continue  # absent (a report the user did not keep; a missing .c fails the build)
-    want = seen.get(f"{prefix}.h")
+    want = seen.get(f"{prefix}.h", seen.get(f"{prefix}.v"))  # the header, or the module (Verilog sets)
     for name, digest in seen.items():
         if digest != want:
             raise DsmcError(f"verify: a mixed file set in {str(c_dir)!r}: {name} carries inputs digest "

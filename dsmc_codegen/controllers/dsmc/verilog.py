@@ -12,6 +12,7 @@ does not.
 
 from __future__ import annotations
 
+from ...contract import carried_digest
 from ...render.c_text import banner
 from ...render.verilog import (PROOF, Action, HdlModule, Reg, bits_for, clamp, module_report, module_report_markdown,
                                floor_shr, plus_half, render_module, rounding_half,
@@ -157,7 +158,7 @@ def render_verilog(design, plan: FixedPlan, prefix: str, output: dict) -> dict[s
                   derived_summary(design) + report_summary_lines(plan, short=True, r=r))
     m = hdl_module(plan, prefix, text)
     h = module_report(m)
-    r = {**r, "verilog": h, "proof": PROOF}
+    r = {**r, "verilog": h, "proof": PROOF, "inputs_digest": carried_digest(text)}  # of this generation too
     return {f"{prefix}.v": render_module(m),
             f"{prefix}_report.md": report_markdown(plan, prefix, r) + module_report_markdown(h),
             f"{prefix}_report.json": report_json(plan, prefix, r)}

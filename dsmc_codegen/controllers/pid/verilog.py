@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 
+from ...contract import DIGEST_TEXT, carried_digest
 from ...render.c_text import banner
 from ...render.verilog import (PROOF, Action, HdlModule, Reg, bits_for, clamp, module_report, module_report_markdown,
                                render_module, schedule, shr)
@@ -84,11 +85,13 @@ def render_verilog(design, plan: PidFixedPlan, prefix: str, output: dict) -> dic
     m = hdl_module(plan, prefix, text)
     h = module_report(m)
     first = text.splitlines()[0][3:]
-    md = "\n".join([f"<!-- {first[:-1] if first.endswith('.') else first} -->", f"# `{prefix}`: the PID in "
+    digest = carried_digest(text)  # the reports are of this generation too
+    md = "\n".join([f"<!-- {first[:-1] if first.endswith('.') else first} -->",
+                    f"<!-- {DIGEST_TEXT.format(digest=digest)} -->", f"# `{prefix}`: the PID in "
                     f"{plan.fmt.name} as Verilog", "", "## Plan", "", *[f"- {x}" for x in lines], "",
                     "## How these files are proved", "", *[f"- {k.replace('_', ' ')}: {v}." for k, v in PROOF.items()],
                     ""]) + module_report_markdown(h)
     js = {"_generator": first[:-1] if first.endswith(".") else first, "prefix": prefix, "format": plan.fmt.name,
-          "acc_bits": plan.acc_bits, "rounding": plan.rounding, "plan": lines, "proof": PROOF, "verilog": h}
+          "acc_bits": plan.acc_bits, "rounding": plan.rounding, "plan": lines, "proof": PROOF, "verilog": h, "inputs_digest": digest}
     return {f"{prefix}.v": render_module(m), f"{prefix}_report.md": md,
             f"{prefix}_report.json": json.dumps(js, indent=2, sort_keys=True) + "\n"}
