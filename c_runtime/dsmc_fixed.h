@@ -50,6 +50,29 @@
 #endif
 #endif
 
+/* The 8-bit shape of the generated step (DSMC_8BIT_SHAPE 1): the same integers, computed
+ * with unsigned 16 x 16 -> 32 products and one offset-binary accumulator (the dsmc_ob_*
+ * functions below), which is what 8/16-bit cores do fastest; 32-bit cores keep the
+ * signed form, which is shorter there. Define it to 0 or 1 to choose. */
+#ifndef DSMC_8BIT_SHAPE
+#if defined(__AVR__) || defined(__SDCC) || defined(__MSP430__)
+#define DSMC_8BIT_SHAPE 1
+#else
+#define DSMC_8BIT_SHAPE 0
+#endif
+#endif
+
+/* sdcc 4.2 miscompiles the saturate-first form of dsmc_ob_shr_nearest_sat_i16 (wrong
+ * outputs on ucsim, found by the proof), so there it rounds first; both forms are proved
+ * on the host. Define it to 0 or 1 to choose. */
+#ifndef DSMC_OB_SAT_FIRST
+#if defined(__SDCC)
+#define DSMC_OB_SAT_FIRST 0
+#else
+#define DSMC_OB_SAT_FIRST 1
+#endif
+#endif
+
 /* ---------------------------------------------------------------- saturation */
 
 /* Contract: x is any int32 value; returns x clamped into [INT8_MIN, INT8_MAX] = [-128, 127].
@@ -616,6 +639,148 @@ static inline int64_t dsmc_shl_sat_i64(int64_t x, unsigned n)
     if (x < -lim - 1) return INT64_MIN;
     if (n == 63u) return x < 0 ? INT64_MIN : 0;  /* x is -1 or 0 here; 2^63 is no int64 */
     return x * ((int64_t)1 << n);
+}
+
+/* ------------------------------------------------ offset binary (the 8-bit shape) */
+/* An offset-binary word is v = x + 2^31 for a signed value x, in uint32_t: sums are then
+ * unsigned, so they wrap modulo 2^32 by definition, a clamp is an unsigned compare that
+ * the top byte mostly decides, and nothing is converted to a signed type out of range.
+ * The generator proves the true value of every stored or compared word in range. */
+
+/* Contract: x is any int32 value; returns x + 2^31, in [0, 2^32 - 1] (offset binary).
+ * Rounding: none.
+ * Scaling and overflow: the scaling of x is kept; the conversion to uint32_t is defined
+ * (modulo 2^32), and adding 2^31 flips the top bit, so nothing can overflow. */
+static inline uint32_t dsmc_ob_from_i32(int32_t x)
+{
+    return (uint32_t)x ^ UINT32_C(0x80000000);
+}
+
+/* Contract: x is any uint32 value; returns x - 2^31, in [INT32_MIN, INT32_MAX].
+ * Rounding: none.
+ * Scaling and overflow: the inverse of dsmc_ob_from_i32; no value above INT32_MAX is
+ * converted to int32_t (that is implementation-defined): x >= 2^31 converts x - 2^31,
+ * a smaller x converts x and subtracts 2^31 in int32_t, which cannot overflow. */
+static inline int32_t dsmc_ob_to_i32(uint32_t x)
+{
+    if (x >= UINT32_C(0x80000000)) return (int32_t)(x - UINT32_C(0x80000000));
+    return (int32_t)x - INT32_MAX - 1;
+}
+
+/* Contract: x is any int32 value; precondition 0 <= n <= 31; returns (x + 2^(31 - n)) mod 2^32.
+ * Rounding: none.
+ * Scaling and overflow: x in the offset binary of a word shifted right by n (what
+ * dsmc_ushr_nearest_u32 makes of dsmc_ob_from_i32), for constants such as clamp bounds;
+ * unsigned arithmetic only. */
+static inline uint32_t dsmc_obn_from_i32(int32_t x, unsigned n)
+{
+    DSMC_FIXED_CHECK(n <= 31u);
+    return (uint32_t)x + (UINT32_C(0x80000000) >> n);
+}
+
+/* Contract: acc is any uint32 value and a, b, k any int16 values; returns (acc + k (a - b)) mod 2^32.
+ * Rounding: none (exact modulo 2^32).
+ * Scaling and overflow: a and b share one format and k is a mantissa; in an offset-binary
+ * accumulator whose true sum the generator proves in range the result is exact. One
+ * unsigned 16 x 16 -> 32 product, |k| ((a - b) mod 2^16), and a correction that is a whole
+ * multiple of 2^16, since a - b = ((a - b) mod 2^16) - 2^16 [a < b]: the 17-bit difference
+ * needs no 32-bit multiply. The corrections are statements, not conditional expressions
+ * (avr-gcc spills the state pointer on those), and k is a constant in generated code, so
+ * its sign tests vanish. Unsigned arithmetic only. */
+static inline uint32_t dsmc_ob_mac_i16(uint32_t acc, int16_t a, int16_t b, int16_t k)
+{
+    const uint16_t d = (uint16_t)((uint16_t)a - (uint16_t)b);
+    const uint16_t m = (uint16_t)(k < 0 ? (uint16_t)(0u - (uint16_t)k) : (uint16_t)k);
+    const uint32_t p = (uint32_t)m * (uint32_t)d;
+    if (k < 0) acc -= p;
+    else acc += p;
+    if (a < b) {
+        if (k < 0) acc += (uint32_t)m << 16;
+        else acc -= (uint32_t)m << 16;
+    }
+    return acc;
+}
+
+/* Contract: x is any uint32 value; precondition 0 <= n <= 31; returns floor(x / 2^n + 1/2).
+ * Rounding: to nearest, ties toward plus infinity (round half up); n = 0 returns x.
+ * Scaling and overflow: removes n fraction bits; floor(x / 2^n) plus bit n - 1 of x, so
+ * nothing can wrap (the result is at most 2^(32 - n)); for x = y + 2^31 it is
+ * floor(y / 2^n + 1/2) + 2^(31 - n). The rounding bit is tested in its byte (byte moves
+ * are free on 8-bit cores; avr-gcc shifts a 32-bit word bit by bit to test it). */
+static inline uint32_t dsmc_ushr_nearest_u32(uint32_t x, unsigned n)
+{
+    uint32_t r;
+    DSMC_FIXED_CHECK(n <= 31u);
+    if (n == 0u) return x;
+    r = dsmc_impl_ushr_u32(x, n);
+    if ((uint8_t)(x >> ((n - 1u) & 24u)) & (uint8_t)(1u << ((n - 1u) & 7u))) r += 1u;
+    return r;
+}
+
+/* Contract: a and b are any uint32 values; precondition 0 <= n <= 31; returns
+ * (a + b - 2^(31 - n)) mod 2^32.
+ * Rounding: none (exact modulo 2^32).
+ * Scaling and overflow: adds x to the offset-binary accumulator a = y + 2^31 where
+ * b = x + 2^(31 - n) (an offset-binary word shifted right by n): (x + y) + 2^31. The
+ * generator proves x + y in range; unsigned arithmetic only. */
+static inline uint32_t dsmc_ob_add_obn_u32(uint32_t a, uint32_t b, unsigned n)
+{
+    DSMC_FIXED_CHECK(n <= 31u);
+    return a + b - (UINT32_C(0x80000000) >> n);
+}
+
+/* Contract: precondition lo <= hi; returns lo if x < lo, hi if x > hi, else x.
+ * Rounding: none.
+ * Scaling and overflow: x, lo and hi share one scaling, which the result keeps; only
+ * comparisons, so nothing can overflow. Where the top bytes of lo and hi differ by two or
+ * more (else the top halves), x whose top byte (half) lies strictly between theirs is
+ * inside: one 8-bit (16-bit) compare on 8-bit cores decides most values; lo and hi are
+ * constants in generated code, so the choice vanishes. */
+static inline uint32_t dsmc_clamp_u32(uint32_t x, uint32_t lo, uint32_t hi)
+{
+    DSMC_FIXED_CHECK(lo <= hi);
+    if ((uint8_t)(hi >> 24) - (uint8_t)(lo >> 24) >= 2) {
+        const uint8_t t = (uint8_t)(x >> 24);
+        if (t > (uint8_t)(lo >> 24) && t < (uint8_t)(hi >> 24)) return x;
+    } else if ((uint16_t)(hi >> 16) - (uint16_t)(lo >> 16) >= 2) {
+        const uint16_t t = (uint16_t)(x >> 16);
+        if (t > (uint16_t)(lo >> 16) && t < (uint16_t)(hi >> 16)) return x;
+    }
+    if (x < lo) return lo;
+    if (x > hi) return hi;
+    return x;
+}
+
+/* Contract: x is any uint32 value; precondition 0 <= n <= 31; returns
+ * floor((x - 2^31) / 2^n + 1/2) clamped into [INT16_MIN, INT16_MAX].
+ * Rounding: to nearest, ties toward plus infinity (round half up), then saturation.
+ * Scaling and overflow: x is offset binary (dsmc_ob_from_i32); unsigned arithmetic, and
+ * only a value in [0, 65535] is converted, as an int32 less 32768. For n <= 15
+ * (DSMC_OB_SAT_FIRST) x is saturated first, against the offset-binary values lo and hi of
+ * the least and greatest values that round into the int16 range, and (x - lo) / 2^n rounded
+ * down is the result + 32768; otherwise w = floor(x / 2^n + 1/2) is compared with
+ * 2^(31 - n) - 32768 and 2^(31 - n) + 32767 (for n >= 17 the result always fits). */
+static inline int16_t dsmc_ob_shr_nearest_sat_i16(uint32_t x, unsigned n)
+{
+    DSMC_FIXED_CHECK(n <= 31u);
+    if (DSMC_OB_SAT_FIRST && n <= 15u) {
+        const uint32_t half = (UINT32_C(1) << n) >> 1;
+        const uint32_t lo = UINT32_C(0x80000000) - (UINT32_C(32768) << n) - half;
+        const uint32_t hi = UINT32_C(0x80000000) + (UINT32_C(32768) << n) - half - 1u;
+        const uint8_t t = (uint8_t)(x >> 24);
+        if (t <= (uint8_t)(lo >> 24) || t >= (uint8_t)(hi >> 24)) {  /* near or past a bound */
+            if (x < lo) return INT16_MIN;
+            if (x > hi) return INT16_MAX;
+        }
+        return (int16_t)((int32_t)(uint16_t)dsmc_impl_ushr_u32(x - lo, n) - 32768);
+    } else {
+        const uint32_t w = dsmc_ushr_nearest_u32(x, n);
+        const uint32_t base = UINT32_C(0x80000000) >> n;  /* w = result + base */
+        if (n >= 17u) return (int16_t)((int32_t)w - (int32_t)base);  /* |result| <= 2^14 */
+        if (w < base - UINT32_C(32768)) return INT16_MIN;
+        if (w - (base - UINT32_C(32768)) > UINT32_C(65535)) return INT16_MAX;
+        return (int16_t)((int32_t)(uint16_t)(w - (base - UINT32_C(32768))) - 32768);
+    }
 }
 
 #endif /* DSMC_FIXED_H */

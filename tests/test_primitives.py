@@ -42,8 +42,11 @@ STRICT = ["-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Wconversion", "-Wsign-
           "-Werror", "-fno-wrapv"]
 UBSAN = ["-fsanitize=undefined", "-fno-sanitize-recover=all", "-fno-wrapv"]
 
-NP = {"int8_t": np.int8, "int16_t": np.int16, "int32_t": np.int32, "int64_t": np.int64, "unsigned": np.uintc}
-WIDTH = {"int8_t": 8, "int16_t": 16, "int32_t": 32, "int64_t": 64}
+NP = {"int8_t": np.int8, "int16_t": np.int16, "int32_t": np.int32, "int64_t": np.int64, "unsigned": np.uintc,
+      "uint16_t": np.uint16, "uint32_t": np.uint32}
+WIDTH = {"int8_t": 8, "int16_t": 16, "int32_t": 32, "int64_t": 64, "uint16_t": 16, "uint32_t": 32}
+# the offset-binary primitives compute modulo 2^32 on purpose (well defined for unsigned types)
+MODULAR = {n for n, p in PRIMITIVES.items() if "mod 2^32" in (p.py.__doc__ or "")}
 SIGS = {name: parse_signature(p.c_signature) for name, p in PRIMITIVES.items()}
 HYP = settings(max_examples=120, derandomize=True, deadline=None, database=None)
 
@@ -54,6 +57,10 @@ def edges(ctype: str) -> list[int]:
     """min, min+1, max-1, max, 0, +-1, +-2, and the bounds (+-1) of every narrower type."""
     lo, hi = C_INT_RANGE[ctype]
     vals = {-2, -1, 0, 1, 2}
+    if lo == 0:  # unsigned: every byte boundary, where offset binary moves a carry or a top byte
+        for k in range(8, WIDTH[ctype] + 1, 8):
+            vals |= {(1 << k) + d for d in (-2, -1, 0, 1)}
+        vals |= {(1 << (WIDTH[ctype] - 1)) + d for d in (-2, -1, 0, 1)}
     for w in (8, 16, 32, 64):
         if w <= WIDTH[ctype]:
             m = 1 << (w - 1)
@@ -73,7 +80,8 @@ def randoms(ctype: str, k: int, seed: int) -> list[int]:
     out = []
     for _ in range(k):
         m = r.randint(0, bits)
-        out.append(r.randint(-(1 << m), (1 << m) - 1))
+        v = r.randint(-(1 << m), (1 << m) - 1)
+        out.append(v + (1 << bits) if C_INT_RANGE[ctype][0] == 0 else v)  # unsigned: around the middle
     return out
 
 
@@ -151,19 +159,23 @@ class CLib:
         return int(getattr(self.lib, name)(*args))
 
 
-@pytest.fixture(scope="session", params=["0", "1"], ids=["shifts", "shifts-by-words"])
+@pytest.fixture(scope="session", params=[("0", "1"), ("1", "1"), ("1", "0")],
+                ids=["shifts", "shifts-by-words", "by-words-round-first"])
 def clib(request, tmp_path_factory) -> CLib:
-    """The header compiled both ways: as on 32-bit cores, and with DSMC_SHIFT_BY_WORDS as
-    on AVR/STM8/MSP430, so the host proves both code paths the targets take."""
+    """The header compiled three ways: as on 32-bit cores, with DSMC_SHIFT_BY_WORDS as on
+    AVR/MSP430, and that with DSMC_OB_SAT_FIRST=0 as sdcc (STM8) builds it, so the host
+    proves every code path the targets take."""
     import cffi
 
+    words, sat_first = request.param
     work = tmp_path_factory.mktemp("dsmc_fixed_cffi")
-    modname = f"_dsmc_fixed_primitives_test_{request.param}"
+    modname = f"_dsmc_fixed_primitives_test_{words}{sat_first}"
     ffi = cffi.FFI()
     ffi.cdef(cdef())
     # cffi's own glue is not held to -Wconversion; test_header_strict checks this same source.
     ffi.set_source(modname, batch_source(), include_dirs=[str(RUNTIME)],
-                   extra_compile_args=["-std=c99", "-O2", "-fno-wrapv", f"-DDSMC_SHIFT_BY_WORDS={request.param}"])
+                   extra_compile_args=["-std=c99", "-O2", "-fno-wrapv", f"-DDSMC_SHIFT_BY_WORDS={words}",
+                                       f"-DDSMC_OB_SAT_FIRST={sat_first}"])
     so = ffi.compile(tmpdir=str(work), verbose=False)
     spec = importlib.util.spec_from_file_location(modname, so)
     module = importlib.util.module_from_spec(spec)
@@ -511,7 +523,7 @@ NOT_SHIFTING = [n for n, p in PRIMITIVES.items() if not p.shift_range]
 def test_edges_and_randoms(clib, name):
     """Cross product of edge and random operands (C vs twin), plus overflow boundaries."""
     arity = len(SIGS[name][2])
-    rows = cases(name, seed=31, k_random={1: 3000, 2: 120, 3: 25}[arity], limit=120_000)
+    rows = cases(name, seed=31, k_random={1: 3000, 2: 120, 3: 25, 4: 8}[arity], limit=120_000)
     t = SIGS[name][2][0][0]
     if arity == 2 and "_sat_" in name:  # a + b and a - b just at, below and above the limits
         lo, hi = C_INT_RANGE[t]
@@ -522,6 +534,56 @@ def test_edges_and_randoms(clib, name):
                     if lo <= a <= hi:
                         rows.append((a, b))
     twin_check(clib, name, rows)
+
+
+# ------------------------------------------------------ offset binary (the 8-bit shape)
+
+MAC_K = [fp.INT16_MIN, fp.INT16_MIN + 1, -21477, -1412, -230, -47, -1, 0, 1, 47, 806, 22193, fp.INT16_MAX]
+
+
+@pytest.mark.parametrize("k", MAC_K)
+def test_ob_mac_i16_dense(clib, k):
+    """Every int16 a against a dense b set, for edge and default-design mantissas k and
+    accumulators at the edges of the offset-binary range (C vs numpy, mod 2^32)."""
+    a = np.arange(fp.INT16_MIN, fp.INT16_MAX + 1, dtype=np.int64)
+    for acc in (0, 1, (1 << 31) - 1, 1 << 31, fp.UINT32_MAX - 1, fp.UINT32_MAX, 0x12345678):
+        b = dense_b(40, seed=acc & 0xFFFF)
+        aa, bb = np.meshgrid(a, b)
+        got = clib.run("dsmc_ob_mac_i16", acc, aa, bb, k).astype(np.int64)
+        want = (acc + k * (aa - bb)) % (1 << 32)
+        np.testing.assert_array_equal(got.reshape(want.shape), want)
+    rows = [(acc, int(x), int(y), k) for acc in (0, fp.UINT32_MAX) for x in a[::4099] for y in dense_b(12, 3)]
+    twin_check(clib, "dsmc_ob_mac_i16", rows)
+
+
+def test_ob_shr_nearest_sat_i16_every_bound(clib):
+    """Every shift count, x in offset binary on both sides of each value where the rounded
+    result crosses INT16_MIN, INT16_MAX or a half (C vs numpy); the twin on a sample."""
+    rng = np.random.default_rng(5)
+    for n in range(32):
+        centres = [(1 << 31) + (v << n) - ((1 << n) >> 1) for v in (-32768, -32767, 0, 1, 32767, 32768)]
+        xs = {c + d for c in centres for d in range(-3, 4)} | {0, 1, fp.UINT32_MAX - 1, fp.UINT32_MAX}
+        xs |= set(rng.integers(0, 1 << 32, 3000).tolist())
+        xs = np.array(sorted(x for x in xs if 0 <= x <= fp.UINT32_MAX), dtype=np.int64)
+        got = clib.run("dsmc_ob_shr_nearest_sat_i16", xs, n).astype(np.int64)
+        want = np.clip((xs - (1 << 31) + ((1 << n) >> 1)) >> n, fp.INT16_MIN, fp.INT16_MAX)
+        np.testing.assert_array_equal(got, want, err_msg=f"n={n}")
+        twin_check(clib, "dsmc_ob_shr_nearest_sat_i16", [(int(x), n) for x in xs[::37]])
+
+
+def test_clamp_u32_top_byte_paths(clib):
+    """Bounds whose top bytes (halves) are equal, adjacent or far apart, and x on every byte
+    boundary near them: the fast paths never decide wrong (C vs twin)."""
+    r = random.Random(9)
+    rows = []
+    for _ in range(400):
+        lo = r.randrange(0, 1 << 32)
+        hi = min(fp.UINT32_MAX, lo + r.choice([0, 1, 255, 1 << 16, (1 << 16) + 3, 1 << 24, 3 << 24, 1 << 31]))
+        for x in {lo, hi, lo - 1, hi + 1, lo & 0xFF000000, hi | 0x00FFFFFF, lo & 0xFFFF0000, hi | 0xFFFF,
+                  ((lo >> 24) + 1) << 24, (hi >> 24) << 24, r.randrange(0, 1 << 32)}:
+            if 0 <= x <= fp.UINT32_MAX:
+                rows.append((x, lo, hi))
+    twin_check(clib, "dsmc_clamp_u32", rows)
 
 
 # ------------------------------------------------------------------ hypothesis
@@ -578,12 +640,15 @@ static void dsmc_fixed_check_failed(const char *cond, const char *file, int line
 #include "dsmc_fixed.h"
 """
 
-_FMT = {"int8_t": "PRId8", "int16_t": "PRId16", "int32_t": "PRId32", "int64_t": "PRId64", "unsigned": None}
+_FMT = {"int8_t": "PRId8", "int16_t": "PRId16", "int32_t": "PRId32", "int64_t": "PRId64", "unsigned": None,
+        "uint16_t": "PRIu16", "uint32_t": "PRIu32"}
 
 
 def _c_literal(v: int, ctype: str) -> str:
-    if ctype == "unsigned":
+    if ctype in ("unsigned", "uint16_t"):
         return f"{v}u"
+    if ctype == "uint32_t":
+        return f"UINT32_C({v})"
     if v == fp.INT64_MIN:
         return "INT64_MIN"
     return f"INT64_C({v})" if ctype == "int64_t" else f"INT32_C({v})"
@@ -612,23 +677,29 @@ def ubsan_program(rows_by_name: dict[str, list[tuple[int, ...]]]) -> str:
 
 def _ubsan_compilers():
     out = []
-    for w in ("0", "1"):
-        out.append(pytest.param(("gcc", [f"-DDSMC_SHIFT_BY_WORDS={w}"]), id=f"gcc-words{w}",
+    for w, sat_first in (("0", "1"), ("1", "1"), ("1", "0")):
+        flags = [f"-DDSMC_SHIFT_BY_WORDS={w}", f"-DDSMC_OB_SAT_FIRST={sat_first}"]
+        out.append(pytest.param(("gcc", flags, None), id=f"gcc-words{w}-satfirst{sat_first}",
                                 marks=pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc absent")))
         # clang also flags implicit value-changing conversions and unsigned wrap-around (the
         # offset-binary shifts must never rely on it); trap mode needs no sanitizer runtime
-        # library (a report is then a SIGILL, not a message).
-        out.append(pytest.param(("clang", ["-fsanitize=integer,implicit-conversion", "-fsanitize-trap=all",
-                                           f"-DDSMC_SHIFT_BY_WORDS={w}"]), id=f"clang-words{w}",
+        # library (a report is then a SIGILL, not a message). The primitives that compute
+        # modulo 2^32 by contract run without the wrap-around check, everything else with it.
+        trap = ["-fsanitize=integer,implicit-conversion", "-fsanitize-trap=all"]
+        out.append(pytest.param(("clang", [*trap, *flags], False), id=f"clang-words{w}-satfirst{sat_first}",
+                                marks=pytest.mark.skipif(shutil.which("clang") is None, reason="clang absent")))
+        out.append(pytest.param(("clang", [*trap, "-fno-sanitize=unsigned-integer-overflow", *flags], True),
+                                id=f"clang-modular-words{w}-satfirst{sat_first}",
                                 marks=pytest.mark.skipif(shutil.which("clang") is None, reason="clang absent")))
     return out
 
 
 @pytest.fixture(scope="session", params=_ubsan_compilers())
 def ubsan_exe(request, tmp_path_factory):
-    cc, extra = request.param
-    rows = {name: cases(name, seed=51, k_random=0) for name in PRIMITIVES}
-    work = tmp_path_factory.mktemp(f"ubsan_{cc}_{len(extra)}")
+    cc, extra, modular = request.param
+    rows = {name: cases(name, seed=51, k_random=0) for name in PRIMITIVES
+            if modular is None or (name in MODULAR) == modular}
+    work = tmp_path_factory.mktemp(f"ubsan_{cc}_{len(extra)}_{modular}")
     src = work / "ub.c"
     src.write_text(ubsan_program(rows))
     exe = work / "ub"

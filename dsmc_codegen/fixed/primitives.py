@@ -32,11 +32,15 @@ INT16_MIN, INT16_MAX = -(1 << 15), (1 << 15) - 1
 INT32_MIN, INT32_MAX = -(1 << 31), (1 << 31) - 1
 INT64_MIN, INT64_MAX = -(1 << 63), (1 << 63) - 1
 
-_RANGE = {8: (INT8_MIN, INT8_MAX), 16: (INT16_MIN, INT16_MAX), 32: (INT32_MIN, INT32_MAX), 64: (INT64_MIN, INT64_MAX)}
+UINT16_MAX, UINT32_MAX = (1 << 16) - 1, (1 << 32) - 1
+
+# a width is an int for a signed type (16: int16_t), "u<bits>" for an unsigned one ("u32": uint32_t)
+_RANGE = {8: (INT8_MIN, INT8_MAX), 16: (INT16_MIN, INT16_MAX), 32: (INT32_MIN, INT32_MAX), 64: (INT64_MIN, INT64_MAX),
+          "u16": (0, UINT16_MAX), "u32": (0, UINT32_MAX)}
 
 
-def _c(width: int) -> str:
-    return "int{}_t".format(width)
+def _c(width: int | str) -> str:
+    return "uint{}_t".format(width[1:]) if isinstance(width, str) else "int{}_t".format(width)
 
 
 C_INT_RANGE = {_c(w): r for w, r in _RANGE.items()}
@@ -51,7 +55,7 @@ class Primitive(NamedTuple):
 PRIMITIVES: dict[str, Primitive] = {}
 
 
-def _fits(width: int, v) -> bool:
+def _fits(width: int | str, v) -> bool:
     """v is an ``int`` (exactly, not a numpy integer) in the range of int<width>_t."""
     lo, hi = _RANGE[width]
     return type(v) is int and lo <= v <= hi
@@ -82,7 +86,7 @@ _ROUNDING = {
 }
 
 
-def _define(twin: Callable[..., int], name: str, ret: int, args: list[tuple[int, str]], doc: str,
+def _define(twin: Callable[..., int], name: str, ret: int | str, args: list[tuple[int | str, str]], doc: str,
             shift: tuple[int, int] | None = None) -> None:
     """Register `twin` as the primitive and module attribute `name`, with the contract `doc`;
     its prototype is rendered from the widths of the result and of each data argument."""
@@ -147,11 +151,12 @@ Scaling and overflow: x, lo and hi share one scaling, which the result keeps;
 only comparisons, so nothing can overflow."""
 
 
-def _clamp_i(w: int) -> None:
+def _clamp_i(w: int | str, doc: str = _CLAMP) -> None:
     def twin(x, lo, hi):
         assert _fits(w, x) and _fits(w, lo) and _fits(w, hi) and lo <= hi, (x, lo, hi)
         return _clamp(x, lo, hi)
-    _define(twin, "dsmc_clamp_i{}".format(w), w, [(w, "x"), (w, "lo"), (w, "hi")], _CLAMP)
+    _define(twin, "dsmc_clamp_{}".format(w if isinstance(w, str) else "i{}".format(w)), w,
+            [(w, "x"), (w, "lo"), (w, "hi")], doc)
 
 
 _ADD_SUB_SAT = """Contract: a and b are any int{w} values; returns a {op} b clamped into [INT{w}_MIN, INT{w}_MAX].
@@ -370,6 +375,84 @@ for _w in (16, 8):
 _shl_sat(64, "INT64_MAX >> n and -(INT64_MAX >> n) - 1")
 del _w, _wx, _mode
 
+
+# ------------------------------------------------ offset binary (the 8-bit shape)
+# The C computes these in uint32_t, where sums wrap modulo 2^32 by definition; the twins
+# say so with `& UINT32_MAX` (Python ints never wrap).
+
+_OB_FROM = """Contract: x is any int32 value; returns x + 2^31, in [0, 2^32 - 1] (offset binary).
+Rounding: none.
+Scaling and overflow: the scaling of x is kept; the conversion to uint32_t is defined
+(modulo 2^32), and adding 2^31 flips the top bit, so nothing can overflow."""
+_OB_TO = """Contract: x is any uint32 value; returns x - 2^31, in [INT32_MIN, INT32_MAX].
+Rounding: none.
+Scaling and overflow: the inverse of dsmc_ob_from_i32; no value above INT32_MAX is
+converted to int32_t (that is implementation-defined): x >= 2^31 converts x - 2^31,
+a smaller x converts x and subtracts 2^31 in int32_t, which cannot overflow."""
+_OBN_FROM = """Contract: x is any int32 value; precondition 0 <= n <= 31; returns (x + 2^(31 - n)) mod 2^32.
+Rounding: none.
+Scaling and overflow: x in the offset binary of a word shifted right by n (what
+dsmc_ushr_nearest_u32 makes of dsmc_ob_from_i32), for constants such as clamp bounds;
+unsigned arithmetic only."""
+_OB_MAC = """Contract: acc is any uint32 value and a, b, k any int16 values; returns (acc + k (a - b)) mod 2^32.
+Rounding: none (exact modulo 2^32).
+Scaling and overflow: a and b share one format and k is a mantissa; in an offset-binary
+accumulator whose true sum the generator proves in range the result is exact. One
+unsigned 16 x 16 -> 32 product, |k| ((a - b) mod 2^16), and a correction that is a whole
+multiple of 2^16, since a - b = ((a - b) mod 2^16) - 2^16 [a < b]: the 17-bit difference
+needs no 32-bit multiply. The corrections are statements, not conditional expressions
+(avr-gcc spills the state pointer on those), and k is a constant in generated code, so
+its sign tests vanish. Unsigned arithmetic only."""
+_USHR_NEAREST = """Contract: x is any uint32 value; precondition 0 <= n <= 31; returns floor(x / 2^n + 1/2).
+Rounding: to nearest, ties toward plus infinity (round half up); n = 0 returns x.
+Scaling and overflow: removes n fraction bits; floor(x / 2^n) plus bit n - 1 of x, so
+nothing can wrap (the result is at most 2^(32 - n)); for x = y + 2^31 it is
+floor(y / 2^n + 1/2) + 2^(31 - n). The rounding bit is tested in its byte (byte moves
+are free on 8-bit cores; avr-gcc shifts a 32-bit word bit by bit to test it)."""
+_OB_ADD_OBN = """Contract: a and b are any uint32 values; precondition 0 <= n <= 31; returns
+(a + b - 2^(31 - n)) mod 2^32.
+Rounding: none (exact modulo 2^32).
+Scaling and overflow: adds x to the offset-binary accumulator a = y + 2^31 where
+b = x + 2^(31 - n) (an offset-binary word shifted right by n): (x + y) + 2^31. The
+generator proves x + y in range; unsigned arithmetic only."""
+_CLAMP_U32 = """Contract: precondition lo <= hi; returns lo if x < lo, hi if x > hi, else x.
+Rounding: none.
+Scaling and overflow: x, lo and hi share one scaling, which the result keeps; only
+comparisons, so nothing can overflow. Where the top bytes of lo and hi differ by two or
+more (else the top halves), x whose top byte (half) lies strictly between theirs is
+inside: one 8-bit (16-bit) compare on 8-bit cores decides most values; lo and hi are
+constants in generated code, so the choice vanishes."""
+_OB_SHR_SAT = """Contract: x is any uint32 value; precondition 0 <= n <= 31; returns
+floor((x - 2^31) / 2^n + 1/2) clamped into [INT16_MIN, INT16_MAX].
+Rounding: to nearest, ties toward plus infinity (round half up), then saturation.
+Scaling and overflow: x is offset binary (dsmc_ob_from_i32); unsigned arithmetic, and
+only a value in [0, 65535] is converted, as an int32 less 32768. For n <= 15
+(DSMC_OB_SAT_FIRST) x is saturated first, against the offset-binary values lo and hi of
+the least and greatest values that round into the int16 range, and (x - lo) / 2^n rounded
+down is the result + 32768; otherwise w = floor(x / 2^n + 1/2) is compared with
+2^(31 - n) - 32768 and 2^(31 - n) + 32767 (for n >= 17 the result always fits)."""
+
+
+def _ob_mac(acc, a, b, k):
+    assert _fits("u32", acc) and _fits(16, a) and _fits(16, b) and _fits(16, k), (acc, a, b, k)
+    return (acc + k * (a - b)) & UINT32_MAX
+
+
+def _half(n: int) -> int:
+    return 1 << n >> 1
+
+
+_x("dsmc_ob_from_i32", "u32", 32, _OB_FROM, lambda x: x + (1 << 31))
+_x("dsmc_ob_to_i32", 32, "u32", _OB_TO, lambda v: v - (1 << 31))
+_x_n("dsmc_obn_from_i32", "u32", 32, (0, 31), _OBN_FROM, lambda x, n: (x + (1 << (31 - n))) & UINT32_MAX)
+_define(_ob_mac, "dsmc_ob_mac_i16", "u32", [("u32", "acc"), (16, "a"), (16, "b"), (16, "k")], _OB_MAC)
+_x_n("dsmc_ushr_nearest_u32", "u32", "u32", (0, 31), _USHR_NEAREST, lambda v, n: (v + _half(n)) >> n)
+_a_b_n("dsmc_ob_add_obn_u32", "u32", "u32", "u32", (0, 31), _OB_ADD_OBN,
+       lambda acc, v, n: (acc + v - (1 << (31 - n))) & UINT32_MAX)
+_clamp_i("u32", _CLAMP_U32)
+_x_n("dsmc_ob_shr_nearest_sat_i16", 16, "u32", (0, 31), _OB_SHR_SAT,
+     lambda v, n: _sat_to(16, (v - (1 << 31) + _half(n)) >> n))
+
 _SIG_RE = re.compile(r"^(\w+) (\w+)\((.*)\)$")
 
 
@@ -383,4 +466,4 @@ def parse_signature(c_signature: str) -> tuple[str, str, list[tuple[str, str]]]:
 
 
 __all__ = ["INT8_MIN", "INT8_MAX", "INT16_MIN", "INT16_MAX", "INT32_MIN", "INT32_MAX", "INT64_MIN",
-           "INT64_MAX", "PRIMITIVES", "Primitive", "C_INT_RANGE", "parse_signature", *PRIMITIVES]
+           "INT64_MAX", "UINT16_MAX", "UINT32_MAX", "PRIMITIVES", "Primitive", "C_INT_RANGE", "parse_signature", *PRIMITIVES]
