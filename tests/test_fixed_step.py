@@ -11,7 +11,7 @@ from hypothesis import given, settings, strategies as st
 
 from dsmc_codegen.prove.build import build, check_strict
 from dsmc_codegen.api import Options, emit
-from dsmc_codegen.errors import DsmcError, RepresentationError
+from dsmc_codegen.errors import DsmcError, RepresentationError, VerificationError
 from dsmc_codegen.controllers.dsmc.integer import FixedReference
 from dsmc_codegen.fixed.io import x_from_phys
 from dsmc_codegen.fixed.formats import parse_fixed
@@ -101,6 +101,84 @@ def test_ubsan_and_precondition_checks_stay_silent(generate, fmt, acc, grouping)
     d = generate(Design(), fmt, acc_bits=acc, grouping=grouping)
     ctrl = build(d, sanitize=True, extra_cflags=("-DDSMC_FIXED_CHECK(c)=((c) ? (void)0 : __builtin_trap())",))
     verify(d, controller=ctrl, n=20_000)
+
+
+# ------------------------------------------- the 8-bit shape (DSMC_8BIT_SHAPE), proved on the host
+
+CHECK_TRAP = "-DDSMC_FIXED_CHECK(c)=((c) ? (void)0 : __builtin_trap())"
+
+
+def shape8_flags(words: str = "1", sat_first: str = "1") -> tuple[str, ...]:
+    """The 8-bit shape as avr-gcc builds it (words 1, sat_first 1) or as sdcc does (sat_first 0)."""
+    return ("-DDSMC_8BIT_SHAPE=1", f"-DDSMC_SHIFT_BY_WORDS={words}", f"-DDSMC_OB_SAT_FIRST={sat_first}")
+
+
+@pytest.mark.parametrize("words, sat_first", [("1", "1"), ("1", "0"), ("0", "1")])
+@pytest.mark.parametrize("gains", ["dsmc1", "dsmc2"])
+def test_8bit_shape_bit_exact(generate, gains, words, sat_first):
+    """The default q15 files carry both shapes; the 8-bit one, compiled on the host the way
+    each 8-bit compiler takes it, gives the integer reference's outputs and state, every step."""
+    d = generate(Design(gains=GAIN_PRESETS[gains]), "q15")
+    assert "#if DSMC_8BIT_SHAPE" in (d / "dsmc.c").read_text()
+    res = verify(d, controller=build(d, extra_cflags=shape8_flags(words, sat_first)), n=30_000)
+    assert res.exact and res.n_steps > 29_000
+
+
+@pytest.mark.parametrize("cc", ["gcc", "clang"])
+@pytest.mark.parametrize("gains", ["dsmc1", "dsmc2"])
+def test_8bit_shape_under_ubsan(generate, monkeypatch, cc, gains):
+    """UBSan (gcc; clang in trap mode, with its implicit-conversion checks) and every
+    precondition checked, on the 8-bit shape: silent over the proof vectors."""
+    if not have(cc):
+        pytest.skip(f"{cc} not installed (CI installs it)")
+    monkeypatch.setenv("CC", cc)
+    extra = (CHECK_TRAP, *shape8_flags())
+    if cc == "clang":
+        extra += ("-fsanitize=implicit-conversion", "-fsanitize-trap=all")
+    d = generate(Design(gains=GAIN_PRESETS[gains]), "q15")
+    verify(d, controller=build(d, sanitize=True, extra_cflags=extra), n=20_000)
+
+
+@settings(max_examples=40)
+@given(design=fixed_designs, seed=st.integers(0, 1000))
+def test_8bit_shape_random_designs(tmp_path_factory, design, seed):
+    """Random plants, gains and scalings: wherever q15 plans the per-signal grouping, the
+    8-bit shape is emitted and bit-exact."""
+    try:
+        files = emit(design, Options(parse_fixed("q15")))
+    except RepresentationError:
+        return
+    d = write(files, tmp_path_factory.mktemp("fx8"))
+    if "#if DSMC_8BIT_SHAPE" not in files["dsmc.c"]:
+        assert '"grouping":"sig"' not in files["dsmc.h"]  # only where the plan fell back
+        return
+    verify(d, design=design, controller=build(d, extra_cflags=shape8_flags()), n=4000, seed=seed)
+
+
+SHAPE8_MUTANTS = {  # a one-token change of the 8-bit shape -> the proof must fail
+    "K_SP's operands swapped": ("dsmc_ob_mac_i16(acc, x_meas, st->xd_prev, DSMC_K_SP)",
+                                "dsmc_ob_mac_i16(acc, st->xd_prev, x_meas, DSMC_K_SP)"),
+    "x2's difference taken from x_ref": ("dsmc_ob_mac_i16(lin, st->x2, x_meas, DSMC_K_X2)",
+                                         "dsmc_ob_mac_i16(lin, st->x2, x_ref, DSMC_K_X2)"),
+    "the switching clamp one unit wide": ("dsmc_obn_from_i32(DSMC_SW_CLAMP, DSMC_SW_SHIFT))",
+                                          "dsmc_obn_from_i32(DSMC_SW_CLAMP + 1, DSMC_SW_SHIFT))"),
+    "u's lower bound off by one": ("dsmc_ob_from_i32(DSMC_U_MIN_ACC)", "dsmc_ob_from_i32(DSMC_U_MIN_ACC + 1)"),
+    "the linear sum's offset": ("lin = dsmc_ob_from_i32(0);", "lin = dsmc_ob_from_i32(1);"),
+    "eps_i's bound": ("dsmc_ob_from_i32(DSMC_EPS_I_MAX))", "dsmc_ob_from_i32(DSMC_EPS_I_MAX - 1))"),
+}
+
+
+@pytest.mark.parametrize("old, new", list(SHAPE8_MUTANTS.values()), ids=list(SHAPE8_MUTANTS))
+def test_8bit_shape_mutants_are_caught(generate, old, new):
+    """The 8-bit proof is not vacuous: each small change of that shape alone fails it at
+    generate's 20 000 vectors (the 32-bit shape, untouched, still passes)."""
+    d = generate(Design(), "q15")
+    c = (d / "dsmc.c").read_text()
+    assert c.count(old) == 1, old
+    (d / "dsmc.c").write_text(c.replace(old, new))
+    assert verify(d, render_check=False, n=20_000).exact
+    with pytest.raises(VerificationError):
+        verify(d, render_check=False, controller=build(d, extra_cflags=shape8_flags()), n=20_000)
 
 
 @pytest.mark.parametrize("fmt, grouping", [("q15", None), ("q31", None), ("Q0.7", None), ("q15", "di"),
@@ -213,11 +291,13 @@ def test_report_reads_like_one(generate):
                                                 ("q31", None, "sig")])
 @pytest.mark.parametrize("words", ["0", "1"])
 def test_warning_free_under_strict_flags(generate, cc, fmt, acc, grouping, words):
-    """Both shift paths of the runtime (DSMC_SHIFT_BY_WORDS, chosen per target) compile clean."""
+    """Both shift paths of the runtime (DSMC_SHIFT_BY_WORDS, chosen per target) and both
+    shapes of the step (DSMC_8BIT_SHAPE, chosen with it on 8-bit cores) compile clean."""
     if not have(cc):
         pytest.skip(f"{cc} not installed (CI installs it)")
     d = generate(Design(gains=GAIN_PRESETS["dsmc2"]), fmt, acc_bits=acc, grouping=grouping)
-    check_strict(d / "dsmc.c", d, cc=cc, extra=("-ffreestanding", f"-DDSMC_SHIFT_BY_WORDS={words}"))
+    check_strict(d / "dsmc.c", d, cc=cc, extra=("-ffreestanding", f"-DDSMC_SHIFT_BY_WORDS={words}",
+                                                f"-DDSMC_8BIT_SHAPE={words}"))
 
 
 @settings(max_examples=200)

@@ -152,6 +152,16 @@ def fixed_asserts(plan: FixedPlan, prefix: str = "dsmc") -> list[dict]:
     return out
 
 
+def eight_bit_shape(plan: FixedPlan) -> bool:
+    """Whether the step gets its 8-bit shape (DSMC_8BIT_SHAPE) beside the 32-bit one: the
+    per-signal grouping in 16-bit words with a 32-bit accumulator, rounding to nearest,
+    and a proved (not saturating) sum -- the default q15 files. The shape's primitives
+    (dsmc_ob_*) take int16 words and offset-binary uint32 sums; the static asserts of
+    the per-signal grouping bound every word it stores or compares."""
+    return (plan.layout == "signals" and plan.fmt.word == 16 and plan.acc_bits == 32
+            and plan.rounding == "nearest" and not plan.saturating)
+
+
 def render_fixed(design: Design, plan: FixedPlan, prefix: str, output: dict,
                  prof: TargetProfile | None,
                  state_bounds: dict[str, tuple[int, int]] | None = None) -> dict[str, str]:
@@ -201,6 +211,14 @@ def render_fixed(design: Design, plan: FixedPlan, prefix: str, output: dict,
         w = max(len(t["signal"]) + len(t["macro"]) for t in sig_terms)
         for t in sig_terms:
             t["pad"] = w + 1 - len(t["signal"]) - len(t["macro"])
+    shape8, shape8_terms = eight_bit_shape(plan), []
+    if shape8:  # sum K_i x_i = sum K_i (x_i - x_k-1): the mantissas sum to zero, x_k-1's term drops out
+        shape8_terms = [{"signal": t["signal"], "macro": t["macro"], "doc": f"{t['doc'].split(':')[0]}: "
+                         f"{t['signal'].replace('st->', '')} - x_meas"}
+                        for t, (_, sig) in zip(sig_terms, plan.u_terms) if sig != "x_meas"]
+        w = max(len(t["signal"]) + len(t["macro"]) for t in shape8_terms)
+        for t in shape8_terms:
+            t["pad"] = w + 1 - len(t["signal"]) - len(t["macro"])
     law = {"di": "u = u_prev + c_d (xd - xd_prev) - c_i e - c_b (x2 - x1) - c_m (x3 - x2) - c_s sat(s)",
            "ed": "u = u_prev + c_e e + c_d (xd - x1) - c_b (x2 - x1) - c_m (x3 - x2) - c_s sat(s)",
            "sig": "u = u_prev + c_d xd + (c_i - c_d) xd_prev + (c_b - c_i) x1 + (c_m - c_b) x2 - c_m x3\n"
@@ -219,7 +237,8 @@ def render_fixed(design: Design, plan: FixedPlan, prefix: str, output: dict,
         guard=plan.out_shift,
         sum_doc=("the increment sum saturates (its range could not be proved);" if plan.saturating else ""),
         rounding=rounding_doc(plan.rounding), law_doc=law, signals=signals, diff_ctype=plan.diff_ctype, acc_ctype=ct,
-        sw_terms=term_list(plan.sw_terms), u_terms=term_list(plan.u_terms))
+        sw_terms=term_list(plan.sw_terms), u_terms=term_list(plan.u_terms), shape8=shape8,
+        shape8_terms=shape8_terms)
     files = file_set(prefix, fmt, header, body)
     files[f"{prefix}_report.md"] = report_markdown(plan, prefix, r)
     files[f"{prefix}_report.json"] = report_json(plan, prefix, r)

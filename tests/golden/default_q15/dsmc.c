@@ -84,9 +84,41 @@ void dsmc_init(dsmc_state_t *st, dsmc_x_t x0, dsmc_u_t u0)
  * exactly zero at rest; and c_s sat(s/phi) = clamp(c_s s/phi, -c_s, c_s):
  *   u = u_prev + c_d xd + (c_i - c_d) xd_prev + (c_b - c_i) x1 + (c_m - c_b) x2 - c_m x3
  *       + clamp(-(c_s / phi) (lambda_p e + lambda_i eps), -c_s, c_s)
+ * Two shapes of the same integer program, chosen when compiled (DSMC_8BIT_SHAPE, in
+ * dsmc_fixed.h: 1 under avr-gcc, sdcc and msp430-gcc). The 8-bit shape uses that the
+ * mantissas sum to zero: the linear part is sum K_i (x_i - x_k-1), so every product is a
+ * difference of two input words times a mantissa, one unsigned 16 x 16 -> 32 multiply
+ * with a sign correction (dsmc_ob_mac_i16); sums run in offset binary (u + 2^31, modulo
+ * 2^32), where the clamps are unsigned compares decided mostly by the top byte and the
+ * bounds move with the offset. It returns exactly what the other shape returns and
+ * leaves the same state; the 32-bit shape is shorter on 32-bit cores.
  */
 dsmc_u_t dsmc_step(dsmc_state_t *st, dsmc_x_t x_meas, dsmc_x_t x_ref)
 {
+#if DSMC_8BIT_SHAPE
+    uint32_t acc;
+    uint32_t sw;
+    uint32_t lin;
+
+    acc = dsmc_ob_mac_i16(dsmc_ob_from_i32(st->eps_i), x_meas, st->xd_prev, DSMC_K_SI);
+    acc = dsmc_clamp_u32(acc, dsmc_ob_from_i32(-DSMC_EPS_I_MAX), dsmc_ob_from_i32(DSMC_EPS_I_MAX));
+    st->eps_i = dsmc_ob_to_i32(acc);  /* eps_i, clamped */
+    acc = dsmc_ob_mac_i16(acc, x_meas, st->xd_prev, DSMC_K_SP);  /* -(c_s / phi) s_k-1, scaled */
+    sw = dsmc_clamp_u32(dsmc_ushr_nearest_u32(acc, DSMC_SW_SHIFT), dsmc_obn_from_i32(-DSMC_SW_CLAMP, DSMC_SW_SHIFT), dsmc_obn_from_i32(DSMC_SW_CLAMP, DSMC_SW_SHIFT));  /* -c_s sat(s_k-1 / phi) */
+    lin = dsmc_ob_from_i32(0);
+    lin = dsmc_ob_mac_i16(lin, x_ref, x_meas, DSMC_K_XR);       /* c_d: x_ref - x_meas */
+    lin = dsmc_ob_mac_i16(lin, st->xd_prev, x_meas, DSMC_K_XP); /* c_i - c_d: xd_prev - x_meas */
+    lin = dsmc_ob_mac_i16(lin, st->x2, x_meas, DSMC_K_X2);      /* c_m - c_b: x2 - x_meas */
+    lin = dsmc_ob_mac_i16(lin, st->x3, x_meas, DSMC_K_X3);      /* -c_m: x3 - x_meas */
+    acc = dsmc_ob_add_obn_u32(dsmc_ob_from_i32(st->u_prev), dsmc_ushr_nearest_u32(lin, DSMC_LIN_SHIFT), DSMC_LIN_SHIFT);
+    acc = dsmc_ob_add_obn_u32(acc, sw, DSMC_SW_SHIFT);  /* u_k, eq. (20) */
+    acc = dsmc_clamp_u32(acc, dsmc_ob_from_i32(DSMC_U_MIN_ACC), dsmc_ob_from_i32(DSMC_U_MAX_ACC));
+    st->u_prev = dsmc_ob_to_i32(acc);
+    st->x3 = st->x2;
+    st->x2 = x_meas;
+    st->xd_prev = x_ref;
+    return dsmc_ob_shr_nearest_sat_i16(acc, DSMC_OUT_SHIFT);
+#else
     const int32_t e = dsmc_wsub_i16(x_meas, st->xd_prev);  /* e_k-1 = x_k-1 - xd_k-1 */
     int32_t sws;
     int32_t lin;
@@ -106,4 +138,5 @@ dsmc_u_t dsmc_step(dsmc_state_t *st, dsmc_x_t x_meas, dsmc_x_t x_ref)
     st->x2 = x_meas;
     st->xd_prev = x_ref;
     return dsmc_shr_nearest_sat_i16(st->u_prev, DSMC_OUT_SHIFT);
+#endif
 }
