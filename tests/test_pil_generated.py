@@ -39,6 +39,28 @@ def test_generated_step_bit_exact_on_target(generate, target, fmt, gains):
     assert res.count_median > 0 and res.step_code_bytes and res.state_ram_bytes > 0
 
 
+@pytest.mark.parametrize("target, bar", [("avr", 480), ("stm8", 1300)])
+def test_default_q15_takes_the_8bit_shape_on_8bit_cores(generate, target, bar):
+    """The default q15 files, no --target: avr-gcc and sdcc select the 8-bit shape
+    (DSMC_8BIT_SHAPE) by themselves; bit-exact in outputs and state, and within the
+    issue's bar (median with the call; the signed shape takes 657 and 1484 cycles)."""
+    _need(target)
+    res = verify_on_target(generate(Design(), "q15"), target, n=600)
+    assert res.exact and res.n_inits == N_INITS and res.n_fields == 5
+    assert res.count_kind == "cycles" and res.count_median <= bar, res.count_median
+
+
+@pytest.mark.parametrize("target", ["avr", "stm8"])
+def test_8bit_shape_forced_by_target_bit_exact(generate, target):
+    """--target avr|stm8 writes DSMC_8BIT_SHAPE 1 into the .c; DSMC #2 (other mantissas,
+    another sliding shift) holds bit for bit there too."""
+    _need(target)
+    d = generate(Design(gains=GAIN_PRESETS["dsmc2"]), "q15", target=target)
+    assert "#define DSMC_8BIT_SHAPE 1" in (d / "dsmc.c").read_text()
+    res = verify_on_target(d, target, n=600)
+    assert res.exact and res.n_inits == N_INITS and res.n_fields == 5
+
+
 @pytest.mark.parametrize("target, fmt, bits", [("avr", "f32", 32), ("avr", "f64", 32), ("cortex-m0", "f32", 32),
                                                ("cortex-m0", "f64", 64)])
 def test_float_bit_exact_against_the_emulation_on_target(generate, target, fmt, bits):
