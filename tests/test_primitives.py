@@ -24,6 +24,7 @@ import re
 import shutil
 import subprocess
 import sys
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -165,17 +166,21 @@ def clib(request, tmp_path_factory) -> CLib:
     """The header compiled three ways: as on 32-bit cores, with DSMC_SHIFT_BY_WORDS as on
     AVR/MSP430, and that with DSMC_OB_SAT_FIRST=0 as sdcc (STM8) builds it, so the host
     proves every code path the targets take."""
+    words, sat_first = request.param
+    return compile_clib(RUNTIME, tmp_path_factory.mktemp("dsmc_fixed_cffi"), f"{words}{sat_first}",
+                        [f"-DDSMC_SHIFT_BY_WORDS={words}", f"-DDSMC_OB_SAT_FIRST={sat_first}"])
+
+
+def compile_clib(include: Path, work: Path, tag: str, flags: list[str]) -> CLib:
+    """The batch wrappers of every primitive over the header in `include`, as a cffi module."""
     import cffi
 
-    words, sat_first = request.param
-    work = tmp_path_factory.mktemp("dsmc_fixed_cffi")
-    modname = f"_dsmc_fixed_primitives_test_{words}{sat_first}"
+    modname = f"_dsmc_fixed_primitives_test_{tag}"
     ffi = cffi.FFI()
     ffi.cdef(cdef())
     # cffi's own glue is not held to -Wconversion; test_header_strict checks this same source.
-    ffi.set_source(modname, batch_source(), include_dirs=[str(RUNTIME)],
-                   extra_compile_args=["-std=c99", "-O2", "-fno-wrapv", f"-DDSMC_SHIFT_BY_WORDS={words}",
-                                       f"-DDSMC_OB_SAT_FIRST={sat_first}"])
+    ffi.set_source(modname, batch_source(), include_dirs=[str(include)],
+                   extra_compile_args=["-std=c99", "-O2", "-fno-wrapv", *flags])
     so = ffi.compile(tmpdir=str(work), verbose=False)
     spec = importlib.util.spec_from_file_location(modname, so)
     module = importlib.util.module_from_spec(spec)
@@ -584,6 +589,44 @@ def test_clamp_u32_top_byte_paths(clib):
             if 0 <= x <= fp.UINT32_MAX:
                 rows.append((x, lo, hi))
     twin_check(clib, "dsmc_clamp_u32", rows)
+
+
+OB_MUTANTS = {  # a one-token change of an offset-binary primitive -> (the test that must catch it, flags)
+    "mac: the borrow's correction by 2^15": (
+        "        else acc -= (uint32_t)m << 16;", "        else acc -= (uint32_t)m << 15;",
+        lambda c: test_ob_mac_i16_dense(c, 806), "1", "1"),
+    "clamp: the top byte of lo counted inside": (
+        "        if (t > (uint8_t)(lo >> 24) && t < (uint8_t)(hi >> 24)) return x;",
+        "        if (t >= (uint8_t)(lo >> 24) && t < (uint8_t)(hi >> 24)) return x;",
+        test_clamp_u32_top_byte_paths, "1", "1"),
+    "clamp: the top half of hi counted inside": (
+        "        if (t > (uint16_t)(lo >> 16) && t < (uint16_t)(hi >> 16)) return x;",
+        "        if (t > (uint16_t)(lo >> 16) && t <= (uint16_t)(hi >> 16)) return x;",
+        test_clamp_u32_top_byte_paths, "1", "1"),
+    "output: saturate-first bound one too high": (
+        "(UINT32_C(32768) << n) - half - 1u;", "(UINT32_C(32768) << n) - half;",
+        test_ob_shr_nearest_sat_i16_every_bound, "1", "1"),
+    "output: the fast path skips lo's top byte": (
+        "        if (t <= (uint8_t)(lo >> 24) || t >= (uint8_t)(hi >> 24)) {",
+        "        if (t < (uint8_t)(lo >> 24) || t >= (uint8_t)(hi >> 24)) {",
+        test_ob_shr_nearest_sat_i16_every_bound, "1", "1"),
+    "output: round-first takes n = 16 as always fitting": (
+        "if (n >= 17u) return", "if (n >= 16u) return", test_ob_shr_nearest_sat_i16_every_bound, "1", "0"),
+}
+
+
+@pytest.mark.parametrize("old, new, check, words, sat_first", list(OB_MUTANTS.values()), ids=list(OB_MUTANTS))
+def test_offset_binary_checks_catch_mutants(tmp_path, old, new, check, words, sat_first):
+    """The offset-binary checks are not vacuous: the header with one token changed fails them."""
+    text = HEADER.read_text(encoding="utf-8")
+    assert text.count(old) == 1, old
+    for f in RUNTIME.glob("*.h"):
+        (tmp_path / f.name).write_text(f.read_text(encoding="utf-8"))
+    (tmp_path / "dsmc_fixed.h").write_text(text.replace(old, new))
+    tag = f"mutant_{zlib.crc32((old + new).encode()):08x}"
+    lib = compile_clib(tmp_path, tmp_path, tag, [f"-DDSMC_SHIFT_BY_WORDS={words}", f"-DDSMC_OB_SAT_FIRST={sat_first}"])
+    with pytest.raises((AssertionError, pytest.fail.Exception)):
+        check(lib)
 
 
 # ------------------------------------------------------------------ hypothesis
