@@ -124,6 +124,26 @@ def test_8bit_shape_bit_exact(generate, gains, words, sat_first):
     assert res.exact and res.n_steps > 29_000
 
 
+def test_generate_proves_both_shapes(monkeypatch):
+    """generate's own proof builds the host's shape and the 8-bit shape of the default q15
+    files (what 8/16-bit cores run), and only the host's where the .c has one shape."""
+    import importlib
+
+    pv = importlib.import_module("dsmc_codegen.prove.verify")
+
+    seen = []
+    real = pv.build_files
+    monkeypatch.setattr(pv, "build_files", lambda *a, **kw: seen.append(kw.get("extra_cflags")) or real(*a, **kw))
+    from dsmc_codegen.api import generate as api_generate, prove
+    from dsmc_codegen.prove.build import SHAPE8_CFLAGS
+
+    assert prove(api_generate(Design(), format="q15")).exact
+    assert seen == [(), SHAPE8_CFLAGS]
+    seen.clear()
+    assert prove(api_generate(Design(), format="q31")).exact
+    assert seen == [()]
+
+
 @pytest.mark.parametrize("cc", ["gcc", "clang"])
 @pytest.mark.parametrize("gains", ["dsmc1", "dsmc2"])
 def test_8bit_shape_under_ubsan(generate, monkeypatch, cc, gains):
@@ -171,14 +191,17 @@ SHAPE8_MUTANTS = {  # a one-token change of the 8-bit shape -> the proof must fa
 @pytest.mark.parametrize("old, new", list(SHAPE8_MUTANTS.values()), ids=list(SHAPE8_MUTANTS))
 def test_8bit_shape_mutants_are_caught(generate, old, new):
     """The 8-bit proof is not vacuous: each small change of that shape alone fails it at
-    generate's 20 000 vectors (the 32-bit shape, untouched, still passes)."""
+    generate's 20 000 vectors (the 32-bit shape, untouched, still passes), and verify,
+    which builds every shape the .c holds, fails too."""
     d = generate(Design(), "q15")
     c = (d / "dsmc.c").read_text()
     assert c.count(old) == 1, old
     (d / "dsmc.c").write_text(c.replace(old, new))
-    assert verify(d, render_check=False, n=20_000).exact
+    assert verify(d, render_check=False, controller=build(d), n=20_000).exact
     with pytest.raises(VerificationError):
         verify(d, render_check=False, controller=build(d, extra_cflags=shape8_flags()), n=20_000)
+    with pytest.raises(VerificationError):
+        verify(d, render_check=False, n=20_000)
 
 
 @pytest.mark.parametrize("fmt, grouping", [("q15", None), ("q31", None), ("Q0.7", None), ("q15", "di"),

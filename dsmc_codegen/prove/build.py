@@ -42,6 +42,17 @@ STRICT_CFLAGS = ("-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Wconversion", "
 NO_WRAPV = ("-fno-wrapv", "-ffp-contract=off")
 SANITIZE_CFLAGS = ("-fsanitize=undefined", "-fno-sanitize-recover=all")
 
+# The step's 8-bit shape (DSMC_8BIT_SHAPE in dsmc_fixed.h) as avr-gcc takes it: what the
+# default q15 files run on 8/16-bit cores, so the host proof builds it too.
+SHAPE8_CFLAGS = ("-DDSMC_8BIT_SHAPE=1", "-DDSMC_SHIFT_BY_WORDS=1")
+
+
+def shape_cflags(c_text: str) -> list[tuple[str, ...]]:
+    """The extra flags of each build that proves every shape of the step in ``c_text``:
+    the host's own, and the 8-bit shape where the file has one."""
+    return [(), SHAPE8_CFLAGS] if "#if DSMC_8BIT_SHAPE" in c_text else [()]
+
+
 _CTYPES_NP = {"int8_t": np.int8, "int16_t": np.int16, "int32_t": np.int32, "int64_t": np.int64,
               "float": np.float32, "double": np.float64}
 

@@ -33,7 +33,7 @@ from ..design.config import design_from_mapping
 from ..design.model import Design
 from ..errors import DsmcError, VerificationError
 from ..fixed.io import to_words
-from .build import Controller, build, build_files
+from .build import Controller, build, build_files, shape_cflags
 from .vectors import GENERATE_VECTORS, VERIFY_VECTORS, VectorSet, proof_vectors
 
 
@@ -140,9 +140,13 @@ def prove(gen: Generated, *, n: int = GENERATE_VECTORS, seed: int = 0, vectors: 
     the number of vectors (default ``GENERATE_VECTORS``, 20 000, as ``dsmc-codegen generate``),
     run with the kind's probes after them."""
     o = gen.options
-    ctrl = controller or build_files(gen.files, o.prefix, sanitize=sanitize)
     vs = vectors or proof_vectors(gen.design, o.format, n=n, seed=seed, probes=o.kind.probes(gen.design, o.format, gen.plan))
-    return _compare(gen.design, o, gen.plan, ctrl, vs)
+    if controller is not None:
+        return _compare(gen.design, o, gen.plan, controller, vs)
+    for flags in shape_cflags(str(gen.files.get(f"{o.prefix}.c", ""))):  # each shape of the step the .c holds
+        res = _compare(gen.design, o, gen.plan, build_files(gen.files, o.prefix, sanitize=sanitize, extra_cflags=flags),
+                       vs)
+    return res
 
 
 def verify(c_dir: str | Path, prefix: str | None = None, *, design: Design | None = None,
@@ -158,11 +162,15 @@ def verify(c_dir: str | Path, prefix: str | None = None, *, design: Design | Non
     design = design or file_design
     if render_check:
         check_rendered(c_dir, generate(design, options).files)
-    ctrl = controller or build(c_dir, prefix, sanitize=sanitize)
     fixed_plan = plan(design, options)
     vs = vectors or proof_vectors(design, options.format, n=n, seed=seed,
                                   probes=options.kind.probes(design, options.format, fixed_plan))
-    return _compare(design, options, fixed_plan, ctrl, vs)
+    if controller is not None:
+        return _compare(design, options, fixed_plan, controller, vs)
+    c_file = Path(c_dir) / f"{prefix}.c"  # build() says so if it is missing
+    for flags in shape_cflags(c_file.read_text(encoding="utf-8", errors="replace") if c_file.is_file() else ""):
+        res = _compare(design, options, fixed_plan, build(c_dir, prefix, sanitize=sanitize, extra_cflags=flags), vs)
+    return res
 
 
 def _compare(design: Design, options: Options, fixed_plan, ctrl: Controller, vs: VectorSet) -> VerifyResult:
