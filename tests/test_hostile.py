@@ -88,6 +88,21 @@ def test_named_cases(tmp_path, capsys, args, match):
     assert_clean(code, err, out)
 
 
+@pytest.mark.parametrize("args", [["--b", "1268000"], ["--b", "1e12"]])
+def test_a_heavily_overdamped_plant_is_analysed(tmp_path, capsys, args):
+    """The walker's find: cosh(mu T) of the ZOH model overflowed (mu T = 2536) where the
+    decaying mode it belongs to is small; the modes are formed from their own exponentials."""
+    code, _, err = run(capsys, "--no-verify", *args, "--out", tmp_path / "out")
+    assert code == 0 and "Traceback" not in err, err
+
+
+def test_a_plant_whose_mode_overflows_a_double_is_refused(tmp_path, capsys):
+    out = tmp_path / "out"
+    code, _, err = run(capsys, "--no-verify", "--k", "-1e12", "--out", out)
+    assert code == 2 and "plant: a mode of the model grows past what a double carries" in err, err
+    assert_clean(code, err, out)
+
+
 @pytest.mark.parametrize("toml, match", [
     (b"[sampling]\nT = true\n", "[sampling] T: not a number but a boolean; got true"),
     (b'[sampling]\nT = "4e-3"\n', '[sampling] T: not a number but a string; got "4e-3"'),

@@ -178,13 +178,23 @@ def zoh_matrices(plant: Plant, T: float) -> tuple[np.ndarray, np.ndarray]:
     mu = cmath.sqrt(tr * tr / 4.0 - det)
     muT = mu * T
     if abs(muT) < 1e-6:
-        shc = T * (1.0 + muT * muT / 6.0)  # sinh(mu T)/mu
-        ch = 1.0 + muT * muT / 2.0
+        g = math.exp(tr * T / 2.0)
+        gshc = g * T * (1.0 + muT * muT / 6.0)  # e^{tr T/2} sinh(mu T)/mu
+        gch = g * (1.0 + muT * muT / 2.0)
     else:
-        shc = cmath.sinh(muT) / mu
-        ch = cmath.cosh(muT)
-    g = math.exp(tr * T / 2.0)
-    Phi = g * (ch.real * np.eye(2) + shc.real * (A - tr / 2.0 * np.eye(2)))
+        # e^{tr T/2} cosh(mu T) and e^{tr T/2} sinh(mu T)/mu from the two exponentials of the
+        # modes: for a heavily overdamped plant cosh(mu T) alone overflows while the product,
+        # a decaying mode, is small (b = 1.3e6 1/s at 4 ms: mu T = 2536).
+        try:
+            ep = cmath.exp((tr / 2.0 + mu) * T)
+            em = cmath.exp((tr / 2.0 - mu) * T)
+        except OverflowError:
+            raise DsmcError(f"plant: a mode of the model grows past what a double carries over one period; got "
+                            f"b = {plant.b:g} 1/s, k = {plant.k:g} 1/s^2 at T = {T:g} s; expected a plant whose "
+                            "modes grow by less than e^700 per sample. hint: a shorter T") from None
+        gch = (ep + em) / 2.0
+        gshc = (ep - em) / (2.0 * mu)
+    Phi = gch.real * np.eye(2) + gshc.real * (A - tr / 2.0 * np.eye(2))
     if plant.k != 0.0:
         Gamma = np.linalg.solve(A, (Phi - np.eye(2)) @ B)
     else:

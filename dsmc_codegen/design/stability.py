@@ -136,11 +136,16 @@ class LoopAnalysis:
         def poles(lp: LoopPoles) -> dict:
             return {"radius": lp.radius, "poles": [[p.real, p.imag] for p in lp.poles]}
 
+        def g6(v: float | None) -> float | None:
+            # 6 significant digits: the run's last bits differ between BLAS builds and numpy
+            # versions, and the report is compared as text by verify DIR's render check
+            return None if v is None else float(f"{v:.6g}")
+
         s = self.step
         return {"model_5": poles(self.be), "zoh": poles(self.zoh), "unstable_on_zoh": self.unstable,
-                "step": {"step_um": s.step_um, "samples": s.samples, "overshoot_pct": s.overshoot_pct,
-                         "settling_s": s.settling_s, "limit_cycle": s.limit_cycle, "x_tail_um": list(s.x_tail),
-                         "u_tail_V": list(s.u_tail)},
+                "step": {"step_um": s.step_um, "samples": s.samples, "overshoot_pct": g6(s.overshoot_pct),
+                         "settling_s": g6(s.settling_s), "limit_cycle": s.limit_cycle,
+                         "x_tail_um": [g6(v) for v in s.x_tail], "u_tail_V": [g6(v) for v in s.u_tail]},
                 "chatters_at_limits": self.chatters}
 
 
