@@ -70,10 +70,11 @@ def _parser() -> argparse.ArgumentParser:
                    "8/16-bit words, 64 for 32-bit words)")
     g.add_argument("--rounding", choices=("nearest", "floor"), help="fixed point: rounding of every shift "
                    "(default nearest)")
-    g.add_argument("--grouping", choices=("sig", "ed", "di"), help="fixed point: how the law is grouped; sig: one "
-                   "product per input word on a common scale, fastest on every target (default with a 32-bit "
-                   "accumulator); ed, di: per-coefficient shifts, a smaller error bound (default with --acc 64: "
-                   "the smallest bound); see the report")
+    g.add_argument("--grouping", choices=("sig", "ed", "di", "wide"), help="fixed point: how the law is grouped; "
+                   "sig: one product per input word on a common scale, fastest on every target (default with a "
+                   "32-bit accumulator); wide: sig with two-word mantissas, for 16-bit words at fast sampling; ed, "
+                   "di: per-coefficient shifts, a smaller error bound (default with --acc 64: the smallest bound); "
+                   "see the report")
     g.add_argument("--controller", metavar="|".join(KINDS), help="dsmc (default): the sliding mode controller; "
                    "pid: the PID baseline of eq. (31) with the [pid] gains (--pid pid1|pid2, --kp --ki --kd)")
     g.add_argument("--target", help="the processor the files are for: " + ", ".join(PROFILES) + "; shapes the "

@@ -32,6 +32,7 @@ class StepOps:
     shl_sat: str  # u0 into the accumulator scale
     narrow_sw: str  # sw (|sw| <= 2^30 after its clamp) into the difference type, or "" if it is that type
     mul_x: str = ""  # grouping sig: exact product of an input word and a mantissa
+    shr_lo: str = ""  # grouping wide: floor(lo / 2^S), the low words' carry into the high sum
 
 
 def step_ops(plan: FixedPlan) -> StepOps:
@@ -49,7 +50,8 @@ def step_ops(plan: FixedPlan) -> StepOps:
                    add=f"dsmc_add_sat_i{A}" if plan.saturating else f"dsmc_add_i{A}", out=out,
                    shl_sat=f"dsmc_shl_sat_i{A}",
                    narrow_sw="dsmc_sat_i32" if (A, diff) == (64, 32) and plan.layout == "terms" else "",
-                   mul_x=({32: "dsmc_mul_i16_i16", 64: "dsmc_mul_i32_i32"}[A] if plan.layout == "signals" else ""))
+                   mul_x=({32: "dsmc_mul_i16_i16", 64: "dsmc_mul_i32_i32"}[A] if plan.layout == "signals" else ""),
+                   shr_lo="dsmc_shr_floor_i32" if plan.wide else "")
 
 
 class FixedReference:
@@ -112,7 +114,7 @@ class FixedReference:
         return self.eps
 
     def _step_signals(self, x_meas: int, x_ref: int) -> int:
-        """Grouping sig (quantise's docstring); ``self.eps`` holds eps_i = K_SI eps."""
+        """Grouping sig and wide (plan's docstrings); ``self.eps`` holds eps_i = K_SI eps."""
         p, f = self.plan, self._f
         e = f["wsub"](x_meas, self.xd_prev)
         terms = dict((sig, q) for q, sig in p.sw_terms)
@@ -125,6 +127,11 @@ class FixedReference:
         lin = 0
         for q, sig in p.u_terms:
             lin = f["add"](lin, f["mul_x"](signals[sig], q.mantissa))
+        if p.wide:  # hi + floor(lo / 2^S): the two-word sum, exact (plan._plan_wide)
+            lo = 0
+            for q, sig in p.lo_terms:
+                lo = f["add"](lo, f["mul_x"](signals[sig], q.mantissa))
+            lin = f["add"](lin, f["shr_lo"](lo, p.lo_shift))
         acc = f["add"](f["add"](self.u_prev, f["shr"](lin, p.lin_shift)), self.sw)
         self.u_prev = f["clamp_acc"](acc, p.u_min_acc, p.u_max_acc)
         self.x3, self.x2, self.xd_prev = self.x2, x_meas, x_ref

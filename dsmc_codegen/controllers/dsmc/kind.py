@@ -14,7 +14,7 @@ from .bound import law_check
 from .emulate import DsmcFloatEmulation
 from .probes import float_probes
 from .integer import FixedReference
-from .plan import GROUPINGS, FixedPlan, plan_fixed
+from .plan import ALL_GROUPINGS, FixedPlan, plan_fixed
 from .loop import closed_loop, loop_law
 from .reference import DsmcReference
 from .verilog import hdl_module, render_verilog
@@ -50,11 +50,12 @@ class Dsmc(ControllerKind):
     label = "DSMC step"
     functions = FUNCTIONS
     takes = frozenset({"acc_bits", "rounding", "grouping", "target"})
-    groupings = GROUPINGS
+    groupings = ALL_GROUPINGS
     backends = ("c", "verilog")
 
     def plan_fixed(self, design: Design, req: Request) -> FixedPlan:
-        return plan_fixed(design, req.fmt, acc_bits=req.acc_bits, rounding=req.rounding, grouping=req.grouping)
+        return plan_fixed(design, req.fmt, acc_bits=req.acc_bits, rounding=req.rounding, grouping=req.grouping,
+                          hdl=req.backend == "verilog")
 
     def plan_keys(self, plan: FixedPlan) -> dict:
         return {"acc": plan.acc_bits, "rounding": plan.rounding, "grouping": plan.grouping}

@@ -52,6 +52,10 @@ from ...fixed.quantise import (MIN_SIGNIFICANT_BITS, AccumulatorScale, QCoef, fi
 
 GROUPINGS = ("sig", "ed", "di")  # sig: per signal, one scale (above); ed: c_e e + c_d (xd - x1);
 #                                 di: c_d (xd - xd_prev) - c_i e
+# ... and wide: sig with two-word mantissas, for 16-bit words with a 32-bit accumulator only
+# (_plan_wide), so it is not among the groupings every format and accumulator can try.
+ALL_GROUPINGS = GROUPINGS + ("wide",)
+WIDE_SPLIT = 14  # wide: M = H 2^14 + L, |L| <= 2^13, so that five products x L (|x| <= 2^15) sum in 32 bits
 MIN_GUARD_BITS = 4  # u_prev keeps at least this many bits below the output LSB
 # The accuracy the default program must reach: the per-step bound within about one output LSB.
 # With round-to-nearest that is <= 1.25 LSB including the output's own 1/2 LSB, i.e. 0.75 LSB of
@@ -93,10 +97,20 @@ class FixedPlan(AccumulatorScale):
     sw_shift: int = 0  # n_s: shift of K_SP e + eps_i
     sw_clamp: int = 0  # C_S = c_s in accumulator LSB
     eps_i_bound: int = 0  # |K_SI| E
+    # grouping "wide" only: the low words of the per-signal mantissas (u_terms hold the high
+    # words), their split point and the bound of hi + floor(lo / 2^split)
+    lo_terms: tuple[tuple[QCoef, str], ...] = ()
+    lo_shift: int = 0  # S = WIDE_SPLIT
+    hi_bound: int = 0
 
     @property
     def layout(self) -> str:
-        return "signals" if self.grouping == "sig" else "terms"
+        """"signals" for sig and wide (per-signal increment, eps_i state, clamp of c_s); "terms"."""
+        return "signals" if self.grouping in ("sig", "wide") else "terms"
+
+    @property
+    def wide(self) -> bool:
+        return self.grouping == "wide"
 
     @property
     def eps_state_bound(self) -> int:
@@ -110,14 +124,19 @@ class FixedPlan(AccumulatorScale):
 
 
 def plan_fixed(design: Design, fmt: FixedFormat, *, acc_bits: int | None = None, rounding: str = "nearest",
-               grouping: str | None = None) -> FixedPlan:
-    """Scale, quantise and prove the fixed-point step for ``design`` in ``fmt``."""
+               grouping: str | None = None, hdl: bool = False) -> FixedPlan:
+    """Scale, quantise and prove the fixed-point step for ``design`` in ``fmt``. ``hdl``: for
+    the Verilog backend, which builds every grouping but wide (its datapath has one word per
+    mantissa): the default skips wide, and asking for it is refused."""
     if grouping is None:
-        return choose_program(design, fmt, acc_bits, rounding)
+        return choose_program(design, fmt, acc_bits, rounding, hdl)
+    if hdl and grouping == "wide":
+        raise DsmcError("--grouping: the Verilog backend has no wide datapath; got --grouping wide with --backend "
+                        "verilog; expected sig, ed or di. hint: --acc 64 keeps the bound at fast sampling")
     acc_bits = fixed_options(fmt, acc_bits, rounding)
     W = fmt.word
-    if grouping not in GROUPINGS:
-        raise DsmcError(f"--grouping: unknown grouping; got {grouping!r}; expected one of {', '.join(GROUPINGS)}")
+    if grouping not in ALL_GROUPINGS:
+        raise DsmcError(f"--grouping: unknown grouping; got {grouping!r}; expected one of {', '.join(ALL_GROUPINGS)}")
     sc, lim, g = design.scaling, design.limits, design.gains
     n = fmt.frac_bits
     x_lsb = sc.x_fullscale * 2.0**-n
@@ -142,6 +161,8 @@ def plan_fixed(design: Design, fmt: FixedFormat, *, acc_bits: int | None = None,
         eps_bound = min(math.ceil(eps_real / x_lsb), (1 << (diff_bits - 1)) - 1 - dbound)
     else:
         eps_bound = 0
+    if grouping == "wide":
+        return _plan_wide(design, fmt, acc_bits, rounding, eps_bound, dbound, diff_bits, where)
     if grouping == "sig":
         return _plan_signals(design, fmt, acc_bits, rounding, eps_bound, dbound, mant_bits, diff_bits, where)
     k_sw = x_lsb / g.phi * 2**swf
@@ -235,29 +256,35 @@ def meets_bar(plan: "FixedPlan") -> bool:
 
 def program_tiers(fmt: FixedFormat, acc_bits: int | None) -> list[tuple[int, tuple[str, ...]]]:
     """The programs of a format in cost order: sig with a 32-bit accumulator (seven W x W
-    products, three shifts), then ed or di with 32 bits (nine products and shifts: 2-3x the
-    cycles of sig on 8-bit cores), then any grouping with 64 bits (6x on AVR and M0: 64-bit
-    products are library calls there; the only accumulator of 32-bit words). ``acc_bits``
-    given: only its tiers."""
+    products, three shifts), then for 16-bit words wide (twelve 16 x 16 products, four shifts:
+    measured 2.3x sig's cycles on the AVR, 1.3x its instructions on the M0, bench/design_space.py
+    --cycles), then ed or di with 32 bits (nine products and shifts: 2.4x on the AVR, 1.5x on
+    the M0), then sig, ed or di with 64 bits (6-8x on AVR and M0: 64-bit products are
+    library calls there; the only accumulator of 32-bit words). ``acc_bits`` given: only its
+    tiers."""
     accs = [acc_bits] if acc_bits is not None else ([64] if fmt.word == 32 else [32, 64])
     tiers: list[tuple[int, tuple[str, ...]]] = []
     for a in accs:
-        tiers += [(32, ("sig",)), (32, ("ed", "di"))] if a == 32 else [(64, GROUPINGS)]
+        if a == 32:
+            tiers += [(32, ("sig",))] + ([(32, ("wide",))] if fmt.word == 16 else []) + [(32, ("ed", "di"))]
+        else:
+            tiers += [(64, GROUPINGS)]
     return tiers
 
 
-def choose_program(design: Design, fmt: FixedFormat, acc_bits: int | None, rounding: str) -> "FixedPlan":
+def choose_program(design: Design, fmt: FixedFormat, acc_bits: int | None, rounding: str,
+                   hdl: bool = False) -> "FixedPlan":
     """The default program: the first tier of :func:`program_tiers` that holds a plan within
     the accuracy bar (the smallest bound of a tier's plans, as before); if none does,
     the plan with the smallest bound of all (the report and the console then warn). A
     grouping whose range cannot be proved is skipped (RepresentationError); if none can be
     planned, the refusal of the last grouping tried at the first accumulator width is raised
-    (di's at 32 bits: its hint names the fix)."""
+    (di's at 32 bits: its hint names the fix). ``hdl``: without wide (see :func:`plan_fixed`)."""
     fixed_options(fmt, acc_bits, rounding)  # the option errors first, as for an explicit program
     plans, refusals = [], []
     for acc, groupings in program_tiers(fmt, acc_bits):
         tier = []
-        for g in groupings:
+        for g in (g for g in groupings if not (hdl and g == "wide")):
             try:
                 tier.append(plan_fixed(design, fmt, acc_bits=acc, rounding=rounding, grouping=g))
             except RepresentationError as exc:
@@ -349,6 +376,116 @@ def _plan_signals(design: Design, fmt: FixedFormat, acc_bits: int, rounding: str
     u_terms = tuple((QCoef(name, doc, float(K), mm, n_l, mant_ct, xbound, float(k), "V/um"), sig)
                     for (name, doc, k, sig), K, mm in zip(lin_specs, K_lin, m_lin))
 
+    sw_terms, n_s, sw_clamp, eps_i_bound, sw_pre_bound, E = _sliding_path(
+        design, f_u, to_acc, eps_bound, dbound, m_max, acc_bits, rounding, mant_ct, where)
+    u_min_acc, u_max_acc = output_limits(lim.u_min, lim.u_max, sc.u_fullscale, fmt, f_u, where)
+    acc_bound = (max(abs(u_min_acc), abs(u_max_acc)) + (sum(map(abs, m_lin)) * xbound >> n_l) + 1 + sw_clamp)
+    if not _fits(acc_bound, acc_bits):
+        raise RepresentationError(f"{where}: grouping sig: the increment does not fit {acc_bits} bits; got "
+                                  f"{acc_bound}; expected < 2^{acc_bits - 1}. hint: --grouping di")
+    return FixedPlan(design=design, fmt=fmt, acc_bits=acc_bits, rounding=rounding, grouping="sig",
+                     diff_ctype=c_int_type(diff_bits), acc_ctype=c_int_type(acc_bits), mant_ctype=mant_ct,
+                     x_lsb=x_lsb, u_lsb=u_lsb, f_u=f_u, swf=0, eps_bound=E, u_min_acc=u_min_acc,
+                     u_max_acc=u_max_acc, sw_terms=tuple(sw_terms), u_terms=u_terms, acc_bound=acc_bound,
+                     sw_pre_bound=sw_pre_bound, saturating=False, lin_shift=n_l, sw_shift=n_s, sw_clamp=sw_clamp,
+                     eps_i_bound=eps_i_bound)
+
+
+def _plan_wide(design: Design, fmt: FixedFormat, acc_bits: int, rounding: str, eps_bound: int, dbound: int,
+               diff_bits: int, where: str) -> FixedPlan:
+    """Grouping ``wide``: sig's step with each per-signal mantissa in two words, for 16-bit
+    words and a 32-bit accumulator where sig's 16-bit mantissas are too coarse (fast T:
+    they grow as 1/T^2 and nearly cancel, so their rounding times a full-scale input
+    dominates). M_i = H_i 2^S + L_i (S = WIDE_SPLIT, -2^(S-1) <= L_i < 2^(S-1)), and
+
+        hi  = sum H_i x_i                  (int32, proved)
+        lo  = sum L_i x_i                  (int32, proved: sum |L_i| 2^15 < 2^31)
+        lin = shr_round(hi + floor(lo / 2^S), n_w - S)      = round(sum M_i x_i / 2^n_w), exactly
+
+    (the low S bits of lo cannot move a rounding at a shift of n_w > S bits), so every
+    product is 16 x 16 -> 32 bits and the mantissas have up to 29 significant bits. The M_i
+    sum to exactly zero, so the increment at rest is exactly zero. u_prev's fraction bits are
+    the most at which the sums are provable; the sliding path is sig's."""
+    sc, lim = design.scaling, design.limits
+    W, n = fmt.word, fmt.frac_bits
+    if W != 16 or acc_bits != 32:
+        raise RepresentationError(f"{where}: grouping wide is the 16-bit-word program with a 32-bit accumulator; "
+                                  f"got {fmt.name} with --acc {acc_bits}; expected q15 (or Q.n of 16 bits) with "
+                                  "--acc 32. hint: --grouping sig or di")
+    S = WIDE_SPLIT
+    x_lsb = sc.x_fullscale * 2.0**-n
+    u_lsb = sc.u_fullscale * 2.0**-n
+    xbound = 1 << (W - 1)
+    top = (1 << (acc_bits - 1)) - 1
+    m_max = (1 << 15) - 1
+    c = law_coefficients(design)
+    cd, ci, cb, cm = (Fraction(v) for v in (c.c_d, c.c_i, c.c_b, c.c_m))
+    lin_specs = [("XR", "c_d: x_ref (xd_k)", cd, "x_ref"),
+                 ("XP", "c_i - c_d: xd_prev (xd_k-1)", ci - cd, "xd_prev"),
+                 ("X1", "c_b - c_i: x_meas (x_k-1)", cb - ci, "x_meas"),
+                 ("X2", "c_m - c_b: x2 (x_k-2)", cm - cb, "x2"),
+                 ("X3", "-c_m: x3 (x_k-3)", -cm, "x3")]
+    c_s = Fraction(c.c_s)
+
+    def split(K, n_w):
+        """The zero-sum mantissas at 2^n_w, split, and the proved bounds; None if they do not fit."""
+        M = _sum_to_zero([k * 2**n_w for k in K], rounding)
+        H = [math.floor(Fraction(m, 1 << S) + Fraction(1, 2)) for m in M]  # L in [-2^(S-1), 2^(S-1))
+        L = [m - (h << S) for m, h in zip(M, H)]
+        if max(map(abs, H)) > m_max or not _fits(sum(map(abs, L)) * xbound, acc_bits):
+            return None
+        hi_bound = sum(map(abs, H)) * xbound + (sum(map(abs, L)) * xbound >> S) + 1
+        return (M, H, L, hi_bound) if _fits(hi_bound, acc_bits) else None
+
+    for f_u in range(acc_bits - 2, n + MIN_GUARD_BITS - 1, -1):
+        to_acc = Fraction(x_lsb) * 2**f_u / Fraction(sc.u_fullscale)
+        K = [k * to_acc for _, _, k, _ in lin_specs]
+        u_min_acc, u_max_acc = output_limits(lim.u_min, lim.u_max, sc.u_fullscale, fmt, f_u, where)
+        sw_clamp = round_rule(abs(c_s) * 2**f_u / Fraction(sc.u_fullscale), "nearest")
+        # n_w: the finest scale (largest shift > S) at which the words fit and the sum is provable
+        n_w, found = S + 1, None
+        while n_w < S + 31:
+            got = split(K, n_w)
+            if got is None:
+                break
+            found, n_w = (n_w, got), n_w + 1
+        if found is None:
+            continue
+        n_w, (M, H, L, hi_bound) = found
+        acc_bound = max(abs(u_min_acc), abs(u_max_acc)) + (hi_bound >> (n_w - S)) + 1 + sw_clamp
+        if _fits(acc_bound, acc_bits):
+            break
+    else:
+        raise RepresentationError(f"{where}: grouping wide cannot keep {MIN_GUARD_BITS} guard bits below the output "
+                                  f"LSB with a provable sum; got fewer; expected at least {MIN_GUARD_BITS}. hint: "
+                                  "--acc 64")
+    mant_ct = c_int_type(16)
+    u_terms = tuple((QCoef(f"H_{name}", f"{doc}, high word", float(k * to_acc), h, n_w - S, mant_ct, xbound,
+                           float(k), "V/um"), sig) for (name, doc, k, sig), h in zip(lin_specs, H))
+    lo_terms = tuple((QCoef(f"L_{name}", f"{doc}, low word", float(k * to_acc), l, n_w, mant_ct, xbound,
+                            float(k), "V/um"), sig) for (name, doc, k, sig), l in zip(lin_specs, L))
+    sw_terms, n_s, sw_clamp, eps_i_bound, sw_pre_bound, E = _sliding_path(
+        design, f_u, to_acc, eps_bound, dbound, m_max, acc_bits, rounding, mant_ct, where)
+    return FixedPlan(design=design, fmt=fmt, acc_bits=acc_bits, rounding=rounding, grouping="wide",
+                     diff_ctype=c_int_type(diff_bits), acc_ctype=c_int_type(acc_bits), mant_ctype=mant_ct,
+                     x_lsb=x_lsb, u_lsb=u_lsb, f_u=f_u, swf=0, eps_bound=E, u_min_acc=u_min_acc,
+                     u_max_acc=u_max_acc, sw_terms=sw_terms, u_terms=u_terms, acc_bound=acc_bound,
+                     sw_pre_bound=sw_pre_bound, saturating=False, lin_shift=n_w - S, sw_shift=n_s,
+                     sw_clamp=sw_clamp, eps_i_bound=eps_i_bound, lo_terms=lo_terms, lo_shift=S, hi_bound=hi_bound)
+
+
+def wide_mantissas(plan: FixedPlan) -> list[int]:
+    """wide: the full mantissas M_i = H_i 2^S + L_i, at 2^(lin_shift + S)."""
+    return [(h.mantissa << plan.lo_shift) + lo.mantissa for (h, _), (lo, _) in zip(plan.u_terms, plan.lo_terms)]
+
+
+def _sliding_path(design: Design, f_u: int, to_acc: Fraction, eps_bound: int, dbound: int, m_max: int,
+                  acc_bits: int, rounding: str, mant_ct: str, where: str):
+    """The switching term of sig and wide at u_prev's Q.f_u: (sw_terms, n_s, C_S, |K_SI| E,
+    the bound of K_SP e + eps_i, E). Raises RepresentationError where it cannot be proved."""
+    g = design.gains
+    sc = design.scaling
+    c_s = Fraction(law_coefficients(design).c_s)
     # The switching term in accumulator LSB: -c_s sat(s/phi) = clamp(-(c_s/phi) s, -c_s, c_s).
     sw_clamp = round_rule(abs(c_s) * 2**f_u / Fraction(sc.u_fullscale), "nearest")
     kp_real = -c_s * Fraction(g.lambda_p) / Fraction(g.phi) * to_acc
@@ -395,17 +532,7 @@ def _plan_signals(design: Design, fmt: FixedFormat, acc_bits: int, rounding: str
                 f"{hint}; eps must reach (phi + lambda_p |e|max) / lambda_i before sat() saturates")
     eps_i_bound = abs(mi) * E
     sw_pre_bound = abs(mp) * dbound + eps_i_bound
-    u_min_acc, u_max_acc = output_limits(lim.u_min, lim.u_max, sc.u_fullscale, fmt, f_u, where)
-    acc_bound = (max(abs(u_min_acc), abs(u_max_acc)) + (sum(map(abs, m_lin)) * xbound >> n_l) + 1 + sw_clamp)
-    if not _fits(acc_bound, acc_bits):
-        raise RepresentationError(f"{where}: grouping sig: the increment does not fit {acc_bits} bits; got "
-                                  f"{acc_bound}; expected < 2^{acc_bits - 1}. hint: --grouping di")
-    return FixedPlan(design=design, fmt=fmt, acc_bits=acc_bits, rounding=rounding, grouping="sig",
-                     diff_ctype=c_int_type(diff_bits), acc_ctype=c_int_type(acc_bits), mant_ctype=mant_ct,
-                     x_lsb=x_lsb, u_lsb=u_lsb, f_u=f_u, swf=0, eps_bound=E, u_min_acc=u_min_acc,
-                     u_max_acc=u_max_acc, sw_terms=tuple(sw_terms), u_terms=u_terms, acc_bound=acc_bound,
-                     sw_pre_bound=sw_pre_bound, saturating=False, lin_shift=n_l, sw_shift=n_s, sw_clamp=sw_clamp,
-                     eps_i_bound=eps_i_bound)
+    return tuple(sw_terms), n_s, sw_clamp, eps_i_bound, sw_pre_bound, E
 
 
 def predicted_step_error(plan: FixedPlan, include_output: bool = True) -> float:
@@ -422,7 +549,12 @@ def predicted_step_error(plan: FixedPlan, include_output: bool = True) -> float:
         # |sum_i (M_i 2^-n_l - K_i) x_i| <= sum_i |..| |x|max, one rounding of the sum; the
         # clamp is 1-Lipschitz, so the switching term errs by at most its argument's error
         # (coefficients x input bounds, one rounding) plus the rounding of C_S itself.
-        lin = sum(q.abs_error * q.input_bound for q, _ in plan.u_terms) + r
+        if plan.wide:  # the full mantissas at 2^(lin_shift + S) against the exact K, one rounding
+            scale = 2.0 ** (plan.lin_shift + plan.lo_shift)
+            lin = sum(abs(m / scale - q.real) * q.input_bound
+                      for m, (q, _) in zip(wide_mantissas(plan), plan.u_terms)) + r
+        else:
+            lin = sum(q.abs_error * q.input_bound for q, _ in plan.u_terms) + r
         cs_exact = abs(law_coefficients(plan.design).c_s) / acc_lsb
         sw = min(sum(q.abs_error * q.input_bound for q, _ in plan.sw_terms) + r, 2.0 * plan.sw_clamp)
         err = (lin + sw + abs(plan.sw_clamp - cs_exact)) * acc_lsb

@@ -19,7 +19,7 @@ from ...render.c_text import (Description, StateField, abi_check, banner, c_floa
                               controller_header, environment, file_set, fixed_coefficient, float_coefficients,
                               rounding_doc)
 from .integer import step_ops
-from .plan import FixedPlan
+from .plan import FixedPlan, wide_mantissas
 from .report import report_dict, report_json, report_markdown, report_summary_lines
 
 DESCRIPTION = Description("DSMC step", (
@@ -145,7 +145,42 @@ def _signals_asserts(plan: FixedPlan, prefix: str) -> list[dict]:
     return out
 
 
+def _wide_asserts(plan: FixedPlan, prefix: str) -> list[dict]:
+    """Grouping wide: the sliding path's bounds as sig's, then the two-word sum's: the low
+    words' sum, the high words' sum with the carry, the zero sum of the full mantissas, and
+    u_prev plus the increment, each from the mantissas so that the compiler re-derives it."""
+    out = [a for a in _signals_asserts(plan, prefix) if a["name"] in ("k_sp_fits", "eps_i_fits", "s_fits")]
+    PU, S, xb = prefix.upper(), plan.lo_shift, 1 << (plan.fmt.word - 1)
+    hs = " + ".join(f"{abs(q.mantissa)}L" for q, _ in plan.u_terms)
+    ls = " + ".join(f"{abs(q.mantissa)}L" for q, _ in plan.lo_terms)
+    out.append({"cond": f"({ls}) * {xb}L <= INT32_MAX", "name": "lo_fits"})
+    hi = f"({hs}) * {xb}L + (({ls}) * {xb}L >> {S}) + 1"
+    out.append({"cond": f"{hi} <= INT32_MAX", "name": "hi_fits"})
+    zh = " + ".join(f"(long){PU}_{q.name}" for q, _ in plan.u_terms)
+    zl = " + ".join(f"(long){PU}_{q.name}" for q, _ in plan.lo_terms)
+    out.append({"cond": f"({zh}) * {1 << S}L + ({zl}) == 0", "name": "lin_sums_to_zero"})
+    out.append({"cond": f"{max(abs(plan.u_min_acc), abs(plan.u_max_acc))}L + (({hi}) >> {plan.lin_shift}) + 1 + "
+                        f"{plan.sw_clamp}L <= INT32_MAX", "name": "sum_fits"})
+    return out
+
+
+def _wide_coefficients(plan: FixedPlan, prefix: str) -> list[dict]:
+    """The two words of each per-signal mantissa, the pair documented on the high word."""
+    rows = []
+    scale = 2.0 ** (plan.lin_shift + plan.lo_shift)
+    for m, (h, _), (lo, _) in zip(wide_mantissas(plan), plan.u_terms, plan.lo_terms):
+        err = abs(m / scale - h.real) / abs(h.real) if h.real else 0.0
+        rows.append({"macro": f"{prefix.upper()}_{h.name}", "literal": c_int_literal(h.mantissa, plan.mant_ctype),
+                     "doc": f"{h.doc} = {h.unit_real:.6g} V/um; M = H 2^{plan.lo_shift} + L = {m}, K = "
+                            f"{m / scale:.10g}, rel err {err:.1e}, {abs(m).bit_length()} bits"})
+        rows.append({"macro": f"{prefix.upper()}_{lo.name}", "literal": c_int_literal(lo.mantissa, plan.mant_ctype),
+                     "doc": lo.doc})
+    return rows
+
+
 def fixed_asserts(plan: FixedPlan, prefix: str = "dsmc") -> list[dict]:
+    if plan.wide:
+        return _wide_asserts(plan, prefix)
     if plan.layout == "signals":
         return _signals_asserts(plan, prefix)
     A = plan.acc_bits
@@ -170,7 +205,7 @@ def eight_bit_shape(plan: FixedPlan) -> bool:
     and a proved (not saturating) sum -- the default q15 files. The shape's primitives
     (dsmc_ob_*) take int16 words and offset-binary uint32 sums; the static asserts of
     the per-signal grouping bound every word it stores or compares."""
-    return (plan.layout == "signals" and plan.fmt.word == 16 and plan.acc_bits == 32
+    return (plan.grouping == "sig" and plan.fmt.word == 16 and plan.acc_bits == 32
             and plan.rounding == "nearest" and not plan.saturating)
 
 
@@ -198,6 +233,8 @@ def render_fixed(design: Design, plan: FixedPlan, prefix: str, output: dict,
         state_bounds=state_bounds)
 
     coefs = [fixed_coefficient(prefix, q, plan.mant_ctype) for q, _ in plan.sw_terms + plan.u_terms]
+    if plan.wide:
+        coefs = coefs[:len(plan.sw_terms)] + _wide_coefficients(plan, prefix)
     used = {s for _, s in plan.sw_terms + plan.u_terms} | {"e"}
     names = [s for s in _SIGNALS if s in used]
     width = max(len(f"const {plan.diff_ctype} {s} = {ops.wsub}({_SIGNALS[s][0]}, {_SIGNALS[s][1]});") for s in names)
@@ -215,14 +252,19 @@ def render_fixed(design: Design, plan: FixedPlan, prefix: str, output: dict,
         return rows
 
     ct = plan.acc_ctype
-    sig_terms = []
+    sig_terms, lo_terms = [], []
     if plan.layout == "signals":
         sig_terms = [{"signal": {"x_ref": "x_ref", "xd_prev": "st->xd_prev", "x_meas": "x_meas", "x2": "st->x2",
                                  "x3": "st->x3"}[sig], "macro": f"{PU}_{q.name}", "doc": q.doc}
                      for q, sig in plan.u_terms]
+        if plan.wide:
+            sig_terms += [{"signal": t["signal"], "macro": f"{PU}_{q.name}", "doc": q.doc}
+                          for t, (q, _) in zip(sig_terms, plan.lo_terms)]
         w = max(len(t["signal"]) + len(t["macro"]) for t in sig_terms)
         for t in sig_terms:
             t["pad"] = w + 1 - len(t["signal"]) - len(t["macro"])
+        if plan.wide:  # the low words, padded with the high ones
+            lo_terms, sig_terms = sig_terms[len(plan.u_terms):], sig_terms[:len(plan.u_terms)]
     shape8, shape8_terms = eight_bit_shape(plan), []
     if shape8:  # sum K_i x_i = sum K_i (x_i - x_k-1): the mantissas sum to zero, x_k-1's term drops out
         shape8_terms = [{"signal": t["signal"], "macro": t["macro"], "doc": f"{t['doc'].split(':')[0]}: "
@@ -234,8 +276,10 @@ def render_fixed(design: Design, plan: FixedPlan, prefix: str, output: dict,
     law = {"di": "u = u_prev + c_d (xd - xd_prev) - c_i e - c_b (x2 - x1) - c_m (x3 - x2) - c_s sat(s)",
            "ed": "u = u_prev + c_e e + c_d (xd - x1) - c_b (x2 - x1) - c_m (x3 - x2) - c_s sat(s)",
            "sig": "u = u_prev + c_d xd + (c_i - c_d) xd_prev + (c_b - c_i) x1 + (c_m - c_b) x2 - c_m x3\n"
-                  " *       + clamp(-(c_s / phi) (lambda_p e + lambda_i eps), -c_s, c_s)"}[plan.grouping]
-    body = environment().get_template("fixed.c.j2").render(
+                  " *       + clamp(-(c_s / phi) (lambda_p e + lambda_i eps), -c_s, c_s)"}
+    law["wide"] = law["sig"]
+    law = law[plan.grouping]
+    body = environment().get_template("fixed_wide.c.j2" if plan.wide else "fixed.c.j2").render(
         banner=text, P=prefix, PU=PU, abi_check=abi_check(prefix, text), fmt=fmt.name, acc_bits=plan.acc_bits,
         coefficients=coefs, eps_max=c_int_literal(plan.eps_bound, plan.diff_ctype),
         eps_doc=f"{plan.eps_bound * plan.x_lsb:.6g} um", sw_one=c_int_literal(1 << plan.swf, ct), swf=plan.swf,
@@ -250,7 +294,7 @@ def render_fixed(design: Design, plan: FixedPlan, prefix: str, output: dict,
         sum_doc=("the increment sum saturates (its range could not be proved);" if plan.saturating else ""),
         rounding=rounding_doc(plan.rounding), law_doc=law, signals=signals, diff_ctype=plan.diff_ctype, acc_ctype=ct,
         sw_terms=term_list(plan.sw_terms), u_terms=term_list(plan.u_terms), shape8=shape8,
-        shape8_terms=shape8_terms)
+        shape8_terms=shape8_terms, lo_terms=lo_terms, lo_shift=plan.lo_shift)
     files = file_set(prefix, fmt, header, body)
     r["inputs_digest"] = carried_digest(text)  # the reports are of this generation too
     files[f"{prefix}_report.md"] = report_markdown(plan, prefix, r)

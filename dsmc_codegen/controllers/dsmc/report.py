@@ -30,7 +30,7 @@ from ...errors import DsmcError
 from ...render import markdown as md
 from .loop import closed_loop
 from .plan import (GROUPINGS, FixedPlan, bar_volts, bound_lsb, choose_program, meets_bar, plan_fixed,
-                   predicted_step_error)
+                   predicted_step_error, wide_mantissas)
 
 QSD_WARN_FRACTION = 0.10  # a quasi-sliding band beyond a tenth of the full scale is worth a warning
 # Refused unless --accept-inaccurate: a per-step bound above 2 % of u_max - u_min. At 2 % of +-10 V
@@ -86,10 +86,12 @@ def _alternatives(plan: FixedPlan) -> dict:
         if a == plan.acc_bits:
             continue
         try:
-            p = plan_fixed(plan.design, plan.fmt, acc_bits=a, rounding=plan.rounding, grouping=plan.grouping)
-            out[f"acc {a}"] = predicted_step_error(p, include_output=False)
+            g = "sig" if plan.wide else plan.grouping  # wide exists with 32 bits only
+            key = f"acc {a}" + (" (sig)" if plan.wide else "")
+            p = plan_fixed(plan.design, plan.fmt, acc_bits=a, rounding=plan.rounding, grouping=g)
+            out[key] = predicted_step_error(p, include_output=False)
         except DsmcError as exc:
-            out[f"acc {a}"] = str(exc)
+            out[key] = str(exc)
     return out
 
 
@@ -124,6 +126,14 @@ def _signal_rows(plan: FixedPlan) -> list[dict]:
             {"signal": "per-signal sum", "type": plan.acc_ctype, "format": f"accumulator LSB x 2^{plan.lin_shift}",
              "lsb": f"{plan.acc_lsb:.3g} V / 2^{plan.lin_shift}",
              "range": f"+-{sum(abs(q.mantissa) for q, _ in plan.u_terms) << (W - 1)}"}]
+        if plan.wide:
+            rows[-1] = {"signal": "per-signal sum, high word hi + floor(lo / 2^S)", "type": plan.acc_ctype,
+                        "format": f"accumulator LSB x 2^{plan.lin_shift}",
+                        "lsb": f"{plan.acc_lsb:.3g} V / 2^{plan.lin_shift}", "range": f"+-{plan.hi_bound}"}
+            rows.append({"signal": "per-signal sum, low word lo", "type": plan.acc_ctype,
+                         "format": f"accumulator LSB x 2^{plan.lin_shift + plan.lo_shift}",
+                         "lsb": f"{plan.acc_lsb:.3g} V / 2^{plan.lin_shift + plan.lo_shift}",
+                         "range": f"+-{sum(abs(q.mantissa) for q, _ in plan.lo_terms) << (W - 1)}"})
     else:
         rows += [
             {"signal": "e and the differences", "type": plan.diff_ctype, "format": "input LSB",
@@ -213,6 +223,22 @@ def implausible(plan: FixedPlan) -> str | None:
             f"{IMPLAUSIBLE_FRACTION:.0%}. hint: {fix}--accept-inaccurate to write it anyway")
 
 
+def _wide_rows(plan: FixedPlan) -> list[dict]:
+    """wide: one row per signal, with the full mantissa M = H 2^S + L at 2^(lin_shift + S) and
+    its two words; the products the C forms are H x and L x, so their bound is the larger."""
+    xb, sh = 1 << (plan.fmt.word - 1), plan.lin_shift + plan.lo_shift
+    rows = []
+    for m, (h, _), (lo, _) in zip(wide_mantissas(plan), plan.u_terms, plan.lo_terms):
+        bound = max(abs(h.mantissa), abs(lo.mantissa)) * xb
+        rows.append({"name": h.name[2:], "meaning": h.doc.rsplit(",", 1)[0], "real_value": h.unit_real,
+                     "unit": h.unit, "K_real": h.real, "mantissa": m, "shift": sh, "K_stored": m / 2.0**sh,
+                     "rel_error": abs(m / 2.0**sh - h.real) / abs(h.real) if h.real else 0.0,
+                     "significant_bits": abs(m).bit_length(), "input_bound": xb, "product_bound": bound,
+                     "product_headroom_bits": (plan.acc_bits - 1) - math.log2(max(bound, 1)),
+                     "words": {h.name: h.mantissa, lo.name: lo.mantissa}})
+    return rows
+
+
 def report_dict(plan: FixedPlan, prefix: str, target=None) -> dict:
     """``target``: a profiles.TargetProfile, or None (no target named)."""
     coefs = [{"name": q.name, "meaning": q.doc, "real_value": q.unit_real, "unit": q.unit,
@@ -221,6 +247,8 @@ def report_dict(plan: FixedPlan, prefix: str, target=None) -> dict:
               "product_bound": q.product_bound, "product_headroom_bits":
                   (plan.acc_bits - 1) - math.log2(max(q.product_bound, 1))}
              for q, _ in plan.sw_terms + plan.u_terms]
+    if plan.wide:
+        coefs[len(plan.sw_terms):] = _wide_rows(plan)
     W = plan.fmt.word
     signals = _signal_rows(plan)
     sat_ops = (["eps_i += K_SI e: held at +-EPS_I_MAX = K_SI E (anti-windup)",
@@ -305,7 +333,10 @@ def report_markdown(plan: FixedPlan, prefix: str, r: dict | None = None) -> str:
            f"{plan.fmt.word}-bit I/O, {plan.acc_bits}-bit accumulator, rounding **{plan.rounding}**, grouping "
            f"**{plan.grouping}** (`sig`: one product per input word, mantissas on a common scale summing to "
            "zero, c_s in the clamp -- seven W x W-bit products, three shifts; `ed`: c_e e + c_d (xd - x1); "
-           "`di`: c_d (xd - xd_prev) - c_i e -- per-coefficient shifts).", "",
+           "`di`: c_d (xd - xd_prev) - c_i e -- per-coefficient shifts" + (
+               "; `wide`: sig with each per-signal mantissa in two 16-bit words, M = H 2^S + L, summed in two "
+               "32-bit words with the carry of the low one -- twelve 16 x 16-bit products, four shifts"
+               if plan.wide else "") + ").", "",
            *_warning_block(r["warnings"]),
            "## Signals and states", "", "| signal | C type | format | LSB | range |", "|---|---|---|---|---|"]
     out += [md.row((s["signal"], f"`{s['type']}`", s["format"], s["lsb"], s["range"])) for s in r["signals"]]
@@ -321,6 +352,10 @@ def report_markdown(plan: FixedPlan, prefix: str, r: dict | None = None) -> str:
         out.append(md.row((c["name"], c["meaning"], f"{c['real_value']:.6g} {c['unit']}", f"{c['K_real']:.8g}",
                            c["mantissa"], c["shift"], f"{c['K_stored']:.8g}", f"{c['rel_error']:.2e}",
                            c["significant_bits"], f"{c['product_headroom_bits']:.2f} bits")))
+    if plan.wide:
+        out += ["", f"The per-signal mantissas are stored as two words, M = H 2^{plan.lo_shift} + L with L in "
+                f"[-2^{plan.lo_shift - 1}, 2^{plan.lo_shift - 1}): " + ", ".join(
+                    f"{k} = {v}" for c in r["coefficients"] if "words" in c for k, v in c["words"].items()) + "."]
     acc = r["accumulator"]
     out += ["", "## Range proof", "",
             f"Every product |M| x |input bound| and the sum |u_prev| + sum |terms| <= {plan.acc_bound} fit "

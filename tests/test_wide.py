@@ -1,0 +1,198 @@
+"""Grouping wide (issue 12): the q15 program with two-word per-signal mantissas that keeps
+the per-step bound within about one output LSB at fast sampling with 16 x 16 -> 32-bit
+products only. Its bound over the design space, its place among the default's programs,
+the exactness of the two-word sum, the zero increment at rest, and the proof: host (cffi),
+UBSan with every precondition checked, simulated AVR and Cortex-M0, mutants caught."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import pytest
+from hypothesis import example, given, settings
+from hypothesis import strategies as st
+
+from dsmc_codegen.api import Design, Options, generate as gen
+from dsmc_codegen.cli.main import main
+from dsmc_codegen.controllers.dsmc.integer import FixedReference
+from dsmc_codegen.controllers.dsmc.plan import (WIDE_SPLIT, bound_lsb, plan_fixed, predicted_step_error,
+                                                 wide_mantissas)
+from dsmc_codegen.design.model import Plant
+from dsmc_codegen.errors import BuildError, DsmcError, RepresentationError, VerificationError
+from dsmc_codegen.fixed import primitives as fp
+from dsmc_codegen.fixed.formats import parse_format
+from dsmc_codegen.prove.build import build
+from dsmc_codegen.prove.pil import TARGETS
+from dsmc_codegen.prove.on_target import verify_on_target
+from dsmc_codegen.prove.verify import verify
+
+from conftest import write
+from test_mutants import mutants
+
+Q15 = parse_format("q15")
+PAPER = Plant(b=126.8, k=5.943e6, d=1.141e8)
+PLANTS = {"paper": PAPER, "k x10": Plant(b=PAPER.b, k=PAPER.k * 10, d=PAPER.d),
+          "k /10": Plant(b=PAPER.b, k=PAPER.k / 10, d=PAPER.d), "d x10": Plant(b=PAPER.b, k=PAPER.k, d=PAPER.d * 10),
+          "d /10": Plant(b=PAPER.b, k=PAPER.k, d=PAPER.d / 10)}
+TS = (1e-2, 4e-3, 1e-3, 2e-4, 1e-4, 5e-5, 2e-5)
+ISSUE_BAR_LSB = 1.1  # issue 12: <= 1.1 output LSB including the output's rounding
+CHECK_TRAP = "-DDSMC_FIXED_CHECK(c)=((c) ? (void)0 : __builtin_trap())"
+
+
+def wide(T: float, plant: Plant = PAPER):
+    return plan_fixed(Design(T=T, plant=plant), Q15, grouping="wide")
+
+
+@pytest.mark.parametrize("T", TS)
+@pytest.mark.parametrize("pname", PLANTS)
+def test_bound_within_the_issue_bar_across_the_design_space(T, pname):
+    """Every T from 10 ms to 20 us, the paper's plant and k, d a decade either side, within
+    1.1 LSB -- except d / 10 at 20 us, where c_d is 220 V/um and no 32-bit program keeps 4
+    guard bits below the output LSB with a provable sum (refused, so the default takes
+    --acc 64 there)."""
+    if (T, pname) == (2e-5, "d /10"):
+        with pytest.raises(RepresentationError, match=r"grouping wide cannot keep 4 guard bits"):
+            wide(T, PLANTS[pname])
+        return
+    plan = wide(T, PLANTS[pname])
+    assert bound_lsb(plan) <= ISSUE_BAR_LSB
+    assert plan.out_shift >= 4 and plan.lin_shift >= 1
+
+
+def test_bound_at_fast_sampling_beats_sig_by_orders_of_magnitude():
+    for T, sig_at_least in ((1e-4, 20.0), (5e-5, 150.0), (2e-5, 1000.0)):
+        sig = plan_fixed(Design(T=T), Q15, grouping="sig")
+        assert bound_lsb(sig) > sig_at_least and bound_lsb(wide(T)) < 0.7
+
+
+@pytest.mark.parametrize("T, grouping, acc", [(4e-3, "sig", 32), (1e-3, "sig", 32), (2e-4, "wide", 32),
+                                              (1e-4, "wide", 32), (5e-5, "wide", 32), (2e-5, "wide", 32)])
+def test_default_picks_wide_at_fast_sampling_and_sig_at_the_paper_point(T, grouping, acc):
+    plan = gen(Design(T=T), Options(Q15)).plan
+    assert (plan.grouping, plan.acc_bits) == (grouping, acc)
+
+
+def test_default_keeps_acc64_where_wide_cannot_be_planned():
+    plan = gen(Design(T=2e-5, plant=PLANTS["d /10"]), Options(Q15)).plan
+    assert plan.acc_bits == 64
+
+
+def test_the_verilog_backend_never_gets_wide():
+    plan = gen(Design(T=5e-5), Options(Q15, backend="verilog")).plan
+    assert plan.grouping != "wide"
+    with pytest.raises(DsmcError, match=r"--grouping: the Verilog backend has no wide datapath"):
+        gen(Design(T=5e-5), Options(Q15, backend="verilog", grouping="wide"))
+
+
+@pytest.mark.parametrize("fmt, acc", [("q7", None), ("q31", None), ("q15", 64)])
+def test_wide_is_refused_outside_16_bit_words_with_32_bits(fmt, acc):
+    with pytest.raises(DsmcError, match=r"grouping wide is the 16-bit-word program with a 32-bit accumulator"):
+        gen(Design(), Options(parse_format(fmt), acc_bits=acc, grouping="wide"))
+
+
+def test_cli_refuses_wide_for_q7_in_one_line(tmp_path, capsys):
+    assert main(["generate", "--fixed", "q7", "--grouping", "wide", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "grouping wide is the 16-bit-word program" in err[0] and "hint:" in err[0]
+    assert not (tmp_path / "o").exists()
+
+
+def test_mantissas_split_into_words_and_sum_to_zero():
+    for T in (4e-3, 5e-5, 2e-5):
+        p = wide(T)
+        S = p.lo_shift
+        assert S == WIDE_SPLIT
+        assert all(-(1 << (S - 1)) <= q.mantissa < (1 << (S - 1)) for q, _ in p.lo_terms)
+        assert all(abs(q.mantissa) <= 32767 for q, _ in p.u_terms)
+        assert sum(wide_mantissas(p)) == 0
+
+
+X = st.integers(-32768, 32767)
+
+
+@pytest.mark.parametrize("T", (4e-3, 5e-5, 2e-5))
+@settings(max_examples=300)
+@given(xs=st.tuples(X, X, X, X, X))
+@example(xs=(-32768,) * 5)
+@example(xs=(32767, -32768, 32767, -32768, 32767))
+def test_two_word_sum_is_the_exact_rounding_of_the_full_sum(T, xs):
+    """hi + floor(lo / 2^S), rounded by lin_shift, is round(sum M_i x_i / 2^(lin_shift + S))
+    exactly (what predicted_step_error counts: one rounding), for any inputs."""
+    p = wide(T)
+    hi = sum(q.mantissa * x for (q, _), x in zip(p.u_terms, xs))
+    lo = sum(q.mantissa * x for (q, _), x in zip(p.lo_terms, xs))
+    assert abs(lo) <= (1 << 31) - 1 and abs(hi + fp.dsmc_shr_floor_i32(lo, p.lo_shift)) <= p.hi_bound
+    two_word = fp.dsmc_shr_nearest_i32(fp.dsmc_add_i32(hi, fp.dsmc_shr_floor_i32(lo, p.lo_shift)), p.lin_shift)
+    full = sum(m * x for m, x in zip(wide_mantissas(p), xs))
+    n = p.lin_shift + p.lo_shift
+    assert two_word == (full + (1 << (n - 1))) >> n  # Python's >> floors: floor(v / 2^n + 1/2)
+
+
+@pytest.mark.parametrize("x", (-32768, -12345, 0, 6000, 32767))
+def test_increment_is_exactly_zero_at_rest(x):
+    """All positions and the set-point equal: u never moves (the mantissas sum to zero)."""
+    p = wide(5e-5)
+    ref = FixedReference(p)
+    ref.init(x, 1234)
+    u0 = ref.u_prev
+    for _ in range(50):
+        ref.step(x, x)
+        assert ref.u_prev == u0
+
+
+def test_predicted_bound_reacts_to_a_nudged_mantissa():
+    """The bound is computed from the stored words: one unit of a high word at 50 us costs
+    2^S units of the full mantissa times a full-scale input, far beyond the bar."""
+    p = wide(5e-5)
+    (q, sig), *rest = p.u_terms
+    nudged = dataclasses.replace(p, u_terms=((dataclasses.replace(q, mantissa=q.mantissa + 1), sig), *rest))
+    assert predicted_step_error(nudged) > 10 * predicted_step_error(p)
+
+
+@pytest.mark.parametrize("T", (4e-3, 1e-4, 5e-5, 2e-5))
+def test_host_bit_exact_and_verify_dir_replans(generate, T):
+    d = generate(Design(T=T), "q15", grouping="wide")
+    assert '"grouping":"wide"' in (d / "dsmc.h").read_text()
+    res = verify(d, n=20_000)
+    assert res.exact
+
+
+@pytest.mark.parametrize("T, plant", [(5e-5, "paper"), (2e-5, "paper"), (1e-4, "d /10"), (4e-3, "k x10")])
+def test_ubsan_and_precondition_checks_stay_silent(generate, T, plant):
+    d = generate(Design(T=T, plant=PLANTS[plant]), "q15", grouping="wide")
+    verify(d, controller=build(d, sanitize=True, extra_cflags=(CHECK_TRAP,)), n=20_000)
+
+
+def _need(target):
+    t = TARGETS[target]
+    if not t.available():
+        pytest.skip(f"{target} toolchain missing: {t.missing()} (bash .ci/install-pil-toolchains)")
+
+
+@pytest.mark.parametrize("target", ["avr", "cortex-m0"])
+@pytest.mark.parametrize("T", (1e-4, 5e-5))
+def test_bit_exact_on_target(generate, target, T):
+    """16-bit int (AVR) and a 32-bit core: outputs and the 5 state fields, every step."""
+    _need(target)
+    res = verify_on_target(generate(Design(T=T), "q15"), target, n=600)  # the default: wide here
+    assert res.exact and res.against == "the integer reference" and res.n_fields == 5 and res.n_steps >= 590
+
+
+MUTANT_T = 5e-5
+_SOURCE = gen(Design(T=MUTANT_T), Options(Q15, grouping="wide")).files["dsmc.c"]
+MUTANTS = mutants(_SOURCE, Q15)
+
+
+def test_every_wide_constant_is_a_mutant():
+    names = {n for n, _ in MUTANTS}
+    words = {f"DSMC_{hl}_{s}" for hl in "HL" for s in ("XR", "XP", "X1", "X2", "X3")}
+    assert words | {"DSMC_LO_SHIFT", "DSMC_LIN_SHIFT", "DSMC_SW_SHIFT", "DSMC_K_SP", "DSMC_K_SI"} <= names
+
+
+@pytest.mark.parametrize("macro, text", [pytest.param(m, t, id=m) for m, t in MUTANTS])
+def test_mutant_is_caught(tmp_path, macro, text):
+    files = dict(gen(Design(T=MUTANT_T), Options(Q15, grouping="wide")).files)
+    files["dsmc.c"] = text
+    d = write(files, tmp_path / "m")
+    with pytest.raises((VerificationError, BuildError)):
+        verify(d, "dsmc", n=20_000, render_check=False)
