@@ -22,9 +22,9 @@ Q15 = parse_fixed("q15")
     (4e-3, ("sig", 32)),  # the paper point: sig at 1.06 LSB, files unchanged (tests/test_golden.py)
     (1e-2, ("sig", 32)),  # sig 1.21 LSB: about one LSB, and di/32 costs 2-3x on 8-bit cores
     (1e-3, ("sig", 32)),  # sig 1.12
-    (2e-4, ("di", 64)),  # every 32-bit program above 1.25 LSB (sig 8.47, di 3.58)
-    (1e-4, ("di", 64)),  # sig 23.4 LSB: the case
-    (2e-5, ("di", 64)),
+    (2e-4, ("wide", 32)),  # sig 8.47 LSB, wide 0.52 (di 3.58; before wide, the default took --acc 64)
+    (1e-4, ("wide", 32)),  # sig 23.4 LSB: the case; wide 0.52
+    (2e-5, ("wide", 32)),  # wide 0.81
 ])
 def test_default_is_the_cheapest_program_within_the_bar(T, program):
     p = plan_fixed(Design(T=T), Q15)
@@ -45,12 +45,12 @@ def test_the_bar_is_what_picks(monkeypatch):
 
 def test_with_acc_32_the_best_32_bit_program():
     p = plan_fixed(Design(T=1e-4), Q15, acc_bits=32)
-    assert (p.grouping, p.acc_bits) == ("di", 32) and bound_lsb(p) == pytest.approx(20.1, abs=0.1)
+    assert (p.grouping, p.acc_bits) == ("wide", 32) and bound_lsb(p) == pytest.approx(0.52, abs=0.01)
 
 
 def test_fast_default_is_recorded_and_verified(generate):
     d = generate(Design(T=1e-4), "q15")
-    assert '"acc":64' in (d / "dsmc.h").read_text() and '"grouping":"di"' in (d / "dsmc.h").read_text()
+    assert '"acc":32' in (d / "dsmc.h").read_text() and '"grouping":"wide"' in (d / "dsmc.h").read_text()
     assert verify(d, n=2000).exact
 
 
@@ -59,7 +59,7 @@ def test_forced_program_warns_with_the_bound_and_the_fix(tmp_path, capsys):
     err = [line for line in capsys.readouterr().err.splitlines() if "accuracy" in line]
     assert len(err) == 1
     assert "q15 sig/acc32 has a per-step bound of 23.4 output LSB (0.00714 V)" in err[0]
-    assert "hint: --acc 64 --grouping di gives 0.50 LSB" in err[0]
+    assert "hint: --acc 32 --grouping wide gives 0.52 LSB" in err[0]
     r = json.loads((tmp_path / "dsmc_report.json").read_text())
     assert any(w.startswith("accuracy: q15 sig/acc32") for w in r["warnings"])
     assert "accuracy: q15 sig/acc32" in (tmp_path / "dsmc_report.md").read_text().split("## Signals")[0]

@@ -21,7 +21,7 @@ from dsmc_codegen.design.model import Plant
 from dsmc_codegen.errors import BuildError, DsmcError, RepresentationError, VerificationError
 from dsmc_codegen.fixed import primitives as fp
 from dsmc_codegen.fixed.formats import parse_format
-from dsmc_codegen.prove.build import build
+from dsmc_codegen.prove.build import SHAPE8_CFLAGS, build
 from dsmc_codegen.prove.pil import TARGETS
 from dsmc_codegen.prove.on_target import verify_on_target
 from dsmc_codegen.prove.verify import verify
@@ -62,7 +62,7 @@ def test_bound_within_the_issue_bar_across_the_design_space(T, pname):
 def test_bound_at_fast_sampling_beats_sig_by_orders_of_magnitude():
     for T, sig_at_least in ((1e-4, 20.0), (5e-5, 150.0), (2e-5, 1000.0)):
         sig = plan_fixed(Design(T=T), Q15, grouping="sig")
-        assert bound_lsb(sig) > sig_at_least and bound_lsb(wide(T)) < 0.7
+        assert bound_lsb(sig) > sig_at_least and bound_lsb(wide(T)) < 0.85
 
 
 @pytest.mark.parametrize("T, grouping, acc", [(4e-3, "sig", 32), (1e-3, "sig", 32), (2e-4, "wide", 32),
@@ -102,9 +102,20 @@ def test_mantissas_split_into_words_and_sum_to_zero():
         p = wide(T)
         S = p.lo_shift
         assert S == WIDE_SPLIT
-        assert all(-(1 << (S - 1)) <= q.mantissa < (1 << (S - 1)) for q, _ in p.lo_terms)
+        assert all(abs(q.mantissa) <= 3 << (S - 1) for q, _ in p.lo_terms)
         assert all(abs(q.mantissa) <= 32767 for q, _ in p.u_terms)
         assert sum(wide_mantissas(p)) == 0
+        assert sum(q.mantissa for q, _ in p.u_terms) == 0 == sum(q.mantissa for q, _ in p.lo_terms)
+        assert [(h.mantissa << S) + lo.mantissa for (h, _), (lo, _) in zip(p.u_terms, p.lo_terms)] == \
+            wide_mantissas(p)
+
+
+def test_word_balancing_moves_are_exercised():
+    """Somewhere on the design space the rounded high words do not sum to zero by themselves
+    (else the balancing above would be untested): the low words then leave [-2^(S-1), 2^(S-1))."""
+    moved = [(T, n) for T in TS for n, pl in PLANTS.items() if (T, n) != (2e-5, "d /10")
+             if any(abs(q.mantissa) > 1 << (WIDE_SPLIT - 1) for q, _ in wide(T, pl).lo_terms)]
+    assert moved
 
 
 X = st.integers(-32768, 32767)
@@ -163,6 +174,21 @@ def test_ubsan_and_precondition_checks_stay_silent(generate, T, plant):
     verify(d, controller=build(d, sanitize=True, extra_cflags=(CHECK_TRAP,)), n=20_000)
 
 
+@pytest.mark.parametrize("T, plant", [(5e-5, "paper"), (2e-5, "k /10"), (1e-4, "d /10"), (4e-3, "paper")])
+def test_8bit_shape_on_the_host_under_ubsan(generate, T, plant):
+    """The 8-bit shape (DSMC_8BIT_SHAPE, offset binary) built on the host as avr-gcc takes
+    it, UBSan and every precondition checked: the same outputs and state as the reference."""
+    d = generate(Design(T=T, plant=PLANTS[plant]), "q15", grouping="wide")
+    assert "#if DSMC_8BIT_SHAPE" in (d / "dsmc.c").read_text()
+    ctrl = build(d, sanitize=True, extra_cflags=(*SHAPE8_CFLAGS, CHECK_TRAP))
+    verify(d, controller=ctrl, n=20_000)
+
+
+def test_floor_rounding_has_no_8bit_shape(generate):
+    d = generate(Design(T=5e-5), "q15", grouping="wide", rounding="floor")
+    assert "DSMC_8BIT_SHAPE" not in (d / "dsmc.c").read_text() and verify(d, n=5000).exact
+
+
 def _need(target):
     t = TARGETS[target]
     if not t.available():
@@ -172,10 +198,15 @@ def _need(target):
 @pytest.mark.parametrize("target", ["avr", "cortex-m0"])
 @pytest.mark.parametrize("T", (1e-4, 5e-5))
 def test_bit_exact_on_target(generate, target, T):
-    """16-bit int (AVR) and a 32-bit core: outputs and the 5 state fields, every step."""
+    """16-bit int and the 8-bit shape (AVR), and a 32-bit core: outputs and the 5 state
+    fields, every step; and the cost goal of issue 12, at most 2x the paper point's step
+    (median with the call; measured 915 and 901 cycles against 467 on the AVR, 111 and 110
+    instructions against 86 on the M0)."""
     _need(target)
     res = verify_on_target(generate(Design(T=T), "q15"), target, n=600)  # the default: wide here
     assert res.exact and res.against == "the integer reference" and res.n_fields == 5 and res.n_steps >= 590
+    paper = verify_on_target(generate(Design(), "q15"), target, n=600)
+    assert res.count_median <= 2 * paper.count_median
 
 
 MUTANT_T = 5e-5

@@ -55,7 +55,8 @@ GROUPINGS = ("sig", "ed", "di")  # sig: per signal, one scale (above); ed: c_e e
 # ... and wide: sig with two-word mantissas, for 16-bit words with a 32-bit accumulator only
 # (_plan_wide), so it is not among the groupings every format and accumulator can try.
 ALL_GROUPINGS = GROUPINGS + ("wide",)
-WIDE_SPLIT = 14  # wide: M = H 2^14 + L, |L| <= 2^13, so that five products x L (|x| <= 2^15) sum in 32 bits
+WIDE_SPLIT = 13  # wide: M = H 2^13 + L; |L| <= 3 2^12 after the words are balanced to sum to zero each,
+#                   so that five products x L (|x| <= 2^15) sum in 32 bits
 MIN_GUARD_BITS = 4  # u_prev keeps at least this many bits below the output LSB
 # The accuracy the default program must reach: the per-step bound within about one output LSB.
 # With round-to-nearest that is <= 1.25 LSB including the output's own 1/2 LSB, i.e. 0.75 LSB of
@@ -396,7 +397,7 @@ def _plan_wide(design: Design, fmt: FixedFormat, acc_bits: int, rounding: str, e
     """Grouping ``wide``: sig's step with each per-signal mantissa in two words, for 16-bit
     words and a 32-bit accumulator where sig's 16-bit mantissas are too coarse (fast T:
     they grow as 1/T^2 and nearly cancel, so their rounding times a full-scale input
-    dominates). M_i = H_i 2^S + L_i (S = WIDE_SPLIT, -2^(S-1) <= L_i < 2^(S-1)), and
+    dominates). M_i = H_i 2^S + L_i (S = WIDE_SPLIT; the H_i and the L_i each sum to zero), and
 
         hi  = sum H_i x_i                  (int32, proved)
         lo  = sum L_i x_i                  (int32, proved: sum |L_i| 2^15 < 2^31)
@@ -432,7 +433,18 @@ def _plan_wide(design: Design, fmt: FixedFormat, acc_bits: int, rounding: str, e
         M = _sum_to_zero([k * 2**n_w for k in K], rounding)
         H = [math.floor(Fraction(m, 1 << S) + Fraction(1, 2)) for m in M]  # L in [-2^(S-1), 2^(S-1))
         L = [m - (h << S) for m, h in zip(M, H)]
-        if max(map(abs, H)) > m_max or not _fits(sum(map(abs, L)) * xbound, acc_bits):
+        # The high words to a zero sum too (then so are the low ones, as the M are): each
+        # word sum is then a sum of differences x_i - x_k-1, which the 8-bit shape forms.
+        # |sum H| <= 2 (five roundings by at most 1/2); each move takes the word whose L
+        # ends smallest, so |L| <= 3 2^(S-1).
+        while sum(H):
+            step = 1 if sum(H) > 0 else -1
+            j = min(range(len(H)), key=lambda i: (abs(L[i] + (step << S)), i))
+            H[j] -= step
+            L[j] += step << S
+        if max(map(abs, H)) > m_max or max(map(abs, L)) > m_max:
+            return None
+        if not _fits(sum(map(abs, L)) * xbound + (1 << (S - 1)), acc_bits):  # lo, and lo - 2^(S-1) (8-bit shape)
             return None
         hi_bound = sum(map(abs, H)) * xbound + (sum(map(abs, L)) * xbound >> S) + 1
         return (M, H, L, hi_bound) if _fits(hi_bound, acc_bits) else None

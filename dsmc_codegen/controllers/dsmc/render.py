@@ -147,18 +147,19 @@ def _signals_asserts(plan: FixedPlan, prefix: str) -> list[dict]:
 
 def _wide_asserts(plan: FixedPlan, prefix: str) -> list[dict]:
     """Grouping wide: the sliding path's bounds as sig's, then the two-word sum's: the low
-    words' sum, the high words' sum with the carry, the zero sum of the full mantissas, and
-    u_prev plus the increment, each from the mantissas so that the compiler re-derives it."""
+    words' sum (and it less 2^(S-1), which the 8-bit shape forms), the high words' sum with
+    the carry, the zero sums of the high and of the low words, and u_prev plus the
+    increment, each from the mantissas so that the compiler re-derives it."""
     out = [a for a in _signals_asserts(plan, prefix) if a["name"] in ("k_sp_fits", "eps_i_fits", "s_fits")]
     PU, S, xb = prefix.upper(), plan.lo_shift, 1 << (plan.fmt.word - 1)
     hs = " + ".join(f"{abs(q.mantissa)}L" for q, _ in plan.u_terms)
     ls = " + ".join(f"{abs(q.mantissa)}L" for q, _ in plan.lo_terms)
-    out.append({"cond": f"({ls}) * {xb}L <= INT32_MAX", "name": "lo_fits"})
+    out.append({"cond": f"({ls}) * {xb}L + {1 << (S - 1)}L <= INT32_MAX", "name": "lo_fits"})
     hi = f"({hs}) * {xb}L + (({ls}) * {xb}L >> {S}) + 1"
     out.append({"cond": f"{hi} <= INT32_MAX", "name": "hi_fits"})
-    zh = " + ".join(f"(long){PU}_{q.name}" for q, _ in plan.u_terms)
-    zl = " + ".join(f"(long){PU}_{q.name}" for q, _ in plan.lo_terms)
-    out.append({"cond": f"({zh}) * {1 << S}L + ({zl}) == 0", "name": "lin_sums_to_zero"})
+    for which, terms in (("hi", plan.u_terms), ("lo", plan.lo_terms)):  # then so does every M = H 2^S + L
+        zero = " + ".join(f"(long){PU}_{q.name}" for q, _ in terms)
+        out.append({"cond": f"{zero} == 0", "name": f"{which}_words_sum_to_zero"})
     out.append({"cond": f"{max(abs(plan.u_min_acc), abs(plan.u_max_acc))}L + (({hi}) >> {plan.lin_shift}) + 1 + "
                         f"{plan.sw_clamp}L <= INT32_MAX", "name": "sum_fits"})
     return out
@@ -205,7 +206,7 @@ def eight_bit_shape(plan: FixedPlan) -> bool:
     and a proved (not saturating) sum -- the default q15 files. The shape's primitives
     (dsmc_ob_*) take int16 words and offset-binary uint32 sums; the static asserts of
     the per-signal grouping bound every word it stores or compares."""
-    return (plan.grouping == "sig" and plan.fmt.word == 16 and plan.acc_bits == 32
+    return (plan.grouping in ("sig", "wide") and plan.fmt.word == 16 and plan.acc_bits == 32
             and plan.rounding == "nearest" and not plan.saturating)
 
 
@@ -265,14 +266,21 @@ def render_fixed(design: Design, plan: FixedPlan, prefix: str, output: dict,
             t["pad"] = w + 1 - len(t["signal"]) - len(t["macro"])
         if plan.wide:  # the low words, padded with the high ones
             lo_terms, sig_terms = sig_terms[len(plan.u_terms):], sig_terms[:len(plan.u_terms)]
-    shape8, shape8_terms = eight_bit_shape(plan), []
-    if shape8:  # sum K_i x_i = sum K_i (x_i - x_k-1): the mantissas sum to zero, x_k-1's term drops out
-        shape8_terms = [{"signal": t["signal"], "macro": t["macro"], "doc": f"{t['doc'].split(':')[0]}: "
-                         f"{t['signal'].replace('st->', '')} - x_meas"}
-                        for t, (_, sig) in zip(sig_terms, plan.u_terms) if sig != "x_meas"]
-        w = max(len(t["signal"]) + len(t["macro"]) for t in shape8_terms)
-        for t in shape8_terms:
+    shape8, shape8_terms, shape8_lo = eight_bit_shape(plan), [], []
+
+    def shape8_rows(rows, terms):  # sum K_i x_i = sum K_i (x_i - x_k-1) where the K_i sum to zero
+        out = [{"signal": t["signal"], "macro": t["macro"], "doc": f"{t['doc'].split(':')[0]}: "
+                f"{t['signal'].replace('st->', '')} - x_meas"}
+               for t, (_, sig) in zip(rows, terms) if sig != "x_meas"]
+        w = max(len(t["signal"]) + len(t["macro"]) for t in out)
+        for t in out:
             t["pad"] = w + 1 - len(t["signal"]) - len(t["macro"])
+        return out
+
+    if shape8:  # the mantissas sum to zero, x_k-1's term drops out (wide: each word's do)
+        shape8_terms = shape8_rows(sig_terms, plan.u_terms)
+        if plan.wide:
+            shape8_lo = shape8_rows(lo_terms, plan.lo_terms)
     law = {"di": "u = u_prev + c_d (xd - xd_prev) - c_i e - c_b (x2 - x1) - c_m (x3 - x2) - c_s sat(s)",
            "ed": "u = u_prev + c_e e + c_d (xd - x1) - c_b (x2 - x1) - c_m (x3 - x2) - c_s sat(s)",
            "sig": "u = u_prev + c_d xd + (c_i - c_d) xd_prev + (c_b - c_i) x1 + (c_m - c_b) x2 - c_m x3\n"
@@ -294,7 +302,8 @@ def render_fixed(design: Design, plan: FixedPlan, prefix: str, output: dict,
         sum_doc=("the increment sum saturates (its range could not be proved);" if plan.saturating else ""),
         rounding=rounding_doc(plan.rounding), law_doc=law, signals=signals, diff_ctype=plan.diff_ctype, acc_ctype=ct,
         sw_terms=term_list(plan.sw_terms), u_terms=term_list(plan.u_terms), shape8=shape8,
-        shape8_terms=shape8_terms, lo_terms=lo_terms, lo_shift=plan.lo_shift)
+        shape8_terms=shape8_terms, lo_terms=lo_terms, lo_shift=plan.lo_shift, shape8_lo=shape8_lo,
+        lo_half=c_int_literal(1 << (plan.lo_shift - 1), ct) if plan.wide else "")
     files = file_set(prefix, fmt, header, body)
     r["inputs_digest"] = carried_digest(text)  # the reports are of this generation too
     files[f"{prefix}_report.md"] = report_markdown(plan, prefix, r)

@@ -353,8 +353,8 @@ def report_markdown(plan: FixedPlan, prefix: str, r: dict | None = None) -> str:
                            c["mantissa"], c["shift"], f"{c['K_stored']:.8g}", f"{c['rel_error']:.2e}",
                            c["significant_bits"], f"{c['product_headroom_bits']:.2f} bits")))
     if plan.wide:
-        out += ["", f"The per-signal mantissas are stored as two words, M = H 2^{plan.lo_shift} + L with L in "
-                f"[-2^{plan.lo_shift - 1}, 2^{plan.lo_shift - 1}): " + ", ".join(
+        out += ["", f"The per-signal mantissas are stored as two words, M = H 2^{plan.lo_shift} + L, the H and "
+                "the L each summing to zero: " + ", ".join(
                     f"{k} = {v}" for c in r["coefficients"] if "words" in c for k, v in c["words"].items()) + "."]
     acc = r["accumulator"]
     out += ["", "## Range proof", "",
