@@ -16,7 +16,12 @@ Per row, with the paper's DSMC #1 gains, +-10 V, 64 um / 10 V full scale:
   about it, 0.5 s; x_meas = x_ref of the previous call, perfect tracking), max and mean of
   |u_q15 - u_f64| in q15 output LSB.
 
-Cycles on AVR and M0 are not measured here (bench/pil_table.py measures them per file set).
+With ``--cycles``, the q15 rows gain the default program's step measured on simulated
+processors (``prove.on_target.verify_on_target``, as bench/pil_table.py does, which also proves
+the files bit-exact there): AVR cycles (simavr, the 8-bit shape) and Cortex-M0 instructions
+(qemu), medians with the call over 600 proof vectors, and their ratio to the paper point's
+step (T = 4 ms, the paper's plant), the cost goal of issue 12 being at most 2x. ``--plants
+paper`` keeps the paper's plant only.
 """
 
 from __future__ import annotations
@@ -24,6 +29,7 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -38,6 +44,7 @@ from dsmc_codegen.design.model import Design, Plant  # noqa: E402
 from dsmc_codegen.fixed.formats import parse_format  # noqa: E402
 from dsmc_codegen.fixed.io import x_from_phys  # noqa: E402
 from dsmc_codegen.prove.build import build_files  # noqa: E402
+from dsmc_codegen.prove.on_target import verify_on_target  # noqa: E402
 
 TS = (1e-2, 4e-3, 1e-3, 2e-4, 1e-4, 5e-5, 2e-5)
 PAPER = Plant(b=126.8, k=5.943e6, d=1.141e8)
@@ -76,16 +83,40 @@ def verdict(design: Design) -> str:
     return ", ".join(parts) or "stable (overshoot %.0f %%)" % a.step.overshoot_pct
 
 
+CYCLE_TARGETS = ("avr", "cortex-m0")
+
+
+def step_cost(design: Design) -> dict[str, float]:
+    """Median count with the call of the default q15 step on each of CYCLE_TARGETS (proved
+    bit-exact there on the way)."""
+    out = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, text in generate(design, Options(parse_format("q15"))).files.items():
+            Path(tmp, name).write_text(text, encoding="utf-8")
+        for t in CYCLE_TARGETS:
+            r = verify_on_target(tmp, t, "dsmc", n=600, timeout=900)
+            if not r.exact:
+                raise SystemExit(f"{t}: the q15 step is not bit-exact at T = {design.T:g}")
+            out[t] = r.count_median
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="T = 4 ms, 100 us, 20 us only")
+    ap.add_argument("--cycles", action="store_true", help="measure the q15 step on AVR and Cortex-M0 (slower)")
+    ap.add_argument("--plants", default=",".join(PLANTS), help="comma-separated, of: " + ", ".join(PLANTS))
     args = ap.parse_args()
     ts = (4e-3, 1e-4, 2e-5) if args.quick else TS
+    plants = {n: PLANTS[n] for n in args.plants.split(",")}
     t0 = time.perf_counter()
-    print("| T | plant | format | program | bound (LSB) | loop on ZOH | replay q15 vs f64 max / mean (LSB) |")
-    print("|---|---|---|---|---|---|---|")
+    paper = step_cost(Design(T=4e-3, plant=PAPER)) if args.cycles else {}
+    cyc_head = " AVR cycles (x 4 ms) | M0 instructions (x 4 ms) |" if args.cycles else ""
+    print("| T | plant | format | program | bound (LSB) | loop on ZOH | replay q15 vs f64 max / mean (LSB) |"
+          + cyc_head)
+    print("|---|---|---|---|---|---|---|" + ("---|---|" if args.cycles else ""))
     for T in ts:
-        for pname, plant in PLANTS.items():
+        for pname, plant in plants.items():
             design = Design(T=T, plant=plant)
             loop = verdict(design)
             for fname in FORMATS:
@@ -94,11 +125,15 @@ def main() -> None:
                     program, bound = fname, "-"
                 else:
                     program, bound = f"{g.plan.grouping}/acc{g.plan.acc_bits}", f"{bound_lsb(g.plan):.2f}"
-                rep = "-"
+                rep, cyc = "-", (" - | - |" if args.cycles else "")
                 if fname == "q15":
                     mx, mean = replay_error(design)
                     rep = f"{mx:.1f} / {mean:.2f}"
-                print(f"| {T * 1e6:g} us | {pname} | {fname} | {program} | {bound} | {loop} | {rep} |", flush=True)
+                    if args.cycles:
+                        c = step_cost(design)
+                        cyc = "".join(f" {c[t]:g} ({c[t] / paper[t]:.2f}x) |" for t in CYCLE_TARGETS)
+                print(f"| {T * 1e6:g} us | {pname} | {fname} | {program} | {bound} | {loop} | {rep} |{cyc}",
+                      flush=True)
     print(f"\n{time.perf_counter() - t0:.0f} s")
 
 
