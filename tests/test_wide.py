@@ -22,11 +22,12 @@ from dsmc_codegen.errors import BuildError, DsmcError, RepresentationError, Veri
 from dsmc_codegen.fixed import primitives as fp
 from dsmc_codegen.fixed.formats import parse_format
 from dsmc_codegen.prove.build import SHAPE8_CFLAGS, build
+from dsmc_codegen.prove.formal import MACHDEPS, prove_formal
 from dsmc_codegen.prove.pil import TARGETS
 from dsmc_codegen.prove.on_target import verify_on_target
 from dsmc_codegen.prove.verify import verify
 
-from conftest import write
+from conftest import have, write
 from test_mutants import mutants
 
 Q15 = parse_format("q15")
@@ -187,6 +188,16 @@ def test_8bit_shape_on_the_host_under_ubsan(generate, T, plant):
 def test_floor_rounding_has_no_8bit_shape(generate):
     d = generate(Design(T=5e-5), "q15", grouping="wide", rounding="floor")
     assert "DSMC_8BIT_SHAPE" not in (d / "dsmc.c").read_text() and verify(d, n=5000).exact
+
+
+@pytest.mark.skipif(not have("frama-c"), reason="frama-c not on PATH")
+@pytest.mark.parametrize("T", (5e-5, 2e-5))
+def test_formal_proves_no_run_time_error_and_the_state_invariant(generate, T):
+    """Frama-C EVA over every input and every state inside the header's ACSL invariant (the
+    32-bit shape, as for sig), with 16- and 32-bit int."""
+    res = prove_formal(generate(Design(T=T), "q15", grouping="wide"))
+    assert res.alarms == 0 and res.machdeps == MACHDEPS
+    assert "the state invariant, for all inputs and states" in res.proved and not res.not_proved
 
 
 def _need(target):
