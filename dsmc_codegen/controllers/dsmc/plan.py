@@ -325,7 +325,7 @@ def _plan_signals(design: Design, fmt: FixedFormat, acc_bits: int, rounding: str
                   mant_bits: int, diff_bits: int, where: str) -> FixedPlan:
     """Grouping ``sig``: see the module docstring. Raises RepresentationError where the
     range cannot be proved with a common scale (the caller then falls back to ed/di)."""
-    sc, lim, g = design.scaling, design.limits, design.gains
+    sc, lim = design.scaling, design.limits
     W, n = fmt.word, fmt.frac_bits
     x_lsb = sc.x_fullscale * 2.0**-n
     u_lsb = sc.u_fullscale * 2.0**-n
@@ -417,7 +417,6 @@ def _plan_wide(design: Design, fmt: FixedFormat, acc_bits: int, rounding: str, e
     x_lsb = sc.x_fullscale * 2.0**-n
     u_lsb = sc.u_fullscale * 2.0**-n
     xbound = 1 << (W - 1)
-    top = (1 << (acc_bits - 1)) - 1
     m_max = (1 << 15) - 1
     c = law_coefficients(design)
     cd, ci, cb, cm = (Fraction(v) for v in (c.c_d, c.c_i, c.c_b, c.c_m))
