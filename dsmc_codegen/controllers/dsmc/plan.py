@@ -35,6 +35,10 @@ the sliding path, and eps is carried already multiplied by its mantissa, so the 
 eps is never multiplied. Seven products and three shifts per step in place of nine
 products and nine shifts; the price is that small coefficients share the common scale
 (their absolute error stays below 2^-n_l accumulator LSB per input LSB, see the report).
+
+Grouping ``wide`` (16-bit words, 32-bit accumulator) is sig with each per-signal mantissa in
+two 16-bit words, for fast sampling, where sig's mantissas at shift 0 are too coarse
+(:func:`_plan_wide`).
 """
 
 from __future__ import annotations
@@ -258,8 +262,8 @@ def meets_bar(plan: "FixedPlan") -> bool:
 def program_tiers(fmt: FixedFormat, acc_bits: int | None) -> list[tuple[int, tuple[str, ...]]]:
     """The programs of a format in cost order: sig with a 32-bit accumulator (seven W x W
     products, three shifts), then for 16-bit words wide (twelve 16 x 16 products, four shifts:
-    measured 2.3x sig's cycles on the AVR, 1.3x its instructions on the M0, bench/design_space.py
-    --cycles), then ed or di with 32 bits (nine products and shifts: 2.4x on the AVR, 1.5x on
+    measured 1.9-2.0x the paper point's cycles on the AVR in its 8-bit shape, 1.3x its
+    instructions on the M0: bench/design_space.py --cycles), then ed or di with 32 bits (nine products and shifts: 2.4x on the AVR, 1.5x on
     the M0), then sig, ed or di with 64 bits (6-8x on AVR and M0: 64-bit products are
     library calls there; the only accumulator of 32-bit words). ``acc_bits`` given: only its
     tiers."""
