@@ -15,6 +15,7 @@
 from __future__ import annotations
 
 import math
+import re
 import subprocess
 
 import numpy as np
@@ -188,3 +189,63 @@ def test_the_proof_runs_non_finite_inputs_for_float_formats_only(fmt, controller
     q = generate(Design(), Options(parse_format("q15"), controller))
     qv = proof_vectors(q.design, q.options.format, n=600)
     assert np.all(np.isfinite(qv.x_meas)) and np.all(np.isfinite(qv.x_ref))
+
+
+def _without_sdcc_blocks(text: str) -> str:
+    return re.sub(r"#if defined\(__SDCC\)\n.*?#endif\n", "", text, flags=re.S)
+
+
+@pytest.mark.parametrize("fmt, controller", [c for c in CASES if c[0] == "f32"])
+def test_the_sdcc_bit_test_alone_holds_on_the_host(fmt, controller):
+    """sdcc's float library does not see NaN or inf in (v - v) == 0, so under __SDCC the
+    float files test the inputs' exponent bits. Built on the host with __SDCC defined and
+    the (v - v) tests of init and step taken out, the bit tests alone give the contract:
+    the run with non-finite samples is the run without them, init takes them as 0. Strict
+    flags: the union and the mask compile warning-free. (An f64 file there is the next test.)"""
+    files = emit(Design(), Options(parse_format(fmt), controller, controller))
+    body = files[f"{controller}.c"]
+    assert body.count("#if defined(__SDCC)") == 3
+    start = body.index("    if (!((u - u) == ")
+    end = body.index("    }\n", start) + len("    }\n")
+    body = body[:start] + body[end:]
+    for v in ("x0", "u0"):
+        start = body.index(f"    if (!(({v} - {v}) == ")
+        body = body[:start] + body[body.index("    }\n", start) + len("    }\n"):]
+    assert "- u) ==" not in body and "- x0) ==" not in body
+    only_bits = dict(files, **{f"{controller}.c": body})
+    c = build_files(only_bits, controller, extra_cflags=("-D__SDCC=1",))
+    xm, xr, bad = _inputs(2000, 7)
+    hm, hr = xm.copy(), xr.copy()
+    hm[bad[::2]] = NAN
+    hr[bad[1::2]] = -INF
+    keep = np.ones(len(xm), bool)
+    keep[bad] = False
+    u = c.run(hm, hr)
+    np.testing.assert_array_equal(u[keep], c.run(xm[keep], xr[keep]))
+    np.testing.assert_array_equal(u[bad], u[bad - 1])
+    for x0, u0 in ((NAN, INF), (-INF, NAN)):
+        np.testing.assert_array_equal(c.run(xm[:50], xr[:50], x0, u0), c.run(xm[:50], xr[:50], 0.0, 0.0))
+    # and without __SDCC the same file has no test at all: one NaN poisons the run (the mutant)
+    plain_host = build_files(only_bits, controller)
+    assert np.isnan(plain_host.run(hm, hr)[-1])
+
+
+@pytest.mark.parametrize("fmt, controller", CASES)
+def test_outside_sdcc_the_float_files_are_the_ieee_ones(fmt, controller):
+    """The __SDCC blocks are additions only: without them the file is the one the host has
+    proved all along, the (v - v) == 0 tests in place."""
+    files = emit(Design(), Options(parse_format(fmt), controller, controller))
+    text = _without_sdcc_blocks(files[f"{controller}.c"])
+    assert "__SDCC" not in text and "finite_bits" not in text
+    assert text.count(" - u) == ") == 1 and text.count("(x0 - x0) == ") == 1 and text.count("(u0 - u0) == ") == 1
+
+
+@pytest.mark.parametrize("controller", ["dsmc", "pid"])
+def test_under_sdcc_a_64_bit_double_does_not_compile(controller):
+    """sdcc's double is binary32, and the bit test reads 32 bits; where double has 64 (the
+    host with __SDCC defined) the f64 file refuses to compile instead of testing the low
+    half of the mantissa."""
+    files = emit(Design(), Options(parse_format("f64"), controller, controller))
+    build_files(files, controller)  # the host's own build is fine
+    with pytest.raises(Exception, match="sdcc_float_is_binary32"):
+        build_files(files, controller, extra_cflags=("-D__SDCC=1",))

@@ -118,7 +118,7 @@ def test_stm8_float_within_the_per_step_bound_from_its_own_state(generate):
     _need("stm8")
     d = generate(Design(), "f32")
     res = verify_on_target(d, "stm8", n=300)
-    assert not res.exact and res.against == "" and res.n_differ > 0 and res.n_inits == N_INITS
+    assert not res.exact and res.against == "" and res.n_differ > 0 and res.n_inits == N_INITS_FLOAT
     assert res.unit_roundoff == 2.0**-23 and 0.0 < res.worst_ratio <= 0.5
     assert "own state" in res.summary()
     c = d / "dsmc.c"
@@ -128,6 +128,24 @@ def test_stm8_float_within_the_per_step_bound_from_its_own_state(generate):
     c.write_text(text.replace(line, f"#define DSMC_C_D {value * (1 + 1e-4)!r}f"))
     with pytest.raises(VerificationError, match=r"stm8: dsmc_step \(f32\) disagrees with the reference at step \d+.* "
                                                 r"exceeds the derived bound"):
+        verify_on_target(d, "stm8", n=300)
+
+
+@pytest.mark.parametrize("controller, fmt", [("dsmc", "f64"), ("pid", "f32")])
+def test_stm8_float_holds_on_non_finite_inputs(generate, controller, fmt):
+    """sdcc's float library takes NaN and inf bits as huge numbers; the float files test
+    the inputs' exponent bits under __SDCC, so the non-finite runs are in the STM8 proof
+    too (every held step: state bits unchanged, the output the last one). Without those
+    blocks the same files on the same simulator fail it."""
+    _need("stm8")
+    d = generate(Design(), fmt, controller=controller)
+    res = verify_on_target(d, "stm8", n=300)
+    assert res.n_inits == N_INITS_FLOAT and not res.exact and res.worst_ratio <= 0.5
+    c = next(d.glob("*.c"))
+    text = c.read_text()
+    assert text.count("#if defined(__SDCC)") == 3
+    c.write_text(re.sub(r"#if defined\(__SDCC\)\n.*?#endif\n", "", text, flags=re.S))
+    with pytest.raises(VerificationError, match=r"stm8: \w+_step \(f\d\d\) (does not hold at step \d+|disagrees)"):
         verify_on_target(d, "stm8", n=300)
 
 

@@ -100,9 +100,9 @@ def verify_on_target(c_dir, target: str, prefix: str | None = None, *, n: int = 
     header = (c_dir / f"{prefix}.h").read_text(encoding="utf-8")
     x_type, u_type = read_io_types(header, prefix)
     fields = read_state_fields(header, prefix)
-    # sdcc's float library, the one that does not round correctly, has no NaN or infinity
-    # either (it takes their bits as huge numbers): the non-finite runs are not for it.
-    vs = proof_vectors(design, fmt, n=n, seed=seed, nonfinite=t.float_rounds_correctly)
+    # Every target takes the non-finite runs; under sdcc, whose float library takes the bits
+    # of NaN and +-inf as huge numbers, the float files test the inputs' bits (__SDCC).
+    vs = proof_vectors(design, fmt, n=n, seed=seed)
     if fmt.is_fixed:
         seen = to_words(design, fmt, vs)
     else:
@@ -127,6 +127,7 @@ def verify_on_target(c_dir, target: str, prefix: str | None = None, *, n: int = 
         else:
             against = ""
             extra["n_differ"] = _check_trace(what, "", res, emu, seen, types, count=True)
+            _check_held(what, res, seen)  # the law's bound is 0 there, but it sees only the output
             uf = 2.0 * t.float_ulps * _UNIT_ROUNDOFF[bits // 8]
         before = _before(res, seen)
         law, bound = k.law_check(design, uf, seen.x_meas, seen.x_ref, before)
@@ -178,6 +179,26 @@ def _check_trace(what: str, against: str, res: PilResult, ref, seen: VectorSet, 
                                 f"reference {plain(want_v[i])!r} ({len(bad)} values differ in this run of "
                                 f"{b - a} steps)")
     return differ
+
+
+def _check_held(what: str, res: PilResult, seen: VectorSet) -> None:
+    """A step with a NaN or infinite input holds: every state field after it has the bits
+    it had before, and the output has the bits of ``u_prev`` before (the float step's
+    contract). Where the float library does not round correctly there is no bit-exact
+    emulation to say so; the law check from the C's own state covers the output only."""
+    for j, (a, b, _, _) in enumerate(seen.runs()):
+        for i in range(a, b):
+            if np.isfinite(seen.x_meas[i]) and np.isfinite(seen.x_ref[i]):
+                continue
+            before = {f: res.raw_init_states[j][f] if i == a else res.raw_states[f][i - 1] for _, f in res.state_fields}
+            after = {f: res.raw_states[f][i] for _, f in res.state_fields}
+            moved = sorted(f for f in before if before[f] != after[f])
+            if "u_prev" in before and res.raw_outputs[i] != before["u_prev"]:
+                moved.insert(0, "output (not u_prev)")
+            if moved:
+                raise VerificationError(f"{what} does not hold at step {i}: x_meas={plain(seen.x_meas[i])!r}, "
+                                        f"x_ref={plain(seen.x_ref[i])!r}; {', '.join(moved)} changed (a non-finite "
+                                        f"input must leave the state as it was and return the last output)")
 
 
 def _before(res: PilResult, seen: VectorSet) -> dict[str, np.ndarray]:

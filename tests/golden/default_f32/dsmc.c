@@ -52,9 +52,35 @@
 /* Non-finite values are tested as (v - v) == 0, which is false exactly for NaN and +-inf
  * and needs no <math.h>. Do not compile this file with -ffast-math or -ffinite-math-only:
  * they let the compiler assume no NaN or infinity and fold the test to true. */
+#if defined(__SDCC)
+/* sdcc's float library takes the bits of NaN and +-inf as huge numbers, so (v - v) == 0 is
+ * true for them there. Its float (and double, which sdcc makes binary32 too) has the IEEE
+ * binary32 layout, so under sdcc the inputs are tested by their bits instead: exponent all
+ * ones. Reading the bytes through a union is defined (C99 TC3, 6.5.2.3 footnote 82); the
+ * float and the integer share one byte order on the target. A float of another width
+ * (an sdcc with a 64-bit double) does not compile here rather than test the wrong bits. */
+typedef char dsmc_sdcc_float_is_binary32[(sizeof(float) == 4u) ? 1 : -1];
+static uint8_t dsmc_finite_bits(float v)
+{
+    union {
+        float f;
+        uint32_t w;
+    } b;
+    b.f = v;
+    return (uint8_t)((b.w & UINT32_C(0x7F800000)) != UINT32_C(0x7F800000));
+}
+#endif
 
 void dsmc_init(dsmc_state_t *st, dsmc_x_t x0, dsmc_u_t u0)
 {
+#if defined(__SDCC)
+    if (!dsmc_finite_bits(x0)) {
+        x0 = 0.0f;
+    }
+    if (!dsmc_finite_bits(u0)) {
+        u0 = 0.0f;
+    }
+#endif
     if (!((x0 - x0) == 0.0f)) {
         x0 = 0.0f;                   /* non-finite: 0, as the fixed-point conversions take NaN */
     }
@@ -116,6 +142,11 @@ dsmc_u_t dsmc_step(dsmc_state_t *st, dsmc_x_t x_meas, dsmc_x_t x_ref)
         - DSMC_C_B * (st->x2 - x_meas)
         - DSMC_C_M * (st->x3 - st->x2)
         - DSMC_C_S * sw;
+#if defined(__SDCC)
+    if (!(dsmc_finite_bits(x_meas) && dsmc_finite_bits(x_ref))) {
+        return st->u_prev;                                 /* sdcc: a non-finite input, by its bits */
+    }
+#endif
     if (!((u - u) == 0.0f)) {
         return st->u_prev;                                 /* not finite: hold (see above) */
     }
