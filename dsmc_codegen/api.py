@@ -25,17 +25,27 @@ def generate(design: Design | None = None, options: Options | None = None, **opt
     (with the plan it was rendered from, for :func:`prove`). ``design`` defaults to the
     paper's actuator and gains, ``options`` to the CLI's defaults; ``option_values``
     (``format``, ``controller``, ``prefix``, ``acc_bits``, ``rounding``, ``grouping``,
-    ``target``) override fields of ``options``."""
+    ``target``, ``accept_inaccurate``) override fields of ``options``.
+
+    Refuses, as the CLI does, a fixed-point design whose per-step bound is a sizeable part
+    of the output range (the one-line :class:`DsmcError` "plausibility: ..."), unless
+    ``accept_inaccurate=True``."""
     options = options or Options()
     if option_values:
         options = options.replace(**option_values)
-    return _generate(design or Design(), options)
+    gen = _generate(design or Design(), options)
+    gen.plausibility()
+    return gen
 
 
 def write(files, out_dir: str | Path = ".", force: bool = False) -> list[Path]:
     """Write ``files`` (``{filename: text}``) into ``out_dir`` as the CLI does: checked
     first (nothing is written if any file may not be), each file replaced atomically, and
-    no file that dsmc-codegen did not generate overwritten unless ``force``."""
+    no file that dsmc-codegen did not generate overwritten unless ``force``. A
+    :class:`Generated` is held to its plausibility first (as :func:`generate` does: one
+    made by the lower-level ``controllers.generate`` is not written past it either)."""
+    if isinstance(files, Generated):
+        files.plausibility()
     return write_files(out_dir, dict(files), force)
 
 

@@ -92,7 +92,7 @@ def test_implausible_design_is_refused_unless_forced(tmp_path, capsys):
 
 def test_plausibility_threshold(monkeypatch, tmp_path, capsys):
     """Nudge the threshold above 4.7 %: the same design is written (with its accuracy warning)."""
-    from dsmc_codegen.controllers.dsmc import report
-    monkeypatch.setattr(report, "IMPLAUSIBLE_FRACTION", 0.05)
+    from dsmc_codegen.controllers import base
+    monkeypatch.setattr(base, "IMPLAUSIBLE_FRACTION", 0.05)
     assert main(["--T", "1e-5", "--acc", "32", "--out", str(tmp_path), "--no-verify"]) == 0
     assert "warning: accuracy" in capsys.readouterr().err

@@ -133,7 +133,7 @@ def _options(a, output: dict) -> Options:
         output = {k: v for k, v in output.items() if k not in _FILE_FIXED_KEYS}
     return Options.from_output(output, format=fmt, controller=a.controller, prefix=a.prefix, acc_bits=a.acc,
                                rounding=a.rounding, grouping=a.grouping, target=a.target,
-                               backend=a.backend)
+                               backend=a.backend, accept_inaccurate=a.accept_inaccurate)
 
 
 def cmd_generate(a) -> int:
@@ -149,13 +149,10 @@ def _prove_and_write(a, gen: Generated, out_dir: Path) -> int:
     installed; only then write them: a failed proof writes nothing."""
     _check_vectors(a.vectors, GENERATE_VECTORS)
     check_writable(out_dir, gen.files, a.force)
-    refusal = gen.implausible()
-    if refusal and not a.accept_inaccurate:
-        raise DsmcError(refusal)
+    forced = gen.plausibility()  # refuses here (nothing written) unless --accept-inaccurate
     result(a, f"dsmc-codegen {__version__}: {gen.title}")
     for line in gen.summary():
         result(a, f"  {line}")
-    forced = [refusal.split(" hint:")[0] + "; written because of --accept-inaccurate"] if refusal else []
     for line in gen.warnings() + forced:
         note(a, f"dsmc-codegen: warning: {line}")  # one line each; the files are still written
     if not a.no_verify:

@@ -24,6 +24,30 @@ from ..design.profiles import TargetProfile
 from ..design.stability import LoopAnalysis, LoopStep, analyse
 
 
+# Refused unless accepted (--accept-inaccurate, Options(accept_inaccurate=True)): a per-step bound
+# above 2 % of u_max - u_min, for every kind. At 2 % of +-10 V one step's error alone (0.4 V) moves
+# the paper's actuator by 0.4 V x 19.2 um/V = 7.7 um, 12 % of its 64 um full scale: not a
+# controller. (The suggested 5 % would pass the 0.93 V of --T 1e-5 on q15's 32-bit programs, 4.7 %
+# of the range.)
+IMPLAUSIBLE_FRACTION = 0.02
+
+
+def plausible(bound: float, design: Design) -> bool:
+    """Whether a per-step bound ``bound`` (V) is small enough to write the files unforced."""
+    return bound <= IMPLAUSIBLE_FRACTION * (design.limits.u_max - design.limits.u_min)
+
+
+def implausible_line(program: str, bound: float, bound_lsb: float, design: Design, fix: str = "") -> str | None:
+    """The one-line refusal of a program whose per-step bound is a sizeable part of the
+    output range, or None when :func:`plausible`. ``fix``: a hint that comes first."""
+    if plausible(bound, design):
+        return None
+    span = design.limits.u_max - design.limits.u_min
+    return (f"plausibility: {program} has a per-step bound of {bound:.3g} V ({bound_lsb:.0f} output LSB), "
+            f"{bound / span:.1%} of the output range u_max - u_min = {span:g} V; got that design; expected at most "
+            f"{IMPLAUSIBLE_FRACTION:.0%}. hint: {fix}--accept-inaccurate to write it anyway")
+
+
 class Stepper(Protocol):
     """A reference in the C's calling convention (float64 in um and V, or integers in LSB)."""
 
@@ -196,7 +220,7 @@ class ControllerKind:
 
     def implausible(self, design: Design, plan) -> str | None:
         """The one-line refusal of a plan whose error is a sizeable part of the output range
-        (``generate`` refuses it unless --accept-inaccurate), or None."""
+        (:func:`implausible_line`; ``Generated.plausibility`` refuses it unless accepted), or None."""
         return None
 
 

@@ -11,6 +11,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 from ..design.model import Design
+from ..errors import DsmcError
 from .base import ControllerKind
 from .options import Options
 
@@ -53,6 +54,18 @@ class Generated(Mapping):
     def implausible(self) -> str | None:
         """Why these files are too inaccurate to write unless forced (--accept-inaccurate), or None."""
         return self.kind.implausible(self.design, self.plan)
+
+    def plausibility(self) -> list[str]:
+        """The one decision the CLI and the Python API share: raise the kind's one-line
+        refusal (:class:`DsmcError`) for files too inaccurate to write, unless
+        ``options.accept_inaccurate``; then return the warning saying they were forced
+        (one line), else []."""
+        refusal = self.implausible()
+        if refusal is None:
+            return []
+        if not self.options.accept_inaccurate:
+            raise DsmcError(refusal)
+        return [refusal.split(" hint:")[0] + "; written because of --accept-inaccurate"]
 
 
 def plan(design: Design, options: Options):

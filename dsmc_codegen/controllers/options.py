@@ -34,7 +34,8 @@ class Options:
     :class:`FloatFormat` or :class:`FixedFormat`, and ``prefix`` is resolved (default: the
     controller's name). None means "the default" for the others: the accumulator and the
     grouping that the plan picks for the format, rounding to nearest, no target. ``backend``: "c"
-    (the default) or "verilog" (fixed point only: the plan's step as one Verilog module)."""
+    (the default) or "verilog" (fixed point only: the plan's step as one Verilog module).
+    ``accept_inaccurate``: write a design that ``Generated.plausibility`` would refuse."""
 
     format: FloatFormat | FixedFormat | str = DEFAULT_FORMAT
     controller: str = "dsmc"
@@ -44,6 +45,9 @@ class Options:
     grouping: str | None = None
     target: str | None = None
     backend: str = "c"
+    # Write files whose per-step bound is a sizeable part of the output range (the CLI's
+    # --accept-inaccurate); it changes nothing in them, so no config line records it.
+    accept_inaccurate: bool = False
 
     def __post_init__(self) -> None:
         k = kind(self.controller)
@@ -71,6 +75,8 @@ class Options:
             raise DsmcError(f"--acc: unsupported accumulator width; got {self.acc_bits!r}; expected 32 or 64")
         if fmt.is_fixed:
             fixed_options(fmt, self.acc_bits, self.rounding if self.rounding is not None else DEFAULT_ROUNDING)
+        if type(self.accept_inaccurate) is not bool:
+            raise DsmcError(f"accept_inaccurate: not a bool; got {self.accept_inaccurate!r}; expected True or False")
         if self.backend not in BACKENDS:
             raise DsmcError(f"--backend: unknown backend; got {self.backend!r}; expected one of {', '.join(BACKENDS)}")
         if self.backend not in k.backends:

@@ -28,16 +28,12 @@ from ...design.discretise import discretise, law_coefficients, qsd_width
 from ...design.profiles import advice
 from ...errors import DsmcError
 from ...render import markdown as md
+from ..base import implausible_line, plausible
 from .loop import closed_loop
 from .plan import (GROUPINGS, FixedPlan, bar_volts, bound_lsb, choose_program, meets_bar, plan_fixed,
                    predicted_step_error)
 
 QSD_WARN_FRACTION = 0.10  # a quasi-sliding band beyond a tenth of the full scale is worth a warning
-# Refused unless --accept-inaccurate: a per-step bound above 2 % of u_max - u_min. At 2 % of +-10 V
-# one step's error alone (0.4 V) moves the paper's actuator by 0.4 V x 19.2 um/V = 7.7 um, 12 % of its
-# 64 um full scale: not a controller. (The suggested 5 % would pass the 0.93 V of --T 1e-5 on q15's
-# 32-bit programs, 4.7 % of the range.)
-IMPLAUSIBLE_FRACTION = 0.02
 
 
 def qsd_analysis(plan: FixedPlan, sensor_resolution: float | None = None) -> dict:
@@ -199,18 +195,14 @@ def qsd_warning(plan: FixedPlan, q: dict) -> str | None:
 
 def implausible(plan: FixedPlan) -> str | None:
     """The one-line refusal of a design whose per-step bound is a sizeable part of the output
-    range, or None (the CLI refuses it unless --accept-inaccurate)."""
-    lim = plan.design.limits
+    range (``controllers.base.implausible_line``), or None."""
     b = predicted_step_error(plan)
-    span = lim.u_max - lim.u_min
-    if b <= IMPLAUSIBLE_FRACTION * span:
+    if plausible(b, plan.design):
         return None
     best = choose_program(plan.design, plan.fmt, None, plan.rounding)
     fix = (f"--acc {best.acc_bits} --grouping {best.grouping} ({bound_lsb(best):.2f} LSB), or "
-           if predicted_step_error(best) <= IMPLAUSIBLE_FRACTION * span and best != plan else "")
-    return (f"plausibility: {_program(plan)} has a per-step bound of {b:.3g} V ({bound_lsb(plan):.0f} output LSB), "
-            f"{b / span:.1%} of the output range u_max - u_min = {span:g} V; got that design; expected at most "
-            f"{IMPLAUSIBLE_FRACTION:.0%}. hint: {fix}--accept-inaccurate to write it anyway")
+           if plausible(predicted_step_error(best), plan.design) and best != plan else "")
+    return implausible_line(_program(plan), b, bound_lsb(plan), plan.design, fix)
 
 
 def report_dict(plan: FixedPlan, prefix: str, target=None) -> dict:

@@ -190,6 +190,37 @@ def plan_pid_fixed(design: Design, fmt: FixedFormat, *, acc_bits: int | None = N
                         notes=tuple(notes))
 
 
+def step_error_terms(plan: PidFixedPlan) -> dict[str, float]:
+    """The parts of :func:`step_error_bound` (V), by what they stand for."""
+    r = 0.5 if plan.rounding == "nearest" else 1.0
+    acc_lsb, lim, u_lsb = plan.acc_lsb, plan.design.limits, plan.u_lsb
+    terms = {q.name: (q.abs_error * q.input_bound + (r if q.mantissa else 0.0)) * acc_lsb
+             for q in (plan.kp, plan.kd, plan.ki) if q is not None}
+    # what the output can reach: the clamp's bounds, and the word's range beyond which the
+    # output saturates (q7's 127 LSB = 9.92 V under a 10 V limit)
+    w = 1 << (plan.fmt.word - 1)
+    hi, lo = min(plan.u_max_acc * acc_lsb, (w - 1) * u_lsb), max(plan.u_min_acc * acc_lsb, -w * u_lsb)
+    terms["limits"] = max(abs(lim.u_max - hi), abs(lim.u_min - lo))
+    terms["output"] = r * u_lsb
+    return terms
+
+
+def step_error_bound(plan: PidFixedPlan) -> float:
+    """Bound on |u_fixed - u_law| for one step from the same state, V (the float64 law of
+    :class:`~dsmc_codegen.controllers.pid.reference.PidReference` given the integer state in
+    physical units: e, e_prev, xd_prev and the sum S times the input LSB).
+
+    Each term T(v) = shr_round(M v, sh) errs from K v by |M 2^-sh - K| |v|max plus one
+    rounding (1/2 LSB nearest, 1 LSB floor) of the accumulator; the clamp is 1-Lipschitz,
+    and what the output can reach (the limits rounded inward onto the output grid, the
+    word's own range) differs from the law's limits by ``limits``; then the output's own
+    rounding. Where the two decide the conditional integration differently, both are
+    within that error of a limit and clamped to it, so the bound holds there too
+    (tests/test_plausibility.py measures it, and that every part of it is needed).
+    """
+    return sum(step_error_terms(plan).values())
+
+
 def plan_summary_lines(plan: PidFixedPlan) -> list[str]:
     lines = [f"fixed point: {plan.fmt.name} I/O, {plan.acc_bits}-bit accumulator, u in Q.{plan.f_u} "
              f"({plan.out_shift} guard bits), rounding {plan.rounding}",

@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 
 from ...design.model import Design
-from ..base import ControllerKind, Request, open_limits
+from ..base import ControllerKind, Request, implausible_line, open_limits
 from .bound import law_check
 from .emulate import PidFloatEmulation
 from .probes import threshold_probes
-from .fixed import PidFixedPlan, PidFixedReference, plan_pid_fixed, plan_summary_lines
+from .fixed import PidFixedPlan, PidFixedReference, plan_pid_fixed, plan_summary_lines, step_error_bound
 from .reference import PidReference, PidState
 from .verilog import hdl_module, render_verilog
 from .render import FUNCTIONS_PID, pid_derived_summary, pid_design_summary, render_fixed, render_float, target_lines
@@ -26,6 +26,12 @@ class Pid(ControllerKind):
 
     def plan_fixed(self, design: Design, req: Request) -> PidFixedPlan:
         return plan_pid_fixed(design, req.fmt, acc_bits=req.acc_bits, rounding=req.rounding)
+
+    def implausible(self, design: Design, plan: PidFixedPlan | None) -> str | None:
+        if plan is None:
+            return None
+        b = step_error_bound(plan)
+        return implausible_line(f"the PID in {plan.fmt.name}/acc{plan.acc_bits}", b, b / plan.u_lsb, design)
 
     def plan_keys(self, plan: PidFixedPlan) -> dict:
         return {"acc": plan.acc_bits, "rounding": plan.rounding}
