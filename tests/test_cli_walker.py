@@ -9,18 +9,25 @@ walk stays well under 30 s."""
 
 from __future__ import annotations
 
+import importlib
 import io
+import json
 import sys
 from contextlib import redirect_stderr, redirect_stdout
 from pathlib import Path
 
-from hypothesis import HealthCheck, example, given, settings
+import pytest
+from hypothesis import HealthCheck, event, example, given, settings
 from hypothesis import strategies as st
 
 from dsmc_codegen.cli import main
+from dsmc_codegen.cli.main import MAX_VECTORS
+from dsmc_codegen.prove.on_target import TargetResult
+from dsmc_codegen.prove.pil import TARGETS
 from dsmc_codegen.sim import trajectories
 from dsmc_codegen.design.config import SCHEMA
 
+cli_main = importlib.import_module("dsmc_codegen.cli.main")  # the module (dsmc_codegen.cli.main is the function)
 NET = "the arithmetic failed on this input"  # cli.main's net: reaching it means a validation gap
 
 HOSTILE_NUMBERS = ["0", "-0.0", "1e-320", "-1e-320", "5e-324", "2.2250738585072014e-308", "1e308", "-1e308",
@@ -253,3 +260,96 @@ def test_simulate_walk(tmp_path_factory, monkeypatch, design, options, toml, csv
     args = with_flags(args, design + list(given_flags.items()))
     code, err = run(args)
     assert_clean(args, code, err)
+
+
+# ---- verify DIR: its flags with hostile values on directories that generate wrote --------
+
+VERIFY_VALUES = {
+    "--vectors": integer, "--seed": integer,
+    "--prefix": st.one_of(choice("dsmc", "pid", "ctl"), st.sampled_from(["dsmc_fixed", "dsmc_runtime", "../dsmc",
+                                                                          "dsmc.h", "DSMC", "x" * 300, "\x00"])),
+    "--target": choice("host", "avr", "stm8", "cortex-m0", "cortex-m4", "cortex-m4f", "rv32"),
+    "--json": st.sampled_from(["out.json", "", " ", "nodir/x.json", ".", "\x00", "x" * 300 + ".json", "gen_q15",
+                               "/dev/null", "a\nb.json"]),
+}
+VERIFY_SWITCHES = ("--sanitize", "--formal", "--skip-render-check")
+DIRS = ("gen_q15", "gen_f32_pid", "gen_q7_ctl")
+
+
+@pytest.fixture(scope="module")
+def generated_dirs(tmp_path_factory):
+    """What generate wrote (no proof: the walk is about verify's flags), three kinds of set."""
+    root = tmp_path_factory.mktemp("verify_walk")
+    for name, args in (("gen_q15", []), ("gen_f32_pid", ["--float", "f32", "--controller", "pid"]),
+                       ("gen_q7_ctl", ["--fixed", "q7", "--prefix", "ctl"])):
+        assert main(["generate", "--no-verify", "-q", "--out", str(root / name), *args]) == 0
+    return root
+
+
+class _Fake:
+    """Stands for a simulator run or Frama-C (seconds to minutes each): it checks that what
+    reaches it is what the flags may pass on, and returns the real result type."""
+
+    def __init__(self):
+        self.calls = []
+
+    def on_target(self, c_dir, target, prefix=None, *, n, seed, **_):
+        assert Path(c_dir).is_dir() and target in TARGETS and target != "host", (c_dir, target)
+        assert type(n) is int and 1 <= n <= MAX_VECTORS and type(seed) is int and 0 <= seed < 2**63, (n, seed)
+        self.calls.append("target")
+        return TargetResult(target, "q15", n, True, 0.0, "cycles", 1, 1.0, 1, 0, 1, 1, 1, 1, "fake")
+
+    def formal(self, c_dir, prefix=None):
+        assert Path(c_dir).is_dir()
+        self.calls.append("formal")
+        return self
+
+    def summary(self):
+        return "formal: stood in for"
+
+
+@WALK
+@example(where="gen_q15", flags=[("--json", "nodir/x.json")], switches=[], in_dir=True)
+@example(where="gen_q15", flags=[("--json", ".")], switches=[], in_dir=True)
+@example(where="gen_q15", flags=[("--json", "\x00")], switches=[], in_dir=True)
+@example(where="gen_q15", flags=[("--target", "avr"), ("--json", "nodir/x.json")], switches=[], in_dir=True)
+@example(where="gen_q15", flags=[("--target", "avr"), ("--json", ".")], switches=[], in_dir=True)
+@example(where="gen_q15", flags=[("--target", "avr"), ("--json", "\x00")], switches=[], in_dir=True)
+@example(where="gen_q15", flags=[("--prefix", "\x00")], switches=[], in_dir=True)
+@example(where="gen_q15", flags=[("--prefix", "dsmc_fixed")], switches=[], in_dir=True)
+@example(where="gen_q15", flags=[("--prefix", "../dsmc")], switches=[], in_dir=True)
+@example(where="gen_q15", flags=[("--prefix", "x" * 300)], switches=["--formal"], in_dir=True)
+@example(where="gen_q15", flags=[("--seed", "9" * 400)], switches=[], in_dir=True)
+@example(where="gen_q15", flags=[("--vectors", "-5")], switches=["--sanitize"], in_dir=True)
+@given(where=st.sampled_from(DIRS), flags=flag_values(VERIFY_VALUES),
+       switches=st.lists(st.sampled_from(VERIFY_SWITCHES), max_size=2, unique=True), in_dir=st.booleans())
+def test_verify_walk(generated_dirs, monkeypatch, where, flags, switches, in_dir):
+    """verify DIR with its flags given hostile values: exit 0, or 2 with one line, or 1 (one
+    line) only where the documentation says (a target's toolchain not installed); no
+    traceback, nothing written outside --json. The host proof runs for real (at most 3000
+    vectors: the walk lowers the bound); a simulator and Frama-C are stood in for."""
+    fake = _Fake()
+    monkeypatch.setattr(cli_main, "MAX_VECTORS", 3000)
+    monkeypatch.setattr(cli_main, "VERIFY_VECTORS", 500)
+    monkeypatch.setattr(cli_main, "verify_on_target", fake.on_target)
+    monkeypatch.setattr(cli_main, "prove_formal", fake.formal)
+    monkeypatch.chdir(generated_dirs)  # relative --json paths land here
+    before = sorted(p.relative_to(generated_dirs) for p in generated_dirs.rglob("*"))
+    args = with_flags(["verify", where if in_dir else str(generated_dirs / where), "-q", *switches], flags)
+    code, err = run(args)
+    event(f"exit {code}" + (f" after {'+'.join(fake.calls) or 'the host proof'}" if code == 0 else
+                            f": {err.split(':')[2].strip()}" if err.count(":") > 2 else ""))
+    assert code in (0, 1, 2), (args, code, err)
+    assert "Traceback" not in err, (args, err)
+    lines = err.splitlines()
+    if code:
+        assert len(lines) == 1 and lines[0].startswith("dsmc-codegen"), (args, err)
+        assert NET not in lines[0], (args, err)
+        if code == 1:
+            assert "toolchain not installed" in lines[0], (args, err)
+    after = sorted(p.relative_to(generated_dirs) for p in generated_dirs.rglob("*"))
+    json_flag = dict(flags).get("--json")
+    wrote = [p for p in after if p not in before]
+    assert not wrote or (code == 0 and [str(p) for p in wrote] == [json_flag]), (args, wrote)
+    if code == 0 and json_flag is not None and json_flag != "/dev/null":
+        assert json.loads((generated_dirs / json_flag).read_text())["target"] in TARGETS, args

@@ -171,6 +171,16 @@ def test_verify_on_a_broken_header(tmp_path, capsys, edit, match):
     (["--vectors", "2000001"], "--vectors: out of range; got 2000001; expected 1 <= N <= 2000000"),
     (["--seed", "-1"], "--seed: out of range; got -1; expected 0 <= seed < 2^63"),
     (["--seed", str(2**63)], "--seed: out of range; got 9.22e+18"),
+    (["--seed", "9" * 400], "--seed: out of range; got 9.99e+399; expected 0 <= seed < 2^63"),
+    (["--vectors", "-" + "9" * 400], "--vectors: out of range; got -9.99e+399"),
+    (["--prefix", "\x00"], "--prefix: not a C identifier; got '\\x00'"),
+    (["--prefix", "dsmc_fixed"], "--prefix: the name of a runtime header"),
+    (["--prefix", "x" * 300], "--prefix: too long"),
+    (["--json", "r.json"], "--json: writes the result of a run on a simulated processor; got --json without --target"),
+    (["--target", "avr", "--json", "."], "--json: a directory; got '.'"),
+    (["--target", "avr", "--json", "no/such/dir/r.json"], "--json: its directory does not exist"),
+    (["--target", "avr", "--json", "\x00"], "--json: not a file path"),
+    (["--target", "avr", "--json", "x" * 300 + "/r.json"], "--json: "),
 ])
 def test_verify_refuses_bad_flags(tmp_path, capsys, args, match):
     code, _, err = run(capsys, "--no-verify", "--out", tmp_path)

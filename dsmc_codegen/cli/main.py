@@ -15,6 +15,7 @@ import tempfile
 from pathlib import Path
 
 from ..version import __version__
+from ..contract import check_prefix
 from ..controllers.generate import Generated, generate
 from ..controllers.options import DEFAULT_FORMAT, Options
 from ..controllers.registry import KINDS
@@ -39,11 +40,23 @@ SUBCOMMANDS = ("generate", "verify", "simulate")
 MAX_VECTORS = 2_000_000
 
 
+def _shown(n: int) -> str:
+    """An integer for a message: as it is, or beyond 10^12 as 9.22e+18; from its digits where
+    it is too large for a float (an int of 400 digits does not convert to one)."""
+    if abs(n) < 10**12:
+        return str(n)
+    try:
+        return f"{n:.3g}"
+    except OverflowError:
+        d = str(abs(n))
+        return f"{'-' if n < 0 else ''}{d[0]}.{d[1:3]}e+{len(d) - 1}"
+
+
 def _check_vectors(n: int | None, example: int) -> None:
     """--vectors N within 1..MAX_VECTORS, refused with --no-verify too (a bad value given is
     an error, used or not)."""
     if n is not None and not 1 <= n <= MAX_VECTORS:
-        raise DsmcError(f"--vectors: out of range; got {n if abs(n) < 10**12 else f'{n:.3g}'}; expected "
+        raise DsmcError(f"--vectors: out of range; got {_shown(n)}; expected "
                         f"1 <= N <= {MAX_VECTORS}, e.g. {example}")
 
 
@@ -190,6 +203,8 @@ def cmd_verify(a) -> int:
         what = "is not a directory" if d.exists() else "does not exist"
         raise DsmcError(f"verify: DIR {what}; got {a.dir!r}; expected the directory dsmc-codegen wrote the files "
                         "into (its --out)")
+    if a.prefix is not None:  # the rule generate applies: never a path, a NUL or a runtime header's name
+        check_prefix(a.prefix)
     c_only = [f for f, v in (("--formal", a.formal), ("--target", a.target != "host"), ("--sanitize", a.sanitize)) if v]
     if c_only:  # these prove C; a Verilog module is proved by co-simulation (prove/cosim.py)
         prefix = a.prefix or find_prefix(d)
@@ -208,8 +223,10 @@ def cmd_verify(a) -> int:
         result(a, prove_formal(a.dir, a.prefix).summary())
         return 0
     _check_vectors(a.vectors, TARGET_VECTORS)
+    if a.json is not None:
+        _check_json(a.json, a.target)
     if not 0 <= a.seed < 2**63:
-        raise DsmcError(f"--seed: out of range; got {a.seed if abs(a.seed) < 10**12 else f'{a.seed:.3g}'}; expected "
+        raise DsmcError(f"--seed: out of range; got {_shown(a.seed)}; expected "
                         "0 <= seed < 2^63")
     if a.target != "host":
         names = [t for t in TARGETS if t != "host"]
@@ -226,7 +243,11 @@ def cmd_verify(a) -> int:
         result(a, res.summary())
         result(a, f"counts: {res.count_note}")
         if a.json:
-            Path(a.json).write_text(res.to_json() + "\n", encoding="utf-8")
+            try:
+                Path(a.json).write_text(res.to_json() + "\n", encoding="utf-8")
+            except OSError as exc:  # checked up front; what is left is the disk's (permissions, full)
+                raise DsmcError(f"--json: cannot write {a.json!r}; got {type(exc).__name__}: {exc.strerror or exc}; "
+                                "expected a file path that can be written") from None
         return 0
     res = verify(a.dir, a.prefix, n=a.vectors or VERIFY_VECTORS, seed=a.seed, sanitize=a.sanitize,
                  render_check=not a.skip_render_check)
@@ -234,6 +255,27 @@ def cmd_verify(a) -> int:
         result(a, "render check: the files are what their config line generates")
     result(a, res.summary())
     return 0
+
+
+def _check_json(path: str, target: str) -> None:
+    """--json FILE before the run (a simulator's run takes seconds to minutes): only with
+    --target T (the host's proof has no JSON result), and a path a file can be written at."""
+    if target == "host":
+        raise DsmcError("--json: writes the result of a run on a simulated processor; got --json without --target "
+                        "(the host); expected --target T with it, or no --json")
+    p = Path(path)
+    if "\x00" in path or not path.strip():
+        raise DsmcError(f"--json: not a file path; got {path!r}; expected a path such as result.json")
+    try:
+        if p.is_dir():
+            raise DsmcError(f"--json: a directory; got {path!r}; expected a file path such as {path.rstrip('/')}/"
+                            "result.json")
+        if not p.parent.is_dir():
+            raise DsmcError(f"--json: its directory does not exist; got {path!r}; expected a path in an existing "
+                            "directory")
+    except OSError as exc:  # a name too long for the file system, and the like
+        raise DsmcError(f"--json: not a usable path; got {path[:80]!r}; expected a file path that can be written "
+                        f"({exc.strerror or exc})") from None
 
 
 _NUMERIC_TYPES = (int, float)
