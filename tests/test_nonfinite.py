@@ -192,28 +192,22 @@ def test_the_proof_runs_non_finite_inputs_for_float_formats_only(fmt, controller
 
 
 def _without_sdcc_blocks(text: str) -> str:
+    """The text where __SDCC is not defined: each #if defined(__SDCC) block gone, its #else kept."""
+    text = re.sub(r"#if defined\(__SDCC\)\n(?:(?!#else|#endif).)*?#else\n(.*?)#endif\n", r"\1", text, flags=re.S)
     return re.sub(r"#if defined\(__SDCC\)\n.*?#endif\n", "", text, flags=re.S)
 
 
 @pytest.mark.parametrize("fmt, controller", [c for c in CASES if c[0] == "f32"])
-def test_the_sdcc_bit_test_alone_holds_on_the_host(fmt, controller):
+def test_the_sdcc_bit_test_holds_on_the_host(fmt, controller):
     """sdcc's float library does not see NaN or inf in (v - v) == 0, so under __SDCC the
-    float files test the inputs' exponent bits. Built on the host with __SDCC defined and
-    the (v - v) tests of init and step taken out, the bit tests alone give the contract:
-    the run with non-finite samples is the run without them, init takes them as 0. Strict
-    flags: the union and the mask compile warning-free. (An f64 file there is the next test.)"""
+    float files test the inputs' exponent bits instead (#else: the (v - v) tests). Built on
+    the host with __SDCC defined, the bit tests alone give the contract: the run with
+    non-finite samples is the run without them, init takes them as 0. Strict flags: the
+    union and the mask compile warning-free. (An f64 file there is the next test.)"""
     files = emit(Design(), Options(parse_format(fmt), controller, controller))
     body = files[f"{controller}.c"]
-    assert body.count("#if defined(__SDCC)") == 3
-    start = body.index("    if (!((u - u) == ")
-    end = body.index("    }\n", start) + len("    }\n")
-    body = body[:start] + body[end:]
-    for v in ("x0", "u0"):
-        start = body.index(f"    if (!(({v} - {v}) == ")
-        body = body[:start] + body[body.index("    }\n", start) + len("    }\n"):]
-    assert "- u) ==" not in body and "- x0) ==" not in body
-    only_bits = dict(files, **{f"{controller}.c": body})
-    c = build_files(only_bits, controller, extra_cflags=("-D__SDCC=1",))
+    assert body.count("#if defined(__SDCC)") == 3 and body.count("\n#else\n") == 2
+    c = build_files(files, controller, extra_cflags=("-D__SDCC=1",))
     xm, xr, bad = _inputs(2000, 7)
     hm, hr = xm.copy(), xr.copy()
     hm[bad[::2]] = NAN
@@ -225,9 +219,17 @@ def test_the_sdcc_bit_test_alone_holds_on_the_host(fmt, controller):
     np.testing.assert_array_equal(u[bad], u[bad - 1])
     for x0, u0 in ((NAN, INF), (-INF, NAN)):
         np.testing.assert_array_equal(c.run(xm[:50], xr[:50], x0, u0), c.run(xm[:50], xr[:50], 0.0, 0.0))
-    # and without __SDCC the same file has no test at all: one NaN poisons the run (the mutant)
-    plain_host = build_files(only_bits, controller)
-    assert np.isnan(plain_host.run(hm, hr)[-1])
+    # the mutants: the mantissa's bits instead of the exponent's let NaN and inf through, and
+    # they poison the run; a mask one bit short holds finite steps too (|v| >= 2 has those
+    # bits), so the run moves
+    mask = "UINT32_C(0x7F800000)) != UINT32_C(0x7F800000)"
+    assert body.count(mask) == 1
+    for mutant, poisoned in (("UINT32_C(0x007FFFFF)) != UINT32_C(0x007FFFFF)", True),
+                             ("UINT32_C(0x3F800000)) != UINT32_C(0x3F800000)", False)):
+        m = build_files(dict(files, **{f"{controller}.c": body.replace(mask, mutant)}), controller,
+                        extra_cflags=("-D__SDCC=1",))
+        got = m.run(hm, hr)
+        assert np.isnan(got[-1]) if poisoned else not np.array_equal(got[keep], u[keep]), mutant
 
 
 @pytest.mark.parametrize("fmt, controller", CASES)
@@ -238,6 +240,7 @@ def test_outside_sdcc_the_float_files_are_the_ieee_ones(fmt, controller):
     text = _without_sdcc_blocks(files[f"{controller}.c"])
     assert "__SDCC" not in text and "finite_bits" not in text
     assert text.count(" - u) == ") == 1 and text.count("(x0 - x0) == ") == 1 and text.count("(u0 - u0) == ") == 1
+    assert "\n#else\n" not in text and text.count("\n#if") == text.count("\n#endif")
 
 
 @pytest.mark.parametrize("controller", ["dsmc", "pid"])

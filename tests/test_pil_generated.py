@@ -144,7 +144,8 @@ def test_stm8_float_holds_on_non_finite_inputs(generate, controller, fmt):
     c = next(d.glob("*.c"))
     text = c.read_text()
     assert text.count("#if defined(__SDCC)") == 3
-    c.write_text(re.sub(r"#if defined\(__SDCC\)\n.*?#endif\n", "", text, flags=re.S))
+    ieee = re.sub(r"#if defined\(__SDCC\)\n(?:(?!#else|#endif).)*?#else\n(.*?)#endif\n", r"\1", text, flags=re.S)
+    c.write_text(re.sub(r"#if defined\(__SDCC\)\n.*?#endif\n", "", ieee, flags=re.S))  # the file as it was
     with pytest.raises(VerificationError, match=r"stm8: \w+_step \(f\d\d\) (does not hold at step \d+|disagrees)"):
         verify_on_target(d, "stm8", n=300)
 

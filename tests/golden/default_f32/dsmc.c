@@ -54,11 +54,12 @@
  * they let the compiler assume no NaN or infinity and fold the test to true. */
 #if defined(__SDCC)
 /* sdcc's float library takes the bits of NaN and +-inf as huge numbers, so (v - v) == 0 is
- * true for them there. Its float (and double, which sdcc makes binary32 too) has the IEEE
- * binary32 layout, so under sdcc the inputs are tested by their bits instead: exponent all
- * ones. Reading the bytes through a union is defined (C99 TC3, 6.5.2.3 footnote 82); the
- * float and the integer share one byte order on the target. A float of another width
- * (an sdcc with a 64-bit double) does not compile here rather than test the wrong bits. */
+ * true for them there (sdcc folds it to true and calls what it guards unreachable). Its float
+ * (and double, which sdcc makes binary32 too) has the IEEE binary32 layout, so under sdcc the
+ * inputs are tested by their bits instead (#else: the (v - v) tests, everywhere else):
+ * exponent all ones. Reading the bytes through a union is defined (C99 TC3, 6.5.2.3 footnote
+ * 82); the float and the integer share one byte order on the target. A float of another
+ * width (an sdcc with a 64-bit double) does not compile here rather than test the wrong bits. */
 typedef char dsmc_sdcc_float_is_binary32[(sizeof(float) == 4u) ? 1 : -1];
 static uint8_t dsmc_finite_bits(float v)
 {
@@ -80,13 +81,14 @@ void dsmc_init(dsmc_state_t *st, dsmc_x_t x0, dsmc_u_t u0)
     if (!dsmc_finite_bits(u0)) {
         u0 = 0.0f;
     }
-#endif
+#else
     if (!((x0 - x0) == 0.0f)) {
         x0 = 0.0f;                   /* non-finite: 0, as the fixed-point conversions take NaN */
     }
     if (!((u0 - u0) == 0.0f)) {
         u0 = 0.0f;
     }
+#endif
     if (u0 > DSMC_U_MAX_Q) {                /* u_prev is always inside the limits */
         u0 = DSMC_U_MAX_Q;
     } else if (u0 < DSMC_U_MIN_Q) {
@@ -146,10 +148,11 @@ dsmc_u_t dsmc_step(dsmc_state_t *st, dsmc_x_t x_meas, dsmc_x_t x_ref)
     if (!(dsmc_finite_bits(x_meas) && dsmc_finite_bits(x_ref))) {
         return st->u_prev;                                 /* sdcc: a non-finite input, by its bits */
     }
-#endif
+#else
     if (!((u - u) == 0.0f)) {
         return st->u_prev;                                 /* not finite: hold (see above) */
     }
+#endif
     if (u > DSMC_U_MAX_Q) {
         u = DSMC_U_MAX_Q;
     } else if (u < DSMC_U_MIN_Q) {
