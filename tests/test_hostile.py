@@ -241,3 +241,19 @@ def test_hysteresis_with_gamma_minus_beta_runs(tmp_path, capsys):
     assert code == 0, err
     bw = BoucWen(beta=0.06, gamma=-0.06)
     assert bw.jump(0.0, 0.0, 1.0) == pytest.approx(bw.alpha)  # c = 0 from h = 0 up: dh/du = alpha
+
+
+def test_a_strongly_overdamped_plant_has_its_zoh_model(tmp_path, capsys):
+    """--b 1.268e6 (the generate walk found it): mu T = 2536, where cosh and sinh overflow; the
+    ZOH model comes from the poles' own exponentials then, equal to the matrix exponential
+    (and the design is generated, not a traceback or the arithmetic net)."""
+    import numpy as np
+
+    from dsmc_codegen.design.discretise import expm, state_matrices, zoh_matrices
+    from dsmc_codegen.design.model import Plant
+    p = Plant(b=1.268e6, k=5.943e6, d=1.141e8)
+    A, _ = state_matrices(p)
+    Phi, _ = zoh_matrices(p, 0.004)
+    np.testing.assert_allclose(Phi, expm(A * 0.004), rtol=1e-9, atol=1e-12)
+    code, _, err = run(capsys, "--no-verify", "-q", "--b=1268000.0", "--out", tmp_path)
+    assert code == 0, err

@@ -181,10 +181,19 @@ def zoh_matrices(plant: Plant, T: float) -> tuple[np.ndarray, np.ndarray]:
         shc = T * (1.0 + muT * muT / 6.0)  # sinh(mu T)/mu
         ch = 1.0 + muT * muT / 2.0
     else:
-        shc = cmath.sinh(muT) / mu
-        ch = cmath.cosh(muT)
+        try:
+            shc = cmath.sinh(muT) / mu
+            ch = cmath.cosh(muT)
+        except OverflowError:  # a strongly overdamped plant (b = 1.3e6, T = 4 ms: mu T = 2536)
+            shc = ch = None
     g = math.exp(tr * T / 2.0)
-    Phi = g * (ch.real * np.eye(2) + shc.real * (A - tr / 2.0 * np.eye(2)))
+    if shc is None:
+        # the same exp(A T) from the two poles' own exponentials, e^{(tr/2 +- mu) T}: each is at
+        # most 1 for a stable plant (the fast one underflows to 0), where cosh and sinh overflow
+        ep, em = cmath.exp((tr / 2.0 + mu) * T), cmath.exp((tr / 2.0 - mu) * T)
+        Phi = ((ep + em) / 2.0).real * np.eye(2) + ((ep - em) / (2.0 * mu)).real * (A - tr / 2.0 * np.eye(2))
+    else:
+        Phi = g * (ch.real * np.eye(2) + shc.real * (A - tr / 2.0 * np.eye(2)))
     if plant.k != 0.0:
         Gamma = np.linalg.solve(A, (Phi - np.eye(2)) @ B)
     else:
