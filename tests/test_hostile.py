@@ -186,6 +186,16 @@ def test_verify_on_a_broken_header(tmp_path, capsys, edit, match):
     (["--vectors", "2000001"], "--vectors: out of range; got 2000001; expected 1 <= N <= 2000000"),
     (["--seed", "-1"], "--seed: out of range; got -1; expected 0 <= seed < 2^63"),
     (["--seed", str(2**63)], "--seed: out of range; got 9.22e+18"),
+    (["--seed", "9" * 400], "--seed: out of range; got 9.99e+399; expected 0 <= seed < 2^63"),
+    (["--vectors", "-" + "9" * 400], "--vectors: out of range; got -9.99e+399"),
+    (["--prefix", "\x00"], "--prefix: not a C identifier; got '\\x00'"),
+    (["--prefix", "dsmc_fixed"], "--prefix: the name of a runtime header"),
+    (["--prefix", "x" * 300], "--prefix: too long"),
+    (["--json", "r.json"], "--json: writes the result of a run on a simulated processor; got --json without --target"),
+    (["--target", "avr", "--json", "."], "--json: a directory; got '.'"),
+    (["--target", "avr", "--json", "no/such/dir/r.json"], "--json: its directory does not exist"),
+    (["--target", "avr", "--json", "\x00"], "--json: not a file path"),
+    (["--target", "avr", "--json", "x" * 300 + "/r.json"], "--json: "),
 ])
 def test_verify_refuses_bad_flags(tmp_path, capsys, args, match):
     code, _, err = run(capsys, "--no-verify", "--out", tmp_path)
@@ -246,3 +256,19 @@ def test_hysteresis_with_gamma_minus_beta_runs(tmp_path, capsys):
     assert code == 0, err
     bw = BoucWen(beta=0.06, gamma=-0.06)
     assert bw.jump(0.0, 0.0, 1.0) == pytest.approx(bw.alpha)  # c = 0 from h = 0 up: dh/du = alpha
+
+
+def test_a_strongly_overdamped_plant_has_its_zoh_model(tmp_path, capsys):
+    """--b 1.268e6 (the generate walk found it): mu T = 2536, where cosh and sinh overflow; the
+    ZOH model comes from the poles' own exponentials then, equal to the matrix exponential
+    (and the design is generated, not a traceback or the arithmetic net)."""
+    import numpy as np
+
+    from dsmc_codegen.design.discretise import expm, state_matrices, zoh_matrices
+    from dsmc_codegen.design.model import Plant
+    p = Plant(b=1.268e6, k=5.943e6, d=1.141e8)
+    A, _ = state_matrices(p)
+    Phi, _ = zoh_matrices(p, 0.004)
+    np.testing.assert_allclose(Phi, expm(A * 0.004), rtol=1e-9, atol=1e-12)
+    code, _, err = run(capsys, "--no-verify", "-q", "--b=1268000.0", "--out", tmp_path)
+    assert code == 0, err

@@ -15,6 +15,7 @@
 from __future__ import annotations
 
 import math
+import re
 import subprocess
 
 import numpy as np
@@ -188,3 +189,66 @@ def test_the_proof_runs_non_finite_inputs_for_float_formats_only(fmt, controller
     q = generate(Design(), Options(parse_format("q15"), controller))
     qv = proof_vectors(q.design, q.options.format, n=600)
     assert np.all(np.isfinite(qv.x_meas)) and np.all(np.isfinite(qv.x_ref))
+
+
+def _without_sdcc_blocks(text: str) -> str:
+    """The text where __SDCC is not defined: each #if defined(__SDCC) block gone, its #else kept."""
+    text = re.sub(r"#if defined\(__SDCC\)\n(?:(?!#else|#endif).)*?#else\n(.*?)#endif\n", r"\1", text, flags=re.S)
+    return re.sub(r"#if defined\(__SDCC\)\n.*?#endif\n", "", text, flags=re.S)
+
+
+@pytest.mark.parametrize("fmt, controller", [c for c in CASES if c[0] == "f32"])
+def test_the_sdcc_bit_test_holds_on_the_host(fmt, controller):
+    """sdcc's float library does not see NaN or inf in (v - v) == 0, so under __SDCC the
+    float files test the inputs' exponent bits instead (#else: the (v - v) tests). Built on
+    the host with __SDCC defined, the bit tests alone give the contract: the run with
+    non-finite samples is the run without them, init takes them as 0. Strict flags: the
+    union and the mask compile warning-free. (An f64 file there is the next test.)"""
+    files = emit(Design(), Options(parse_format(fmt), controller, controller))
+    body = files[f"{controller}.c"]
+    assert body.count("#if defined(__SDCC)") == 3 and body.count("\n#else\n") == 2
+    c = build_files(files, controller, extra_cflags=("-D__SDCC=1",))
+    xm, xr, bad = _inputs(2000, 7)
+    hm, hr = xm.copy(), xr.copy()
+    hm[bad[::2]] = NAN
+    hr[bad[1::2]] = -INF
+    keep = np.ones(len(xm), bool)
+    keep[bad] = False
+    u = c.run(hm, hr)
+    np.testing.assert_array_equal(u[keep], c.run(xm[keep], xr[keep]))
+    np.testing.assert_array_equal(u[bad], u[bad - 1])
+    for x0, u0 in ((NAN, INF), (-INF, NAN)):
+        np.testing.assert_array_equal(c.run(xm[:50], xr[:50], x0, u0), c.run(xm[:50], xr[:50], 0.0, 0.0))
+    # the mutants: the mantissa's bits instead of the exponent's let NaN and inf through, and
+    # they poison the run; a mask one bit short holds finite steps too (|v| >= 2 has those
+    # bits), so the run moves
+    mask = "UINT32_C(0x7F800000)) != UINT32_C(0x7F800000)"
+    assert body.count(mask) == 1
+    for mutant, poisoned in (("UINT32_C(0x007FFFFF)) != UINT32_C(0x007FFFFF)", True),
+                             ("UINT32_C(0x3F800000)) != UINT32_C(0x3F800000)", False)):
+        m = build_files(dict(files, **{f"{controller}.c": body.replace(mask, mutant)}), controller,
+                        extra_cflags=("-D__SDCC=1",))
+        got = m.run(hm, hr)
+        assert np.isnan(got[-1]) if poisoned else not np.array_equal(got[keep], u[keep]), mutant
+
+
+@pytest.mark.parametrize("fmt, controller", CASES)
+def test_outside_sdcc_the_float_files_are_the_ieee_ones(fmt, controller):
+    """The __SDCC blocks are additions only: without them the file is the one the host has
+    proved all along, the (v - v) == 0 tests in place."""
+    files = emit(Design(), Options(parse_format(fmt), controller, controller))
+    text = _without_sdcc_blocks(files[f"{controller}.c"])
+    assert "__SDCC" not in text and "finite_bits" not in text
+    assert text.count(" - u) == ") == 1 and text.count("(x0 - x0) == ") == 1 and text.count("(u0 - u0) == ") == 1
+    assert "\n#else\n" not in text and text.count("\n#if") == text.count("\n#endif")
+
+
+@pytest.mark.parametrize("controller", ["dsmc", "pid"])
+def test_under_sdcc_a_64_bit_double_does_not_compile(controller):
+    """sdcc's double is binary32, and the bit test reads 32 bits; where double has 64 (the
+    host with __SDCC defined) the f64 file refuses to compile instead of testing the low
+    half of the mantissa."""
+    files = emit(Design(), Options(parse_format("f64"), controller, controller))
+    build_files(files, controller)  # the host's own build is fine
+    with pytest.raises(Exception, match="sdcc_float_is_binary32"):
+        build_files(files, controller, extra_cflags=("-D__SDCC=1",))

@@ -178,23 +178,27 @@ def zoh_matrices(plant: Plant, T: float) -> tuple[np.ndarray, np.ndarray]:
     mu = cmath.sqrt(tr * tr / 4.0 - det)
     muT = mu * T
     if abs(muT) < 1e-6:
-        g = math.exp(tr * T / 2.0)
-        gshc = g * T * (1.0 + muT * muT / 6.0)  # e^{tr T/2} sinh(mu T)/mu
-        gch = g * (1.0 + muT * muT / 2.0)
+        shc = T * (1.0 + muT * muT / 6.0)  # sinh(mu T)/mu
+        ch = 1.0 + muT * muT / 2.0
     else:
-        # e^{tr T/2} cosh(mu T) and e^{tr T/2} sinh(mu T)/mu from the two exponentials of the
-        # modes: for a heavily overdamped plant cosh(mu T) alone overflows while the product,
-        # a decaying mode, is small (b = 1.3e6 1/s at 4 ms: mu T = 2536).
         try:
-            ep = cmath.exp((tr / 2.0 + mu) * T)
-            em = cmath.exp((tr / 2.0 - mu) * T)
-        except OverflowError:
+            shc = cmath.sinh(muT) / mu
+            ch = cmath.cosh(muT)
+        except OverflowError:  # a strongly overdamped plant (b = 1.3e6, T = 4 ms: mu T = 2536)
+            shc = ch = None
+    g = math.exp(tr * T / 2.0)
+    if shc is None:
+        # the same exp(A T) from the two poles' own exponentials, e^{(tr/2 +- mu) T}: each is at
+        # most 1 for a stable plant (the fast one underflows to 0), where cosh and sinh overflow
+        try:
+            ep, em = cmath.exp((tr / 2.0 + mu) * T), cmath.exp((tr / 2.0 - mu) * T)
+        except OverflowError:  # an unstable mode: it truly grows past a double in one period
             raise DsmcError(f"plant: a mode of the model grows past what a double carries over one period; got "
                             f"b = {plant.b:g} 1/s, k = {plant.k:g} 1/s^2 at T = {T:g} s; expected a plant whose "
                             "modes grow by less than e^700 per sample. hint: a shorter T") from None
-        gch = (ep + em) / 2.0
-        gshc = (ep - em) / (2.0 * mu)
-    Phi = gch.real * np.eye(2) + gshc.real * (A - tr / 2.0 * np.eye(2))
+        Phi = ((ep + em) / 2.0).real * np.eye(2) + ((ep - em) / (2.0 * mu)).real * (A - tr / 2.0 * np.eye(2))
+    else:
+        Phi = g * (ch.real * np.eye(2) + shc.real * (A - tr / 2.0 * np.eye(2)))
     if plant.k != 0.0:
         Gamma = np.linalg.solve(A, (Phi - np.eye(2)) @ B)
     else:
