@@ -96,9 +96,12 @@ def test_a_heavily_overdamped_plant_is_analysed(tmp_path, capsys, args):
     assert code == 0 and "Traceback" not in err, err
 
 
-def test_a_plant_whose_mode_overflows_a_double_is_refused(tmp_path, capsys):
+@pytest.mark.parametrize("args", [["--k", "-1e12"], ["--num", "114100000.0", "--den", "0.0005,-126.8,5943000.0"],
+                                  ["--num", "57050000.0", "--den", "0.0001,-126.8,5943000.0"]])
+def test_a_plant_whose_mode_overflows_a_double_is_refused(tmp_path, capsys, args):
+    """The second: e^{tr T/2} and cosh(mu T) are finite, their product is not (the walker's)."""
     out = tmp_path / "out"
-    code, _, err = run(capsys, "--no-verify", "--k", "-1e12", "--out", out)
+    code, _, err = run(capsys, "--no-verify", *args, "--out", out)
     assert code == 2 and "plant: a mode of the model grows past what a double carries" in err, err
     assert_clean(code, err, out)
 

@@ -162,6 +162,12 @@ def expm(M: np.ndarray) -> np.ndarray:
     return E
 
 
+def _grows_past_a_double(plant: Plant, T: float) -> DsmcError:
+    return DsmcError(f"plant: a mode of the model grows past what a double carries over one period; got "
+                     f"b = {plant.b:g} 1/s, k = {plant.k:g} 1/s^2 at T = {T:g} s; expected a plant whose modes "
+                     "grow by less than e^700 per sample. hint: a shorter T")
+
+
 def zoh_matrices(plant: Plant, T: float) -> tuple[np.ndarray, np.ndarray]:
     """Exact ZOH discretisation of eq. (2): X_{j+1} = Phi X_j + Gamma f_j for a forcing
     f (um/s^2) held constant over the period; X = [x, x'].
@@ -186,6 +192,8 @@ def zoh_matrices(plant: Plant, T: float) -> tuple[np.ndarray, np.ndarray]:
             ch = cmath.cosh(muT)
         except OverflowError:  # a strongly overdamped plant (b = 1.3e6, T = 4 ms: mu T = 2536)
             shc = ch = None
+    if tr * T / 2.0 > 709.0:  # e^{tr T/2} itself overflows: a mode grows (negative damping)
+        raise _grows_past_a_double(plant, T)
     g = math.exp(tr * T / 2.0)
     if shc is None:
         # the same exp(A T) from the two poles' own exponentials, e^{(tr/2 +- mu) T}: each is at
@@ -193,12 +201,13 @@ def zoh_matrices(plant: Plant, T: float) -> tuple[np.ndarray, np.ndarray]:
         try:
             ep, em = cmath.exp((tr / 2.0 + mu) * T), cmath.exp((tr / 2.0 - mu) * T)
         except OverflowError:  # an unstable mode: it truly grows past a double in one period
-            raise DsmcError(f"plant: a mode of the model grows past what a double carries over one period; got "
-                            f"b = {plant.b:g} 1/s, k = {plant.k:g} 1/s^2 at T = {T:g} s; expected a plant whose "
-                            "modes grow by less than e^700 per sample. hint: a shorter T") from None
+            raise _grows_past_a_double(plant, T) from None
         Phi = ((ep + em) / 2.0).real * np.eye(2) + ((ep - em) / (2.0 * mu)).real * (A - tr / 2.0 * np.eye(2))
     else:
-        Phi = g * (ch.real * np.eye(2) + shc.real * (A - tr / 2.0 * np.eye(2)))
+        with np.errstate(over="ignore", invalid="ignore"):  # checked just below
+            Phi = g * (ch.real * np.eye(2) + shc.real * (A - tr / 2.0 * np.eye(2)))
+    if not np.all(np.isfinite(Phi)):  # e^{tr T/2} finite, cosh(mu T) finite, their product not
+        raise _grows_past_a_double(plant, T)
     if plant.k != 0.0:
         Gamma = np.linalg.solve(A, (Phi - np.eye(2)) @ B)
     else:
