@@ -729,6 +729,30 @@ static inline uint32_t dsmc_ob_add_obn_u32(uint32_t a, uint32_t b, unsigned n)
     return a + b - (UINT32_C(0x80000000) >> n);
 }
 
+/* Contract: a and b are any uint32 values; precondition 0 <= n <= 31; returns (a + b 2^n) mod 2^32.
+ * Rounding: none (exact modulo 2^32).
+ * Scaling and overflow: b = x + 2^(31 - m) (an offset-binary word shifted right by m)
+ * joins a sum with n more fraction bits; the constant a turns the offset 2^(31 - m + n)
+ * into 2^31 and may carry the rounding constant of a later shift by n. The generator
+ * proves the true sum in range; unsigned arithmetic only. */
+static inline uint32_t dsmc_ob_add_shl_u32(uint32_t a, uint32_t b, unsigned n)
+{
+    DSMC_FIXED_CHECK(n <= 31u);
+    return a + (b << n);
+}
+
+/* Contract: a and b are any uint32 values; precondition 0 <= n <= 31; returns
+ * (a + floor(b / 2^n) - 2^(31 - n)) mod 2^32.
+ * Rounding: floor (b / 2^n); a b that carries half of 2^n rounds to nearest, ties up.
+ * Scaling and overflow: adds x to the offset-binary accumulator a = y + 2^31 where
+ * b = x 2^n + 2^31 (plus the rounding constant), as dsmc_ob_add_obn_u32 does with b
+ * shifted right by n first; the generator proves x + y in range; unsigned arithmetic only. */
+static inline uint32_t dsmc_ob_add_shr_u32(uint32_t a, uint32_t b, unsigned n)
+{
+    DSMC_FIXED_CHECK(n <= 31u);
+    return a + dsmc_impl_ushr_u32(b, n) - (UINT32_C(0x80000000) >> n);
+}
+
 /* Contract: precondition lo <= hi; returns lo if x < lo, hi if x > hi, else x.
  * Rounding: none.
  * Scaling and overflow: x, lo and hi share one scaling, which the result keeps; only
@@ -751,28 +775,31 @@ static inline uint32_t dsmc_clamp_u32(uint32_t x, uint32_t lo, uint32_t hi)
     return x;
 }
 
-/* Contract: x is any uint32 value; precondition 0 <= n <= 31; returns
+/* Contract: precondition in_lo <= x <= in_hi and 0 <= n <= 31; returns
  * floor((x - 2^31) / 2^n + 1/2) clamped into [INT16_MIN, INT16_MAX].
  * Rounding: to nearest, ties toward plus infinity (round half up), then saturation.
  * Scaling and overflow: x is offset binary (dsmc_ob_from_i32); unsigned arithmetic, and
  * only a value in [0, 65535] is converted, as an int32 less 32768. For n <= 15
  * (DSMC_OB_SAT_FIRST) x is saturated first, against the offset-binary values lo and hi of
- * the least and greatest values that round into the int16 range, and (x - lo) / 2^n rounded
- * down is the result + 32768; otherwise w = floor(x / 2^n + 1/2) is compared with
- * 2^(31 - n) - 32768 and 2^(31 - n) + 32767 (for n >= 17 the result always fits). */
-static inline int16_t dsmc_ob_shr_nearest_sat_i16(uint32_t x, unsigned n)
+ * the least and greatest values that round into the int16 range, where [in_lo, in_hi]
+ * reaches past them (in_lo and in_hi are constants in generated code, e.g. the bounds of
+ * a clamp x just went through, so a side that cannot saturate costs nothing), the top
+ * byte deciding most values; bits n .. n + 15 of x - lo are then the result + 32768.
+ * Otherwise w = floor(x / 2^n + 1/2) is compared with 2^(31 - n) - 32768 and
+ * 2^(31 - n) + 32767 (for n >= 17 the result always fits). */
+static inline int16_t dsmc_ob_shr_nearest_sat_in_i16(uint32_t x, uint32_t in_lo, uint32_t in_hi, unsigned n)
 {
-    DSMC_FIXED_CHECK(n <= 31u);
+    DSMC_FIXED_CHECK(n <= 31u && in_lo <= x && x <= in_hi);
     if (DSMC_OB_SAT_FIRST && n <= 15u) {
         const uint32_t half = (UINT32_C(1) << n) >> 1;
         const uint32_t lo = UINT32_C(0x80000000) - (UINT32_C(32768) << n) - half;
         const uint32_t hi = UINT32_C(0x80000000) + (UINT32_C(32768) << n) - half - 1u;
         const uint8_t t = (uint8_t)(x >> 24);
-        if (t <= (uint8_t)(lo >> 24) || t >= (uint8_t)(hi >> 24)) {  /* near or past a bound */
-            if (x < lo) return INT16_MIN;
-            if (x > hi) return INT16_MAX;
-        }
-        return (int16_t)((int32_t)(uint16_t)dsmc_impl_ushr_u32(x - lo, n) - 32768);
+        if (in_lo < lo && t <= (uint8_t)(lo >> 24) && x < lo) return INT16_MIN;
+        if (in_hi > hi && t >= (uint8_t)(hi >> 24) && x > hi) return INT16_MAX;
+        /* shifted left by 16 - n into the top half, which is then free: 8-bit cores shift
+         * a word left one bit in 4 instructions, and right by n in a loop */
+        return (int16_t)((int32_t)(uint16_t)(((x - lo) << (16u - n)) >> 16) - 32768);
     } else {
         const uint32_t w = dsmc_ushr_nearest_u32(x, n);
         const uint32_t base = UINT32_C(0x80000000) >> n;  /* w = result + base */
@@ -781,6 +808,15 @@ static inline int16_t dsmc_ob_shr_nearest_sat_i16(uint32_t x, unsigned n)
         if (w - (base - UINT32_C(32768)) > UINT32_C(65535)) return INT16_MAX;
         return (int16_t)((int32_t)(uint16_t)(w - (base - UINT32_C(32768))) - 32768);
     }
+}
+
+/* Contract: x is any uint32 value; precondition 0 <= n <= 31; returns
+ * floor((x - 2^31) / 2^n + 1/2) clamped into [INT16_MIN, INT16_MAX].
+ * Rounding: to nearest, ties toward plus infinity (round half up), then saturation.
+ * Scaling and overflow: dsmc_ob_shr_nearest_sat_in_i16 over the whole uint32 range. */
+static inline int16_t dsmc_ob_shr_nearest_sat_i16(uint32_t x, unsigned n)
+{
+    return dsmc_ob_shr_nearest_sat_in_i16(x, 0u, UINT32_MAX, n);
 }
 
 #endif /* DSMC_FIXED_H */

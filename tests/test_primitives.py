@@ -576,6 +576,46 @@ def test_ob_shr_nearest_sat_i16_every_bound(clib):
         twin_check(clib, "dsmc_ob_shr_nearest_sat_i16", [(int(x), n) for x in xs[::37]])
 
 
+def test_ob_shr_nearest_sat_in_i16_within_bounds(clib):
+    """Input bounds that reach past, just touch or stop short of each saturation bound
+    (the 8-bit step passes the u clamp's): x over [in_lo, in_hi] on both sides of every
+    crossing (C vs numpy); the twin on a sample."""
+    rng = np.random.default_rng(6)
+    for n in (0, 1, 8, 14, 15, 16, 17, 31):
+        half = (1 << n) >> 1
+        lo, hi = (1 << 31) - (32768 << n) - half, (1 << 31) + (32768 << n) - half - 1
+        bounds = [(0, fp.UINT32_MAX), (lo, hi), (lo - 1, hi + 1), (lo + 1, hi - 1), (1 << 30, 3 << 30),
+                  (max(0, lo - (1 << 20)), min(fp.UINT32_MAX, hi + (1 << 20)))]
+        for in_lo, in_hi in bounds:
+            if not 0 <= in_lo <= in_hi <= fp.UINT32_MAX:
+                continue
+            centres = [(1 << 31) + (v << n) - half for v in (-32768, -32767, 0, 1, 32767, 32768)] + [in_lo, in_hi]
+            xs = {c + d for c in centres for d in range(-3, 4)} | set(rng.integers(in_lo, in_hi + 1, 2000).tolist())
+            xs = np.array(sorted(x for x in xs if in_lo <= x <= in_hi), dtype=np.int64)
+            got = clib.run("dsmc_ob_shr_nearest_sat_in_i16", xs, in_lo, in_hi, n).astype(np.int64)
+            want = np.clip((xs - (1 << 31) + half) >> n, fp.INT16_MIN, fp.INT16_MAX)
+            np.testing.assert_array_equal(got, want, err_msg=f"n={n} in [{in_lo}, {in_hi}]")
+            twin_check(clib, "dsmc_ob_shr_nearest_sat_in_i16", [(int(x), in_lo, in_hi, n) for x in xs[::41]])
+
+
+def test_ob_add_shl_shr_u32(clib):
+    """The folded sums of the 8-bit step, every shift count, words at the edges of the
+    offset-binary range and at random (C vs numpy, mod 2^32); the twins on a sample."""
+    rng = np.random.default_rng(7)
+    a = np.array([0, 1, (1 << 31) - 1, 1 << 31, fp.UINT32_MAX] + rng.integers(0, 1 << 32, 60).tolist(), dtype=np.int64)
+    b = np.array([0, 1, 0xFF, 1 << 23, (1 << 31) + 1, fp.UINT32_MAX] + rng.integers(0, 1 << 32, 60).tolist(),
+                 dtype=np.int64)
+    aa, bb = np.meshgrid(a, b)
+    for n in range(32):
+        got = clib.run("dsmc_ob_add_shl_u32", aa, bb, n).astype(np.int64)
+        np.testing.assert_array_equal(got.reshape(aa.shape), (aa + (bb << n)) % (1 << 32), err_msg=f"shl n={n}")
+        got = clib.run("dsmc_ob_add_shr_u32", aa, bb, n).astype(np.int64)
+        want = (aa + (bb >> n) - (1 << (31 - n))) % (1 << 32)
+        np.testing.assert_array_equal(got.reshape(aa.shape), want, err_msg=f"shr n={n}")
+        for name in ("dsmc_ob_add_shl_u32", "dsmc_ob_add_shr_u32"):
+            twin_check(clib, name, [(int(x), int(y), n) for x, y in zip(aa.ravel()[::97], bb.ravel()[::97])])
+
+
 def test_clamp_u32_top_byte_paths(clib):
     """Bounds whose top bytes (halves) are equal, adjacent or far apart, and x on every byte
     boundary near them: the fast paths never decide wrong (C vs twin)."""
@@ -607,9 +647,17 @@ OB_MUTANTS = {  # a one-token change of an offset-binary primitive -> (the test 
         "(UINT32_C(32768) << n) - half - 1u;", "(UINT32_C(32768) << n) - half;",
         test_ob_shr_nearest_sat_i16_every_bound, "1", "1"),
     "output: the fast path skips lo's top byte": (
-        "        if (t <= (uint8_t)(lo >> 24) || t >= (uint8_t)(hi >> 24)) {",
-        "        if (t < (uint8_t)(lo >> 24) || t >= (uint8_t)(hi >> 24)) {",
+        "if (in_lo < lo && t <= (uint8_t)(lo >> 24) && x < lo)", "if (in_lo < lo && t < (uint8_t)(lo >> 24) && x < lo)",
         test_ob_shr_nearest_sat_i16_every_bound, "1", "1"),
+    "output: the input bound taken as reaching hi when it only touches it": (
+        "if (in_hi > hi && t >=", "if (in_hi > hi + 1u && t >=", test_ob_shr_nearest_sat_in_i16_within_bounds, "1", "1"),
+    "output: the low side skipped whatever the input bound": (
+        "if (in_lo < lo && t <=", "if (in_lo < 1u && t <=", test_ob_shr_nearest_sat_in_i16_within_bounds, "1", "1"),
+    "add_shr: the offset of a word shifted by n - 1": (
+        "return a + dsmc_impl_ushr_u32(b, n) - (UINT32_C(0x80000000) >> n);",
+        "return a + dsmc_impl_ushr_u32(b, n) - (UINT32_C(0x40000000) >> n);", test_ob_add_shl_shr_u32, "1", "1"),
+    "add_shl: b shifted one bit too far": (
+        "return a + (b << n);", "return a + (b << n << 1);", test_ob_add_shl_shr_u32, "1", "1"),
     "output: round-first takes n = 16 as always fitting": (
         "if (n >= 17u) return", "if (n >= 16u) return", test_ob_shr_nearest_sat_i16_every_bound, "1", "0"),
 }

@@ -422,15 +422,34 @@ comparisons, so nothing can overflow. Where the top bytes of lo and hi differ by
 more (else the top halves), x whose top byte (half) lies strictly between theirs is
 inside: one 8-bit (16-bit) compare on 8-bit cores decides most values; lo and hi are
 constants in generated code, so the choice vanishes."""
-_OB_SHR_SAT = """Contract: x is any uint32 value; precondition 0 <= n <= 31; returns
+_OB_ADD_SHL = """Contract: a and b are any uint32 values; precondition 0 <= n <= 31; returns (a + b 2^n) mod 2^32.
+Rounding: none (exact modulo 2^32).
+Scaling and overflow: b = x + 2^(31 - m) (an offset-binary word shifted right by m)
+joins a sum with n more fraction bits; the constant a turns the offset 2^(31 - m + n)
+into 2^31 and may carry the rounding constant of a later shift by n. The generator
+proves the true sum in range; unsigned arithmetic only."""
+_OB_ADD_SHR = """Contract: a and b are any uint32 values; precondition 0 <= n <= 31; returns
+(a + floor(b / 2^n) - 2^(31 - n)) mod 2^32.
+Rounding: floor (b / 2^n); a b that carries half of 2^n rounds to nearest, ties up.
+Scaling and overflow: adds x to the offset-binary accumulator a = y + 2^31 where
+b = x 2^n + 2^31 (plus the rounding constant), as dsmc_ob_add_obn_u32 does with b
+shifted right by n first; the generator proves x + y in range; unsigned arithmetic only."""
+_OB_SHR_SAT_IN = """Contract: precondition in_lo <= x <= in_hi and 0 <= n <= 31; returns
 floor((x - 2^31) / 2^n + 1/2) clamped into [INT16_MIN, INT16_MAX].
 Rounding: to nearest, ties toward plus infinity (round half up), then saturation.
 Scaling and overflow: x is offset binary (dsmc_ob_from_i32); unsigned arithmetic, and
 only a value in [0, 65535] is converted, as an int32 less 32768. For n <= 15
 (DSMC_OB_SAT_FIRST) x is saturated first, against the offset-binary values lo and hi of
-the least and greatest values that round into the int16 range, and (x - lo) / 2^n rounded
-down is the result + 32768; otherwise w = floor(x / 2^n + 1/2) is compared with
-2^(31 - n) - 32768 and 2^(31 - n) + 32767 (for n >= 17 the result always fits)."""
+the least and greatest values that round into the int16 range, where [in_lo, in_hi]
+reaches past them (in_lo and in_hi are constants in generated code, e.g. the bounds of
+a clamp x just went through, so a side that cannot saturate costs nothing), the top
+byte deciding most values; bits n .. n + 15 of x - lo are then the result + 32768.
+Otherwise w = floor(x / 2^n + 1/2) is compared with 2^(31 - n) - 32768 and
+2^(31 - n) + 32767 (for n >= 17 the result always fits)."""
+_OB_SHR_SAT = """Contract: x is any uint32 value; precondition 0 <= n <= 31; returns
+floor((x - 2^31) / 2^n + 1/2) clamped into [INT16_MIN, INT16_MAX].
+Rounding: to nearest, ties toward plus infinity (round half up), then saturation.
+Scaling and overflow: dsmc_ob_shr_nearest_sat_in_i16 over the whole uint32 range."""
 
 
 def _ob_mac(acc, a, b, k):
@@ -450,6 +469,19 @@ _x_n("dsmc_ushr_nearest_u32", "u32", "u32", (0, 31), _USHR_NEAREST, lambda v, n:
 _a_b_n("dsmc_ob_add_obn_u32", "u32", "u32", "u32", (0, 31), _OB_ADD_OBN,
        lambda acc, v, n: (acc + v - (1 << (31 - n))) & UINT32_MAX)
 _clamp_i("u32", _CLAMP_U32)
+_a_b_n("dsmc_ob_add_shl_u32", "u32", "u32", "u32", (0, 31), _OB_ADD_SHL, lambda a, b, n: (a + (b << n)) & UINT32_MAX)
+_a_b_n("dsmc_ob_add_shr_u32", "u32", "u32", "u32", (0, 31), _OB_ADD_SHR,
+       lambda a, b, n: (a + (b >> n) - (1 << (31 - n))) & UINT32_MAX)
+
+
+def _ob_shr_sat_in(x, in_lo, in_hi, n):
+    assert all(_fits("u32", v) for v in (x, in_lo, in_hi)) and in_lo <= x <= in_hi and _count(n, (0, 31)), \
+        (x, in_lo, in_hi, n)
+    return _sat_to(16, (x - (1 << 31) + _half(n)) >> n)
+
+
+_define(_ob_shr_sat_in, "dsmc_ob_shr_nearest_sat_in_i16", 16, [("u32", "x"), ("u32", "in_lo"), ("u32", "in_hi")],
+        _OB_SHR_SAT_IN, (0, 31))
 _x_n("dsmc_ob_shr_nearest_sat_i16", 16, "u32", (0, 31), _OB_SHR_SAT,
      lambda v, n: _sat_to(16, (v - (1 << 31) + _half(n)) >> n))
 
