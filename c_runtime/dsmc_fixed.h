@@ -738,7 +738,7 @@ static inline uint32_t dsmc_ob_add_obn_u32(uint32_t a, uint32_t b, unsigned n)
 static inline uint32_t dsmc_ob_add_shl_u32(uint32_t a, uint32_t b, unsigned n)
 {
     DSMC_FIXED_CHECK(n <= 31u);
-    return a + (b << n);
+    return a + b * (UINT32_C(1) << n);  /* a product, which may wrap, where b << n would shift bits out */
 }
 
 /* Contract: a and b are any uint32 values; precondition 0 <= n <= 31; returns
@@ -797,9 +797,12 @@ static inline int16_t dsmc_ob_shr_nearest_sat_in_i16(uint32_t x, uint32_t in_lo,
         const uint8_t t = (uint8_t)(x >> 24);
         if (in_lo < lo && t <= (uint8_t)(lo >> 24) && x < lo) return INT16_MIN;
         if (in_hi > hi && t >= (uint8_t)(hi >> 24) && x > hi) return INT16_MAX;
-        /* shifted left by 16 - n into the top half, which is then free: 8-bit cores shift
-         * a word left one bit in 4 instructions, and right by n in a loop */
-        return (int16_t)((int32_t)(uint16_t)(((x - lo) << (16u - n)) >> 16) - 32768);
+        /* bits n .. n + 15 of x - lo (< 2^(16 + n), nothing wraps or is shifted out) shifted
+         * left by 16 - n into the top half, which is then free (8-bit cores shift a word left
+         * one bit in 4 instructions, right by n in a loop); its top bit flipped there and
+         * back again to convert it, which the compiler cancels with the offset's */
+        const uint32_t v = ((x - lo) << (16u - n)) ^ UINT32_C(0x80000000);
+        return (int16_t)((int32_t)(uint16_t)((uint16_t)(v >> 16) ^ 0x8000u) - 32768);
     } else {
         const uint32_t w = dsmc_ushr_nearest_u32(x, n);
         const uint32_t base = UINT32_C(0x80000000) >> n;  /* w = result + base */

@@ -182,8 +182,16 @@ SHAPE8_MUTANTS = {  # a one-token change of the 8-bit shape -> the proof must fa
                                          "dsmc_ob_mac_i16(lin, st->x2, x_ref, DSMC_K_X2)"),
     "the switching clamp one unit wide": ("dsmc_obn_from_i32(DSMC_SW_CLAMP, DSMC_SW_SHIFT))",
                                           "dsmc_obn_from_i32(DSMC_SW_CLAMP + 1, DSMC_SW_SHIFT))"),
-    "u's lower bound off by one": ("dsmc_ob_from_i32(DSMC_U_MIN_ACC)", "dsmc_ob_from_i32(DSMC_U_MIN_ACC + 1)"),
-    "the linear sum's offset": ("lin = dsmc_ob_from_i32(0);", "lin = dsmc_ob_from_i32(1);"),
+    "u's lower bound off by one": ("dsmc_clamp_u32(acc, dsmc_ob_from_i32(DSMC_U_MIN_ACC)",
+                                   "dsmc_clamp_u32(acc, dsmc_ob_from_i32(DSMC_U_MIN_ACC + 1)"),
+    "the linear sum's rounding constant": ("#define DSMC_LIN_BASE UINT32_C(0x7F000001)",
+                                           "#define DSMC_LIN_BASE UINT32_C(0x7F000000)"),
+    "the linear sum's offset": ("#define DSMC_LIN_BASE UINT32_C(0x7F000001)",
+                                "#define DSMC_LIN_BASE UINT32_C(0x7F000003)"),
+    "xd_prev's term on e's difference, sign kept": ("x_meas, st->xd_prev, ((int16_t)21477));",
+                                                    "x_meas, st->xd_prev, ((int16_t)(-21477)));"),
+    "the output told an input bound below the clamp's": (
+        "dsmc_ob_from_i32(DSMC_U_MAX_ACC), DSMC_OUT_SHIFT);", "dsmc_ob_from_i32(DSMC_U_MAX_ACC - 65536), DSMC_OUT_SHIFT);"),
     "eps_i's bound": ("dsmc_ob_from_i32(DSMC_EPS_I_MAX))", "dsmc_ob_from_i32(DSMC_EPS_I_MAX - 1))"),
 }
 

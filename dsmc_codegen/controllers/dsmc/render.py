@@ -171,7 +171,33 @@ def eight_bit_shape(plan: FixedPlan) -> bool:
     (dsmc_ob_*) take int16 words and offset-binary uint32 sums; the static asserts of
     the per-signal grouping bound every word it stores or compares."""
     return (plan.layout == "signals" and plan.fmt.word == 16 and plan.acc_bits == 32
-            and plan.rounding == "nearest" and not plan.saturating)
+            and plan.rounding == "nearest" and not plan.saturating
+            and _shape8_lin_bound(plan) <= (1 << 31) - 1)
+
+
+def _shape8_lin_bound(plan: FixedPlan) -> int:
+    """The largest |true value| the 8-bit shape's linear sum takes, with the switching term
+    and the rounding constant folded in (DSMC_LIN_BASE): sum K_i x_i (the mantissas sum to
+    zero, so it is sum K_i (x_i - x_k-1)) plus 2^LIN_SHIFT c_s plus half of 2^LIN_SHIFT."""
+    xbound = 1 << (plan.fmt.word - 1)
+    return (sum(abs(q.mantissa) for q, _ in plan.u_terms) * xbound + (plan.sw_clamp << plan.lin_shift)
+            + ((1 << plan.lin_shift) >> 1))
+
+
+def _shape8_asserts(plan: FixedPlan, prefix: str) -> list[dict]:
+    """The 8-bit shape's folded linear sum fits its offset-binary word, re-derived by the
+    compiler from the mantissas and the macros."""
+    PU = prefix.upper()
+    mags = " + ".join(f"{abs(q.mantissa)}L" for q, _ in plan.u_terms)
+    return [{"cond": f"({mags}) * {1 << (plan.fmt.word - 1)}L + ((long){PU}_SW_CLAMP << {PU}_LIN_SHIFT) + "
+                     f"((1L << {PU}_LIN_SHIFT) >> 1) <= INT32_MAX", "name": "lin_sw_fits"}]
+
+
+# avr-gcc's register allocation decides the 8-bit step's cost more than its instructions
+# do: of the 24 orders of the linear terms, these signals first gave 440 cycles on the
+# ATmega328P (the plan's order 442, x3 first 552; bench/pil_table.py), xd_prev's term,
+# which reuses e's difference, after x2's.
+_SHAPE8_ORDER = ("x_ref", "x2", "xd_prev", "x3")
 
 
 def render_fixed(design: Design, plan: FixedPlan, prefix: str, output: dict,
@@ -223,14 +249,22 @@ def render_fixed(design: Design, plan: FixedPlan, prefix: str, output: dict,
         w = max(len(t["signal"]) + len(t["macro"]) for t in sig_terms)
         for t in sig_terms:
             t["pad"] = w + 1 - len(t["signal"]) - len(t["macro"])
-    shape8, shape8_terms = eight_bit_shape(plan), []
+    shape8, shape8_terms, lin_base = eight_bit_shape(plan), [], ""
     if shape8:  # sum K_i x_i = sum K_i (x_i - x_k-1): the mantissas sum to zero, x_k-1's term drops out
-        shape8_terms = [{"signal": t["signal"], "macro": t["macro"], "doc": f"{t['doc'].split(':')[0]}: "
-                         f"{t['signal'].replace('st->', '')} - x_meas"}
-                        for t, (_, sig) in zip(sig_terms, plan.u_terms) if sig != "x_meas"]
-        w = max(len(t["signal"]) + len(t["macro"]) for t in shape8_terms)
+        for q, sig in sorted(((q, sig) for q, sig in plan.u_terms if sig != "x_meas"),
+                             key=lambda t: _SHAPE8_ORDER.index(t[1]) if t[1] in _SHAPE8_ORDER else len(_SHAPE8_ORDER)):
+            what = q.doc.split(":")[0]
+            if sig == "xd_prev" and q.mantissa != -(1 << 15):  # K (xd_k-1 - x_k-1) = -K e
+                shape8_terms.append({"a": "x_meas", "b": "st->xd_prev", "k": c_int_literal(-q.mantissa, "int16_t"),
+                                     "doc": f"{what}: -{PU}_{q.name} (x_meas - xd_prev), e's difference"})
+            else:
+                a = {"x_ref": "x_ref", "xd_prev": "st->xd_prev", "x2": "st->x2", "x3": "st->x3"}[sig]
+                shape8_terms.append({"a": a, "b": "x_meas", "k": f"{PU}_{q.name}", "doc": f"{what}: {sig} - x_meas"})
+        w = max(len(t["a"]) + len(t["b"]) + len(t["k"]) for t in shape8_terms)
         for t in shape8_terms:
-            t["pad"] = w + 1 - len(t["signal"]) - len(t["macro"])
+            t["pad"] = w + 1 - len(t["a"]) - len(t["b"]) - len(t["k"])
+        base = ((1 << 31) - (1 << (31 - plan.sw_shift + plan.lin_shift)) + ((1 << plan.lin_shift) >> 1)) % (1 << 32)
+        lin_base = f"UINT32_C(0x{base:08X})"
     law = {"di": "u = u_prev + c_d (xd - xd_prev) - c_i e - c_b (x2 - x1) - c_m (x3 - x2) - c_s sat(s)",
            "ed": "u = u_prev + c_e e + c_d (xd - x1) - c_b (x2 - x1) - c_m (x3 - x2) - c_s sat(s)",
            "sig": "u = u_prev + c_d xd + (c_i - c_d) xd_prev + (c_b - c_i) x1 + (c_m - c_b) x2 - c_m x3\n"
@@ -240,7 +274,7 @@ def render_fixed(design: Design, plan: FixedPlan, prefix: str, output: dict,
         coefficients=coefs, eps_max=c_int_literal(plan.eps_bound, plan.diff_ctype),
         eps_doc=f"{plan.eps_bound * plan.x_lsb:.6g} um", sw_one=c_int_literal(1 << plan.swf, ct), swf=plan.swf,
         u_min_acc=c_int_literal(plan.u_min_acc, ct), u_max_acc=c_int_literal(plan.u_max_acc, ct), f_u=plan.f_u,
-        out_shift=plan.out_shift, asserts=fixed_asserts(plan, prefix), ops=ops, layout=plan.layout,
+        out_shift=plan.out_shift, asserts=fixed_asserts(plan, prefix) + (_shape8_asserts(plan, prefix) if shape8 else []), ops=ops, layout=plan.layout,
         lin_shift=plan.lin_shift, sw_shift=plan.sw_shift, sw_clamp=c_int_literal(plan.sw_clamp, ct),
         eps_i_max=c_int_literal(plan.eps_i_bound, ct), sig_terms=sig_terms,
         shift_by_words=(prof is not None and not prof.barrel_shifter), target=prof.name if prof else "",
@@ -250,7 +284,7 @@ def render_fixed(design: Design, plan: FixedPlan, prefix: str, output: dict,
         sum_doc=("the increment sum saturates (its range could not be proved);" if plan.saturating else ""),
         rounding=rounding_doc(plan.rounding), law_doc=law, signals=signals, diff_ctype=plan.diff_ctype, acc_ctype=ct,
         sw_terms=term_list(plan.sw_terms), u_terms=term_list(plan.u_terms), shape8=shape8,
-        shape8_terms=shape8_terms)
+        shape8_terms=shape8_terms, lin_base=lin_base)
     files = file_set(prefix, fmt, header, body)
     r["inputs_digest"] = carried_digest(text)  # the reports are of this generation too
     files[f"{prefix}_report.md"] = report_markdown(plan, prefix, r)

@@ -51,6 +51,7 @@
 
 #define DSMC_EPS_I_MAX ((int32_t)INT32_C(94812160))  /* anti-windup bound of eps_i = K_SI eps: eps at 3940 um */
 #define DSMC_SW_CLAMP ((int32_t)INT32_C(9411))  /* c_s in u_prev's Q.30: the switching term's bound */
+#define DSMC_LIN_BASE UINT32_C(0x7F000001)  /* 8-bit shape: 2^31 - 2^(31 - SW_SHIFT + LIN_SHIFT) + 2^(LIN_SHIFT - 1), mod 2^32 */
 #define DSMC_U_MIN_ACC ((int32_t)INT32_C(-1073741824))  /* u_min in u_prev's Q.30 of u_fullscale */
 #define DSMC_U_MAX_ACC ((int32_t)INT32_C(1073741824))  /* u_max in u_prev's Q.30 of u_fullscale */
 #define DSMC_OUT_SHIFT 15u  /* u_prev to the q15 output */
@@ -62,6 +63,7 @@ DSMC_STATIC_ASSERT(1412L * 65535L + 94812160L <= INT32_MAX, dsmc_s_fits);
 DSMC_STATIC_ASSERT((22193L + 21477L + 1292L + 806L + 230L) * 32768L <= INT32_MAX, dsmc_lin_fits);
 DSMC_STATIC_ASSERT(((long)DSMC_K_XR) + ((long)DSMC_K_XP) + ((long)DSMC_K_X1) + ((long)DSMC_K_X2) + ((long)DSMC_K_X3) == 0, dsmc_lin_sums_to_zero);
 DSMC_STATIC_ASSERT(1073741824L + ((22193L + 21477L + 1292L + 806L + 230L) * 32768L >> 1) + 1 + 9411L <= INT32_MAX, dsmc_sum_fits);
+DSMC_STATIC_ASSERT((22193L + 21477L + 1292L + 806L + 230L) * 32768L + ((long)DSMC_SW_CLAMP << DSMC_LIN_SHIFT) + ((1L << DSMC_LIN_SHIFT) >> 1) <= INT32_MAX, dsmc_lin_sw_fits);
 
 void dsmc_init(dsmc_state_t *st, dsmc_x_t x0, dsmc_u_t u0)
 {
@@ -93,8 +95,13 @@ void dsmc_init(dsmc_state_t *st, dsmc_x_t x0, dsmc_u_t u0)
  * difference of two input words times a mantissa, one unsigned 16 x 16 -> 32 multiply
  * with a sign correction (dsmc_ob_mac_i16); sums run in offset binary (u + 2^31, modulo
  * 2^32), where the clamps are unsigned compares decided mostly by the top byte and the
- * bounds move with the offset. It returns exactly what the other shape returns and
- * leaves the same state; the 32-bit shape is shorter on 32-bit cores.
+ * bounds move with the offset. xd_prev's term is -K (x_k-1 - xd_k-1), on e's difference.
+ * The clamped switching term opens the linear sum, on its scale (exact: 2^LIN_SHIFT sws
+ * is a whole multiple of what the shift removes), with the rounding constant, so that
+ * eq. (20) is one floor shift and one add, and fewer words stay live across the
+ * multiplies; the order of the terms is the one avr-gcc allocates best (measured).
+ * It returns exactly what the other shape returns and leaves the same state; the 32-bit
+ * shape is shorter on 32-bit cores.
  */
 dsmc_u_t dsmc_step(dsmc_state_t *st, dsmc_x_t x_meas, dsmc_x_t x_ref)
 {
@@ -108,19 +115,18 @@ dsmc_u_t dsmc_step(dsmc_state_t *st, dsmc_x_t x_meas, dsmc_x_t x_ref)
     st->eps_i = dsmc_ob_to_i32(acc);  /* eps_i, clamped */
     acc = dsmc_ob_mac_i16(acc, x_meas, st->xd_prev, DSMC_K_SP);  /* -(c_s / phi) s_k-1, scaled */
     sw = dsmc_clamp_u32(dsmc_ushr_nearest_u32(acc, DSMC_SW_SHIFT), dsmc_obn_from_i32(-DSMC_SW_CLAMP, DSMC_SW_SHIFT), dsmc_obn_from_i32(DSMC_SW_CLAMP, DSMC_SW_SHIFT));  /* -c_s sat(s_k-1 / phi) */
-    lin = dsmc_ob_from_i32(0);
-    lin = dsmc_ob_mac_i16(lin, x_ref, x_meas, DSMC_K_XR);       /* c_d: x_ref - x_meas */
-    lin = dsmc_ob_mac_i16(lin, st->xd_prev, x_meas, DSMC_K_XP); /* c_i - c_d: xd_prev - x_meas */
-    lin = dsmc_ob_mac_i16(lin, st->x2, x_meas, DSMC_K_X2);      /* c_m - c_b: x2 - x_meas */
-    lin = dsmc_ob_mac_i16(lin, st->x3, x_meas, DSMC_K_X3);      /* -c_m: x3 - x_meas */
-    acc = dsmc_ob_add_obn_u32(dsmc_ob_from_i32(st->u_prev), dsmc_ushr_nearest_u32(lin, DSMC_LIN_SHIFT), DSMC_LIN_SHIFT);
-    acc = dsmc_ob_add_obn_u32(acc, sw, DSMC_SW_SHIFT);  /* u_k, eq. (20) */
+    lin = dsmc_ob_add_shl_u32(DSMC_LIN_BASE, sw, DSMC_LIN_SHIFT);  /* the switching term opens the linear sum */
+    lin = dsmc_ob_mac_i16(lin, x_ref, x_meas, DSMC_K_XR);              /* c_d: x_ref - x_meas */
+    lin = dsmc_ob_mac_i16(lin, st->x2, x_meas, DSMC_K_X2);             /* c_m - c_b: x2 - x_meas */
+    lin = dsmc_ob_mac_i16(lin, x_meas, st->xd_prev, ((int16_t)21477)); /* c_i - c_d: -DSMC_K_XP (x_meas - xd_prev), e's difference */
+    lin = dsmc_ob_mac_i16(lin, st->x3, x_meas, DSMC_K_X3);             /* -c_m: x3 - x_meas */
+    acc = dsmc_ob_add_shr_u32(dsmc_ob_from_i32(st->u_prev), lin, DSMC_LIN_SHIFT);  /* u_k, eq. (20) */
     acc = dsmc_clamp_u32(acc, dsmc_ob_from_i32(DSMC_U_MIN_ACC), dsmc_ob_from_i32(DSMC_U_MAX_ACC));
     st->u_prev = dsmc_ob_to_i32(acc);
     st->x3 = st->x2;
     st->x2 = x_meas;
     st->xd_prev = x_ref;
-    return dsmc_ob_shr_nearest_sat_i16(acc, DSMC_OUT_SHIFT);
+    return dsmc_ob_shr_nearest_sat_in_i16(acc, dsmc_ob_from_i32(DSMC_U_MIN_ACC), dsmc_ob_from_i32(DSMC_U_MAX_ACC), DSMC_OUT_SHIFT);
 #else
     const int32_t e = dsmc_wsub_i16(x_meas, st->xd_prev);  /* e_k-1 = x_k-1 - xd_k-1 */
     int32_t sws;
