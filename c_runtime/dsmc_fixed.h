@@ -738,7 +738,7 @@ static inline uint32_t dsmc_ob_add_obn_u32(uint32_t a, uint32_t b, unsigned n)
 static inline uint32_t dsmc_ob_add_shl_u32(uint32_t a, uint32_t b, unsigned n)
 {
     DSMC_FIXED_CHECK(n <= 31u);
-    return a + b * (UINT32_C(1) << n);  /* a product, which may wrap, where b << n would shift bits out */
+    return a + ((b & (UINT32_MAX >> n)) << n);  /* the bits b << n would shift out, masked off first */
 }
 
 /* Contract: a and b are any uint32 values; precondition 0 <= n <= 31; returns

@@ -657,7 +657,7 @@ OB_MUTANTS = {  # a one-token change of an offset-binary primitive -> (the test 
         "return a + dsmc_impl_ushr_u32(b, n) - (UINT32_C(0x80000000) >> n);",
         "return a + dsmc_impl_ushr_u32(b, n) - (UINT32_C(0x40000000) >> n);", test_ob_add_shl_shr_u32, "1", "1"),
     "add_shl: b shifted one bit too far": (
-        "return a + b * (UINT32_C(1) << n);", "return a + b * (UINT32_C(2) << n);", test_ob_add_shl_shr_u32, "1", "1"),
+        "return a + ((b & (UINT32_MAX >> n)) << n);", "return a + ((b & (UINT32_MAX >> n)) << n << 1);", test_ob_add_shl_shr_u32, "1", "1"),
     "output: round-first takes n = 16 as always fitting": (
         "if (n >= 17u) return", "if (n >= 16u) return", test_ob_shr_nearest_sat_i16_every_bound, "1", "0"),
 }
