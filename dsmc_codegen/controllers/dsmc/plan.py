@@ -325,6 +325,19 @@ def _sum_to_zero(reals: list[Fraction], rounding: str) -> list[int]:
     return m
 
 
+def _per_signal_specs(design: Design) -> list[tuple[str, str, Fraction, str]]:
+    """The increment written per signal, exactly (V/um): (name, meaning, coefficient, signal)
+    for grouping sig and wide; the coefficients sum to zero.
+    increment = c_d (xd - xdp) - c_i (x1 - xdp) - c_b (x2 - x1) - c_m (x3 - x2)."""
+    c = law_coefficients(design)
+    cd, ci, cb, cm = (Fraction(v) for v in (c.c_d, c.c_i, c.c_b, c.c_m))
+    return [("XR", "c_d: x_ref (xd_k)", cd, "x_ref"),
+            ("XP", "c_i - c_d: xd_prev (xd_k-1)", ci - cd, "xd_prev"),
+            ("X1", "c_b - c_i: x_meas (x_k-1)", cb - ci, "x_meas"),
+            ("X2", "c_m - c_b: x2 (x_k-2)", cm - cb, "x2"),
+            ("X3", "-c_m: x3 (x_k-3)", -cm, "x3")]
+
+
 def _plan_signals(design: Design, fmt: FixedFormat, acc_bits: int, rounding: str, eps_bound: int, dbound: int,
                   mant_bits: int, diff_bits: int, where: str) -> FixedPlan:
     """Grouping ``sig``: see the module docstring. Raises RepresentationError where the
@@ -336,15 +349,8 @@ def _plan_signals(design: Design, fmt: FixedFormat, acc_bits: int, rounding: str
     xbound = 1 << (W - 1)  # |x| of an input word
     top = (1 << (acc_bits - 1)) - 1
     m_max = (1 << (mant_bits - 1)) - 1
-    c = law_coefficients(design)
-    # increment = c_d (xd - xdp) - c_i (x1 - xdp) - c_b (x2 - x1) - c_m (x3 - x2), per signal (V/um)
-    cd, ci, cb, cm = (Fraction(v) for v in (c.c_d, c.c_i, c.c_b, c.c_m))
-    lin_specs = [("K_XR", "c_d: x_ref (xd_k)", cd, "x_ref"),
-                 ("K_XP", "c_i - c_d: xd_prev (xd_k-1)", ci - cd, "xd_prev"),
-                 ("K_X1", "c_b - c_i: x_meas (x_k-1)", cb - ci, "x_meas"),
-                 ("K_X2", "c_m - c_b: x2 (x_k-2)", cm - cb, "x2"),
-                 ("K_X3", "-c_m: x3 (x_k-3)", -cm, "x3")]
-    c_s = Fraction(c.c_s)
+    lin_specs = [(f"K_{name}", doc, k, sig) for name, doc, k, sig in _per_signal_specs(design)]
+    c_s = Fraction(law_coefficients(design).c_s)
 
     # u_prev's fraction bits: the most that keep |u| + |increment| + c_s below 2^(A-1),
     # and let the largest per-signal coefficient fit the mantissa at shift 0.
@@ -422,14 +428,8 @@ def _plan_wide(design: Design, fmt: FixedFormat, acc_bits: int, rounding: str, e
     u_lsb = sc.u_fullscale * 2.0**-n
     xbound = 1 << (W - 1)
     m_max = (1 << 15) - 1
-    c = law_coefficients(design)
-    cd, ci, cb, cm = (Fraction(v) for v in (c.c_d, c.c_i, c.c_b, c.c_m))
-    lin_specs = [("XR", "c_d: x_ref (xd_k)", cd, "x_ref"),
-                 ("XP", "c_i - c_d: xd_prev (xd_k-1)", ci - cd, "xd_prev"),
-                 ("X1", "c_b - c_i: x_meas (x_k-1)", cb - ci, "x_meas"),
-                 ("X2", "c_m - c_b: x2 (x_k-2)", cm - cb, "x2"),
-                 ("X3", "-c_m: x3 (x_k-3)", -cm, "x3")]
-    c_s = Fraction(c.c_s)
+    lin_specs = _per_signal_specs(design)
+    c_s = Fraction(law_coefficients(design).c_s)
 
     def split(K, n_w):
         """The zero-sum mantissas at 2^n_w, split, and the proved bounds; None if they do not fit."""
