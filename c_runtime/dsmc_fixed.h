@@ -246,16 +246,18 @@ static inline int64_t dsmc_mul_i32_i16(int32_t a, int16_t b)
 
 /* Implementation helper, not a primitive (proved through the shifts that use it):
  * v is any uint32 value, 0 <= n <= 31; returns floor(v / 2^n), unsigned. With
- * DSMC_SHIFT_BY_WORDS, n >= 16 shifts only the high half, and n = 15 doubles the high
- * half and adds the top bit of the low one: word moves and a one-bit shift instead of
- * fifteen passes over four bytes. n is a constant at every call in generated code, so
- * the compiler keeps one branch. */
+ * DSMC_SHIFT_BY_WORDS, n >= 16 shifts only the high half, and 9 <= n <= 15 shifts the high
+ * half left by 16 - n and adds the low half shifted right by n (v = h 2^16 + l, so
+ * floor(v / 2^n) = h 2^(16 - n) + floor(l / 2^n) exactly): 16 - n passes and a few byte
+ * moves instead of n passes over four bytes (avr-gcc loops a 32-bit shift one bit per
+ * pass, 7 cycles, except by whole bytes). n is a constant at every call in generated
+ * code, so the compiler keeps one branch. */
 static inline uint32_t dsmc_impl_ushr_u32(uint32_t v, unsigned n)
 {
     DSMC_FIXED_CHECK(n <= 31u);
 #if DSMC_SHIFT_BY_WORDS
     if (n >= 16u) return (uint32_t)(uint16_t)((uint16_t)(v >> 16) >> (n - 16u));
-    if (n == 15u) return (uint32_t)(uint16_t)(v >> 16) * 2u + (uint32_t)((uint16_t)v >> 15);
+    if (n >= 9u) return ((v >> 16) << (16u - n)) + (uint32_t)((uint16_t)v >> n);
 #endif
     return v >> n;
 }
@@ -797,12 +799,22 @@ static inline int16_t dsmc_ob_shr_nearest_sat_in_i16(uint32_t x, uint32_t in_lo,
         const uint8_t t = (uint8_t)(x >> 24);
         if (in_lo < lo && t <= (uint8_t)(lo >> 24) && x < lo) return INT16_MIN;
         if (in_hi > hi && t >= (uint8_t)(hi >> 24) && x > hi) return INT16_MAX;
-        /* bits n .. n + 15 of x - lo (< 2^(16 + n), nothing wraps or is shifted out) shifted
-         * left by 16 - n into the top half, which is then free (8-bit cores shift a word left
-         * one bit in 4 instructions, right by n in a loop); its top bit flipped there and
-         * back again to convert it, which the compiler cancels with the offset's */
-        const uint32_t v = ((x - lo) << (16u - n)) ^ UINT32_C(0x80000000);
-        return (int16_t)((int32_t)(uint16_t)((uint16_t)(v >> 16) ^ 0x8000u) - 32768);
+        /* bits n .. n + 15 of x - lo (< 2^(16 + n), nothing wraps) are the result + 32768 */
+        const uint32_t y = x - lo;
+        if (DSMC_SHIFT_BY_WORDS && n != 0u && n != 8u && n < 14u) {
+            /* 8-bit cores shift a 32-bit word one bit per pass except by whole bytes: the high
+             * half shifted left by 16 - n joins the low half shifted right by n, two 16-bit
+             * shifts of byte moves and nibble swaps (in unsigned int, at least 16 bits, and
+             * short of its width) */
+            const uint16_t h = (uint16_t)((unsigned)(uint16_t)(y >> 16) << (16u - n));
+            return (int16_t)((int32_t)(uint16_t)(h | (uint16_t)((uint16_t)y >> n)) - 32768);
+        } else {
+            /* shifted left by 16 - n into the top half (a byte move or one or two passes);
+             * its top bit flipped there and back again to convert it, which the compiler
+             * cancels with the offset's */
+            const uint32_t v = (y << (16u - n)) ^ UINT32_C(0x80000000);
+            return (int16_t)((int32_t)(uint16_t)((uint16_t)(v >> 16) ^ 0x8000u) - 32768);
+        }
     } else {
         const uint32_t w = dsmc_ushr_nearest_u32(x, n);
         const uint32_t base = UINT32_C(0x80000000) >> n;  /* w = result + base */

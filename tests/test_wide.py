@@ -206,11 +206,12 @@ def _need(target):
         pytest.skip(f"{target} toolchain missing: {t.missing()} (bash .ci/install-pil-toolchains)")
 
 
-# The cost goal of issue 12 is 2x the paper point's step. Since the paper point's 8-bit step
-# went from 469 to 440 AVR cycles, wide at 50 us misses it there: 912 cycles, 2.07x (at 100 us
-# 881 or less, within it). The M0 is within it at both. The bound below pins what is measured,
-# so that a regression fails; it is not the goal.
-RATIO = {("avr", 1e-4): 2.0, ("avr", 5e-5): 2.1, ("cortex-m0", 1e-4): 2.0, ("cortex-m0", 5e-5): 2.0}
+# The cost goal: at most 2x the paper point's step. Measured with 600 vectors (medians with
+# the call): AVR 771 and 794 cycles against 440.5 (1.75x, 1.80x), since the runtime shifts
+# by 9..15 and the output's bits 1..13 by words (912, 2.07x, before); Cortex-M0 111 and 112
+# instructions against 86 (1.29x, 1.30x). The AVR's bound is held below the goal, so that
+# losing the word shifts fails here too.
+RATIO = {("avr", 1e-4): 1.9, ("avr", 5e-5): 1.9, ("cortex-m0", 1e-4): 2.0, ("cortex-m0", 5e-5): 2.0}
 
 
 @pytest.mark.parametrize("target", ["avr", "cortex-m0"])
