@@ -7,7 +7,7 @@ Per row, with the paper's DSMC #1 gains, +-10 V, 64 um / 10 V full scale:
 
 - program: what ``generate`` picks by default (grouping/accumulator; the float format itself);
 - bound: the plan's predicted per-step |u_fixed - u_float|, in output LSB, output rounding
-  included (the default must reach <= 1.25 where the format can);
+  included (the default must reach <= 1.1 where the format can);
 - loop: the stability verdict on the exact ZOH model of (2) (design/stability.py): stable,
   UNSTABLE (a pole outside the unit circle) and/or "limit cycle" (a 20 um step ends with u
   banging between the limits);

@@ -20,8 +20,8 @@ Q15 = parse_fixed("q15")
 
 @pytest.mark.parametrize("T, program", [
     (4e-3, ("sig", 32)),  # the paper point: sig at 1.06 LSB, files unchanged (tests/test_golden.py)
-    (1e-2, ("sig", 32)),  # sig 1.21 LSB: about one LSB, and di/32 costs 2-3x on 8-bit cores
-    (1e-3, ("sig", 32)),  # sig 1.12
+    (1e-2, ("wide", 32)),  # sig 1.21 LSB, above the bar of 1.1; wide 0.52
+    (1e-3, ("wide", 32)),  # sig 1.12; wide 0.51
     (2e-4, ("wide", 32)),  # sig 8.47 LSB, wide 0.52 (di 3.58; before wide, the default took --acc 64)
     (1e-4, ("wide", 32)),  # sig 23.4 LSB: the case; wide 0.52
     (2e-5, ("wide", 32)),  # wide 0.81

@@ -66,9 +66,9 @@ def test_bound_at_fast_sampling_beats_sig_by_orders_of_magnitude():
         assert bound_lsb(sig) > sig_at_least and bound_lsb(wide(T)) < 0.85
 
 
-@pytest.mark.parametrize("T, grouping, acc", [(4e-3, "sig", 32), (1e-3, "sig", 32), (2e-4, "wide", 32),
+@pytest.mark.parametrize("T, grouping, acc", [(4e-3, "sig", 32), (1e-3, "wide", 32), (2e-4, "wide", 32),
                                               (1e-4, "wide", 32), (5e-5, "wide", 32), (2e-5, "wide", 32)])
-def test_default_picks_wide_at_fast_sampling_and_sig_at_the_paper_point(T, grouping, acc):
+def test_default_picks_sig_at_the_paper_point_and_wide_off_it(T, grouping, acc):
     plan = gen(Design(T=T), Options(Q15)).plan
     assert (plan.grouping, plan.acc_bits) == (grouping, acc)
 

@@ -63,11 +63,11 @@ WIDE_SPLIT = 13  # wide: M = H 2^13 + L; |L| <= 3 2^12 after the words are balan
 #                   so that five products x L (|x| <= 2^15) sum in 32 bits
 MIN_GUARD_BITS = 4  # u_prev keeps at least this many bits below the output LSB
 # The accuracy the default program must reach: the per-step bound within about one output LSB.
-# With round-to-nearest that is <= 1.25 LSB including the output's own 1/2 LSB, i.e. 0.75 LSB of
-# arithmetic error; with floor the output rounding costs 1 LSB, so the same 0.75 on top of it.
-# Not tighter: at T = 1 ms and 10 ms sig/32 is at 1.12 and 1.21 LSB, and the next program that
-# does better there costs 2-6x the cycles on the 8-bit cores for a fifth of an LSB.
-ARITHMETIC_BAR_LSB = 0.75
+# With round-to-nearest that is <= 1.1 LSB including the output's own 1/2 LSB, i.e. 0.6 LSB of
+# arithmetic error; with floor the output rounding costs 1 LSB, so the same 0.6 on top of it.
+# The paper point (sig/32, 0.56) is inside it; at T = 1 ms and 10 ms sig/32 is not (0.62 and
+# 0.71), and wide/32 (0.01-0.02) costs 1.6-1.8x sig's cycles on the AVR and 1.3x on the M0.
+ARITHMETIC_BAR_LSB = 0.6
 # Below one LSB of a 20-bit converter (the finest that drive piezo amplifiers) an error cannot
 # reach the actuator: for 32-bit words the bar is counted in those LSB, not the word's own
 # (which are 2^11 times finer, and would warn of nanovolts).
@@ -239,7 +239,7 @@ def output_rounding_lsb(rounding: str) -> float:
 
 
 def bar_lsb(rounding: str) -> float:
-    """The accuracy bar of the per-step bound, output LSB, output rounding included (1.25 for nearest)."""
+    """The accuracy bar of the per-step bound, output LSB, output rounding included (1.1 for nearest)."""
     return output_rounding_lsb(rounding) + ARITHMETIC_BAR_LSB
 
 
