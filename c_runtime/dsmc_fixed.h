@@ -643,6 +643,40 @@ static inline int64_t dsmc_shl_sat_i64(int64_t x, unsigned n)
     return x * ((int64_t)1 << n);
 }
 
+/* ------------------------------------------------ fractions (grouping wide's u_frac) */
+
+/* Contract: x is any uint32 value; precondition 1 <= n <= 16; returns x mod 2^n.
+ * Rounding: none.
+ * Scaling and overflow: the low n bits of x, which a shift right by n drops; a signed word
+ * converted to uint32_t first (defined, modulo 2^32) gives the same bits. The mask is
+ * formed in unsigned int (at least 16 bits) by a shift short of its width. */
+static inline uint16_t dsmc_lowbits_u16(uint32_t x, unsigned n)
+{
+    DSMC_FIXED_CHECK(n >= 1u && n <= 16u);
+    return (uint16_t)((uint16_t)x & (uint16_t)(0xFFFFu >> (16u - n)));
+}
+
+/* Contract: precondition lo <= hi; returns f if lo <= x < hi, else 0.
+ * Rounding: none.
+ * Scaling and overflow: f is the fraction below x's LSB (u_frac) and [lo, hi] the clamp x
+ * goes through next: a value clamped onto a limit (x >= hi or x < lo) has fraction 0. Only
+ * comparisons, so nothing can overflow. As dsmc_clamp_u32 does, an x whose top byte (half)
+ * lies strictly between those of lo and hi is inside, one 8-bit (16-bit) compare on 8-bit
+ * cores; lo and hi are constants in generated code, so the choice vanishes. */
+static inline uint16_t dsmc_frac_within_u16(uint16_t f, uint32_t x, uint32_t lo, uint32_t hi)
+{
+    DSMC_FIXED_CHECK(lo <= hi);
+    if ((uint8_t)(hi >> 24) - (uint8_t)(lo >> 24) >= 2) {
+        const uint8_t t = (uint8_t)(x >> 24);
+        if (t > (uint8_t)(lo >> 24) && t < (uint8_t)(hi >> 24)) return f;
+    } else if ((uint16_t)(hi >> 16) - (uint16_t)(lo >> 16) >= 2) {
+        const uint16_t t = (uint16_t)(x >> 16);
+        if (t > (uint16_t)(lo >> 16) && t < (uint16_t)(hi >> 16)) return f;
+    }
+    if (x < lo || x >= hi) return 0u;
+    return f;
+}
+
 /* ------------------------------------------------ offset binary (the 8-bit shape) */
 /* An offset-binary word is v = x + 2^31 for a signed value x, in uint32_t: sums are then
  * unsigned, so they wrap modulo 2^32 by definition, a clamp is an unsigned compare that

@@ -631,7 +631,47 @@ def test_clamp_u32_top_byte_paths(clib):
     twin_check(clib, "dsmc_clamp_u32", rows)
 
 
+def test_frac_within_u16_top_byte_paths(clib):
+    """As dsmc_clamp_u32's: bounds whose top bytes (halves) are equal, adjacent or far apart,
+    x on every byte boundary near them, both ends of f: the fast paths never decide wrong."""
+    r = random.Random(13)
+    rows = []
+    for _ in range(400):
+        lo = r.randrange(0, 1 << 32)
+        hi = min(fp.UINT32_MAX, lo + r.choice([0, 1, 255, 1 << 16, (1 << 16) + 3, 1 << 24, 3 << 24, 1 << 31]))
+        for x in {lo, hi, lo - 1, hi + 1, hi - 1, lo & 0xFF000000, hi | 0x00FFFFFF, lo & 0xFFFF0000, hi | 0xFFFF,
+                  hi & 0xFF000000, hi & 0xFFFF0000, ((lo >> 24) + 1) << 24, r.randrange(0, 1 << 32)}:
+            if 0 <= x <= fp.UINT32_MAX:
+                rows += [(f, x, lo, hi) for f in (1, fp.UINT16_MAX)]
+    twin_check(clib, "dsmc_frac_within_u16", rows)
+
+
+def test_word_shifts_every_count(clib):
+    """The by-words paths of the runtime's shifts (9..15 of a 32-bit word; an output's bits
+    n .. n + 15), through the primitives that use them, every count, edge and random words."""
+    test_ob_add_shl_shr_u32(clib)
+    test_ob_shr_nearest_sat_i16_every_bound(clib)
+
+
 OB_MUTANTS = {  # a one-token change of an offset-binary primitive -> (the test that must catch it, flags)
+    "frac_within: the top byte of hi counted inside": (
+        "        if (t > (uint8_t)(lo >> 24) && t < (uint8_t)(hi >> 24)) return f;",
+        "        if (t > (uint8_t)(lo >> 24) && t <= (uint8_t)(hi >> 24)) return f;",
+        test_frac_within_u16_top_byte_paths, "1", "1"),
+    "frac_within: x = hi taken as inside": (
+        "    if (x < lo || x >= hi) return 0u;", "    if (x < lo || x > hi) return 0u;",
+        test_frac_within_u16_top_byte_paths, "1", "1"),
+    "lowbits: one bit too many": (
+        "(uint16_t)(0xFFFFu >> (16u - n))", "(uint16_t)(0xFFFFu >> (15u - n))",
+        lambda c: twin_check(c, "dsmc_lowbits_u16", [(x, n) for x in (0, 0xFFFFFFFF, 0x12345678) for n in range(1, 16)]),
+        "1", "1"),
+    "shift by words: the high half one bit short": (
+        "    if (n >= 9u) return ((v >> 16) << (16u - n))", "    if (n >= 9u) return ((v >> 16) << (15u - n))",
+        test_word_shifts_every_count, "1", "1"),
+    "output by words: the high half one bit short": (
+        "const uint16_t h = (uint16_t)((unsigned)(uint16_t)(y >> 16) << (16u - n));",
+        "const uint16_t h = (uint16_t)((unsigned)(uint16_t)(y >> 16) << (15u - n));",
+        test_word_shifts_every_count, "1", "1"),
     "mac: the borrow's correction by 2^15": (
         "        else acc -= (uint32_t)m << 16;", "        else acc -= (uint32_t)m << 15;",
         lambda c: test_ob_mac_i16_dense(c, 806), "1", "1"),

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 
+import numpy as np
 import pytest
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
@@ -207,11 +208,10 @@ def _need(target):
 
 
 # The cost goal: at most 2x the paper point's step. Measured with 600 vectors (medians with
-# the call): AVR 771 and 794 cycles against 440.5 (1.75x, 1.80x), since the runtime shifts
-# by 9..15 and the output's bits 1..13 by words (912, 2.07x, before); Cortex-M0 111 and 112
-# instructions against 86 (1.29x, 1.30x). The AVR's bound is held below the goal, so that
-# losing the word shifts fails here too.
-RATIO = {("avr", 1e-4): 1.9, ("avr", 5e-5): 1.9, ("cortex-m0", 1e-4): 2.0, ("cortex-m0", 5e-5): 2.0}
+# the call): AVR 821 and 842 cycles against 440.5 (1.86x, 1.91x; the word shifts of the
+# runtime bought 118 cycles at 50 us, u_frac cost 48 of them); Cortex-M0 127 and 126
+# instructions against 86 (1.48x, 1.47x).
+RATIO = {("avr", 1e-4): 2.0, ("avr", 5e-5): 2.0, ("cortex-m0", 1e-4): 2.0, ("cortex-m0", 5e-5): 2.0}
 
 
 @pytest.mark.parametrize("target", ["avr", "cortex-m0"])
@@ -222,7 +222,7 @@ def test_bit_exact_on_target(generate, target, T):
     RATIO above)."""
     _need(target)
     res = verify_on_target(generate(Design(T=T), "q15"), target, n=600)  # the default: wide here
-    assert res.exact and res.against == "the integer reference" and res.n_fields == 5 and res.n_steps >= 590
+    assert res.exact and res.against == "the integer reference" and res.n_fields == 6 and res.n_steps >= 590
     paper = verify_on_target(generate(Design(), "q15"), target, n=600)
     assert res.count_median <= RATIO[target, T] * paper.count_median
 
@@ -245,3 +245,103 @@ def test_mutant_is_caught(tmp_path, macro, text):
     d = write(files, tmp_path / "m")
     with pytest.raises((VerificationError, BuildError)):
         verify(d, "dsmc", n=20_000, render_check=False)
+
+
+# ------------------------------------------------------------ u_frac: no rounding integrates
+
+def _replay(design: Design, ref) -> float:
+    """The issue's open-loop replay (x_ref a 20 um step at 50 ms, then a 10 um 5 Hz sine about
+    it from 100 ms, 0.5 s; x_meas = the previous x_ref) through the integer reference ``ref``
+    and the float64 law on the same quantised inputs: max |u_q15 - u_f64|, output LSB."""
+    from dsmc_codegen.controllers.dsmc.reference import DsmcReference
+    from dsmc_codegen.fixed.io import x_from_phys
+    p = ref.plan
+    t = np.arange(round(0.5 / design.T)) * design.T
+    x_ref = np.where(t >= 0.05, 20.0, 0.0) + np.where(t >= 0.1, 10.0 * np.sin(2 * np.pi * 5.0 * (t - 0.1)), 0.0)
+    wr = x_from_phys(x_ref, Q15, design.scaling.x_fullscale)
+    wm = np.concatenate([[0], wr[:-1]])
+    fl = DsmcReference(design)
+    ref.init(0, 0)
+    fl.init(0.0, 0.0)
+    worst = 0.0
+    for m, r in zip(wm.tolist(), wr.tolist()):
+        uq = ref.step(m, r) * p.u_lsb
+        worst = max(worst, abs(uq - fl.step(m * p.x_lsb, r * p.x_lsb)))
+    return worst / p.u_lsb
+
+
+class _RoundedIncrement(FixedReference):
+    """The program as it was before u_frac: the per-signal sum rounded into u_prev each step."""
+
+    def _step_wide(self, x_meas, x_ref, signals, hi):
+        self.u_frac = 0
+        p = self.plan
+        lo = sum(q.mantissa * signals[sig] for q, sig in p.lo_terms)
+        hi = fp.dsmc_add_i32(hi, fp.dsmc_shr_floor_i32(lo, p.lo_shift))
+        acc = self.u_prev + fp.dsmc_shr_nearest_i32(hi, p.lin_shift) + self.sw
+        self.u_prev = min(max(acc, p.u_min_acc), p.u_max_acc)
+        self.x3, self.x2, self.xd_prev = self.x2, x_meas, x_ref
+        return fp.dsmc_shr_nearest_sat_i16(self.u_prev, p.out_shift)
+
+
+@pytest.mark.parametrize("T, plant", [(5e-5, "paper"), (2e-5, "paper"), (5e-5, "d /10"), (2e-5, "k /10")])
+def test_replay_stays_within_an_lsb_of_f64(T, plant):
+    """u_frac keeps the bits the increment's shifts drop, so the replay does not drift: max
+    1.0 LSB where rounding the increment each step let the random walk of its roundings reach
+    9.0 (20 us), 6.7 (d / 10, 50 us) and 25.7 LSB (k / 10, 20 us); the rounded program is
+    held to fail the same bar, so the check is not vacuous."""
+    design = Design(T=T, plant=PLANTS[plant])
+    plan = wide(T, PLANTS[plant])
+    assert plan == plan_fixed(design, Q15)  # the default there
+    assert _replay(design, FixedReference(plan)) <= 1.01
+    if (T, plant) != (5e-5, "paper"):  # there the rounded program's walk stayed at 1.2 LSB
+        assert _replay(design, _RoundedIncrement(plan)) > 1.5
+
+
+@pytest.mark.parametrize("T", (1e-3, 5e-5, 2e-5))
+def test_per_step_error_prediction_holds_with_the_fraction(T):
+    """|u_fixed - u_float| from the same state (u_prev + u_frac 2^-(lin_shift + S) as the
+    float's u_k-1) within the plan's per-step bound, over random inputs (the output's top
+    LSB, which q15 cannot reach, aside); and not vacuous."""
+    from dsmc_codegen.controllers.dsmc.reference import DsmcReference
+    design = Design(T=T)
+    plan = wide(T)
+    bound = predicted_step_error(plan)
+    fx, fl = FixedReference(plan), DsmcReference(design)
+    rng = np.random.default_rng(5)
+    xm = rng.integers(-32768, 32768, 3000).tolist()
+    xr = np.clip(np.array(xm) + rng.integers(-300, 300, 3000), -32768, 32767).tolist()
+    fx.init(0, 0)
+    worst, scale = 0.0, 2.0 ** -(plan.lin_shift + plan.lo_shift)
+    for a, b in zip(xm, xr):
+        fl.init(0.0, 0.0)
+        s = fl.state
+        s.x2, s.x3, s.xd_prev = fx.x2 * plan.x_lsb, fx.x3 * plan.x_lsb, fx.xd_prev * plan.x_lsb
+        s.u_prev, s.eps = (fx.u_prev + fx.u_frac * scale) * plan.acc_lsb, fx.eps_lsb * plan.x_lsb
+        u_float = min(fl.step(a * plan.x_lsb, b * plan.x_lsb), Q15.max_int * plan.u_lsb)  # q15 has no +10 V
+        worst = max(worst, abs(fx.step(a, b) * plan.u_lsb - u_float))
+    assert worst <= bound and worst > 0.3 * bound
+
+
+@pytest.mark.parametrize("shape", ["32-bit", "8-bit"])
+@pytest.mark.parametrize("old, new", [
+    ("    lo = (int32_t)st->u_frac;", "    lo = 0;"),  # 32-bit shape: the fraction dropped
+    ("if (u >= DSMC_U_MAX_ACC || u < DSMC_U_MIN_ACC) fr = 0u;", "if (u < DSMC_U_MIN_ACC) fr = 0u;"),  # kept at u_max
+    ("    lo += st->u_frac;", "    lo += 0u;"),  # 8-bit shape: the fraction dropped
+    ("st->u_frac = dsmc_frac_within_u16(fr, acc, dsmc_ob_from_i32(DSMC_U_MIN_ACC), dsmc_ob_from_i32(DSMC_U_MAX_ACC));",
+     "st->u_frac = fr;"),  # kept at the limits
+], ids=["32:dropped", "32:kept-at-max", "8:dropped", "8:kept-at-limits"])
+def test_fraction_mutants_are_caught(tmp_path, shape, old, new):
+    """Each statement of the fraction changed in the source: the shape that runs it differs
+    from the reference (the state u_frac is compared every step); the other shape is not
+    touched and still proves."""
+    src = gen(Design(T=MUTANT_T), Options(Q15, grouping="wide")).files
+    assert src["dsmc.c"].count(old) == 1, old
+    d = write(dict(src, **{"dsmc.c": src["dsmc.c"].replace(old, new)}), tmp_path / "m")
+    in_8bit = src["dsmc.c"].index(old) < src["dsmc.c"].index("#else")
+    ctrl = build(d, extra_cflags=SHAPE8_CFLAGS if shape == "8-bit" else ())
+    if in_8bit == (shape == "8-bit"):
+        with pytest.raises(VerificationError):
+            verify(d, "dsmc", controller=ctrl, n=20_000, render_check=False)
+    else:
+        assert verify(d, "dsmc", controller=ctrl, n=20_000, render_check=False).exact

@@ -377,6 +377,32 @@ del _w, _wx, _mode
 
 
 # ------------------------------------------------ offset binary (the 8-bit shape)
+_LOWBITS = """Contract: x is any uint32 value; precondition 1 <= n <= 16; returns x mod 2^n.
+Rounding: none.
+Scaling and overflow: the low n bits of x, which a shift right by n drops; a signed word
+converted to uint32_t first (defined, modulo 2^32) gives the same bits. The mask is
+formed in unsigned int (at least 16 bits) by a shift short of its width."""
+_x_n("dsmc_lowbits_u16", "u16", "u32", (1, 16), _LOWBITS, lambda x, n: x & ((1 << n) - 1))
+
+
+_FRAC_WITHIN = """Contract: precondition lo <= hi; returns f if lo <= x < hi, else 0.
+Rounding: none.
+Scaling and overflow: f is the fraction below x's LSB (u_frac) and [lo, hi] the clamp x
+goes through next: a value clamped onto a limit (x >= hi or x < lo) has fraction 0. Only
+comparisons, so nothing can overflow. As dsmc_clamp_u32 does, an x whose top byte (half)
+lies strictly between those of lo and hi is inside, one 8-bit (16-bit) compare on 8-bit
+cores; lo and hi are constants in generated code, so the choice vanishes."""
+
+
+def _frac_within(f, x, lo, hi):
+    assert _fits("u16", f) and all(_fits("u32", v) for v in (x, lo, hi)) and lo <= hi, (f, x, lo, hi)
+    return f if lo <= x < hi else 0
+
+
+_define(_frac_within, "dsmc_frac_within_u16", "u16", [("u16", "f"), ("u32", "x"), ("u32", "lo"), ("u32", "hi")],
+        _FRAC_WITHIN)
+
+
 # The C computes these in uint32_t, where sums wrap modulo 2^32 by definition; the twins
 # say so with `& UINT32_MAX` (Python ints never wrap).
 

@@ -64,6 +64,7 @@ class FixedReference:
         self._f = f
         self.x2 = self.x3 = self.xd_prev = 0
         self.u_prev = 0
+        self.u_frac = 0  # wide: u_prev's fraction, in 2^-(lin_shift + lo_shift) of its LSB
         self.eps = 0
         self.sw = 0
 
@@ -71,6 +72,7 @@ class FixedReference:
         p, f = self.plan, self._f
         self.x2 = self.x3 = self.xd_prev = int(x0)
         self.u_prev = f["clamp_acc"](f["shl_sat"](int(u0), p.out_shift), p.u_min_acc, p.u_max_acc)
+        self.u_frac = 0
         self.eps = 0
 
     def step(self, x_meas: int, x_ref: int) -> int:
@@ -103,7 +105,8 @@ class FixedReference:
 
     def c_state(self) -> dict:
         return {"x2": self.x2, "x3": self.x3, "xd_prev": self.xd_prev, "u_prev": self.u_prev,
-                ("eps_i" if self.plan.layout == "signals" else "eps"): self.eps}
+                ("eps_i" if self.plan.layout == "signals" else "eps"): self.eps,
+                **({"u_frac": self.u_frac} if self.plan.wide else {})}
 
     @property
     def eps_lsb(self) -> int:
@@ -127,13 +130,29 @@ class FixedReference:
         lin = 0
         for q, sig in p.u_terms:
             lin = f["add"](lin, f["mul_x"](signals[sig], q.mantissa))
-        if p.wide:  # hi + floor(lo / 2^S): the two-word sum, exact (plan._plan_wide)
-            lo = 0
-            for q, sig in p.lo_terms:
-                lo = f["add"](lo, f["mul_x"](signals[sig], q.mantissa))
-            lin = f["add"](lin, f["shr_lo"](lo, p.lo_shift))
+        if p.wide:
+            return self._step_wide(x_meas, x_ref, signals, lin)
         acc = f["add"](f["add"](self.u_prev, f["shr"](lin, p.lin_shift)), self.sw)
         self.u_prev = f["clamp_acc"](acc, p.u_min_acc, p.u_max_acc)
+        self.x3, self.x2, self.xd_prev = self.x2, x_meas, x_ref
+        return f["out"](self.u_prev, p.out_shift)
+
+    def _step_wide(self, x_meas: int, x_ref: int, signals: dict, hi: int) -> int:
+        """Grouping wide from its high words' sum on: hi + floor(lo / 2^S), floored by
+        lin_shift, is sum M_i x_i floored by both shifts, exactly (plan._plan_wide); u_frac
+        opens lo, and the bits the shifts drop are its next value."""
+        p, f = self.plan, self._f
+        lo = self.u_frac  # u_frac opens the low sum, on its scale
+        for q, sig in p.lo_terms:
+            lo = f["add"](lo, f["mul_x"](signals[sig], q.mantissa))
+        hi = f["add"](hi, f["shr_lo"](lo, p.lo_shift))
+        frac = (fp.dsmc_lowbits_u16(lo & fp.UINT32_MAX, p.lo_shift)
+                + (fp.dsmc_lowbits_u16(hi & fp.UINT32_MAX, p.lin_shift) << p.lo_shift))  # the bits the shifts drop
+        acc = f["add"](f["add"](self.u_prev, f["shr_lo"](hi, p.lin_shift)), self.sw)
+        if acc >= p.u_max_acc or acc < p.u_min_acc:
+            frac = 0  # clamped onto a limit, whose fraction is 0
+        self.u_prev = f["clamp_acc"](acc, p.u_min_acc, p.u_max_acc)
+        self.u_frac = frac
         self.x3, self.x2, self.xd_prev = self.x2, x_meas, x_ref
         return f["out"](self.u_prev, p.out_shift)
 

@@ -61,6 +61,7 @@ GROUPINGS = ("sig", "ed", "di")  # sig: per signal, one scale (above); ed: c_e e
 ALL_GROUPINGS = GROUPINGS + ("wide",)
 WIDE_SPLIT = 13  # wide: M = H 2^13 + L; |L| <= 3 2^12 after the words are balanced to sum to zero each,
 #                   so that five products x L (|x| <= 2^15) sum in 32 bits
+WIDE_FRAC_MAX = 16  # wide: u_frac keeps the n_w bits the sum's shifts drop in a uint16_t: n_w <= 16
 MIN_GUARD_BITS = 4  # u_prev keeps at least this many bits below the output LSB
 # The accuracy the default program must reach: the per-step bound within about one output LSB.
 # With round-to-nearest that is <= 1.1 LSB including the output's own 1/2 LSB, i.e. 0.6 LSB of
@@ -410,13 +411,16 @@ def _plan_wide(design: Design, fmt: FixedFormat, acc_bits: int, rounding: str, e
     dominates). M_i = H_i 2^S + L_i (S = WIDE_SPLIT; the H_i and the L_i each sum to zero), and
 
         hi  = sum H_i x_i                  (int32, proved)
-        lo  = sum L_i x_i                  (int32, proved: sum |L_i| 2^15 < 2^31)
-        lin = shr_round(hi + floor(lo / 2^S), n_w - S)      = round(sum M_i x_i / 2^n_w), exactly
+        lo  = u_frac + sum L_i x_i         (int32, proved: sum |L_i| 2^15 + 2^n_w < 2^31)
+        lin = floor((hi + floor(lo / 2^S)) / 2^(n_w - S))   = floor((u_frac + sum M_i x_i) / 2^n_w)
 
-    (the low S bits of lo cannot move a rounding at a shift of n_w > S bits), so every
-    product is 16 x 16 -> 32 bits and the mantissas have up to 29 significant bits. The M_i
-    sum to exactly zero, so the increment at rest is exactly zero. u_prev's fraction bits are
-    the most at which the sums are provable; the sliding path is sig's."""
+    exactly, and the n_w bits the two floors drop are u_frac's next value (u_prev's fraction,
+    a state): the increment is not rounded at all (n_w <= 16), so no rounding integrates in
+    u_prev over the steps. Every product is 16 x 16 -> 32 bits and the
+    mantissas have up to 29 significant bits. The M_i sum to exactly zero, so the increment at
+    rest is exactly zero. u_prev's fraction bits are the most at which the sums are provable
+    (floor(hi / 2^(n_w - S)) is within +-((hi_bound >> (n_w - S)) + 1), as the
+    rounding was); the sliding path is sig's."""
     sc, lim = design.scaling, design.limits
     W, n = fmt.word, fmt.frac_bits
     if W != 16 or acc_bits != 32:
@@ -447,9 +451,10 @@ def _plan_wide(design: Design, fmt: FixedFormat, acc_bits: int, rounding: str, e
             L[j] += step << S
         if max(map(abs, H)) > m_max or max(map(abs, L)) > m_max:
             return None
-        if not _fits(sum(map(abs, L)) * xbound + (1 << (S - 1)), acc_bits):  # lo, and lo - 2^(S-1) (8-bit shape)
+        lo_bound = sum(map(abs, L)) * xbound + (1 << n_w) - 1  # lo opens with u_frac < 2^n_w
+        if not _fits(lo_bound, acc_bits):
             return None
-        hi_bound = sum(map(abs, H)) * xbound + (sum(map(abs, L)) * xbound >> S) + 1
+        hi_bound = sum(map(abs, H)) * xbound + (lo_bound >> S) + 1
         return (M, H, L, hi_bound) if _fits(hi_bound, acc_bits) else None
 
     for f_u in range(acc_bits - 2, n + MIN_GUARD_BITS - 1, -1):
@@ -459,7 +464,7 @@ def _plan_wide(design: Design, fmt: FixedFormat, acc_bits: int, rounding: str, e
         sw_clamp = round_rule(abs(c_s) * 2**f_u / Fraction(sc.u_fullscale), "nearest")
         # n_w: the finest scale (largest shift > S) at which the words fit and the sum is provable
         n_w, found = S + 1, None
-        while n_w < S + 31:
+        while n_w <= WIDE_FRAC_MAX:
             got = split(K, n_w)
             if got is None:
                 break
@@ -564,10 +569,11 @@ def predicted_step_error(plan: FixedPlan, include_output: bool = True) -> float:
         # |sum_i (M_i 2^-n_l - K_i) x_i| <= sum_i |..| |x|max, one rounding of the sum; the
         # clamp is 1-Lipschitz, so the switching term errs by at most its argument's error
         # (coefficients x input bounds, one rounding) plus the rounding of C_S itself.
-        if plan.wide:  # the full mantissas at 2^(lin_shift + S) against the exact K, one rounding
+        if plan.wide:  # the full mantissas at 2^(lin_shift + S) against the exact K; the sum is
+            # not rounded (the bits its shifts drop go to u_frac)
             scale = 2.0 ** (plan.lin_shift + plan.lo_shift)
             lin = sum(abs(m / scale - q.real) * q.input_bound
-                      for m, (q, _) in zip(wide_mantissas(plan), plan.u_terms)) + r
+                      for m, (q, _) in zip(wide_mantissas(plan), plan.u_terms))
         else:
             lin = sum(q.abs_error * q.input_bound for q, _ in plan.u_terms) + r
         cs_exact = abs(law_coefficients(plan.design).c_s) / acc_lsb

@@ -147,15 +147,16 @@ def _signals_asserts(plan: FixedPlan, prefix: str) -> list[dict]:
 
 def _wide_asserts(plan: FixedPlan, prefix: str) -> list[dict]:
     """Grouping wide: the sliding path's bounds as sig's, then the two-word sum's: the low
-    words' sum (and it less 2^(S-1), which the 8-bit shape forms), the high words' sum with
+    words' sum (opened with u_frac), the high words' sum with
     the carry, the zero sums of the high and of the low words, and u_prev plus the
     increment, each from the mantissas so that the compiler re-derives it."""
     out = [a for a in _signals_asserts(plan, prefix) if a["name"] in ("k_sp_fits", "eps_i_fits", "s_fits")]
     PU, S, xb = prefix.upper(), plan.lo_shift, 1 << (plan.fmt.word - 1)
     hs = " + ".join(f"{abs(q.mantissa)}L" for q, _ in plan.u_terms)
     ls = " + ".join(f"{abs(q.mantissa)}L" for q, _ in plan.lo_terms)
-    out.append({"cond": f"({ls}) * {xb}L + {1 << (S - 1)}L <= INT32_MAX", "name": "lo_fits"})
-    hi = f"({hs}) * {xb}L + (({ls}) * {xb}L >> {S}) + 1"
+    lo = f"({ls}) * {xb}L + {(1 << (plan.lin_shift + S)) - 1}L"  # lo opens with u_frac
+    out.append({"cond": f"{lo} <= INT32_MAX", "name": "lo_fits"})
+    hi = f"({hs}) * {xb}L + (({lo}) >> {S}) + 1"
     out.append({"cond": f"{hi} <= INT32_MAX", "name": "hi_fits"})
     for which, terms in (("hi", plan.u_terms), ("lo", plan.lo_terms)):  # then so does every M = H 2^S + L
         zero = " + ".join(f"(long){PU}_{q.name}" for q, _ in terms)
@@ -235,8 +236,9 @@ def _shape8_asserts(plan: FixedPlan, prefix: str) -> list[dict]:
 def _lin_base(plan: FixedPlan) -> str:
     """DSMC_LIN_BASE of the 8-bit shape: the offset of the linear sum less the offset that
     sw (offset binary at the sliding path's scale) brings when shifted onto the sum's, plus
-    the rounding constant of the sum's shift."""
-    base = ((1 << 31) - (1 << (31 - plan.sw_shift + plan.lin_shift)) + ((1 << plan.lin_shift) >> 1)) % (1 << 32)
+    the rounding constant of the sum's shift (sig; wide floors it, its fraction kept)."""
+    half = 0 if plan.wide else (1 << plan.lin_shift) >> 1
+    base = ((1 << 31) - (1 << (31 - plan.sw_shift + plan.lin_shift)) + half) % (1 << 32)
     return f"UINT32_C(0x{base:08X})"
 
 
@@ -273,7 +275,9 @@ def render_fixed(design: Design, plan: FixedPlan, prefix: str, output: dict,
          (StateField(plan.acc_ctype, "eps_i", f"K_SI eps (the integral part of the switching "
                      f"term), |eps_i| <= {plan.eps_i_bound}")
           if plan.layout == "signals" else
-          StateField(plan.diff_ctype, "eps", f"eps, input LSB, |eps| <= {plan.eps_bound}"))], text,
+          StateField(plan.diff_ctype, "eps", f"eps, input LSB, |eps| <= {plan.eps_bound}")),
+         *([StateField("uint16_t", "u_frac", f"u_prev's fraction below its LSB, in 2^-{plan.lin_shift + plan.lo_shift} of it (0 at a limit)")]
+           if plan.wide else [])], text,
         state_bounds=state_bounds)
 
     coefs = [fixed_coefficient(prefix, q, plan.mant_ctype) for q, _ in plan.sw_terms + plan.u_terms]
@@ -361,7 +365,7 @@ def render_fixed(design: Design, plan: FixedPlan, prefix: str, output: dict,
         rounding=rounding_doc(plan.rounding), law_doc=law, signals=signals, diff_ctype=plan.diff_ctype, acc_ctype=ct,
         sw_terms=term_list(plan.sw_terms), u_terms=term_list(plan.u_terms), shape8=shape8,
         shape8_terms=shape8_terms, lo_terms=lo_terms, lo_shift=plan.lo_shift, shape8_lo=shape8_lo,
-        lo_half=c_int_literal(1 << (plan.lo_shift - 1), ct) if plan.wide else "", lin_base=lin_base)
+        lin_base=lin_base)
     files = file_set(prefix, fmt, header, body)
     r["inputs_digest"] = carried_digest(text)  # the reports are of this generation too
     files[f"{prefix}_report.md"] = report_markdown(plan, prefix, r)
