@@ -126,10 +126,13 @@ def _signal_rows(plan: FixedPlan) -> list[dict]:
             rows[-1] = {"signal": "per-signal sum, high word hi + floor(lo / 2^S)", "type": plan.acc_ctype,
                         "format": f"accumulator LSB x 2^{plan.lin_shift}",
                         "lsb": f"{plan.acc_lsb:.3g} V / 2^{plan.lin_shift}", "range": f"+-{plan.hi_bound}"}
-            rows.append({"signal": "per-signal sum, low word lo", "type": plan.acc_ctype,
-                         "format": f"accumulator LSB x 2^{plan.lin_shift + plan.lo_shift}",
-                         "lsb": f"{plan.acc_lsb:.3g} V / 2^{plan.lin_shift + plan.lo_shift}",
-                         "range": f"+-{sum(abs(q.mantissa) for q, _ in plan.lo_terms) << (W - 1)}"})
+            n_f = plan.lin_shift + plan.lo_shift
+            rows.append({"signal": "per-signal sum, low word lo = u_frac + sum L_i x_i", "type": plan.acc_ctype,
+                         "format": f"accumulator LSB x 2^{n_f}", "lsb": f"{plan.acc_lsb:.3g} V / 2^{n_f}",
+                         "range": f"+-{(sum(abs(q.mantissa) for q, _ in plan.lo_terms) << (W - 1)) + (1 << n_f) - 1}"})
+            rows.append({"signal": "u_frac (state): u_prev's fraction, the bits both shifts drop", "type": "uint16_t",
+                         "format": f"accumulator LSB x 2^{n_f}", "lsb": f"{plan.acc_lsb:.3g} V / 2^{n_f}",
+                         "range": f"[0, {(1 << n_f) - 1}]; 0 at a limit"})
     else:
         rows += [
             {"signal": "e and the differences", "type": plan.diff_ctype, "format": "input LSB",
@@ -327,7 +330,7 @@ def report_markdown(plan: FixedPlan, prefix: str, r: dict | None = None) -> str:
            "zero, c_s in the clamp -- seven W x W-bit products, three shifts; `ed`: c_e e + c_d (xd - x1); "
            "`di`: c_d (xd - xd_prev) - c_i e -- per-coefficient shifts" + (
                "; `wide`: sig with each per-signal mantissa in two 16-bit words, M = H 2^S + L, summed in two "
-               "32-bit words with the carry of the low one -- twelve 16 x 16-bit products, four shifts"
+               "32-bit words with the carry of the low one, u_prev's fraction kept in the state (u_frac) so that the sum is never rounded -- twelve 16 x 16-bit products, four shifts"
                if plan.wide else "") + ").", "",
            *_warning_block(r["warnings"]),
            "## Signals and states", "", "| signal | C type | format | LSB | range |", "|---|---|---|---|---|"]
@@ -366,7 +369,9 @@ def report_markdown(plan: FixedPlan, prefix: str, r: dict | None = None) -> str:
             f"- per step, from the same state: |u_fixed - u_float| <= **{r['per_step_error_bound_V']:.3g} V** "
             f"({r['per_step_error_bound_V'] / plan.u_lsb:.2f} output LSB), of which "
             f"{r['per_step_error_bound_without_output_rounding_V']:.3g} V before the output rounding "
-            "(coefficient error x largest input + one rounding per term + the sw error x c_s);",
+            + ("(coefficient error x largest input, no rounding of the per-signal sum, whose dropped bits u_frac keeps, "
+               "+ the sw error x c_s; from the same state means with u_frac);" if plan.wide else
+               "(coefficient error x largest input + one rounding per term + the sw error x c_s);"),
             "- what the alternatives would give (before output rounding):"]
     for k, v in r["alternatives_per_step_error_V"].items():
         out.append(f"  - {k}: " + (f"{v:.3g} V" if isinstance(v, float) else f"not possible ({v})"))
