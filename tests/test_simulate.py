@@ -174,7 +174,7 @@ def test_format_study_band_inside_prediction(controllers):
 def test_format_study_accumulators_and_groupings_side_by_side(controllers):
     """--formats takes FMT/accNN/GROUPING; each variant is its own generated C, and for
     each the measured band lies inside its own quantised prediction."""
-    specs = ["q15", "q15/acc64", "q15/di", "q31/acc64/sig"]
+    specs = ["q15", "q15/acc64", "q15/di", "q15/wide", "q31/acc64/sig"]
     if not all(_fixed_available(s.split("/")[0]) for s in specs):
         pytest.skip("fixed-point build unavailable")
     rows, traces = S.format_study(specs, controllers=controllers)
@@ -185,6 +185,7 @@ def test_format_study_accumulators_and_groupings_side_by_side(controllers):
     by = {r.fmt: r for r in rows}
     assert by["q15/acc64"].band_predicted_um < by["q15"].band_predicted_um
     assert not np.array_equal(traces["q15"].u_cmd, traces["q15/acc64"].u_cmd)
+    assert not np.array_equal(traces["q15"].u_cmd, traces["q15/wide"].u_cmd)  # sig at 4 ms, so wide is its own
 
 
 @pytest.mark.parametrize("spec, match", [("q15/acc48", "unknown option 'acc48'"),

@@ -31,7 +31,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="discrete: eq. (5); zoh: exact ZOH of (30); hysteresis: ZOH + Bouc-Wen (default discrete)")
     p.add_argument("--formats", default=None,
                    help="comma-separated number formats, e.g. f64,f32,q31,q15,q15/acc64,q15/di (fixed point: "
-                        "/acc32|/acc64 and /sig|/ed|/di); the first is the DSMC's and the PID's of the table (both "
+                        "/acc32|/acc64 and /sig|/ed|/di|/wide); the first is the DSMC's and the PID's of the table (both "
                         f"generated C), all go into the format study (default {DEFAULT_FORMATS})")
     p.add_argument("--out", default="simulation", metavar="DIR", help="output directory (default simulation/)")
     p.add_argument("--sensor-noise", type=float, default=0.0, metavar="STD",
