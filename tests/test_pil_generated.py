@@ -19,6 +19,9 @@ from dsmc_codegen.prove.on_target import verify_on_target
 
 N_INITS = 17  # the first init and the 16 of the vector set (u0 across the range and beyond the limits)
 N_INITS_FLOAT = N_INITS + 4  # and the float formats' runs with NaN and +-inf (prove.vectors.nonfinite_runs)
+# State fields compared: x2, x3, xd_prev, u_prev, eps_i or eps; and u_frac where the default is
+# grouping wide, as for q15 DSMC #2 at 4 ms (sig is at 1.20 LSB there, above the bar of 1.1).
+FIELDS = {("q15", "dsmc1"): 5, ("q15", "dsmc2"): 6, ("q31", "dsmc1"): 5, ("Q0.7", "dsmc2"): 5}
 
 
 def _need(target):
@@ -36,7 +39,7 @@ def test_generated_step_bit_exact_on_target(generate, target, fmt, gains):
     d = generate(Design(gains=GAIN_PRESETS[gains]), fmt)
     res = verify_on_target(d, target, n=600)
     assert res.exact and res.against == "the integer reference" and res.n_steps >= 590
-    assert res.n_inits == N_INITS and res.n_fields == 5
+    assert res.n_inits == N_INITS and res.n_fields == FIELDS[fmt, gains]
     assert res.count_median > 0 and res.step_code_bytes and res.state_ram_bytes > 0
 
 
@@ -55,12 +58,12 @@ def test_default_q15_takes_the_8bit_shape_on_8bit_cores(generate, target, bar):
 @pytest.mark.parametrize("target", ["avr", "stm8"])
 def test_8bit_shape_forced_by_target_bit_exact(generate, target):
     """--target avr|stm8 writes DSMC_8BIT_SHAPE 1 into the .c; DSMC #2 (other mantissas,
-    another sliding shift) holds bit for bit there too."""
+    another sliding shift; its default is grouping wide) holds bit for bit there too."""
     _need(target)
     d = generate(Design(gains=GAIN_PRESETS["dsmc2"]), "q15", target=target)
-    assert "#define DSMC_8BIT_SHAPE 1" in (d / "dsmc.c").read_text()
+    assert "#define DSMC_8BIT_SHAPE 1" in (d / "dsmc.c").read_text() and '"grouping":"wide"' in (d / "dsmc.h").read_text()
     res = verify_on_target(d, target, n=600)
-    assert res.exact and res.n_inits == N_INITS and res.n_fields == 5
+    assert res.exact and res.n_inits == N_INITS and res.n_fields == FIELDS["q15", "dsmc2"]
 
 
 @pytest.mark.parametrize("target, fmt, bits", [("avr", "f32", 32), ("avr", "f64", 32), ("cortex-m0", "f32", 32),
