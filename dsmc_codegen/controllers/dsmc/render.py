@@ -253,6 +253,9 @@ def _wide_fold_bound(plan: FixedPlan) -> int:
 # ATmega328P (the plan's order 442, x3 first 552; bench/pil_table.py), xd_prev's term,
 # which reuses e's difference, after x2's.
 _SHAPE8_ORDER = ("x_ref", "x2", "xd_prev", "x3")
+# The same for wide's high words: x2's first gave 831 and 880 cycles at 50 and 20 us (842 and
+# 891 in the plan's order), 2 more at 10 ms .. 100 us (bench/design_space.py --cycles).
+_WIDE_SHAPE8_ORDER = ("x2", "x_ref", "xd_prev", "x3")
 
 
 def render_fixed(design: Design, plan: FixedPlan, prefix: str, output: dict,
@@ -315,17 +318,18 @@ def render_fixed(design: Design, plan: FixedPlan, prefix: str, output: dict,
             lo_terms, sig_terms = sig_terms[len(plan.u_terms):], sig_terms[:len(plan.u_terms)]
     shape8, shape8_terms, shape8_lo, lin_base = eight_bit_shape(plan), [], [], ""
 
-    def shape8_rows(rows, terms):  # sum K_i x_i = sum K_i (x_i - x_k-1) where the K_i sum to zero
+    def shape8_rows(rows, terms, order=()):  # sum K_i x_i = sum K_i (x_i - x_k-1) where the K_i sum to zero
+        pairs = [(t, sig) for t, (_, sig) in zip(rows, terms) if sig != "x_meas"]
+        pairs.sort(key=lambda p: order.index(p[1]) if p[1] in order else len(order))
         out = [{"signal": t["signal"], "macro": t["macro"], "doc": f"{t['doc'].split(':')[0]}: "
-                f"{t['signal'].replace('st->', '')} - x_meas"}
-               for t, (_, sig) in zip(rows, terms) if sig != "x_meas"]
+                f"{t['signal'].replace('st->', '')} - x_meas"} for t, _ in pairs]
         w = max(len(t["signal"]) + len(t["macro"]) for t in out)
         for t in out:
             t["pad"] = w + 1 - len(t["signal"]) - len(t["macro"])
         return out
 
     if shape8 and plan.wide:  # the mantissas sum to zero, x_k-1's term drops out (each word's do)
-        shape8_terms = shape8_rows(sig_terms, plan.u_terms)
+        shape8_terms = shape8_rows(sig_terms, plan.u_terms, _WIDE_SHAPE8_ORDER)
         shape8_lo = shape8_rows(lo_terms, plan.lo_terms)
         if _wide_fold_bound(plan) <= (1 << 31) - 1:  # as sig's: sws and the rounding constant open the sum
             lin_base = _lin_base(plan)
