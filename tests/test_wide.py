@@ -208,8 +208,8 @@ def _need(target):
 
 
 # The cost goal: at most 2x the paper point's step. Measured with 600 vectors (medians with
-# the call): AVR 821 and 842 cycles against 440.5 (1.86x, 1.91x; the word shifts of the
-# runtime bought 118 cycles at 50 us, u_frac cost 48 of them); Cortex-M0 127 and 126
+# the call): AVR 823 and 831 cycles against 440.5 (1.87x, 1.89x; the word shifts of the
+# runtime bought 118 cycles at 50 us, u_frac cost 48, x2's term first gave back 11); Cortex-M0 127 and 126
 # instructions against 86 (1.48x, 1.47x).
 RATIO = {("avr", 1e-4): 2.0, ("avr", 5e-5): 2.0, ("cortex-m0", 1e-4): 2.0, ("cortex-m0", 5e-5): 2.0}
 
