@@ -114,6 +114,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from dsmc_codegen.sim import metrics as M  # noqa: E402
 from dsmc_codegen.design.discretise import discretise  # noqa: E402
+from dsmc_codegen.design.stability import loop_matrix  # noqa: E402
 from dsmc_codegen.design.model import GAIN_PRESETS, PID_PRESETS, Design, Limits, Plant  # noqa: E402
 from dsmc_codegen.controllers.pid.reference import PidReference, PidState  # noqa: E402
 from dsmc_codegen.sim.plants import (BoucWen, Dac, DiscretePlant, ForceStep, Sensor, ZohPlant,  # noqa: E402
@@ -170,19 +171,17 @@ def controller_io(c):
 
 
 def closed_loop_matrix(c, A, B, C, scale=1e-7):
-    """One-sample map of (plant state, controller state) for xd = 0, by unit perturbations.
-    Exact for a loop that is linear there (DSMC inside its boundary layer, no clamp)."""
+    """One-sample map of (plant state, controller state) for xd = 0, by unit perturbations
+    (design.stability.loop_matrix, with the reference ``c`` put into and read from each
+    state). Exact for a loop that is linear there (DSMC inside its boundary layer, no clamp).
+    C is the first state (x_k-1 at call k), as loop_matrix measures it."""
+    assert np.array_equal(C, np.eye(len(C))[0]), C
     get, put, nc = controller_io(c)
-    npl = A.shape[0]
-    n = npl + nc
-    Mx = np.zeros((n, n))
-    for i in range(n):
-        z = np.zeros(n)
-        z[i] = scale
-        put(list(z[npl:]))
-        u = c.step(float(C @ z[:npl]), 0.0)
-        Mx[:, i] = np.concatenate([A @ z[:npl] + B * u, get()]) / scale
-    return Mx
+
+    def law(zc, x_meas):
+        put(list(zc))
+        return c.step(x_meas, 0.0), np.asarray(get())
+    return loop_matrix(A, B, law, nc, scale)
 
 
 def make_controller(kind: str, design: Design | None = None):
