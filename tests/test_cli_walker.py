@@ -189,6 +189,14 @@ def assert_clean(args, code: int, err: str) -> None:
         assert NET not in lines[0], (args, err)
 
 
+def config_args(d, toml) -> list[str]:
+    """--config and the walk's TOML bytes written into ``d``, or nothing when the walk gives none."""
+    if toml is None:
+        return []
+    (d / "c.toml").write_bytes(toml)
+    return ["--config", str(d / "c.toml")]
+
+
 def with_flags(args, pairs):
     for flag, v in pairs:
         args.append(f"{flag}={v}")  # = keeps a value that starts with - a value
@@ -207,10 +215,7 @@ def test_generate_walk(tmp_path_factory, design, options, toml, force):
     args = ["generate", "--no-verify", "-q", "--out", str(d / "out")]
     if force:
         args.append("--force")
-    if toml is not None:
-        (d / "c.toml").write_bytes(toml)
-        args += ["--config", str(d / "c.toml")]
-    args = with_flags(args, design + options)
+    args = with_flags(args + config_args(d, toml), design + options)
     code, err = run(args)
     assert_clean(args, code, err)
     if code == 2:
@@ -251,9 +256,7 @@ def test_simulate_walk(tmp_path_factory, monkeypatch, design, options, toml, csv
     args = ["simulate", "-q", "--no-plots", "--out", str(d / "out")]
     if ideal:
         args.append("--ideal-io")
-    if toml is not None:
-        (d / "c.toml").write_bytes(toml)
-        args += ["--config", str(d / "c.toml")]
+    args += config_args(d, toml)
     if csv is not None:
         (d / "ref.csv").write_bytes(csv)
         args += ["--csv", str(d / "ref.csv")]
