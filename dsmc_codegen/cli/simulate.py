@@ -12,7 +12,7 @@ from ..errors import DsmcError
 from ..sim.study import (DEFAULT_FORMATS, EXPERIMENTS, FORMAT_CSV_HEADER, PLANTS, Io, PlantOptions, diverged,
                          format_csv_rows, format_markdown, format_text, plot, run_study, table_markdown, table_text,
                          write_csv)
-from ..sim.compiled import parse_format_spec
+from ..sim.compiled import SPEC_GROUPINGS, parse_format_spec
 from ..sim.trajectories import load_csv
 from .flags import add_design_flags, design_and_output, flags_mapping
 from .streams import add_quiet, note, result
@@ -31,7 +31,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="discrete: eq. (5); zoh: exact ZOH of (30); hysteresis: ZOH + Bouc-Wen (default discrete)")
     p.add_argument("--formats", default=None,
                    help="comma-separated number formats, e.g. f64,f32,q31,q15,q15/acc64,q15/di (fixed point: "
-                        "/acc32|/acc64 and /sig|/ed|/di|/wide); the first is the DSMC's and the PID's of the table (both "
+                        f"/acc32|/acc64 and {'|'.join('/' + g for g in SPEC_GROUPINGS)}); the first is the DSMC's and "
+                        "the PID's of the table (both "
                         f"generated C), all go into the format study (default {DEFAULT_FORMATS})")
     p.add_argument("--out", default="simulation", metavar="DIR", help="output directory (default simulation/)")
     p.add_argument("--sensor-noise", type=float, default=0.0, metavar="STD",

@@ -30,6 +30,10 @@ from ..fixed.io import phys_to_q
 from ..prove.build import build_files
 
 
+# the groupings a spec may name: the DSMC's (the PID has one, and the study runs both kinds from one spec)
+SPEC_GROUPINGS = kind("dsmc").groupings
+
+
 def parse_format_spec(spec: str) -> tuple[object, dict, str]:
     """``FMT[/accNN][/GROUPING]`` (e.g. q15, q15/acc64, q15/di, q15/wide, q31/acc64/sig) -> (format,
     options beside the format, canonical label), so the format study can put accumulator
@@ -43,11 +47,11 @@ def parse_format_spec(spec: str) -> tuple[object, dict, str]:
             raise DsmcError(f"--formats: {p!r} applies to fixed point only; got {spec!r}; expected e.g. q15/acc64")
         if low in ("acc32", "acc64", "32", "64"):
             opts["acc_bits"] = int(low[-2:])
-        elif low in ("sig", "ed", "di", "wide"):
+        elif low in SPEC_GROUPINGS:
             opts["grouping"] = low
         else:
-            raise DsmcError(f"--formats: unknown option {p!r} in {spec!r}; expected acc32, acc64, sig, ed, di or wide "
-                            "(e.g. q15/acc64/di)")
+            raise DsmcError(f"--formats: unknown option {p!r} in {spec!r}; expected acc32, acc64, "
+                            f"{', '.join(SPEC_GROUPINGS[:-1])} or {SPEC_GROUPINGS[-1]} (e.g. q15/acc64/di)")
     label = fmt.name + (f"/acc{opts['acc_bits']}" if "acc_bits" in opts else "") + \
         (f"/{opts['grouping']}" if "grouping" in opts else "")
     return fmt, opts, label

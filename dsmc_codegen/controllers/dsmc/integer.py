@@ -64,7 +64,7 @@ class FixedReference:
         self._f = f
         self.x2 = self.x3 = self.xd_prev = 0
         self.u_prev = 0
-        self.u_frac = 0  # wide: u_prev's fraction, in 2^-(lin_shift + lo_shift) of its LSB
+        self.u_frac = 0  # wide: u_prev's fraction, in 2^-wide_shift of its LSB
         self.eps = 0
         self.sw = 0
 

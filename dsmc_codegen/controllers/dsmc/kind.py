@@ -96,7 +96,7 @@ class Dsmc(ControllerKind):
         x = (plan.fmt.min_int, plan.fmt.max_int)
         eps = (("eps_i", plan.eps_i_bound) if plan.layout == "signals" else ("eps", plan.eps_bound))
         return {"x2": x, "x3": x, "xd_prev": x, "u_prev": (plan.u_min_acc, plan.u_max_acc),
-                eps[0]: (-eps[1], eps[1]), **({"u_frac": (0, (1 << (plan.lin_shift + plan.lo_shift)) - 1)} if plan.wide else {})}
+                eps[0]: (-eps[1], eps[1]), **({"u_frac": (0, (1 << plan.wide_shift) - 1)} if plan.wide else {})}
 
     def integer_reference(self, plan: FixedPlan) -> FixedReference:
         return FixedReference(plan)

@@ -119,6 +119,12 @@ class FixedPlan(AccumulatorScale):
         return self.grouping == "wide"
 
     @property
+    def wide_shift(self) -> int:
+        """wide: n_w = lin_shift + lo_shift, the scale of the full mantissas M_i, of lo and of
+        u_frac (the bits the sum's two floors drop)."""
+        return self.lin_shift + self.lo_shift
+
+    @property
     def eps_state_bound(self) -> int:
         """The anti-windup bound of the eps state as stored (eps_i = K_SI eps for sig)."""
         return self.eps_i_bound if self.layout == "signals" else self.eps_bound
@@ -569,9 +575,9 @@ def predicted_step_error(plan: FixedPlan, include_output: bool = True) -> float:
         # |sum_i (M_i 2^-n_l - K_i) x_i| <= sum_i |..| |x|max, one rounding of the sum; the
         # clamp is 1-Lipschitz, so the switching term errs by at most its argument's error
         # (coefficients x input bounds, one rounding) plus the rounding of C_S itself.
-        if plan.wide:  # the full mantissas at 2^(lin_shift + S) against the exact K; the sum is
-            # not rounded (the bits its shifts drop go to u_frac)
-            scale = 2.0 ** (plan.lin_shift + plan.lo_shift)
+        if plan.wide:  # the full mantissas at 2^n_w against the exact K; the sum is not rounded
+            # (the bits its shifts drop go to u_frac)
+            scale = 2.0 ** plan.wide_shift
             lin = sum(abs(m / scale - q.real) * q.input_bound
                       for m, (q, _) in zip(wide_mantissas(plan), plan.u_terms))
         else:

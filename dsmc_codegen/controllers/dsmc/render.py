@@ -154,7 +154,7 @@ def _wide_asserts(plan: FixedPlan, prefix: str) -> list[dict]:
     PU, S, xb = prefix.upper(), plan.lo_shift, 1 << (plan.fmt.word - 1)
     hs = " + ".join(f"{abs(q.mantissa)}L" for q, _ in plan.u_terms)
     ls = " + ".join(f"{abs(q.mantissa)}L" for q, _ in plan.lo_terms)
-    lo = f"({ls}) * {xb}L + {(1 << (plan.lin_shift + S)) - 1}L"  # lo opens with u_frac
+    lo = f"({ls}) * {xb}L + {(1 << plan.wide_shift) - 1}L"  # lo opens with u_frac
     out.append({"cond": f"{lo} <= INT32_MAX", "name": "lo_fits"})
     hi = f"({hs}) * {xb}L + (({lo}) >> {S}) + 1"
     out.append({"cond": f"{hi} <= INT32_MAX", "name": "hi_fits"})
@@ -172,7 +172,7 @@ def _wide_asserts(plan: FixedPlan, prefix: str) -> list[dict]:
 def _wide_coefficients(plan: FixedPlan, prefix: str) -> list[dict]:
     """The two words of each per-signal mantissa, the pair documented on the high word."""
     rows = []
-    scale = 2.0 ** (plan.lin_shift + plan.lo_shift)
+    scale = 2.0 ** plan.wide_shift
     for m, (h, _), (lo, _) in zip(wide_mantissas(plan), plan.u_terms, plan.lo_terms):
         err = abs(m / scale - h.real) / abs(h.real) if h.real else 0.0
         rows.append({"macro": f"{prefix.upper()}_{h.name}", "literal": c_int_literal(h.mantissa, plan.mant_ctype),
@@ -243,8 +243,9 @@ def _lin_base(plan: FixedPlan) -> str:
 
 
 def _wide_fold_bound(plan: FixedPlan) -> int:
-    """Grouping wide's high sum with the low words' carry, the switching term and the rounding
-    constant folded in: what the 8-bit shape's one word must carry."""
+    """Grouping wide's high sum with the low words' carry and the switching term folded in:
+    what the 8-bit shape's one word must carry. Half of 2^LIN_SHIFT on top of it, the
+    rounding constant sig's fold carries, is a margin here: wide floors and keeps the bits."""
     return plan.hi_bound + (plan.sw_clamp << plan.lin_shift) + ((1 << plan.lin_shift) >> 1)
 
 
@@ -279,7 +280,8 @@ def render_fixed(design: Design, plan: FixedPlan, prefix: str, output: dict,
                      f"term), |eps_i| <= {plan.eps_i_bound}")
           if plan.layout == "signals" else
           StateField(plan.diff_ctype, "eps", f"eps, input LSB, |eps| <= {plan.eps_bound}")),
-         *([StateField("uint16_t", "u_frac", f"u_prev's fraction below its LSB, in 2^-{plan.lin_shift + plan.lo_shift} of it (0 at a limit)")]
+         *([StateField("uint16_t", "u_frac",
+                       f"u_prev's fraction below its LSB, in 2^-{plan.wide_shift} of it (0 at a limit)")]
            if plan.wide else [])], text,
         state_bounds=state_bounds)
 
@@ -331,7 +333,7 @@ def render_fixed(design: Design, plan: FixedPlan, prefix: str, output: dict,
     if shape8 and plan.wide:  # the mantissas sum to zero, x_k-1's term drops out (each word's do)
         shape8_terms = shape8_rows(sig_terms, plan.u_terms, _WIDE_SHAPE8_ORDER)
         shape8_lo = shape8_rows(lo_terms, plan.lo_terms)
-        if _wide_fold_bound(plan) <= (1 << 31) - 1:  # as sig's: sws and the rounding constant open the sum
+        if _wide_fold_bound(plan) <= (1 << 31) - 1:  # as sig's: sws opens the sum
             lin_base = _lin_base(plan)
     elif shape8:  # sum K_i x_i = sum K_i (x_i - x_k-1): the mantissas sum to zero, x_k-1's term drops out
         for q, sig in sorted(((q, sig) for q, sig in plan.u_terms if sig != "x_meas"),

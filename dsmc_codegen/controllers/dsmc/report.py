@@ -126,7 +126,7 @@ def _signal_rows(plan: FixedPlan) -> list[dict]:
             rows[-1] = {"signal": "per-signal sum, high word hi + floor(lo / 2^S)", "type": plan.acc_ctype,
                         "format": f"accumulator LSB x 2^{plan.lin_shift}",
                         "lsb": f"{plan.acc_lsb:.3g} V / 2^{plan.lin_shift}", "range": f"+-{plan.hi_bound}"}
-            n_f = plan.lin_shift + plan.lo_shift
+            n_f = plan.wide_shift
             rows.append({"signal": "per-signal sum, low word lo = u_frac + sum L_i x_i", "type": plan.acc_ctype,
                          "format": f"accumulator LSB x 2^{n_f}", "lsb": f"{plan.acc_lsb:.3g} V / 2^{n_f}",
                          "range": f"+-{(sum(abs(q.mantissa) for q, _ in plan.lo_terms) << (W - 1)) + (1 << n_f) - 1}"})
@@ -221,7 +221,7 @@ def implausible(plan: FixedPlan) -> str | None:
 def _wide_rows(plan: FixedPlan) -> list[dict]:
     """wide: one row per signal, with the full mantissa M = H 2^S + L at 2^(lin_shift + S) and
     its two words; the products the C forms are H x and L x, so their bound is the larger."""
-    xb, sh = 1 << (plan.fmt.word - 1), plan.lin_shift + plan.lo_shift
+    xb, sh = 1 << (plan.fmt.word - 1), plan.wide_shift
     rows = []
     for m, (h, _), (lo, _) in zip(wide_mantissas(plan), plan.u_terms, plan.lo_terms):
         bound = max(abs(h.mantissa), abs(lo.mantissa)) * xb
@@ -330,7 +330,8 @@ def report_markdown(plan: FixedPlan, prefix: str, r: dict | None = None) -> str:
            "zero, c_s in the clamp -- seven W x W-bit products, three shifts; `ed`: c_e e + c_d (xd - x1); "
            "`di`: c_d (xd - xd_prev) - c_i e -- per-coefficient shifts" + (
                "; `wide`: sig with each per-signal mantissa in two 16-bit words, M = H 2^S + L, summed in two "
-               "32-bit words with the carry of the low one, u_prev's fraction kept in the state (u_frac) so that the sum is never rounded -- twelve 16 x 16-bit products, four shifts"
+               "32-bit words with the carry of the low one, u_prev's fraction kept in the state (u_frac) so that "
+               "the sum is never rounded -- twelve 16 x 16-bit products, four shifts"
                if plan.wide else "") + ").", "",
            *_warning_block(r["warnings"]),
            "## Signals and states", "", "| signal | C type | format | LSB | range |", "|---|---|---|---|---|"]
