@@ -63,6 +63,11 @@ class IntegerReference(Stepper, Protocol):
         """The state as the C's ``P_state_t`` holds it: ``{C field name: value}``."""
         ...
 
+    def over_lanes(self) -> "IntegerReference":
+        """The same reference over ``fixed.lanes.Lanes``: ``init``, ``step`` and ``c_state``
+        take and give int64 arrays, one element per independent run."""
+        ...
+
 
 def run_traced(ref, x_meas, x_ref, x0, u0) -> tuple[list, dict[str, list]]:
     """init(x0, u0) and one step per pair of a reference with ``c_state()``: every output,
@@ -77,6 +82,40 @@ def run_traced(ref, x_meas, x_ref, x0, u0) -> tuple[list, dict[str, list]]:
         for k, v in ref.c_state().items():
             states[k].append(v)
     return out, states
+
+
+def run_traced_runs(ref, runs) -> list[tuple[list, dict[str, list]]]:
+    """:func:`run_traced` for each of ``runs`` (``(x_meas, x_ref, x0, u0)`` in words), the
+    same lists; a reference with ``over_lanes`` steps every run at once, one lane each (a
+    run that ends early goes on with zero inputs, which any word allows, and its lane is
+    cut there), and its primitives' preconditions are checked on the whole trace."""
+    runs = list(runs)
+    if not hasattr(ref, "over_lanes") or len(runs) < 2:
+        return [run_traced(ref, np.asarray(xm).tolist(), np.asarray(xr).tolist(), x0, u0) for xm, xr, x0, u0 in runs]
+    lanes = ref.over_lanes()
+    n = max(len(xm) for xm, _, _, _ in runs)
+    xm_all, xr_all = np.zeros((n, len(runs)), np.int64), np.zeros((n, len(runs)), np.int64)
+    for j, (xm, xr, _, _) in enumerate(runs):
+        xm_all[:len(xm), j], xr_all[:len(xr), j] = xm, xr
+    lanes.init(np.array([int(r[2]) for r in runs], np.int64), np.array([int(r[3]) for r in runs], np.int64))
+    first = lanes.c_state()
+    rows = {k: [v] for k, v in first.items()}
+    out = []
+    for a, b in zip(xm_all, xr_all):
+        out.append(lanes.step(a, b))
+        for k, v in lanes.c_state().items():
+            rows[k].append(v)
+    lanes.ops.check()
+
+    def table(values: list) -> np.ndarray:  # (steps, runs); a value that is a constant in every lane, broadcast
+        shape = (len(runs),)
+        return np.concatenate([v if np.shape(v) == shape else np.broadcast_to(v, shape) for v in values]
+                              ).reshape(len(values), len(runs))
+
+    out_all = table(out) if out else np.zeros((0, len(runs)), np.int64)
+    states = {k: table(v) for k, v in rows.items()}
+    return [(out_all[:len(xm), j].tolist(), {k: v[:len(xm) + 1, j].tolist() for k, v in states.items()})
+            for j, (xm, _, _, _) in enumerate(runs)]
 
 
 @dataclass(frozen=True)

@@ -23,10 +23,18 @@ def phys_to_q(v: float, scale: float, lo: int, hi: int) -> int:
 
 
 def x_from_phys(values, fmt, x_fullscale: float) -> np.ndarray:
-    """:func:`phys_to_q` over an array of physical values (um, or V with u_fullscale)."""
+    """:func:`phys_to_q` over an array of physical values (um, or V with u_fullscale): the
+    same double operations, branch by branch, over the whole array (numpy's float64 is the
+    same binary64, and ``np.trunc`` truncates as ``int()`` does)."""
     scale = 2.0**fmt.frac_bits / x_fullscale
-    return np.array([phys_to_q(v, scale, fmt.min_int, fmt.max_int) for v in np.asarray(values, dtype=float).tolist()],
-                    dtype=np.int64)
+    lo, hi = fmt.min_int, fmt.max_int
+    v = np.asarray(values, dtype=float)
+    y = v * scale
+    with np.errstate(invalid="ignore"):  # NaN compares false, as in phys_to_q
+        inside = (y > lo) & (y < hi)
+        rounded = np.trunc(np.where(v >= 0.0, y + 0.5, y - 0.5), where=inside, out=np.zeros_like(y))
+        q = np.where(y >= hi, hi, np.where(inside, rounded, np.where(y <= lo, lo, 0)))
+    return q.astype(np.int64)
 
 
 def to_words(design, fmt, vs):

@@ -55,6 +55,20 @@ class Primitive(NamedTuple):
 PRIMITIVES: dict[str, Primitive] = {}
 
 
+class LaneSpec(NamedTuple):
+    """What ``fixed.lanes`` needs to run a twin over arrays: the same precondition and value,
+    written once for both (``pre`` and ``value`` take ints or int64 arrays alike)."""
+
+    widths: tuple  # the width of each data argument, in order (the shift count n is not one)
+    shift: tuple[int, int] | None
+    pre: Callable[..., object] | None  # the precondition beyond the operand ranges, or None
+    value: Callable[..., object]
+
+
+# name -> LaneSpec, for every primitive of PRIMITIVES
+LANE_SPECS: dict[str, LaneSpec] = {}
+
+
 def _fits(width: int | str, v) -> bool:
     """v is an ``int`` (exactly, not a numpy integer) in the range of int<width>_t."""
     lo, hi = _RANGE[width]
@@ -65,8 +79,34 @@ def _count(n, shift: tuple[int, int]) -> bool:
     return type(n) is int and shift[0] <= n <= shift[1]
 
 
-def _clamp(v: int, lo: int, hi: int) -> int:
-    return lo if v < lo else hi if v > hi else v
+def _within(width: int | str, v):
+    """v in the range of int<width>_t: a bool for an int, a bool array for an array."""
+    lo, hi = _RANGE[width]
+    return (v >= lo) & (v <= hi)
+
+
+def _select(cond, a, b):
+    """a where cond holds, else b: the conditional expression for a bool, and for an array
+    of them (``fixed.lanes``) the same choice element by element, b + (a - b) [cond]."""
+    if isinstance(cond, bool):
+        return a if cond else b
+    return b + (a - b) * cond
+
+
+# The reference's helpers beside the twins, with the same names in ``fixed.lanes.Lanes``:
+# a step written against either namespace runs on ints or on lanes.
+within, select = _within, _select
+
+
+def ints(v) -> int:
+    """An input word as a plain int (a numpy integer's arithmetic would wrap)."""
+    return int(v)
+
+
+def _clamp(v, lo, hi):
+    if isinstance(v, int):
+        return lo if v < lo else hi if v > hi else v
+    return v + (lo - v) * (v < lo) - (v - hi) * (v > hi)  # an array (fixed.lanes): the same, element by element
 
 
 def _sat_to(width: int, v: int) -> int:
@@ -87,13 +127,17 @@ _ROUNDING = {
 
 
 def _define(twin: Callable[..., int], name: str, ret: int | str, args: list[tuple[int | str, str]], doc: str,
-            shift: tuple[int, int] | None = None) -> None:
+            shift: tuple[int, int] | None = None, *, value: Callable[..., object],
+            pre: Callable[..., object] | None = None) -> None:
     """Register `twin` as the primitive and module attribute `name`, with the contract `doc`;
-    its prototype is rendered from the widths of the result and of each data argument."""
+    its prototype is rendered from the widths of the result and of each data argument.
+    `value` and `pre` are what `twin` computes and checks beyond its operand ranges, for
+    ints and arrays alike (``LANE_SPECS``)."""
     twin.__name__ = twin.__qualname__ = name
     twin.__doc__ = doc
     params = ["{} {}".format(_c(w), p) for w, p in args] + (["unsigned n"] if shift else [])
     PRIMITIVES[name] = Primitive(twin, "{} {}({})".format(_c(ret), name, ", ".join(params)), shift)
+    LANE_SPECS[name] = LaneSpec(tuple(w for w, _ in args), shift, pre, value)
     globals()[name] = twin
 
 
@@ -103,23 +147,23 @@ def _x(name: str, ret: int, wx: int, doc: str, value: Callable[[int], int]) -> N
     def twin(x):
         assert _fits(wx, x), x
         return value(x)
-    _define(twin, name, ret, [(wx, "x")], doc)
+    _define(twin, name, ret, [(wx, "x")], doc, value=value)
 
 
 def _x_n(name: str, ret: int, wx: int, shift: tuple[int, int], doc: str, value: Callable[[int, int], int]) -> None:
     def twin(x, n):
         assert _fits(wx, x) and _count(n, shift), (x, n)
         return value(x, n)
-    _define(twin, name, ret, [(wx, "x")], doc, shift)
+    _define(twin, name, ret, [(wx, "x")], doc, shift, value=value)
 
 
 def _a_b(name: str, ret: int, wa: int, wb: int, doc: str, value: Callable[[int, int], int],
-         pre: Callable[[int, int], bool] = lambda a, b: True) -> None:
+         pre: Callable[[int, int], bool] | None = None) -> None:
     """`pre`: the precondition beyond the operand types (a sum or a product that must fit)."""
     def twin(a, b):
-        assert _fits(wa, a) and _fits(wb, b) and pre(a, b), (a, b)
+        assert _fits(wa, a) and _fits(wb, b) and (pre is None or pre(a, b)), (a, b)
         return value(a, b)
-    _define(twin, name, ret, [(wa, "a"), (wb, "b")], doc)
+    _define(twin, name, ret, [(wa, "a"), (wb, "b")], doc, value=value, pre=pre)
 
 
 def _a_b_n(name: str, ret: int, wa: int, wb: int, shift: tuple[int, int], doc: str,
@@ -127,7 +171,7 @@ def _a_b_n(name: str, ret: int, wa: int, wb: int, shift: tuple[int, int], doc: s
     def twin(a, b, n):
         assert _fits(wa, a) and _fits(wb, b) and _count(n, shift), (a, b, n)
         return value(a, b, n)
-    _define(twin, name, ret, [(wa, "a"), (wb, "b")], doc, shift)
+    _define(twin, name, ret, [(wa, "a"), (wb, "b")], doc, shift, value=value)
 
 
 # ------------------------------------------------------------ the families, one template each
@@ -156,7 +200,7 @@ def _clamp_i(w: int | str, doc: str = _CLAMP) -> None:
         assert _fits(w, x) and _fits(w, lo) and _fits(w, hi) and lo <= hi, (x, lo, hi)
         return _clamp(x, lo, hi)
     _define(twin, "dsmc_clamp_{}".format(w if isinstance(w, str) else "i{}".format(w)), w,
-            [(w, "x"), (w, "lo"), (w, "hi")], doc)
+            [(w, "x"), (w, "lo"), (w, "hi")], doc, value=_clamp, pre=lambda x, lo, hi: lo <= hi)
 
 
 _ADD_SUB_SAT = """Contract: a and b are any int{w} values; returns a {op} b clamped into [INT{w}_MIN, INT{w}_MAX].
@@ -309,7 +353,7 @@ precondition, so this add needs no saturation logic (dsmc_add_sat_i{w} where it 
 
 
 def _add(w: int) -> None:
-    _a_b("dsmc_add_i{}".format(w), w, w, w, _ADD.format(w=w), lambda a, b: a + b, lambda a, b: _fits(w, a + b))
+    _a_b("dsmc_add_i{}".format(w), w, w, w, _ADD.format(w=w), lambda a, b: a + b, lambda a, b: _within(w, a + b))
 
 
 _MUL_FIT = """Contract: a is an int{wa} value and b an int{wb} value whose product fits in int{wa}
@@ -394,13 +438,17 @@ lies strictly between those of lo and hi is inside, one 8-bit (16-bit) compare o
 cores; lo and hi are constants in generated code, so the choice vanishes."""
 
 
+def _frac_within_value(f, x, lo, hi):
+    return _select((lo <= x) & (x < hi), f, 0)
+
+
 def _frac_within(f, x, lo, hi):
     assert _fits("u16", f) and all(_fits("u32", v) for v in (x, lo, hi)) and lo <= hi, (f, x, lo, hi)
-    return f if lo <= x < hi else 0
+    return _frac_within_value(f, x, lo, hi)
 
 
 _define(_frac_within, "dsmc_frac_within_u16", "u16", [("u16", "f"), ("u32", "x"), ("u32", "lo"), ("u32", "hi")],
-        _FRAC_WITHIN)
+        _FRAC_WITHIN, value=_frac_within_value, pre=lambda f, x, lo, hi: lo <= hi)
 
 
 # The C computes these in uint32_t, where sums wrap modulo 2^32 by definition; the twins
@@ -478,9 +526,13 @@ Rounding: to nearest, ties toward plus infinity (round half up), then saturation
 Scaling and overflow: dsmc_ob_shr_nearest_sat_in_i16 over the whole uint32 range."""
 
 
+def _ob_mac_value(acc, a, b, k):
+    return (acc + k * (a - b)) & UINT32_MAX
+
+
 def _ob_mac(acc, a, b, k):
     assert _fits("u32", acc) and _fits(16, a) and _fits(16, b) and _fits(16, k), (acc, a, b, k)
-    return (acc + k * (a - b)) & UINT32_MAX
+    return _ob_mac_value(acc, a, b, k)
 
 
 def _half(n: int) -> int:
@@ -490,7 +542,8 @@ def _half(n: int) -> int:
 _x("dsmc_ob_from_i32", "u32", 32, _OB_FROM, lambda x: x + (1 << 31))
 _x("dsmc_ob_to_i32", 32, "u32", _OB_TO, lambda v: v - (1 << 31))
 _x_n("dsmc_obn_from_i32", "u32", 32, (0, 31), _OBN_FROM, lambda x, n: (x + (1 << (31 - n))) & UINT32_MAX)
-_define(_ob_mac, "dsmc_ob_mac_i16", "u32", [("u32", "acc"), (16, "a"), (16, "b"), (16, "k")], _OB_MAC)
+_define(_ob_mac, "dsmc_ob_mac_i16", "u32", [("u32", "acc"), (16, "a"), (16, "b"), (16, "k")], _OB_MAC,
+        value=_ob_mac_value)
 _x_n("dsmc_ushr_nearest_u32", "u32", "u32", (0, 31), _USHR_NEAREST, lambda v, n: (v + _half(n)) >> n)
 _a_b_n("dsmc_ob_add_obn_u32", "u32", "u32", "u32", (0, 31), _OB_ADD_OBN,
        lambda acc, v, n: (acc + v - (1 << (31 - n))) & UINT32_MAX)
@@ -500,14 +553,19 @@ _a_b_n("dsmc_ob_add_shr_u32", "u32", "u32", "u32", (0, 31), _OB_ADD_SHR,
        lambda a, b, n: (a + (b >> n) - (1 << (31 - n))) & UINT32_MAX)
 
 
-def _ob_shr_sat_in(x, in_lo, in_hi, n):
-    assert all(_fits("u32", v) for v in (x, in_lo, in_hi)) and in_lo <= x <= in_hi and _count(n, (0, 31)), \
-        (x, in_lo, in_hi, n)
+def _ob_shr_sat_in_value(x, in_lo, in_hi, n):
     return _sat_to(16, (x - (1 << 31) + _half(n)) >> n)
 
 
+def _ob_shr_sat_in(x, in_lo, in_hi, n):
+    assert all(_fits("u32", v) for v in (x, in_lo, in_hi)) and in_lo <= x <= in_hi and _count(n, (0, 31)), \
+        (x, in_lo, in_hi, n)
+    return _ob_shr_sat_in_value(x, in_lo, in_hi, n)
+
+
 _define(_ob_shr_sat_in, "dsmc_ob_shr_nearest_sat_in_i16", 16, [("u32", "x"), ("u32", "in_lo"), ("u32", "in_hi")],
-        _OB_SHR_SAT_IN, (0, 31))
+        _OB_SHR_SAT_IN, (0, 31), value=_ob_shr_sat_in_value,
+        pre=lambda x, in_lo, in_hi, n: (in_lo <= x) & (x <= in_hi))
 _x_n("dsmc_ob_shr_nearest_sat_i16", 16, "u32", (0, 31), _OB_SHR_SAT,
      lambda v, n: _sat_to(16, (v - (1 << 31) + _half(n)) >> n))
 
@@ -523,5 +581,5 @@ def parse_signature(c_signature: str) -> tuple[str, str, list[tuple[str, str]]]:
     return m.group(1), m.group(2), params  # type: ignore[return-value]
 
 
-__all__ = ["INT8_MIN", "INT8_MAX", "INT16_MIN", "INT16_MAX", "INT32_MIN", "INT32_MAX", "INT64_MIN",
+__all__ = ["LANE_SPECS", "LaneSpec", "INT8_MIN", "INT8_MAX", "INT16_MIN", "INT16_MAX", "INT32_MIN", "INT32_MAX", "INT64_MIN",
            "INT64_MAX", "UINT16_MAX", "UINT32_MAX", "PRIMITIVES", "Primitive", "C_INT_RANGE", "parse_signature", *PRIMITIVES]

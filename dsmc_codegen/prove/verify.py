@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from ..contract import CONFIG_TAG, RUNTIME_HEADERS, carried_digest, check_prefix, config_json
-from ..controllers.base import run_traced
+from ..controllers.base import run_traced_runs
 from ..controllers.generate import Generated, generate, plan
 from ..controllers.options import Options
 from ..design.config import design_from_mapping
@@ -174,9 +174,10 @@ def prove(gen: Generated, *, n: int = GENERATE_VECTORS, seed: int = 0, vectors: 
     vs = vectors or proof_vectors(gen.design, o.format, n=n, seed=seed, probes=o.kind.probes(gen.design, o.format, gen.plan))
     if controller is not None:
         return _compare(gen.design, o, gen.plan, controller, vs)
+    memo: dict = {}
     for flags in shape_cflags(str(gen.files.get(f"{o.prefix}.c", ""))):  # each shape of the step the .c holds
         res = _compare(gen.design, o, gen.plan, build_files(gen.files, o.prefix, sanitize=sanitize, extra_cflags=flags),
-                       vs)
+                       vs, memo)
     return res
 
 
@@ -204,8 +205,10 @@ def verify(c_dir: str | Path, prefix: str | None = None, *, design: Design | Non
     if controller is not None:
         return _compare(design, options, fixed_plan, controller, vs)
     c_file = Path(c_dir) / f"{prefix}.c"  # build() says so if it is missing
+    memo: dict = {}
     for flags in shape_cflags(c_file.read_text(encoding="utf-8", errors="replace") if c_file.is_file() else ""):
-        res = _compare(design, options, fixed_plan, build(c_dir, prefix, sanitize=sanitize, extra_cflags=flags), vs)
+        res = _compare(design, options, fixed_plan, build(c_dir, prefix, sanitize=sanitize, extra_cflags=flags), vs,
+                       memo)
     return res
 
 
@@ -216,12 +219,18 @@ def _read_text(path: Path) -> str:
         raise DsmcError(f"verify: cannot read {path.name} ({exc}); expected the module dsmc-codegen wrote") from None
 
 
-def _compare(design: Design, options: Options, fixed_plan, ctrl: Controller, vs: VectorSet) -> VerifyResult:
+def _compare(design: Design, options: Options, fixed_plan, ctrl: Controller, vs: VectorSet,
+             memo: dict | None = None) -> VerifyResult:
+    """``memo``: a dict kept across the builds of one proof (the shapes of one file), where
+    the reference's trace is made once and read again."""
     fmt, k = options.format, options.kind
     what = f"{options.prefix}.{'v' if options.backend == 'verilog' else 'c'} ({k.name.upper()}, {fmt.name})"
+    memo = {} if memo is None else memo
     if fmt.is_fixed:
-        words = to_words(design, fmt, vs)
-        check_traced(what, "the integer reference", ctrl, k.integer_reference(fixed_plan), words)
+        if "words" not in memo:
+            memo["words"] = words = to_words(design, fmt, vs)
+            memo["trace"] = reference_trace(k.integer_reference(fixed_plan), words)
+        check_traced(what, "the integer reference", ctrl, None, memo["words"], memo["trace"])
         via = (f"Icarus Verilog co-simulation; {ctrl.module.latency} cycles from start to done at every step"
                if options.backend == "verilog" else "")
         return VerifyResult(fmt.name, len(vs), True, 0.0, 0, 0.0, 0.0, len(vs.inits) + 1, len(ctrl.state_fields),
@@ -256,19 +265,26 @@ def _bits(a: np.ndarray) -> np.ndarray:
     return a.view(f"u{a.dtype.itemsize}") if a.dtype.kind == "f" else a.astype(np.int64)
 
 
-def check_traced(what: str, against: str, ctrl: Controller, ref, vs: VectorSet
+def reference_trace(ref, vs: VectorSet) -> list[tuple[list, dict[str, list]]]:
+    """``ref``'s outputs and states (``run_traced``) for every segment of ``vs``: what
+    :func:`check_traced` compares a build with, made once for all the shapes of a proof."""
+    return run_traced_runs(ref, [(vs.x_meas[a:b], vs.x_ref[a:b], x0, u0) for a, b, x0, u0 in vs.segments()])
+
+
+def check_traced(what: str, against: str, ctrl: Controller, ref, vs: VectorSet, trace=None
                  ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """Every output and every state field after init and after each step of the compiled
     ``ctrl`` equal, bit for bit, to ``ref``'s (``init``/``step``/``c_state``), segment by
-    segment; raise :class:`VerificationError` at the first difference. Returns the outputs
-    (as floats; the reference's too, since they are equal) and the C's state before each
-    step (``{field: n values}``)."""
+    segment; raise :class:`VerificationError` at the first difference. ``trace``: ``ref``'s
+    :func:`reference_trace` of ``vs``, if made already. Returns the outputs (as floats; the
+    reference's too, since they are equal) and the C's state before each step
+    (``{field: n values}``)."""
     outputs: list = []
     before: dict[str, list] = {n: [] for _, n in ctrl.state_fields}
-    for a, b, x0, u0 in vs.segments():
+    trace = reference_trace(ref, vs) if trace is None else trace
+    for (a, b, x0, u0), (want_u, want_s) in zip(vs.segments(), trace):
         xm, xr = vs.x_meas[a:b], vs.x_ref[a:b]
         got_u, got_s = ctrl.run_traced(xm, xr, x0, u0)
-        want_u, want_s = run_traced(ref, xm.tolist(), xr.tolist(), x0, u0)
         want_u = np.asarray(want_u, dtype=got_u.dtype)
         rows = [("output", _bits(got_u), _bits(want_u), 0)]
         rows += [(f"state {n}", _bits(got_s[n]), _bits(np.asarray(want_s[n], dtype=got_s[n].dtype)), -1)

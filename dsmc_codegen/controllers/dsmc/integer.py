@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...fixed import primitives as fp
+from ...fixed.lanes import Lanes
 from .plan import FixedPlan
 
 
@@ -55,12 +56,18 @@ def step_ops(plan: FixedPlan) -> StepOps:
 
 
 class FixedReference:
-    """The generated step, in Python integers. Same API as the float reference."""
+    """The generated step, in Python integers. Same API as the float reference.
 
-    def __init__(self, plan: FixedPlan):
+    ``ops``: the namespace of the twins, ``fixed.primitives`` (ints, the default) or a
+    ``fixed.lanes.Lanes`` (int64 arrays, one element per independent run: what a proof
+    steps, :meth:`over_lanes`). The step is written once for both."""
+
+    def __init__(self, plan: FixedPlan, ops=fp):
         self.plan = plan
-        ops = step_ops(plan)
-        f = {name: getattr(fp, getattr(ops, name)) for name in StepOps.__dataclass_fields__ if getattr(ops, name)}
+        self.ops = ops
+        names = step_ops(plan)
+        f = {name: getattr(ops, getattr(names, name)) for name in StepOps.__dataclass_fields__
+             if getattr(names, name)}
         self._f = f
         self.x2 = self.x3 = self.xd_prev = 0
         self.u_prev = 0
@@ -68,18 +75,21 @@ class FixedReference:
         self.eps = 0
         self.sw = 0
 
+    def over_lanes(self) -> "FixedReference":
+        """The same reference over lanes (``fixed.lanes``): init and step take arrays."""
+        return type(self)(self.plan, Lanes())
+
     def init(self, x0: int, u0: int) -> None:
-        p, f = self.plan, self._f
-        self.x2 = self.x3 = self.xd_prev = int(x0)
-        self.u_prev = f["clamp_acc"](f["shl_sat"](int(u0), p.out_shift), p.u_min_acc, p.u_max_acc)
-        self.u_frac = 0
-        self.eps = 0
+        p, f, ints = self.plan, self._f, self.ops.ints
+        self.x2 = self.x3 = self.xd_prev = ints(x0)
+        self.u_prev = f["clamp_acc"](f["shl_sat"](ints(u0), p.out_shift), p.u_min_acc, p.u_max_acc)
+        self.u_frac = self.eps = self.x2 * 0  # 0, in every lane
 
     def step(self, x_meas: int, x_ref: int) -> int:
         if self.plan.layout == "signals":
-            return self._step_signals(int(x_meas), int(x_ref))
+            return self._step_signals(self.ops.ints(x_meas), self.ops.ints(x_ref))
         p, f = self.plan, self._f
-        x_meas, x_ref = int(x_meas), int(x_ref)
+        x_meas, x_ref = self.ops.ints(x_meas), self.ops.ints(x_ref)
         signals = {
             "e": f["wsub"](x_meas, self.xd_prev),
             "d_ref": f["wsub"](x_ref, x_meas),
@@ -141,16 +151,15 @@ class FixedReference:
         """Grouping wide from its high words' sum on: hi + floor(lo / 2^S), floored by
         lin_shift, is sum M_i x_i floored by both shifts, exactly (plan._plan_wide); u_frac
         opens lo, and the bits the shifts drop are its next value."""
-        p, f = self.plan, self._f
+        p, f, ops = self.plan, self._f, self.ops
         lo = self.u_frac  # u_frac opens the low sum, on its scale
         for q, sig in p.lo_terms:
             lo = f["add"](lo, f["mul_x"](signals[sig], q.mantissa))
         hi = f["add"](hi, f["shr_lo"](lo, p.lo_shift))
-        frac = (fp.dsmc_lowbits_u16(lo & fp.UINT32_MAX, p.lo_shift)
-                + (fp.dsmc_lowbits_u16(hi & fp.UINT32_MAX, p.lin_shift) << p.lo_shift))  # the bits the shifts drop
+        frac = (ops.dsmc_lowbits_u16(lo & fp.UINT32_MAX, p.lo_shift)
+                + (ops.dsmc_lowbits_u16(hi & fp.UINT32_MAX, p.lin_shift) << p.lo_shift))  # the bits the shifts drop
         acc = f["add"](f["add"](self.u_prev, f["shr_lo"](hi, p.lin_shift)), self.sw)
-        if acc >= p.u_max_acc or acc < p.u_min_acc:
-            frac = 0  # clamped onto a limit, whose fraction is 0
+        frac = ops.select((acc >= p.u_max_acc) | (acc < p.u_min_acc), 0, frac)  # clamped onto a limit: fraction 0
         self.u_prev = f["clamp_acc"](acc, p.u_min_acc, p.u_max_acc)
         self.u_frac = frac
         self.x3, self.x2, self.xd_prev = self.x2, x_meas, x_ref

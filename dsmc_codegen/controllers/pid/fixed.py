@@ -42,6 +42,7 @@ import numpy as np
 from ...design.model import Design
 from ...errors import RepresentationError
 from ...fixed import primitives as fp
+from ...fixed.lanes import Lanes
 from ...fixed.formats import FixedFormat, c_int_type
 from ...fixed.quantise import AccumulatorScale, QCoef, fixed_options, output_limits, quantise_coef  # one rule for every kind
 
@@ -264,44 +265,53 @@ def pid_ops(plan: PidFixedPlan) -> PidOps:
 
 
 class PidFixedReference:
-    """The generated fixed-point PID step in Python integers (``init`` / ``step`` / ``run``)."""
+    """The generated fixed-point PID step in Python integers (``init`` / ``step`` / ``run``).
 
-    def __init__(self, plan: PidFixedPlan):
+    ``ops``: ``fixed.primitives`` (ints) or a ``fixed.lanes.Lanes`` (int64 arrays, one
+    element per independent run, :meth:`over_lanes`); the step is written once for both,
+    so the C's conditional integration is a select: a held step adds 0 to the integral
+    and forms the same sum again, which is the C's value."""
+
+    def __init__(self, plan: PidFixedPlan, ops=fp):
         self.plan = plan
-        ops = pid_ops(plan)
-        self._f = {name: getattr(fp, getattr(ops, name)) for name in PidOps.__dataclass_fields__}
+        self.ops = ops
+        names = pid_ops(plan)
+        self._f = {name: getattr(ops, getattr(names, name)) for name in PidOps.__dataclass_fields__}
         self.S = 0
         self.e_prev = 0
         self.xd_prev = 0
         self.held = False  # whether the last step held the integral (for tests)
 
-    def _term(self, mul, v: int, q: QCoef | None) -> int:
+    def over_lanes(self) -> "PidFixedReference":
+        """The same reference over lanes (``fixed.lanes``): init and step take arrays."""
+        return type(self)(self.plan, Lanes())
+
+    def _term(self, mul, v, q: QCoef | None):
         if q is None or q.mantissa == 0:
             return 0
         return self._f["shr"](mul(v, q.mantissa), q.shift)
 
     def init(self, x0: int, u0: int) -> None:
         p, f = self.plan, self._f
-        self.xd_prev = int(x0)
-        self.e_prev = 0
+        self.xd_prev = self.ops.ints(x0)
+        self.e_prev = self.xd_prev * 0  # 0, in every lane
         if p.ki is not None:
-            self.S = f["clamp"](self._term(f["mul_s"], int(u0), p.kinv), -p.s_max, p.s_max)
+            self.S = f["clamp"](self._term(f["mul_s"], self.ops.ints(u0), p.kinv), -p.s_max, p.s_max)
         else:
-            self.S = 0
+            self.S = self.e_prev
 
     def step(self, x_meas: int, x_ref: int) -> int:
         p, f = self.plan, self._f
-        x_meas, x_ref = int(x_meas), int(x_ref)
+        x_meas, x_ref = self.ops.ints(x_meas), self.ops.ints(x_ref)
         e = f["wsub"](self.xd_prev, x_meas)
         de = f["sub_e"](e, -self.e_prev)
         pd = f["add"](self._term(f["mul_e"], e, p.kp), self._term(f["mul_e"], de, p.kd))
         if p.ki is not None:
             acc = f["add"](pd, self._term(f["mul_s"], self.S, p.ki))
-            self.held = (acc >= p.u_max_acc and e > 0) or (acc <= p.u_min_acc and e < 0)
-            if not self.held:
-                self.S = f["add_s"](self.S, e)
-                acc = f["add"](pd, self._term(f["mul_s"], self.S, p.ki))
-            assert -p.s_max <= self.S <= p.s_max, (self.S, p.s_max)  # the proved anti-windup bound
+            self.held = ((acc >= p.u_max_acc) & (e > 0)) | ((acc <= p.u_min_acc) & (e < 0))
+            self.S = f["add_s"](self.S, self.ops.select(self.held, 0 * e, e))
+            acc = f["add"](pd, self._term(f["mul_s"], self.S, p.ki))
+            assert np.all((self.S >= -p.s_max) & (self.S <= p.s_max)), (self.S, p.s_max)  # the proved anti-windup bound
         else:
             acc = pd
         self.e_prev = e
