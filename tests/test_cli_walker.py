@@ -27,6 +27,8 @@ from dsmc_codegen.prove.pil import TARGETS
 from dsmc_codegen.sim import trajectories
 from dsmc_codegen.design.config import SCHEMA
 
+pytestmark = pytest.mark.slow  # long walks over every flag
+
 cli_main = importlib.import_module("dsmc_codegen.cli.main")  # the module (dsmc_codegen.cli.main is the function)
 NET = "the arithmetic failed on this input"  # cli.main's net: reaching it means a validation gap
 

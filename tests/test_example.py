@@ -5,6 +5,8 @@ import os
 import subprocess
 import sys
 
+import pytest
+
 from conftest import REPO
 
 
@@ -15,6 +17,7 @@ def _run(gen_dir):
                           capture_output=True, text=True, env=env)
 
 
+@pytest.mark.slow
 def test_example_passes_then_catches_a_change(tmp_path):
     gen = tmp_path / "generated"
     r = subprocess.run([sys.executable, "-m", "dsmc_codegen.cli", "--out", str(gen), "--no-verify"],

@@ -81,6 +81,7 @@ fixed_designs = st.builds(
 )
 
 
+@pytest.mark.slow
 @settings(max_examples=10)
 @given(design=fixed_designs, fmt=st.sampled_from(["q15", "q31", "Q2.13", "Q0.7"]),
        rounding=st.sampled_from(["nearest", "floor"]), seed=st.integers(0, 1000))
@@ -93,6 +94,7 @@ def test_random_designs_bit_exact(tmp_path_factory, design, fmt, rounding, seed)
     verify(d, design=design, n=4000, seed=seed)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("fmt, acc, grouping", [("q15", None, None), ("q31", None, None), ("Q0.7", None, None),
                                                 ("q15", 64, None), ("q15", None, "di"), ("q31", None, "sig")])
 def test_ubsan_and_precondition_checks_stay_silent(generate, fmt, acc, grouping):
@@ -144,6 +146,7 @@ def test_generate_proves_both_shapes(monkeypatch):
     assert seen == [()]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("cc", ["gcc", "clang"])
 @pytest.mark.parametrize("gains", ["dsmc1", "dsmc2"])
 def test_8bit_shape_under_ubsan(generate, monkeypatch, cc, gains):
@@ -159,6 +162,7 @@ def test_8bit_shape_under_ubsan(generate, monkeypatch, cc, gains):
     verify(d, controller=build(d, sanitize=True, extra_cflags=extra), n=20_000)
 
 
+@pytest.mark.slow
 @settings(max_examples=40)
 @given(design=fixed_designs, seed=st.integers(0, 1000))
 def test_8bit_shape_random_designs(tmp_path_factory, design, seed):

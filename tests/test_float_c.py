@@ -28,6 +28,7 @@ designs = st.builds(
 )
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("fmt", ["f32", "f64"])
 @pytest.mark.parametrize("gains", ["dsmc1", "dsmc2"])
 def test_paper_gains_long_run(generate, fmt, gains):
@@ -36,6 +37,7 @@ def test_paper_gains_long_run(generate, fmt, gains):
     assert res.n_steps > 199_000 and res.worst_ratio <= 1.0
 
 
+@pytest.mark.slow
 @settings(max_examples=12)
 @given(design=designs, fmt=st.sampled_from(["f32", "f64"]), seed=st.integers(0, 2**16))
 def test_random_designs_open_loop(tmp_path_factory, design, fmt, seed):

@@ -18,6 +18,8 @@ from dsmc_codegen.api import Design, Options, emit, plan
 from dsmc_codegen.errors import BuildError, VerificationError
 from dsmc_codegen.prove.formal import MACHDEPS, final_values, fixed_driver, overshoot_cuts, prove_formal
 
+pytestmark = pytest.mark.slow  # Frama-C EVA
+
 needs_frama_c = pytest.mark.skipif(not have("frama-c"), reason="frama-c not on PATH (Debian 12: apt-get install "
                                    "frama-c-base; .ci/run installs it)")
 

@@ -22,6 +22,8 @@ from dsmc_codegen.contract import TEMP_NAME, carried_digest, inputs_digest
 
 from conftest import have
 
+pytestmark = pytest.mark.slow  # kills writers mid-write, many times
+
 CASES = [("dsmc", "q15"), ("dsmc", "f32"), ("pid", "q15"), ("pid", "f32")]
 CC = [cc for cc in ("gcc", "clang") if have(cc)]
 STRICT = ("-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Wconversion", "-Wundef", "-Werror", "-ffreestanding")
@@ -53,6 +55,7 @@ def digests(d: Path, prefix: str) -> dict[str, str | None]:
 KILL_AFTER_FIRST_RENAME = """
 import os, sys
 from dsmc_codegen.cli import main
+
 real = os.replace
 calls = []
 def replace(src, dst):

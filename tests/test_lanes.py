@@ -36,12 +36,18 @@ def values(width, rng: random.Random, k: int = 24) -> list[int]:
 
 
 def valid_rows(name: str, seed: int = 3, limit: int = 3000) -> list[tuple[int, ...]]:
+    """Up to ``limit`` operand tuples the twin accepts: every tuple of edge values where
+    there are few, else random draws from the edge and random sets of each operand."""
     spec, twin = fp.LANE_SPECS[name], getattr(fp, name)
     rng = random.Random(seed)
     sets = [values(w, rng) for w in spec.widths]
     if spec.shift:
         sets.append(list(range(spec.shift[0], spec.shift[1] + 1)))
-    rows = list(itertools.product(*sets))
+    total = 1
+    for s_ in sets:
+        total *= len(s_)
+    rows = (list(itertools.product(*sets)) if total <= 4 * limit else
+            [tuple(rng.choice(s_) for s_ in sets) for _ in range(20 * limit)])
     rng.shuffle(rows)
     out = []
     for r in rows:

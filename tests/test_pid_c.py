@@ -95,6 +95,7 @@ designs = st.builds(
 )
 
 
+@pytest.mark.slow
 @settings(max_examples=10)
 @given(design=designs, fmt=st.sampled_from(["f32", "f64"]), seed=st.integers(0, 2**16))
 def test_float_random_designs(tmp_path_factory, design, fmt, seed):
@@ -198,6 +199,7 @@ fixed_designs = st.builds(
 )
 
 
+@pytest.mark.slow
 @settings(max_examples=12)
 @given(design=fixed_designs, fmt=st.sampled_from(["q15", "q31", "Q2.13", "Q0.7"]),
        acc=st.sampled_from([None, 64]), rounding=st.sampled_from(["nearest", "floor"]), seed=st.integers(0, 1000))

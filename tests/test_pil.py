@@ -21,6 +21,8 @@ import pytest
 from dsmc_codegen.prove.pil import (PilError, PilTimeout, TARGETS, decode, encode,
                               run_on_target)
 
+pytestmark = pytest.mark.slow  # simulated processors (simavr, qemu, ucsim)
+
 ALL = ["host", "avr", "cortex-m0", "cortex-m4", "cortex-m4f", "rv32", "stm8"]
 INT16_BIT = {"avr", "stm8"}           # targets where `int` is 16 bits
 # sdcc's float library is not correctly rounded (a few ULP per operation,

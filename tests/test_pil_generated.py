@@ -17,6 +17,8 @@ from dsmc_codegen.design.model import GAIN_PRESETS, Design
 from dsmc_codegen.prove.pil import TARGETS
 from dsmc_codegen.prove.on_target import verify_on_target
 
+pytestmark = pytest.mark.slow  # simulated processors (simavr, qemu, ucsim)
+
 N_INITS = 17  # the first init and the 16 of the vector set (u0 across the range and beyond the limits)
 N_INITS_FLOAT = N_INITS + 4  # and the float formats' runs with NaN and +-inf (prove.vectors.nonfinite_runs)
 # State fields compared: x2, x3, xd_prev, u_prev, eps_i or eps; and u_frac where the default is

@@ -211,6 +211,7 @@ def _compilers():
     return out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("cc,target", _compilers())
 @pytest.mark.parametrize("opt", ["-O0", "-O2"])
 def test_header_strict(tmp_path, cc, target, opt):
@@ -393,11 +394,13 @@ def test_twin_asserts_preconditions(name):
 
 # --------------------------------------------------------------- exhaustive and dense
 
+@pytest.mark.slow
 def test_mul_i8_i8_exhaustive(clib):
     a, b = np.meshgrid(np.arange(-128, 128), np.arange(-128, 128))
     twin_check(clib, "dsmc_mul_i8_i8", list(zip(a.ravel().tolist(), b.ravel().tolist())))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name,lo,hi", [("dsmc_sat_i8", -(1 << 15), 1 << 15), ("dsmc_sat_i16", -70000, 70000)])
 def test_sat_narrow_exhaustive(clib, name, lo, hi):
     xs = sorted(set(range(lo, hi + 1)) | set(edges("int32_t")))
@@ -410,6 +413,7 @@ def test_sat_i32(clib):
     twin_check(clib, "dsmc_sat_i32", [(x,) for x in xs])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["dsmc_add_sat_i16", "dsmc_sub_sat_i16"])
 def test_add_sub_i16_exhaustive_a(clib, name):
     """All int16 a against 2000 b (C vs numpy); the twin on all int8-range pairs and a sample."""
@@ -417,10 +421,12 @@ def test_add_sub_i16_exhaustive_a(clib, name):
     _dense_i16(clib, name, lambda a, b, n: np.clip(a + sign * b, fp.INT16_MIN, fp.INT16_MAX), with_n=False)
 
 
+@pytest.mark.slow
 def test_mul_i16_i16_dense(clib):
     _dense_i16(clib, "dsmc_mul_i16_i16", lambda a, b, n: a * b, with_n=False)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["dsmc_mulsr_nearest_i16", "dsmc_mulsr_floor_i16"])
 def test_mulsr_i16_dense(clib, name):
     if "nearest" in name:
@@ -487,6 +493,7 @@ def _mul_i32_i16_grids():
         yield np.repeat(a, len(b_all)), np.tile(b_all, len(a))
 
 
+@pytest.mark.slow
 def test_mul_i32_i16_dense(clib):
     """dsmc_mul_i32_i16 and its split _shr_floor/_shr_nearest, C vs numpy int64 on dense
     grids with every shift count 16..47 spread over them; the twins on a sample."""
@@ -514,6 +521,7 @@ def test_mul_i32_i16_dense(clib):
 SHIFTING = [n for n, p in PRIMITIVES.items() if p.shift_range]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", SHIFTING)
 def test_every_shift_count(clib, name):
     """Edge and random operands, each with every valid shift count (C vs twin)."""
@@ -546,6 +554,7 @@ def test_edges_and_randoms(clib, name):
 MAC_K = [fp.INT16_MIN, fp.INT16_MIN + 1, -21477, -1412, -230, -47, -1, 0, 1, 47, 806, 22193, fp.INT16_MAX]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("k", MAC_K)
 def test_ob_mac_i16_dense(clib, k):
     """Every int16 a against a dense b set, for edge and default-design mantissas k and
@@ -703,6 +712,7 @@ OB_MUTANTS = {  # a one-token change of an offset-binary primitive -> (the test 
 }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("old, new, check, words, sat_first", list(OB_MUTANTS.values()), ids=list(OB_MUTANTS))
 def test_offset_binary_checks_catch_mutants(tmp_path, old, new, check, words, sat_first):
     """The offset-binary checks are not vacuous: the header with one token changed fails them."""
@@ -750,6 +760,7 @@ def _hypothesis_test(name: str):
 HYPOTHESIS_TESTS = {name: _hypothesis_test(name) for name in PRIMITIVES}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", list(PRIMITIVES))
 def test_hypothesis(clib, name):
     HYPOTHESIS_TESTS[name](clib)
@@ -841,6 +852,7 @@ def ubsan_exe(request, tmp_path_factory):
     return exe, rows
 
 
+@pytest.mark.slow
 def test_ubsan_edges(ubsan_exe):
     """Every edge combination and shift count under UBSan: no report, and twin results."""
     exe, rows = ubsan_exe
@@ -857,6 +869,7 @@ def test_ubsan_edges(ubsan_exe):
             pos += 1
 
 
+@pytest.mark.slow
 def test_ubsan_and_check_hook_fire(ubsan_exe):
     """The build really aborts on signed overflow and on a violated precondition."""
     exe, _ = ubsan_exe

@@ -153,6 +153,7 @@ def test_refused_from_python():
         Options("q15", backend="vhdl")
 
 
+@pytest.mark.slow
 @needs_verilator
 @pytest.mark.parametrize("name", sorted(CONFIGS))
 def test_lint_clean(tmp_path, name):
@@ -189,6 +190,7 @@ def verilog_mutants(text: str) -> list[tuple[str, str]]:
     return out
 
 
+@pytest.mark.slow
 @needs_iverilog
 @pytest.mark.parametrize("name", ["q15", "q31", "pid-q15"])
 def test_every_constant_nudged_is_caught(tmp_path, name):
@@ -257,6 +259,7 @@ def test_schedule_respects_operands_and_old_values():
     assert [(s.issue, s.cycle) for s in steps] == [(0, 2), (1, 3), (None, 4), (5, 7)] and last == 7
 
 
+@pytest.mark.slow
 @needs_yosys
 def test_q15_fits_one_sb_mac16(tmp_path):
     """The report's claim: the q15 step's one multiplier is one iCE40 SB_MAC16 (16 x 16)."""
@@ -268,6 +271,7 @@ def test_q15_fits_one_sb_mac16(tmp_path):
     assert re.search(r"SB_MAC16\s+1\n", stat), stat
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not (have("yosys") and have("nextpnr-ice40")), reason="yosys or nextpnr-ice40 not installed "
                     "(apt-get install yosys nextpnr-ice40 fpga-icestorm)")
 def test_q15_places_on_an_up5k_for_microsecond_sampling():

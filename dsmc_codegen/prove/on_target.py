@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..controllers.base import run_traced
+from ..controllers.base import run_traced_runs
 from ..controllers.generate import plan
 from ..errors import VerificationError
 from ..fixed.io import to_words
@@ -156,9 +156,10 @@ def _check_trace(what: str, against: str, res: PilResult, ref, seen: VectorSet, 
     def raw(values, ctype):
         return [encode(plain(v), ctype, t.sizeof(ctype)) for v in values]
 
-    for j, (a, b, x0, u0) in enumerate(seen.runs()):  # j: the harness's init record
+    runs = list(seen.runs())
+    traces = run_traced_runs(ref, [(seen.x_meas[a:b], seen.x_ref[a:b], x0, u0) for a, b, x0, u0 in runs])
+    for j, ((a, b, x0, u0), (want_u, want_s)) in enumerate(zip(runs, traces)):  # j: the harness's init record
         xm, xr = seen.x_meas[a:b].tolist(), seen.x_ref[a:b].tolist()
-        want_u, want_s = run_traced(ref, xm, xr, x0, u0)
         # (name, C's bits, reference's bits, C's values, reference's values, index of step 0)
         rows = [("output", res.raw_outputs[a:b], raw(want_u, types["output"]), res.outputs[a:b], want_u, 0)]
         rows += [(f"state {f}", [res.raw_init_states[j][f], *res.raw_states[f][a:b]], raw(want_s[f], types[f]),
