@@ -196,7 +196,8 @@ def test_cli_formal_exit_codes_and_one_line(tmp_path):
     assert r.returncode == 0, r.stderr
     assert r.stdout.count("\n") == 1 and re.fullmatch(
         r"formal: dsmc.c: EVA proves no run-time error, the runtime's preconditions and the state invariant, for "
-        r"all inputs and states \(machdeps x86_16, x86_32; DSMC_SHIFT_BY_WORDS=0\): 0 alarms in \d+\.\d s\n", r.stdout)
+        r"all inputs and states \(machdeps x86_16, x86_32; DSMC_SHIFT_BY_WORDS=0; the 32-bit shape, DSMC_8BIT_SHAPE=0 "
+        r"\(the 8-bit shape: verify's vectors\)\): 0 alarms in \d+\.\d s\n", r.stdout)
     edit(d / "dsmc.c", r"^#define DSMC_LIN_SHIFT 1u", "#define DSMC_LIN_SHIFT 0u")
     r = cli("verify", str(d), "--formal")
     assert r.returncode == 1 and r.stdout == "" and r.stderr.count("\n") == 1

@@ -85,6 +85,15 @@ static void dsmc_formal_require(int ok)
 # lose the sign and EVA raises false alarms; tests/test_primitives.py checks that path
 # against the same integer twins instead.
 SHIFTS = "DSMC_SHIFT_BY_WORDS=0"
+# A file with the step's 8-bit shape (``#if DSMC_8BIT_SHAPE``, what avr-gcc, msp430-gcc and
+# sdcc build) is analysed in its 32-bit shape, and the summary says so. The 8-bit shape's sums
+# are offset binary, uint32 modulo 2^32, where intervals lose the sign as in the word-shift
+# path: on the default q15 file, proved by 100 000 vectors on the host and on simavr, EVA
+# marks a runtime precondition invalid. verify proves the two shapes equal on every vector,
+# output and state (prove.build.shape_cflags), and the 8-bit shape's static bounds are checked
+# when the file is rendered (its clamps' bounds in order, controllers.dsmc.render).
+SHAPE_ANALYSED = "DSMC_8BIT_SHAPE=0"
+SHAPE_NOTE = "the 32-bit shape, DSMC_8BIT_SHAPE=0 (the 8-bit shape: verify's vectors)"
 FLOAT_BOX = 2.0 ** 40  # a float state field is taken within +-FLOAT_BOX * max(x_fullscale, u_fullscale)
 
 
@@ -167,16 +176,18 @@ def prove_formal(c_dir: str | Path, prefix: str | None = None, machdeps: tuple[s
 
     here = c_dir.resolve()
     env = {**os.environ, "PWD": str(here)}  # Frama-C resolves relative names against $PWD, not the cwd
+    c_text = (c_dir / file).read_text(encoding="utf-8", errors="replace")
+    shapes = (SHAPE_ANALYSED,) if fmt.is_fixed and "#if DSMC_8BIT_SHAPE" in c_text else ("",)
     times, cuts, last = [], {}, None
     with tempfile.TemporaryDirectory(prefix="dsmc-formal-") as tmp:
         Path(tmp, CHECKS).write_text(CHECKS_H, encoding="utf-8")
-        def run(m: str, cuts: dict) -> _Run:
+        def run(m: str, cuts: dict, shape: str) -> _Run:
             text, asserts = driver(cuts)
             Path(tmp, DRIVER).write_text(text, encoding="utf-8")
             csv_path = Path(tmp, f"report-{m}.csv")
             cpp = ("-cpp-extra-args=-I.",) + ((f"-cpp-extra-args=-D{SHIFTS}",
                                                f"-cpp-extra-args-per-file={file}:-include {Path(tmp, CHECKS)}")
-                                              if fmt.is_fixed else ())
+                                              if fmt.is_fixed else ()) + ((f"-cpp-extra-args=-D{shape}",) if shape else ())
             cmd = (exe, "-machdep", m, *cpp, "-kernel-warn-key", "annot-error=abort", *ALARM_FLAGS,
                    file, str(Path(tmp, DRIVER)), "-main", "formal_main", *EVA_FLAGS,
                    "-then", "-report-csv", str(csv_path))
@@ -184,7 +195,8 @@ def prove_formal(c_dir: str | Path, prefix: str | None = None, machdeps: tuple[s
             try:
                 p = subprocess.run(cmd, cwd=here, env=env, capture_output=True, text=True, timeout=TIMEOUT_S)
             except subprocess.TimeoutExpired:
-                raise VerificationError(f"formal: {file}: EVA did not finish in {TIMEOUT_S} s (-machdep {m})") from None
+                raise VerificationError(f"formal: {file}: EVA did not finish in {TIMEOUT_S} s (-machdep {m}"
+                                        f"{', -D' + shape if shape else ''})") from None
             times.append(time.perf_counter() - t0)
             log = p.stdout + p.stderr
             if p.returncode != 0 or not csv_path.is_file():
@@ -192,21 +204,24 @@ def prove_formal(c_dir: str | Path, prefix: str | None = None, machdeps: tuple[s
                                  f"{_first_error(log)}")
             return _Run(m, cmd, _read_csv(csv_path), asserts, log, bounds)
 
-        per_machdep = []
-        for m in machdeps:
-            n0 = len(times)
-            last = run(m, cuts)
-            if last.failures(prefix, fmt.is_fixed) and not cuts:
-                cuts = overshoot_cuts(bounds, final_values(last.log, f"{prefix}_step"))
-                if cuts:
-                    last = run(m, cuts)
-            failures = last.failures(prefix, fmt.is_fixed)
-            if failures:
-                raise VerificationError(f"formal: {file}: EVA (-machdep {m}) cannot prove {failures[0]}"
-                                        + (f" ({len(failures)} unproved)" if len(failures) > 1 else ""))
-            per_machdep.append(sum(times[n0:]))
+        per_machdep = [0.0] * len(machdeps)
+        for shape in shapes:
+            for i, m in enumerate(machdeps):
+                n0 = len(times)
+                last = run(m, cuts, shape)
+                if last.failures(prefix, fmt.is_fixed) and not cuts:
+                    cuts = overshoot_cuts(bounds, final_values(last.log, f"{prefix}_step"))
+                    if cuts:
+                        last = run(m, cuts, shape)
+                failures = last.failures(prefix, fmt.is_fixed)
+                if failures:
+                    raise VerificationError(f"formal: {file}: EVA (-machdep {m}{', -D' + shape if shape else ''}) "
+                                            f"cannot prove {failures[0]}"
+                                            + (f" ({len(failures)} unproved)" if len(failures) > 1 else ""))
+                per_machdep[i] += sum(times[n0:])
     splits = tuple((f, lo, hi) for f, (lo, hi) in cuts.items())
-    return FormalResult(file, fmt.name, tuple(machdeps), (SHIFTS,) if fmt.is_fixed else (), proved, not_proved,
+    defines = ((SHIFTS,) if fmt.is_fixed else ()) + ((SHAPE_NOTE,) if shapes != ("",) else ())
+    return FormalResult(file, fmt.name, tuple(machdeps), defines, proved, not_proved,
                         last.proved, 0, splits, sum(times), tuple(per_machdep), tuple(str(c) for c in last.cmd))
 
 

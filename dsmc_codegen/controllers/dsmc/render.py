@@ -13,6 +13,8 @@ from ...contract import carried_digest
 from ...design.discretise import discretise, eps_max, law_coefficients, qsd_width
 from ...design.model import Design
 from ...design.profiles import TargetProfile, advice
+from ...errors import RepresentationError
+from ...fixed import primitives as fp
 from ...fixed.floats import bound_at_least, limits
 from ...fixed.formats import FloatFormat
 from ...render.c_text import (Description, StateField, abi_check, banner, c_float_literal, c_int_literal,
@@ -225,12 +227,47 @@ def _shape8_lin_bound(plan: FixedPlan) -> int:
 
 
 def _shape8_asserts(plan: FixedPlan, prefix: str) -> list[dict]:
-    """The 8-bit shape's folded linear sum fits its offset-binary word, re-derived by the
-    compiler from the mantissas and the macros."""
+    """The 8-bit shape's folded linear sum fits its offset-binary word (sig), and its
+    switching term's clamp bounds do not wrap (both groupings), re-derived by the compiler
+    from the mantissas and the macros."""
     PU = prefix.upper()
+    reach = [{"cond": f"(unsigned long){PU}_{_shape8_sw_name(plan)} <= (1UL << (31u - {PU}_SW_SHIFT))",
+              "name": "sw_bounds_ordered"}]
+    if plan.wide:
+        return reach
     mags = " + ".join(f"{abs(q.mantissa)}L" for q, _ in plan.u_terms)
     return [{"cond": f"({mags}) * {1 << (plan.fmt.word - 1)}L + ((long){PU}_SW_CLAMP << {PU}_LIN_SHIFT) + "
-                     f"((1L << {PU}_LIN_SHIFT) >> 1) <= INT32_MAX", "name": "lin_sw_fits"}]
+                     f"((1L << {PU}_LIN_SHIFT) >> 1) <= INT32_MAX", "name": "lin_sw_fits"}, *reach]
+
+
+def shape8_sw_bound(plan: FixedPlan) -> int:
+    """The 8-bit shape's clamp bound of the switching term: SW_CLAMP, or 2^(31 - SW_SHIFT)
+    where that is smaller. An int32 sum shifted right by SW_SHIFT (rounded) lies within
+    +-2^(31 - SW_SHIFT), so a larger SW_CLAMP never binds, in either shape, and the two
+    clamps agree; the offset-binary bounds, 2^(31 - SW_SHIFT) -+ the bound, then lie in
+    [0, 2^(32 - SW_SHIFT)], so they cannot wrap past each other (dsmc_clamp_u32 requires
+    lo <= hi). With lambda_i = 0 and a weak sliding gain nothing else bounds SW_SHIFT."""
+    return min(plan.sw_clamp, 1 << (31 - plan.sw_shift))
+
+
+def _shape8_sw_name(plan: FixedPlan) -> str:
+    return "SW_CLAMP" if shape8_sw_bound(plan) == plan.sw_clamp else "SW_REACH"
+
+
+def _check_shape8_bounds(plan: FixedPlan) -> None:
+    """Every clamp of the 8-bit shape gets lo <= hi (its precondition) in offset binary: the
+    bounds computed by the twins, so that no file whose 8-bit shape would break it is
+    written, with or without a proof."""
+    c, n = shape8_sw_bound(plan), plan.sw_shift
+    pairs = [(fp.dsmc_obn_from_i32(-c, n), fp.dsmc_obn_from_i32(c, n), "SW"),
+             (fp.dsmc_ob_from_i32(plan.u_min_acc), fp.dsmc_ob_from_i32(plan.u_max_acc), "U")]
+    if any(sig == "eps_i" for _, sig in plan.sw_terms):
+        pairs.append((fp.dsmc_ob_from_i32(-plan.eps_i_bound), fp.dsmc_ob_from_i32(plan.eps_i_bound), "EPS_I"))
+    for lo, hi, what in pairs:
+        if lo > hi:
+            raise RepresentationError(f"8-bit shape: the {what} clamp's offset-binary bounds are out of order; got "
+                                      f"lo {lo:#x} > hi {hi:#x}; expected lo <= hi. hint: --grouping di (no 8-bit "
+                                      "shape), and report this design")
 
 
 def _lin_base(plan: FixedPlan) -> str:
@@ -319,6 +356,8 @@ def render_fixed(design: Design, plan: FixedPlan, prefix: str, output: dict,
         if plan.wide:  # the low words, padded with the high ones
             lo_terms, sig_terms = sig_terms[len(plan.u_terms):], sig_terms[:len(plan.u_terms)]
     shape8, shape8_terms, shape8_lo, lin_base = eight_bit_shape(plan), [], [], ""
+    if shape8:
+        _check_shape8_bounds(plan)
 
     def shape8_rows(rows, terms, order=()):  # sum K_i x_i = sum K_i (x_i - x_k-1) where the K_i sum to zero
         pairs = [(t, sig) for t, (_, sig) in zip(rows, terms) if sig != "x_meas"]
@@ -360,8 +399,11 @@ def render_fixed(design: Design, plan: FixedPlan, prefix: str, output: dict,
         coefficients=coefs, eps_max=c_int_literal(plan.eps_bound, plan.diff_ctype),
         eps_doc=f"{plan.eps_bound * plan.x_lsb:.6g} um", sw_one=c_int_literal(1 << plan.swf, ct), swf=plan.swf,
         u_min_acc=c_int_literal(plan.u_min_acc, ct), u_max_acc=c_int_literal(plan.u_max_acc, ct), f_u=plan.f_u,
-        out_shift=plan.out_shift, asserts=fixed_asserts(plan, prefix) + (_shape8_asserts(plan, prefix) if shape8 and not plan.wide else []), ops=ops, layout=plan.layout,
+        out_shift=plan.out_shift, asserts=fixed_asserts(plan, prefix) + (_shape8_asserts(plan, prefix) if shape8 else []),
+        ops=ops, layout=plan.layout,
         lin_shift=plan.lin_shift, sw_shift=plan.sw_shift, sw_clamp=c_int_literal(plan.sw_clamp, ct),
+        sw_reach=(c_int_literal(shape8_sw_bound(plan), ct) if shape8 and _shape8_sw_name(plan) == "SW_REACH" else ""),
+        sw_bound8=_shape8_sw_name(plan),
         eps_i_max=c_int_literal(plan.eps_i_bound, ct), sig_terms=sig_terms,
         shift_by_words=(prof is not None and not prof.barrel_shifter), target=prof.name if prof else "",
         has_eps_i=any(sig == "eps_i" for _, sig in plan.sw_terms), xfs=f"{design.scaling.x_fullscale:g}",

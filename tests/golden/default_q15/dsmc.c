@@ -64,6 +64,7 @@ DSMC_STATIC_ASSERT((22193L + 21477L + 1292L + 806L + 230L) * 32768L <= INT32_MAX
 DSMC_STATIC_ASSERT(((long)DSMC_K_XR) + ((long)DSMC_K_XP) + ((long)DSMC_K_X1) + ((long)DSMC_K_X2) + ((long)DSMC_K_X3) == 0, dsmc_lin_sums_to_zero);
 DSMC_STATIC_ASSERT(1073741824L + ((22193L + 21477L + 1292L + 806L + 230L) * 32768L >> 1) + 1 + 9411L <= INT32_MAX, dsmc_sum_fits);
 DSMC_STATIC_ASSERT((22193L + 21477L + 1292L + 806L + 230L) * 32768L + ((long)DSMC_SW_CLAMP << DSMC_LIN_SHIFT) + ((1L << DSMC_LIN_SHIFT) >> 1) <= INT32_MAX, dsmc_lin_sw_fits);
+DSMC_STATIC_ASSERT((unsigned long)DSMC_SW_CLAMP <= (1UL << (31u - DSMC_SW_SHIFT)), dsmc_sw_bounds_ordered);
 
 void dsmc_init(dsmc_state_t *st, dsmc_x_t x0, dsmc_u_t u0)
 {
