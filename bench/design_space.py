@@ -14,7 +14,11 @@ Per row, with the paper's DSMC #1 gains, +-10 V, 64 um / 10 V full scale:
 - replay (q15 rows): the open-loop replay of the issue: the same quantised inputs into the
   compiled q15 and f64 files (x_ref a 20 um step at 50 ms, then from 100 ms a 10 um 5 Hz sine
   about it, 0.5 s; x_meas = x_ref of the previous call, perfect tracking), max and mean of
-  |u_q15 - u_f64| in q15 output LSB.
+  |u_q15 - u_f64| in q15 output LSB;
+- long replay (q15 rows): the same comparison on 0.3 s of inputs recorded from the float64 law
+  in closed loop on the paper's model (5) (a 20 um step, then a 3 um 5 Hz sine), where e and
+  the integral move every step, so the switching term's integral coefficient K_SI's
+  quantisation accumulates (``long_replay_inputs``; the goal is 1.5 LSB at 50 and 20 us).
 
 With ``--cycles``, the q15 rows gain the default program's step measured on simulated
 processors (``prove.on_target.verify_on_target``, as bench/pil_table.py does, which also proves
@@ -39,6 +43,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from dsmc_codegen.api import Options, generate  # noqa: E402
 from dsmc_codegen.controllers.dsmc.plan import bound_lsb  # noqa: E402
+from dsmc_codegen.controllers.dsmc.reference import DsmcReference  # noqa: E402
+from dsmc_codegen.design.discretise import discretise  # noqa: E402
 from dsmc_codegen.controllers.registry import kind  # noqa: E402
 from dsmc_codegen.design.model import Design, Plant  # noqa: E402
 from dsmc_codegen.fixed.formats import parse_format  # noqa: E402
@@ -62,10 +68,29 @@ def replay_inputs(design: Design) -> tuple[np.ndarray, np.ndarray]:
     return x_meas, x_ref
 
 
-def replay_error(design: Design) -> tuple[float, float]:
+def long_replay_inputs(design: Design, seconds: float = 0.3) -> tuple[np.ndarray, np.ndarray]:
+    """The long replay's inputs: the float64 law in closed loop on the paper's model (5) (its
+    own discretisation, where the law is designed), x_ref a 20 um step at 10 ms, then from
+    100 ms a 3 um 5 Hz sine about it; x_meas as the loop measured it. Open loop, the
+    integral state eps moves every step (e != 0), so K_SI's quantisation shows."""
+    dm = discretise(design)
+    t = np.arange(round(seconds / design.T)) * design.T
+    x_ref = np.where(t >= 0.01, 20.0, 0.0) + np.where(t >= 0.1, 3.0 * np.sin(2 * math.pi * 5.0 * (t - 0.1)), 0.0)
+    ctrl = DsmcReference(design)
+    ctrl.init(0.0, 0.0)
+    x = [0.0, 0.0, 0.0]  # x_k-3, x_k-2, x_k-1
+    x_meas = np.empty_like(x_ref)
+    for k, r in enumerate(x_ref.tolist()):
+        x_meas[k] = x[-1]
+        u = ctrl.step(x[-1], r)
+        x = [x[1], x[2], (dm.dbar * u - dm.mbar * x[-2] - dm.bbar * x[-1]) / dm.kbar]
+    return x_meas, x_ref
+
+
+def replay_error(design: Design, inputs=replay_inputs) -> tuple[float, float]:
     """max and mean |u_q15 - u_f64| in q15 output LSB, the same quantised inputs into both."""
     q15, f64 = parse_format("q15"), parse_format("f64")
-    x_meas, x_ref = replay_inputs(design)
+    x_meas, x_ref = inputs(design)
     wm, wr = (x_from_phys(v, q15, design.scaling.x_fullscale) for v in (x_meas, x_ref))
     x_lsb = design.scaling.x_fullscale * 2.0**-q15.frac_bits
     u_lsb = design.scaling.u_fullscale * 2.0**-q15.frac_bits
@@ -112,9 +137,9 @@ def main() -> None:
     t0 = time.perf_counter()
     paper = step_cost(Design(T=4e-3, plant=PAPER)) if args.cycles else {}
     cyc_head = " AVR cycles (x 4 ms) | M0 instructions (x 4 ms) |" if args.cycles else ""
-    print("| T | plant | format | program | bound (LSB) | loop on ZOH | replay q15 vs f64 max / mean (LSB) |"
-          + cyc_head)
-    print("|---|---|---|---|---|---|---|" + ("---|---|" if args.cycles else ""))
+    print("| T | plant | format | program | bound (LSB) | loop on ZOH | replay q15 vs f64 max / mean (LSB) | "
+          "long replay max / mean (LSB) |" + cyc_head)
+    print("|---|---|---|---|---|---|---|---|" + ("---|---|" if args.cycles else ""))
     for T in ts:
         for pname, plant in plants.items():
             design = Design(T=T, plant=plant)
@@ -125,14 +150,16 @@ def main() -> None:
                     program, bound = fname, "-"
                 else:
                     program, bound = f"{g.plan.grouping}/acc{g.plan.acc_bits}", f"{bound_lsb(g.plan):.2f}"
-                rep, cyc = "-", (" - | - |" if args.cycles else "")
+                rep, longrep, cyc = "-", "-", (" - | - |" if args.cycles else "")
                 if fname == "q15":
                     mx, mean = replay_error(design)
                     rep = f"{mx:.1f} / {mean:.2f}"
+                    mx, mean = replay_error(design, long_replay_inputs)
+                    longrep = f"{mx:.1f} / {mean:.2f}"
                     if args.cycles:
                         c = step_cost(design)
                         cyc = "".join(f" {c[t]:g} ({c[t] / paper[t]:.2f}x) |" for t in CYCLE_TARGETS)
-                print(f"| {T * 1e6:g} us | {pname} | {fname} | {program} | {bound} | {loop} | {rep} |{cyc}",
+                print(f"| {T * 1e6:g} us | {pname} | {fname} | {program} | {bound} | {loop} | {rep} | {longrep} |{cyc}",
                       flush=True)
     print(f"\n{time.perf_counter() - t0:.0f} s")
 

@@ -164,3 +164,11 @@ def test_reproducers_on_simavr_and_under_eva(tmp_path, name):
     if shutil.which("frama-c") is None:
         pytest.skip("frama-c not on PATH (apt-get install frama-c-base)")
     assert prove_formal(d).alarms == 0
+
+
+def test_a_64_bit_plan_with_a_long_sliding_shift_renders(tmp_path):
+    """A sliding shift past 31 (a 64-bit accumulator: phi 1e9 with DSMC #2's gains, found by
+    the CLI walker) has no 8-bit shape, and its bound is never formed as 2^(31 - SW_SHIFT)."""
+    rc = main(["generate", "--no-verify", "-q", "--out", str(tmp_path / "out"), "--phi=1000000000.0", "--b", "63.4",
+               "--gains", "dsmc2"])
+    assert rc == 0 and (tmp_path / "out" / "dsmc.c").is_file()

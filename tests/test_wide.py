@@ -271,9 +271,10 @@ def _replay(design: Design, ref) -> float:
 
 
 class _RoundedIncrement(FixedReference):
-    """The program as it was before u_frac: the per-signal sum rounded into u_prev each step."""
+    """The program as it was before u_frac: the per-signal sum rounded into u_prev each step
+    (and the switching term's fraction dropped)."""
 
-    def _step_wide(self, x_meas, x_ref, signals, hi):
+    def _step_wide(self, x_meas, x_ref, signals, hi, sw_frac):
         self.u_frac = 0
         p = self.plan
         lo = sum(q.mantissa * signals[sig] for q, sig in p.lo_terms)
@@ -325,12 +326,17 @@ def test_per_step_error_prediction_holds_with_the_fraction(T):
 
 @pytest.mark.parametrize("shape", ["32-bit", "8-bit"])
 @pytest.mark.parametrize("old, new", [
-    ("    lo = (int32_t)st->u_frac;", "    lo = 0;"),  # 32-bit shape: the fraction dropped
+    ("    lo = (int32_t)st->u_frac + ", "    lo = "),  # 32-bit shape: the fraction dropped
+    ("(int32_t)dsmc_lowbits_u16((uint32_t)dsmc_shr_floor_i32(sws, DSMC_SW_SHIFT - (DSMC_LIN_SHIFT + DSMC_LO_SHIFT)), "
+     "DSMC_LIN_SHIFT + DSMC_LO_SHIFT);", "0;"),  # 32-bit shape: the switching term's fraction dropped
     ("if (u >= DSMC_U_MAX_ACC || u < DSMC_U_MIN_ACC) fr = 0u;", "if (u < DSMC_U_MIN_ACC) fr = 0u;"),  # kept at u_max
     ("    lo += st->u_frac;", "    lo += 0u;"),  # 8-bit shape: the fraction dropped
+    ("    lo += (uint16_t)(dsmc_lowbits_u16(sw, DSMC_SW_SHIFT) >>", "    lo += 0u; (void)(dsmc_lowbits_u16(sw, DSMC_SW_SHIFT) >>"),
+    # 8-bit shape: the switching term's fraction dropped
     ("st->u_frac = dsmc_frac_within_u16(fr, acc, dsmc_ob_from_i32(DSMC_U_MIN_ACC), dsmc_ob_from_i32(DSMC_U_MAX_ACC));",
      "st->u_frac = fr;"),  # kept at the limits
-], ids=["32:dropped", "32:kept-at-max", "8:dropped", "8:kept-at-limits"])
+], ids=["32:dropped", "32:sw-fraction-dropped", "32:kept-at-max", "8:dropped", "8:sw-fraction-dropped",
+        "8:kept-at-limits"])
 def test_fraction_mutants_are_caught(tmp_path, shape, old, new):
     """Each statement of the fraction changed in the source: the shape that runs it differs
     from the reference (the state u_frac is compared every step); the other shape is not

@@ -135,24 +135,40 @@ class FixedReference:
             self.eps = f["clamp_acc"](f["add"](self.eps, f["mul"](e, terms["eps_i"].mantissa)),
                                       -p.eps_i_bound, p.eps_i_bound)
         acc = f["add"](f["mul"](e, terms["e"].mantissa), self.eps)
-        self.sw = f["clamp_acc"](f["shr"](acc, p.sw_shift), -p.sw_clamp, p.sw_clamp)
+        if p.wide:  # clamped on its own scale; the whole part joins u, the fraction the low sum
+            sws = f["clamp_acc"](acc, -p.sw_clamp_fine, p.sw_clamp_fine)
+            self.sw = f["shr_lo"](sws, p.sw_shift)
+        else:
+            self.sw = f["clamp_acc"](f["shr"](acc, p.sw_shift), -p.sw_clamp, p.sw_clamp)
         signals = {"x_ref": x_ref, "xd_prev": self.xd_prev, "x_meas": x_meas, "x2": self.x2, "x3": self.x3}
         lin = 0
         for q, sig in p.u_terms:
             lin = f["add"](lin, f["mul_x"](signals[sig], q.mantissa))
         if p.wide:
-            return self._step_wide(x_meas, x_ref, signals, lin)
+            return self._step_wide(x_meas, x_ref, signals, lin, self._sw_fraction(sws))
         acc = f["add"](f["add"](self.u_prev, f["shr"](lin, p.lin_shift)), self.sw)
         self.u_prev = f["clamp_acc"](acc, p.u_min_acc, p.u_max_acc)
         self.x3, self.x2, self.xd_prev = self.x2, x_meas, x_ref
         return f["out"](self.u_prev, p.out_shift)
 
-    def _step_wide(self, x_meas: int, x_ref: int, signals: dict, hi: int) -> int:
+    def _sw_fraction(self, sws):
+        """wide: the bits of the clamped switching term that floor(sws / 2^n_s) drops, on lo's
+        scale 2^-n_w (floored there where n_s > n_w)."""
+        p, ops = self.plan, self.ops
+        d = p.sw_shift - p.wide_shift
+        if d >= 0:
+            return ops.dsmc_lowbits_u16(self._f["shr_lo"](sws, d) & fp.UINT32_MAX, p.wide_shift)
+        if p.sw_shift == 0:
+            return sws * 0
+        return ops.dsmc_lowbits_u16(sws & fp.UINT32_MAX, p.sw_shift) << -d
+
+    def _step_wide(self, x_meas: int, x_ref: int, signals: dict, hi: int, sw_frac) -> int:
         """Grouping wide from its high words' sum on: hi + floor(lo / 2^S), floored by
         lin_shift, is sum M_i x_i floored by both shifts, exactly (plan._plan_wide); u_frac
-        opens lo, and the bits the shifts drop are its next value."""
+        and the switching term's fraction open lo, and the bits the shifts drop are u_frac's
+        next value."""
         p, f, ops = self.plan, self._f, self.ops
-        lo = self.u_frac  # u_frac opens the low sum, on its scale
+        lo = f["add"](self.u_frac, sw_frac)  # u_frac and sw's fraction open the low sum, on its scale
         for q, sig in p.lo_terms:
             lo = f["add"](lo, f["mul_x"](signals[sig], q.mantissa))
         hi = f["add"](hi, f["shr_lo"](lo, p.lo_shift))

@@ -108,6 +108,11 @@ class FixedPlan(AccumulatorScale):
     lo_terms: tuple[tuple[QCoef, str], ...] = ()
     lo_shift: int = 0  # S = WIDE_SPLIT
     hi_bound: int = 0
+    # wide: C_F, c_s at the sliding path's scale (2^-sw_shift of u_prev's LSB). The switching
+    # term is clamped there, before its shift, and the bits the shift drops join u_frac, so
+    # c_s is held to 2^-sw_shift of an accumulator LSB, not rounded to one (at 20 us c_s is
+    # 4.6 accumulator LSB: rounded to 5 it drifted an open-loop replay by 367 output LSB)
+    sw_clamp_fine: int = 0
 
     @property
     def layout(self) -> str:
@@ -457,7 +462,7 @@ def _plan_wide(design: Design, fmt: FixedFormat, acc_bits: int, rounding: str, e
             L[j] += step << S
         if max(map(abs, H)) > m_max or max(map(abs, L)) > m_max:
             return None
-        lo_bound = sum(map(abs, L)) * xbound + (1 << n_w) - 1  # lo opens with u_frac < 2^n_w
+        lo_bound = sum(map(abs, L)) * xbound + 2 * ((1 << n_w) - 1)  # lo opens with u_frac and sw's fraction, each < 2^n_w
         if not _fits(lo_bound, acc_bits):
             return None
         hi_bound = sum(map(abs, H)) * xbound + (lo_bound >> S) + 1
@@ -478,7 +483,8 @@ def _plan_wide(design: Design, fmt: FixedFormat, acc_bits: int, rounding: str, e
         if found is None:
             continue
         n_w, (M, H, L, hi_bound) = found
-        acc_bound = max(abs(u_min_acc), abs(u_max_acc)) + (hi_bound >> (n_w - S)) + 1 + sw_clamp
+        # the switching term's whole part, floor(C / 2^n_s), is at most c_s rounded plus 1
+        acc_bound = max(abs(u_min_acc), abs(u_max_acc)) + (hi_bound >> (n_w - S)) + 1 + sw_clamp + 1
         if _fits(acc_bound, acc_bits):
             break
     else:
@@ -492,12 +498,15 @@ def _plan_wide(design: Design, fmt: FixedFormat, acc_bits: int, rounding: str, e
                             float(k), "V/um"), sig) for (name, doc, k, sig), l in zip(lin_specs, L))
     sw_terms, n_s, sw_clamp, eps_i_bound, sw_pre_bound, E = _sliding_path(
         design, f_u, to_acc, eps_bound, dbound, m_max, acc_bits, rounding, mant_ct, where)
+    # beyond INT32_MAX the clamp cannot bind (|K_SP e + eps_i| <= sw_pre_bound < 2^31)
+    sw_clamp_fine = min(round_rule(abs(c_s) * 2**(f_u + n_s) / Fraction(sc.u_fullscale), "nearest"), (1 << 31) - 1)
     return FixedPlan(design=design, fmt=fmt, acc_bits=acc_bits, rounding=rounding, grouping="wide",
                      diff_ctype=c_int_type(diff_bits), acc_ctype=c_int_type(acc_bits), mant_ctype=mant_ct,
                      x_lsb=x_lsb, u_lsb=u_lsb, f_u=f_u, swf=0, eps_bound=E, u_min_acc=u_min_acc,
                      u_max_acc=u_max_acc, sw_terms=sw_terms, u_terms=u_terms, acc_bound=acc_bound,
                      sw_pre_bound=sw_pre_bound, saturating=False, lin_shift=n_w - S, sw_shift=n_s,
-                     sw_clamp=sw_clamp, eps_i_bound=eps_i_bound, lo_terms=lo_terms, lo_shift=S, hi_bound=hi_bound)
+                     sw_clamp=sw_clamp, eps_i_bound=eps_i_bound, lo_terms=lo_terms, lo_shift=S, hi_bound=hi_bound,
+                     sw_clamp_fine=sw_clamp_fine)
 
 
 def wide_mantissas(plan: FixedPlan) -> list[int]:
@@ -583,8 +592,13 @@ def predicted_step_error(plan: FixedPlan, include_output: bool = True) -> float:
         else:
             lin = sum(q.abs_error * q.input_bound for q, _ in plan.u_terms) + r
         cs_exact = abs(law_coefficients(plan.design).c_s) / acc_lsb
-        sw = min(sum(q.abs_error * q.input_bound for q, _ in plan.sw_terms) + r, 2.0 * plan.sw_clamp)
-        err = (lin + sw + abs(plan.sw_clamp - cs_exact)) * acc_lsb
+        if plan.wide:  # clamped at 2^-n_s of an LSB, its fraction carried (a floor below 2^-n_w where n_s > n_w)
+            cs = plan.sw_clamp_fine / 2.0**plan.sw_shift
+            r_sw = 2.0**-plan.wide_shift if plan.sw_shift > plan.wide_shift else 0.0
+        else:
+            cs, r_sw = float(plan.sw_clamp), r
+        sw = min(sum(q.abs_error * q.input_bound for q, _ in plan.sw_terms) + r_sw, 2.0 * cs)
+        err = (lin + sw + abs(cs - cs_exact)) * acc_lsb
         return err + (r * plan.u_lsb if include_output else 0.0)
     sw_err = sum(q.abs_error * q.input_bound for q, _ in plan.sw_terms) + r * len(plan.sw_terms)
     err = 0.0

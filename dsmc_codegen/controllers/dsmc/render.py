@@ -156,7 +156,7 @@ def _wide_asserts(plan: FixedPlan, prefix: str) -> list[dict]:
     PU, S, xb = prefix.upper(), plan.lo_shift, 1 << (plan.fmt.word - 1)
     hs = " + ".join(f"{abs(q.mantissa)}L" for q, _ in plan.u_terms)
     ls = " + ".join(f"{abs(q.mantissa)}L" for q, _ in plan.lo_terms)
-    lo = f"({ls}) * {xb}L + {(1 << plan.wide_shift) - 1}L"  # lo opens with u_frac
+    lo = f"({ls}) * {xb}L + 2L * {(1 << plan.wide_shift) - 1}L"  # lo opens with u_frac and sw's fraction
     out.append({"cond": f"{lo} <= INT32_MAX", "name": "lo_fits"})
     hi = f"({hs}) * {xb}L + (({lo}) >> {S}) + 1"
     out.append({"cond": f"{hi} <= INT32_MAX", "name": "hi_fits"})
@@ -164,10 +164,7 @@ def _wide_asserts(plan: FixedPlan, prefix: str) -> list[dict]:
         zero = " + ".join(f"(long){PU}_{q.name}" for q, _ in terms)
         out.append({"cond": f"{zero} == 0", "name": f"{which}_words_sum_to_zero"})
     out.append({"cond": f"{max(abs(plan.u_min_acc), abs(plan.u_max_acc))}L + (({hi}) >> {plan.lin_shift}) + 1 + "
-                        f"{plan.sw_clamp}L <= INT32_MAX", "name": "sum_fits"})
-    if eight_bit_shape(plan) and _wide_fold_bound(plan) <= (1 << 31) - 1:  # the 8-bit shape folds sws in
-        out.append({"cond": f"{hi} + ((long){PU}_SW_CLAMP << {PU}_LIN_SHIFT) + ((1L << {PU}_LIN_SHIFT) >> 1) "
-                            "<= INT32_MAX", "name": "hi_sw_fits"})
+                        f"({PU}_SW_CLAMP >> {PU}_SW_SHIFT) + 1 <= INT32_MAX", "name": "sum_fits"})
     return out
 
 
@@ -231,10 +228,10 @@ def _shape8_asserts(plan: FixedPlan, prefix: str) -> list[dict]:
     switching term's clamp bounds do not wrap (both groupings), re-derived by the compiler
     from the mantissas and the macros."""
     PU = prefix.upper()
+    if plan.wide:  # clamped before its shift, on int32 bounds: nothing can wrap
+        return []
     reach = [{"cond": f"(unsigned long){PU}_{_shape8_sw_name(plan)} <= (1UL << (31u - {PU}_SW_SHIFT))",
               "name": "sw_bounds_ordered"}]
-    if plan.wide:
-        return reach
     mags = " + ".join(f"{abs(q.mantissa)}L" for q, _ in plan.u_terms)
     return [{"cond": f"({mags}) * {1 << (plan.fmt.word - 1)}L + ((long){PU}_SW_CLAMP << {PU}_LIN_SHIFT) + "
                      f"((1L << {PU}_LIN_SHIFT) >> 1) <= INT32_MAX", "name": "lin_sw_fits"}, *reach]
@@ -247,6 +244,8 @@ def shape8_sw_bound(plan: FixedPlan) -> int:
     clamps agree; the offset-binary bounds, 2^(31 - SW_SHIFT) -+ the bound, then lie in
     [0, 2^(32 - SW_SHIFT)], so they cannot wrap past each other (dsmc_clamp_u32 requires
     lo <= hi). With lambda_i = 0 and a weak sliding gain nothing else bounds SW_SHIFT."""
+    if plan.sw_shift > 31:  # a 64-bit accumulator: no 8-bit shape
+        return plan.sw_clamp
     return min(plan.sw_clamp, 1 << (31 - plan.sw_shift))
 
 
@@ -254,12 +253,35 @@ def _shape8_sw_name(plan: FixedPlan) -> str:
     return "SW_CLAMP" if shape8_sw_bound(plan) == plan.sw_clamp else "SW_REACH"
 
 
+def _wide_sw_fraction(plan: FixedPlan, PU: str, v: str, shape8: bool) -> str:
+    """wide: the C of the bits floor(v / 2^SW_SHIFT) drops, on lo's scale 2^-(LIN_SHIFT +
+    LO_SHIFT), a uint16_t (``FixedReference._sw_fraction``). In the 8-bit shape v is offset
+    binary: its low bits are the signed value's, and a floor shift by d adds 2^(31 - d), whose
+    bit lies above them (d + LIN_SHIFT + LO_SHIFT <= 31)."""
+    d = plan.sw_shift - plan.wide_shift
+    n_w = f"{PU}_LIN_SHIFT + {PU}_LO_SHIFT"
+    if d >= 0 and shape8 and d + plan.wide_shift <= 16:  # bits d .. d + n_w - 1 of the low half: a 16-bit shift
+        return f"(uint16_t)(dsmc_lowbits_u16({v}, {PU}_SW_SHIFT) >> ({PU}_SW_SHIFT - ({n_w})))"
+    if d >= 0 and shape8 and d % 8 == 0:  # a shift by whole bytes, which avr-gcc makes moves
+        return f"dsmc_lowbits_u16({v} >> ({PU}_SW_SHIFT - ({n_w})), {n_w})"
+    if d >= 0:
+        shifted = (f"dsmc_ob_add_shr_u32(UINT32_C(0), {v}, {PU}_SW_SHIFT - ({n_w}))" if shape8 else
+                   f"(uint32_t)dsmc_shr_floor_i32({v}, {PU}_SW_SHIFT - ({n_w}))")
+        return f"dsmc_lowbits_u16({shifted}, {n_w})"
+    if plan.sw_shift == 0:
+        return "0u"
+    word = v if shape8 else f"(uint32_t){v}"
+    return f"(uint16_t)(dsmc_lowbits_u16({word}, {PU}_SW_SHIFT) << ({n_w} - {PU}_SW_SHIFT))"
+
+
 def _check_shape8_bounds(plan: FixedPlan) -> None:
     """Every clamp of the 8-bit shape gets lo <= hi (its precondition) in offset binary: the
     bounds computed by the twins, so that no file whose 8-bit shape would break it is
     written, with or without a proof."""
     c, n = shape8_sw_bound(plan), plan.sw_shift
-    pairs = [(fp.dsmc_obn_from_i32(-c, n), fp.dsmc_obn_from_i32(c, n), "SW"),
+    sw = ((fp.dsmc_ob_from_i32(-plan.sw_clamp_fine), fp.dsmc_ob_from_i32(plan.sw_clamp_fine)) if plan.wide else
+          (fp.dsmc_obn_from_i32(-c, n), fp.dsmc_obn_from_i32(c, n)))
+    pairs = [(*sw, "SW"),
              (fp.dsmc_ob_from_i32(plan.u_min_acc), fp.dsmc_ob_from_i32(plan.u_max_acc), "U")]
     if any(sig == "eps_i" for _, sig in plan.sw_terms):
         pairs.append((fp.dsmc_ob_from_i32(-plan.eps_i_bound), fp.dsmc_ob_from_i32(plan.eps_i_bound), "EPS_I"))
@@ -271,19 +293,12 @@ def _check_shape8_bounds(plan: FixedPlan) -> None:
 
 
 def _lin_base(plan: FixedPlan) -> str:
-    """DSMC_LIN_BASE of the 8-bit shape: the offset of the linear sum less the offset that
+    """DSMC_LIN_BASE of sig's 8-bit shape: the offset of the linear sum less the offset that
     sw (offset binary at the sliding path's scale) brings when shifted onto the sum's, plus
-    the rounding constant of the sum's shift (sig; wide floors it, its fraction kept)."""
-    half = 0 if plan.wide else (1 << plan.lin_shift) >> 1
+    the rounding constant of the sum's shift."""
+    half = (1 << plan.lin_shift) >> 1
     base = ((1 << 31) - (1 << (31 - plan.sw_shift + plan.lin_shift)) + half) % (1 << 32)
     return f"UINT32_C(0x{base:08X})"
-
-
-def _wide_fold_bound(plan: FixedPlan) -> int:
-    """Grouping wide's high sum with the low words' carry and the switching term folded in:
-    what the 8-bit shape's one word must carry. Half of 2^LIN_SHIFT on top of it, the
-    rounding constant sig's fold carries, is a margin here: wide floors and keeps the bits."""
-    return plan.hi_bound + (plan.sw_clamp << plan.lin_shift) + ((1 << plan.lin_shift) >> 1)
 
 
 # avr-gcc's register allocation decides the 8-bit step's cost more than its instructions
@@ -372,8 +387,6 @@ def render_fixed(design: Design, plan: FixedPlan, prefix: str, output: dict,
     if shape8 and plan.wide:  # the mantissas sum to zero, x_k-1's term drops out (each word's do)
         shape8_terms = shape8_rows(sig_terms, plan.u_terms, _WIDE_SHAPE8_ORDER)
         shape8_lo = shape8_rows(lo_terms, plan.lo_terms)
-        if _wide_fold_bound(plan) <= (1 << 31) - 1:  # as sig's: sws opens the sum
-            lin_base = _lin_base(plan)
     elif shape8:  # sum K_i x_i = sum K_i (x_i - x_k-1): the mantissas sum to zero, x_k-1's term drops out
         for q, sig in sorted(((q, sig) for q, sig in plan.u_terms if sig != "x_meas"),
                              key=lambda t: _SHAPE8_ORDER.index(t[1]) if t[1] in _SHAPE8_ORDER else len(_SHAPE8_ORDER)):
@@ -401,9 +414,13 @@ def render_fixed(design: Design, plan: FixedPlan, prefix: str, output: dict,
         u_min_acc=c_int_literal(plan.u_min_acc, ct), u_max_acc=c_int_literal(plan.u_max_acc, ct), f_u=plan.f_u,
         out_shift=plan.out_shift, asserts=fixed_asserts(plan, prefix) + (_shape8_asserts(plan, prefix) if shape8 else []),
         ops=ops, layout=plan.layout,
-        lin_shift=plan.lin_shift, sw_shift=plan.sw_shift, sw_clamp=c_int_literal(plan.sw_clamp, ct),
-        sw_reach=(c_int_literal(shape8_sw_bound(plan), ct) if shape8 and _shape8_sw_name(plan) == "SW_REACH" else ""),
-        sw_bound8=_shape8_sw_name(plan),
+        lin_shift=plan.lin_shift, sw_shift=plan.sw_shift,
+        sw_clamp=c_int_literal(plan.sw_clamp_fine if plan.wide else plan.sw_clamp, ct),
+        sw_reach=(c_int_literal(shape8_sw_bound(plan), ct) if shape8 and not plan.wide
+                  and _shape8_sw_name(plan) == "SW_REACH" else ""),
+        sw_frac32=_wide_sw_fraction(plan, PU, "sws", shape8=False) if plan.wide else "",
+        sw_frac8=_wide_sw_fraction(plan, PU, "sw", shape8=True) if plan.wide and shape8 else "",
+        sw_bound8=_shape8_sw_name(plan) if shape8 else "SW_CLAMP",
         eps_i_max=c_int_literal(plan.eps_i_bound, ct), sig_terms=sig_terms,
         shift_by_words=(prof is not None and not prof.barrel_shifter), target=prof.name if prof else "",
         has_eps_i=any(sig == "eps_i" for _, sig in plan.sw_terms), xfs=f"{design.scaling.x_fullscale:g}",
