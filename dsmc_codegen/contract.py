@@ -127,12 +127,19 @@ def prototype(fn: CFunction, prefix: str) -> str:
     return f"{fn.ret} {prefix}_{fn.name}({params})".replace("{P}", prefix)
 
 
-_IDENT = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+_IDENT = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+# C99/C11's standard headers (and POSIX's most common): a generated P.h of one of these
+# names would be included instead of the system's by every file in its folder
+C_STANDARD_HEADERS = frozenset({
+    "assert", "complex", "ctype", "errno", "fenv", "float", "inttypes", "iso646", "limits", "locale", "math",
+    "setjmp", "signal", "stdalign", "stdarg", "stdatomic", "stdbool", "stddef", "stdint", "stdio", "stdlib",
+    "stdnoreturn", "string", "tgmath", "threads", "time", "uchar", "wchar", "wctype",
+    "unistd", "fcntl", "strings", "pthread", "sched", "alloca", "malloc", "memory"})
 
 
 def check_prefix(prefix: str) -> str:
     """A prefix must make valid, non-reserved C identifiers of every exported name."""
-    if not isinstance(prefix, str) or not _IDENT.match(prefix):
+    if not isinstance(prefix, str) or not _IDENT.fullmatch(prefix):  # fullmatch: "dsmc\n" is no identifier
         raise DsmcError(f"--prefix: not a C identifier; got {prefix!r}; expected letters, digits and _ "
                         "not starting with a digit, e.g. dsmc or piezo_x")
     if prefix in C_KEYWORDS:
@@ -140,9 +147,13 @@ def check_prefix(prefix: str) -> str:
     if prefix.startswith("__") or (prefix.startswith("_") and prefix[1:2].isupper()):
         raise DsmcError(f"--prefix: reserved for the C implementation (starts with __ or _ and a capital); "
                         f"got {prefix!r}; expected e.g. {prefix.lstrip('_').lower() or 'dsmc'}")
-    if prefix in RUNTIME_HEADERS:
+    if prefix.lower() in RUNTIME_HEADERS:  # its P.h, or its guard P_H (in capitals), would be the runtime's
         raise DsmcError(f"--prefix: the name of a runtime header; got {prefix!r}; expected a prefix other than "
-                        f"{' and '.join(sorted(RUNTIME_HEADERS))} (its {prefix}.h would replace the runtime's)")
+                        f"{' and '.join(sorted(RUNTIME_HEADERS))} in any case (its {prefix}.h or its guard would be "
+                        "the runtime's)")
+    if prefix.lower() in C_STANDARD_HEADERS:
+        raise DsmcError(f"--prefix: the name of a C standard header; got {prefix!r}; expected another name (its "
+                        f"{prefix}.h would shadow <{prefix.lower()}.h> for every file in that folder)")
     if len(prefix) > 24:
         raise DsmcError(f"--prefix: too long for portable external names; got {len(prefix)} characters; "
                         "expected at most 24")

@@ -246,10 +246,11 @@ def test_verify_missing_directory_says_so(tmp_path):
 
 @pytest.mark.parametrize("neg, eq", [(["--k", "-5e6"], ["--k=-5e6"]),
                                      (["--den", "-1,-126.8,-5.943e6", "--num", "-1.141e8"], []),
-                                     (["--u-mi", "-1e1", "--lambda-p", "3e1"], ["--u-min=-10"])])
+                                     (["--u-min", "-1e1", "--lambda-p", "3e1"], ["--u-min=-10"])])
 def test_negative_numbers_are_values(tmp_path, neg, eq):
-    """A value that starts with '-' is a value for every numeric flag, spelled in full or
-    abbreviated, with or without '='; the negated transfer function is the default plant."""
+    """A value that starts with '-' is a value for every numeric flag, with or without '=';
+    the negated transfer function is the default plant. (Flags are not abbreviated:
+    tests/test_hostile_env.py.)"""
     a, b = tmp_path / "a", tmp_path / "b"
     r = run(*neg, "--out", str(a), "--no-verify")
     assert r.returncode == 0, r.stderr

@@ -10,6 +10,8 @@ on stderr).
 from __future__ import annotations
 
 import argparse
+import difflib
+import os
 import sys
 import tempfile
 from pathlib import Path
@@ -30,6 +32,7 @@ from ..prove.verify import check_one_generation, find_prefix, prove, verify
 from .flags import add_design_flags, design_and_output
 from .simulate import add_parser as add_simulate
 from .simulate import cmd_simulate
+from . import streams
 from .streams import add_quiet, note, result
 from .writer import check_writable, write_files
 
@@ -61,8 +64,30 @@ def _check_vectors(n: int | None, example: int) -> None:
 
 
 class _Parser(argparse.ArgumentParser):
+    """No abbreviated flags (``--fix`` is not ``--fixed``): a later flag sharing the prefix
+    would change what an old script means."""
+
+    def __init__(self, *args, **kwargs):
+        kwargs["allow_abbrev"] = False
+        super().__init__(*args, **kwargs)
+
     def error(self, message: str):  # one line, exit 2, as for every other user mistake
-        self.exit(2, f"{self.prog}: error: {message}. hint: {self.prog} --help\n")
+        self.exit(2, f"{self.prog}: error: {message}. hint: {self._did_you_mean(message)}{self.prog} --help\n")
+
+    def _did_you_mean(self, message: str) -> str:
+        """For an unknown flag (an abbreviation, a typo), the flags it is closest to."""
+        if not message.startswith("unrecognized arguments"):
+            return ""
+        parsers = [self] + [sp for act in self._actions if isinstance(act, argparse._SubParsersAction)
+                            for sp in act.choices.values()]  # the top parser reports its subcommand's extras
+        known = sorted({o for sp in parsers for act in sp._actions for o in act.option_strings if o.startswith("--")})
+        for tok in message.split(":", 1)[1].split():
+            if tok.startswith("--"):
+                flag = tok.split("=", 1)[0]
+                near = [o for o in known if o.startswith(flag)] or difflib.get_close_matches(flag, known, n=2, cutoff=0.75)
+                if near:
+                    return f"did you mean {' or '.join(near[:3])}? "
+        return ""
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -295,8 +320,8 @@ def _negative_number(text: str) -> bool:
 def _negative_values(parser: argparse.ArgumentParser, argv: list[str]) -> list[str]:
     """``--k -5e6`` as ``--k=-5e6``: argparse takes a value that starts with '-' (and is not
     of the few forms it knows as negative numbers) for an option. Every flag that takes a
-    number (or a list of numbers) gets its negative value joined to it, the flag given in
-    full or abbreviated as argparse accepts it."""
+    number (or a list of numbers) gets its negative value joined to it (flags in full: the
+    parsers take no abbreviations)."""
     numeric = {}
     for act in parser._actions:  # argparse keeps no public list of a parser's options
         takes = act.type in _NUMERIC_TYPES or getattr(act.type, "numeric", False)
@@ -310,9 +335,6 @@ def _negative_values(parser: argparse.ArgumentParser, argv: list[str]) -> list[s
             break
         if tok.startswith("--") and "=" not in tok and i + 1 < len(argv):
             full = tok if tok in numeric else None
-            if full is None:
-                cands = [o for o in numeric if o.startswith(tok)]
-                full = cands[0] if len(cands) == 1 else None
             if full is not None and numeric[full] and _negative_number(argv[i + 1]):
                 out.append(f"{tok}={argv[i + 1]}")
                 i += 2
@@ -355,10 +377,23 @@ def main(argv: list[str] | None = None) -> int:
         if a.command in parser.subcommands:
             _refuse_empty_values(parser.subcommands[a.command], a)
         if a.command == "verify":
-            return cmd_verify(a)
-        if a.command == "simulate":
-            return cmd_simulate(a)
-        return cmd_generate(a)
+            code = cmd_verify(a)
+        elif a.command == "simulate":
+            code = cmd_simulate(a)
+        else:
+            code = cmd_generate(a)
+        streams.flush()  # a closed or full stdout shows here, not at the interpreter's exit
+        return code
+    except BrokenPipeError:
+        # the reader went away (| head): say nothing, as Unix tools do, and leave nothing
+        # for the interpreter's last flush to complain of
+        _stdout_to_devnull()
+        return 1
+    except streams.StdoutError as exc:
+        _stdout_to_devnull()
+        print(f"dsmc-codegen: error: cannot write the results to stdout; got {exc}; expected a writable stream. "
+              "hint: -q, or send stdout elsewhere (a file set is written whole or not at all)", file=sys.stderr)
+        return 1
     except DsmcError as exc:
         print(f"dsmc-codegen: error: {_one_line(exc)}", file=sys.stderr)
         return 2
@@ -374,6 +409,13 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     except KeyboardInterrupt:
         return 130
+
+
+def _stdout_to_devnull() -> None:
+    try:
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+    except (OSError, ValueError):  # no descriptor to replace: nothing will be flushed to it either
+        pass
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -8,10 +8,33 @@ from __future__ import annotations
 import sys
 
 
+class StdoutError(Exception):
+    """stdout cannot be written (a full disk, /dev/full, a closed descriptor): ``cli.main``
+    says so in one line. A reader that went away (``| head``) is BrokenPipeError, left alone."""
+
+    def __init__(self, exc: OSError):
+        super().__init__(exc.strerror or str(exc))
+
+
 def result(a, line: str = "") -> None:
     """A result line on stdout (nothing with --quiet)."""
     if not getattr(a, "quiet", False):
-        print(line, file=sys.stdout)
+        try:
+            print(line, file=sys.stdout)
+        except BrokenPipeError:
+            raise
+        except OSError as exc:
+            raise StdoutError(exc) from None
+
+
+def flush() -> None:
+    """Flush stdout, so that a stream that cannot take the results says so here, not at exit."""
+    try:
+        sys.stdout.flush()
+    except BrokenPipeError:
+        raise
+    except OSError as exc:
+        raise StdoutError(exc) from None
 
 
 def note(a, line: str) -> None:

@@ -1,0 +1,68 @@
+"""The environment is hostile too: a stdout that is closed early or full, flags abbreviated,
+prefixes that are not exactly an identifier or that would shadow a standard or runtime header.
+Each ends in one line (or, for a reader that went away, in silence) and a non-zero status,
+never a traceback, and nothing is written for a refused prefix."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+
+from conftest import REPO
+
+CLI = [sys.executable, "-m", "dsmc_codegen.cli"]
+
+
+def _run(args, **kw):
+    return subprocess.run([*CLI, *args], capture_output=True, text=True, cwd=REPO, **kw)
+
+
+def test_stdout_closed_early_is_silent(tmp_path):
+    """`dsmc-codegen ... | head -c 1`: the reader leaves; no traceback, status 1."""
+    p = subprocess.Popen([*CLI, "--no-verify", "--out", str(tmp_path / "out")], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, cwd=REPO)
+    p.stdout.read(1)
+    p.stdout.close()
+    err = p.stderr.read().decode()
+    assert p.wait() == 1 and "Traceback" not in err and "Exception ignored" not in err, err
+
+
+@pytest.mark.parametrize("args", [["--no-verify"], ["verify"]])
+def test_stdout_full_is_one_line(tmp_path, args):
+    out = tmp_path / "out"
+    assert _run(["-q", "--no-verify", "--out", str(out)]).returncode == 0
+    argv = ["verify", str(out)] if args == ["verify"] else [*args, "--force", "--out", str(out)]
+    with open("/dev/full", "w") as full:
+        r = subprocess.run([*CLI, *argv], stdout=full, stderr=subprocess.PIPE, text=True, cwd=REPO)
+    assert r.returncode == 1 and r.stderr.count("\n") == 1 and "Traceback" not in r.stderr, r.stderr
+    assert "cannot write the results to stdout" in r.stderr and "No space left" in r.stderr
+
+
+@pytest.mark.parametrize("abbrev, meant", [(["--fix", "q15"], "--fixed"), (["--flo", "f32"], "--float"),
+                                           (["--pref", "motor"], "--prefix"), (["--u-mi", "-1e1"], "--u-min"),
+                                           (["--fixd", "q15"], "--fixed")])
+def test_flags_are_not_abbreviated(tmp_path, abbrev, meant):
+    """An abbreviation (or a typo) is refused in one line that names the flag meant."""
+    r = _run([*abbrev, "-q", "--no-verify", "--out", str(tmp_path / "out")])
+    assert r.returncode == 2 and "unrecognized arguments" in r.stderr and r.stderr.count("\n") == 1
+    assert f"did you mean {meant}" in r.stderr, r.stderr
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("prefix, why", [
+    ("dsmc\n", "not a C identifier"), ("dsmc\t", "not a C identifier"),
+    ("stdint", "C standard header"), ("stdio", "C standard header"), ("math", "C standard header"),
+    ("assert", "C standard header"), ("Limits", "C standard header"),
+    ("DSMC_FIXED", "runtime header"), ("Dsmc_Runtime", "runtime header"),
+])
+def test_prefixes_that_shadow_or_are_not_identifiers(tmp_path, prefix, why):
+    r = _run(["--prefix", prefix, "-q", "--no-verify", "--out", str(tmp_path / "out")])
+    assert r.returncode == 2 and why in r.stderr and r.stderr.count("\n") == 1, r.stderr
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_plain_prefix_still_works(tmp_path):
+    r = _run(["--prefix", "stdio_ctl", "-q", "--no-verify", "--out", str(tmp_path / "out")])
+    assert r.returncode == 0 and (tmp_path / "out" / "stdio_ctl.h").is_file(), r.stderr
