@@ -136,3 +136,14 @@ def test_the_checks_catch_what_they_forbid(tmp_path):
                                                       ("dsmc_codegen.sim.study", True)]
     assert _floor(found[0][0]) > _floor("dsmc_codegen.design.bad")
     assert _kind_literals(bad) == [5]
+
+
+def test_every_subpackage_is_in_the_wheel():
+    """pyproject.toml lists its packages by hand: a new subpackage left out would be missing from
+    an installed wheel while every test from the checkout passes."""
+    import tomllib
+
+    root = Path(__file__).resolve().parents[1]
+    listed = set(tomllib.loads((root / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
+    found = {".".join(p.parent.relative_to(root).parts) for p in (root / "dsmc_codegen").rglob("__init__.py")}
+    assert found <= listed, sorted(found - listed)

@@ -1,0 +1,201 @@
+"""The ZOH-aware sliding-mode law and its gain rule, in float64: the reference a generated
+step will be proved against, and what ``bench/law_table.py`` measures on the exact sampled
+plant.
+
+The paper's law inverts its backward-Euler model in one step, which puts the ZOH zero of the
+real sampled plant (-0.76 at 4 ms, -0.998 at 50 us) among the closed-loop poles; no choice of
+its gains moves it. This law keeps the paper's structure (a sliding variable with P and I of
+the error, a boundary layer, a reaching term, a perturbation estimate from the last samples,
+the position alone measured) and is designed on the exact ZOH model X_k = Phi X_k-1 +
+Gamma (u_k + f_k), X = [x, v] (um, um/s), f a matched perturbation in volts:
+
+* regime A (omega_n T < 1.5): the sliding variable holds the velocity, reconstructed exactly
+  from the last three positions and two inputs (``R``), so s_k = g u_k + known terms with
+  g = lambda_v Gamma2 + lambda_A Gamma1 and the ZOH zero stays a zero of the loop; the
+  perturbation estimate is low-passed (gamma_f); the sliding poles z_a, z_b are placed exactly.
+* regime B (omega_n T >= 1.5, the resonance near or past Nyquist): the DC-gain model
+  x_k = G0 (u_k + f_k), an integral controller with a bounded rate.
+
+Both feed smooth reference motion forward (its second difference within kappa) and absorb
+what exceeds it into the integral, so a set-point jump starts the loop on the surface; the
++-u clamp is bumpless (what it removed goes into the integral). The call convention is the
+project's: ``step(x_meas, x_ref)`` gets x_k-1 and x_d,k and returns u_k, held over the next
+period.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ...design.discretise import zoh_matrices
+from ...design.model import Design
+from ...errors import DsmcError
+
+REGIME_BOUNDARY = 1.5  # omega_n T: regime A below, B at and above
+DEFAULT_BANDWIDTH_HZ = 150.0
+# multiples of the slow sliding pole f1 (a robustness scan's choice over the k +-20 %,
+# d +-20 %, b +-50 % corners from 20 us to 4 ms): second sliding pole, reaching pole,
+# perturbation low-pass; regime B's bandwidth as a fraction of 2 zeta f_n
+SECOND_POLE, REACHING_POLE, LOWPASS_POLE, REGIME_B_FRACTION = 3.0, 6.0, 4.0, 0.3
+REACHING_FRACTION = 0.25  # outside the boundary layer the reaching term is this part of u_max
+FEEDFORWARD_FRACTION = 0.1  # reference acceleration fed forward: up to this times (2 pi f1)^2 x_fs
+
+
+@dataclass(frozen=True)
+class ZohGains:
+    """What the gain rule derives (every field of the law), from the model, T, the limits and
+    the full scale, and the one knob ``bandwidth_hz``."""
+
+    regime: str  # "A" or "B"
+    f1: float  # Hz: the slow sliding pole (A), the loop's bandwidth (B)
+    lambda_v: float  # s (weight of the velocity error in s; 0 in B)
+    lambda_p: float
+    lambda_i: float  # lambda_p + lambda_i = 1 (s in um)
+    sigma: float  # the reaching pole inside the boundary layer
+    gamma_f: float  # the perturbation estimate's low-pass (1: the raw estimate)
+    g: float  # um/V: d s_k / d u_k
+    eta: float  # um: the reaching step outside the boundary layer
+    phi: float  # um: the boundary layer
+    kappa: float  # um: the largest second difference of the reference fed forward
+
+    @property
+    def lambda_a(self) -> float:
+        return self.lambda_p + self.lambda_i
+
+
+@dataclass(frozen=True)
+class ZohModel:
+    """The exact ZOH model at T and what the law reads of it: Phi, Gamma (um and um/s per
+    volt held over T), the ARX numerator b1, b2 and the DC gain G0."""
+
+    Phi: np.ndarray
+    Gamma: np.ndarray
+    b1: float
+    b2: float
+    G0: float
+    omega_n: float
+    zeta: float
+
+    @classmethod
+    def of(cls, design: Design) -> "ZohModel":
+        p = design.plant
+        if p.k <= 0.0:
+            raise DsmcError(f"law zoh: the plant needs a spring (k > 0) for its DC gain; got k = {p.k!r}; expected "
+                            "k > 0")
+        Phi, Gamma = zoh_matrices(p, design.T)
+        Gamma = Gamma * p.d
+        a1 = -float(np.trace(Phi))
+        b1 = float(Gamma[0])
+        b2 = float(Phi[0] @ Gamma) + a1 * b1
+        omega_n = math.sqrt(p.k)
+        return cls(Phi, Gamma, b1, b2, p.d / p.k, omega_n, p.b / (2.0 * omega_n))
+
+
+def gain_rule(design: Design, bandwidth_hz: float = DEFAULT_BANDWIDTH_HZ) -> ZohGains:
+    """The gains of ``design``'s plant at its T (``../shared`` note section 2, as the module
+    says): nothing tuned by hand; a change of T changes only the discrete numbers that map
+    the same continuous-time targets."""
+    if not (math.isfinite(bandwidth_hz) and bandwidth_hz > 0.0):
+        raise DsmcError(f"--bandwidth: must be positive; got {bandwidth_hz!r} Hz; expected e.g. "
+                        f"{DEFAULT_BANDWIDTH_HZ:g}")
+    m, T = ZohModel.of(design), design.T
+    u_max = min(abs(design.limits.u_min), abs(design.limits.u_max)) or max(abs(design.limits.u_min),
+                                                                            abs(design.limits.u_max))
+    x_fs = design.scaling.x_fullscale
+    if m.omega_n * T < REGIME_BOUNDARY:
+        f1 = min(bandwidth_hz, 1.0 / (10.0 * T))
+        za, zb = math.exp(-2 * math.pi * f1 * T), math.exp(-2 * math.pi * SECOND_POLE * f1 * T)
+        c1, c0 = za + zb, za * zb
+        w, lambda_p = np.linalg.solve(np.array([[c1 - 2.0, -m.b1], [1.0 - c0, -m.b2]]),
+                                      np.array([-(c1 * m.b1 + m.b2), c0 * m.b1]))
+        lambda_v, lambda_i = float(w) / float(m.Gamma[1]), 1.0 - float(lambda_p)
+        sigma = math.exp(-2 * math.pi * REACHING_POLE * f1 * T)
+        gamma_f = 1.0 - math.exp(-2 * math.pi * LOWPASS_POLE * f1 * T)
+        g = lambda_v * float(m.Gamma[1]) + (float(lambda_p) + lambda_i) * m.b1
+        regime = "A"
+    else:
+        f_n = m.omega_n / (2 * math.pi)
+        f1 = min(1.0 / (10.0 * T), REGIME_B_FRACTION * 2.0 * m.zeta * f_n)
+        lambda_v, lambda_p, lambda_i = 0.0, 1.0, 0.0
+        sigma, gamma_f, g = math.exp(-2 * math.pi * f1 * T), 1.0, m.G0
+        regime = "B"
+    eta = REACHING_FRACTION * u_max * g
+    return ZohGains(regime, f1, lambda_v, float(lambda_p), lambda_i, sigma, gamma_f, g, eta, eta / (1.0 - sigma),
+                    FEEDFORWARD_FRACTION * x_fs * (2 * math.pi * f1 * T) ** 2)
+
+
+def _sat(v: float) -> float:
+    return -1.0 if v < -1.0 else 1.0 if v > 1.0 else v
+
+
+class ZohLawReference:
+    """The ZOH-aware law in float64, in the project's call convention (``init`` / ``step``)."""
+
+    def __init__(self, design: Design, gains: ZohGains | None = None):
+        self.design = design
+        self.gains = gains or gain_rule(design)
+        self.model = ZohModel.of(design)
+        m = self.model
+        # R: [v_k-1, f] from [x_k-1, x_k-2, x_k-3, u_k-1, u_k-2], f constant over the last two
+        # periods: the two position rows give v_k-3 and f, then v is carried to k-1
+        (p11, p12), (p21, p22) = m.Phi
+        g1, g2 = m.Gamma
+        # unknowns (v3, f); columns of the knowns z = (x1, x2, x3, u1, u2)
+        # x2 = p11 x3 + p12 v3 + g1 (u2 + f)
+        # x1 = p11 x2 + p12 v2 + g1 (u1 + f), v2 = p21 x3 + p22 v3 + g2 (u2 + f)
+        M = np.array([[p12, g1], [p12 * p22, p12 * g2 + g1]])
+        N = np.array([[0.0, 1.0, -p11, 0.0, -g1],
+                      [1.0, -p11, -p12 * p21, -g1, -p12 * g2]])
+        sol = np.linalg.solve(M, N)  # rows: v3, f
+        v3, f = sol[0], sol[1]
+        v2 = np.array([0.0, 0.0, p21, 0.0, g2]) + p22 * v3 + g2 * f
+        v1 = np.array([0.0, p21, 0.0, g2, 0.0]) + p22 * v2 + g2 * f
+        self.R = np.vstack([v1, f])
+        self.init(0.0, 0.0)
+
+    def init(self, x0: float, u0: float) -> None:
+        lim = self.design.limits
+        u0 = min(max(float(u0), lim.u_min), lim.u_max)
+        self.x1 = self.x2 = self.x3 = float(x0)
+        self.u1 = self.u2 = u0
+        self.f_hat = float(x0) / self.model.G0 - u0  # at rest at x0 under u0
+        self.eps = 0.0
+        self.xd_prev = float(x0)
+        self.dc_prev = 0.0
+        self.s = 0.0
+
+    def step(self, x_meas: float, x_ref: float) -> float:
+        g, m, T = self.gains, self.model, self.design.T
+        lim = self.design.limits
+        x_meas, x_ref = float(x_meas), float(x_ref)
+        e = x_meas - self.xd_prev
+        jump = x_ref - self.xd_prev
+        dc = min(max(jump, self.dc_prev - g.kappa), self.dc_prev + g.kappa)
+        vd_prev, vd = self.dc_prev / T, dc / T
+        if g.regime == "B":
+            s = e - (jump - dc)
+            u_un = self.u1 + (dc - g.eta * _sat(s / g.phi)) / m.G0
+        else:
+            z = np.array([x_meas, self.x2, self.x3, self.u1, self.u2])
+            v1, f = (float(r) for r in self.R @ z)
+            self.f_hat += g.gamma_f * (f - self.f_hat)
+            self.eps += e
+            s = g.lambda_v * (v1 - vd_prev) + g.lambda_p * e + g.lambda_i * self.eps
+            self.eps += g.lambda_a * (jump - dc) / g.lambda_i  # the unfed jump: the loop stays on the surface
+            s_star = s - g.eta * _sat(s / g.phi)
+            (p11, p12), (p21, p22) = m.Phi
+            xh = p11 * x_meas + p12 * v1 + m.Gamma[0] * self.f_hat
+            vh = p21 * x_meas + p22 * v1 + m.Gamma[1] * self.f_hat
+            s0 = g.lambda_v * (vh - vd) + g.lambda_a * (xh - x_ref) + g.lambda_i * self.eps
+            u_un = (s_star - s0) / g.g
+        u = min(max(u_un, lim.u_min), lim.u_max)
+        if g.regime == "A":
+            self.eps += g.g * (u_un - u) / g.lambda_i  # bumpless: what the clamp removed
+        self.s = s
+        self.x3, self.x2, self.x1 = self.x2, x_meas, x_meas
+        self.u2, self.u1 = self.u1, u
+        self.xd_prev, self.dc_prev = x_ref, dc
+        return u

@@ -1,0 +1,85 @@
+"""The measurements of a law on the exact sampled plant: a 20 um set-point step and 5 Hz and
+20 Hz sines, with the 16-bit sensor and DAC and the design's output limits, on the nominal
+plant and on the corners of its uncertainty (k +-20 %, d +-20 %, b +-50 %): what
+``bench/law_table.py`` prints and the tests pin at smaller sizes.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from ..design.model import Design, Plant
+from .metrics import overshoot_pct, rmse, settling_time
+from .plants import Dac, Sensor, ZohPlant, run_closed_loop
+
+STEP_UM, STEP_AT = 20.0, 0.01  # the set-point step and when it comes
+SINE_UM = 3.0
+CORNERS = {"k": 0.2, "d": 0.2, "b": 0.5}  # relative uncertainty of each plant parameter
+
+
+def corners(plant: Plant) -> list[Plant]:
+    """The 8 corners of the box k (1 +-0.2), d (1 +-0.2), b (1 +-0.5) around ``plant``."""
+    out = []
+    for sk, sd, sb in itertools.product((-1, 1), repeat=3):
+        out.append(Plant(b=plant.b * (1 + sb * CORNERS["b"]), k=plant.k * (1 + sk * CORNERS["k"]),
+                         d=plant.d * (1 + sd * CORNERS["d"])))
+    return out
+
+
+def hardware_io(design: Design) -> tuple[Sensor, Dac]:
+    """A 16-bit sensor over +-x_fullscale and a 16-bit DAC over the output's full scale."""
+    sc = design.scaling
+    return Sensor(resolution=sc.x_fullscale / 2**15), Dac(bits=16, full_scale=max(abs(design.limits.u_min),
+                                                                               abs(design.limits.u_max)))
+
+
+@dataclass(frozen=True)
+class StepResult:
+    overshoot_pct: float
+    settling_s: float  # 2 % band, inf where it never stays in
+    ss_rmse_um: float  # over the last fifth of the run
+    limit_cycle: bool  # u at a limit in the last half, or the run diverged
+    diverged: bool
+
+
+def step_response(make: Callable[[Design], object], design: Design, plant: Plant, seconds: float) -> StepResult:
+    """``make(design)`` is a controller (init/step) designed on ``design``; it runs against the
+    ZOH model of ``plant`` (the true one, maybe a corner)."""
+    T = design.T
+    n = int(round(seconds / T))
+    t = np.arange(n) * T
+    ref = np.where(t >= STEP_AT, STEP_UM, 0.0)
+    sensor, dac = hardware_io(design)
+    with np.errstate(all="ignore"):
+        tr = run_closed_loop(make(design), ZohPlant(design.with_(plant=plant)), ref, sensor=sensor, dac=dac)
+    x, u = tr.x, tr.u
+    diverged = not np.all(np.isfinite(x)) or float(np.max(np.abs(x))) > 10 * design.scaling.x_fullscale
+    lim = design.limits
+    tail = u[n // 2:]
+    at_limit = bool(np.any(tail >= lim.u_max - 1e-3) and np.any(tail <= lim.u_min + 1e-3))
+    if diverged:
+        return StepResult(math.inf, math.inf, math.inf, True, True)
+    after = t >= STEP_AT
+    return StepResult(overshoot_pct(x[after], x_start=0.0, x_final=STEP_UM),
+                      settling_time(t, x, t_step=STEP_AT, x_start=0.0, x_final=STEP_UM, band=0.02),
+                      rmse(t, x - STEP_UM, (t[-1] - seconds / 5, t[-1])), at_limit, False)
+
+
+def sine_rmse(make: Callable[[Design], object], design: Design, plant: Plant, hz: float, periods: int = 3) -> float:
+    """RMSE (um) of |x - x_ref| tracking SINE_UM sin(2 pi hz t) over the last of ``periods``
+    periods (the first ones are the start)."""
+    T = design.T
+    n = int(round(periods / hz / T))
+    t = np.arange(n) * T
+    ref = SINE_UM * np.sin(2 * math.pi * hz * t)
+    sensor, dac = hardware_io(design)
+    with np.errstate(all="ignore"):
+        tr = run_closed_loop(make(design), ZohPlant(design.with_(plant=plant)), ref, sensor=sensor, dac=dac)
+    if not np.all(np.isfinite(tr.x)):
+        return math.inf
+    return rmse(t, tr.x - ref, (t[-1] - 1.0 / hz, t[-1]))
