@@ -13,7 +13,7 @@ PKG = Path(__file__).resolve().parent.parent / "dsmc_codegen"
 
 # The floor of each stage; a module may import from its own floor or below, never above.
 FLOORS = {
-    "version": 0, "errors": 0, "contract": 0,
+    "version": 0, "errors": 0, "contract": 0, "inputs": 0,
     "design": 1, "fixed": 2, "render": 3, "controllers": 4, "prove": 5, "sim": 6,
     "cli": 7, "api": 7, "verify": 7,
     "dsmc_codegen": 8,  # the package's front door: re-exports the API

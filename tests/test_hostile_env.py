@@ -66,3 +66,41 @@ def test_prefixes_that_shadow_or_are_not_identifiers(tmp_path, prefix, why):
 def test_a_plain_prefix_still_works(tmp_path):
     r = _run(["--prefix", "stdio_ctl", "-q", "--no-verify", "--out", str(tmp_path / "out")])
     assert r.returncode == 0 and (tmp_path / "out" / "stdio_ctl.h").is_file(), r.stderr
+
+
+@pytest.fixture
+def fifo(tmp_path):
+    import os
+    path = tmp_path / "fifo"
+    os.mkfifo(path)
+    return path
+
+
+def test_config_that_is_no_regular_file(tmp_path, fifo):
+    """A FIFO with no writer (would block forever), a device (would fill memory), a directory:
+    each refused in one line before anything is opened."""
+    for path, kind in ((fifo, "a FIFO"), ("/dev/zero", "a character device"), (tmp_path, "a directory")):
+        r = _run(["--config", str(path), "-q", "--no-verify", "--out", str(tmp_path / "out")], timeout=60)
+        assert r.returncode == 2 and f"is {kind}, not a regular file" in r.stderr and r.stderr.count("\n") == 1
+    assert not (tmp_path / "out").exists()
+
+
+def test_config_nested_too_deep_and_too_large(tmp_path):
+    deep = tmp_path / "deep.toml"
+    deep.write_text("a = " + "[" * 5000 + "]" * 5000 + "\n")
+    r = _run(["--config", str(deep), "-q", "--no-verify", "--out", str(tmp_path / "out")])
+    assert r.returncode == 2 and "too deep to parse" in r.stderr and "Traceback" not in r.stderr
+    big = tmp_path / "big.toml"
+    big.write_text("# " + "x" * (2 * 1024 * 1024) + "\n")
+    r = _run(["--config", str(big), "-q", "--no-verify", "--out", str(tmp_path / "out")])
+    assert r.returncode == 2 and "expected at most 1048576" in r.stderr
+
+
+def test_verify_a_fifo_header_and_a_fifo_csv(tmp_path, fifo):
+    d = tmp_path / "gen"
+    d.mkdir()
+    (d / "dsmc.h").symlink_to(fifo)
+    r = _run(["verify", str(d), "--prefix", "dsmc"], timeout=60)
+    assert r.returncode == 2 and "is a FIFO, not a regular file" in r.stderr and r.stderr.count("\n") == 1
+    r = _run(["simulate", "--csv", str(fifo), "--no-plots", "-q", "--out", str(tmp_path / "sim")], timeout=60)
+    assert r.returncode == 2 and "is a FIFO, not a regular file" in r.stderr, r.stderr

@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from ..errors import ConfigError
+from ..inputs import read_text_file
 from .model import (GAIN_PRESETS, PID_PRESETS, Design, Gains, Limits, PidGains, Plant, Scaling,
                     DEFAULT_DESIGN)
 
@@ -135,21 +136,20 @@ def check_schema(data: Mapping[str, Any], source: str) -> None:
     check_types(data, source)
 
 
+MAX_CONFIG_BYTES = 1024 * 1024  # a config is a few hundred bytes
+
+
 def load_toml(path: str | Path) -> dict[str, dict[str, Any]]:
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ConfigError(f"--config: cannot read {str(p)!r}; got {exc.strerror}; expected a readable TOML file") \
-            from None
-    except UnicodeDecodeError as exc:
-        raise ConfigError(f"--config: {p.name} is not UTF-8 text; got byte 0x{exc.object[exc.start]:02x} at offset "
-                          f"{exc.start}; expected a UTF-8 TOML file") from None
+    text = read_text_file(p, "--config", "a UTF-8 TOML file", MAX_CONFIG_BYTES, ConfigError)
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"--config: {p.name} is not valid TOML; got {exc}; expected TOML as in "
                           "examples/plant.toml") from None
+    except RecursionError:  # arrays or tables nested thousands deep
+        raise ConfigError(f"--config: {p.name} nests arrays or tables too deep to parse; expected the flat "
+                          "sections of a dsmc-codegen config ([plant], [gains], ...)") from None
     check_schema(data, p.name)
     return data
 

@@ -32,6 +32,7 @@ from ..controllers.options import Options
 from ..design.config import design_from_mapping
 from ..design.model import Design
 from ..errors import DsmcError, VerificationError
+from ..inputs import read_text_file
 from ..fixed.io import to_words
 from .build import Controller, build, build_files, shape_cflags
 from .cosim import verilog_controller
@@ -75,15 +76,7 @@ def read_config(c_dir: str | Path, prefix: str) -> tuple[Design, Options]:
     header = Path(c_dir) / f"{prefix}.h"
     if not header.exists() and (Path(c_dir) / f"{prefix}.v").exists():
         header = Path(c_dir) / f"{prefix}.v"  # --backend verilog: the module carries the same config line
-    try:
-        text = header.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise DsmcError(f"verify: cannot read {str(header)!r}; got {exc.strerror}; expected a directory "
-                        f"written by dsmc-codegen --prefix {prefix}") from None
-    except UnicodeDecodeError as exc:
-        raise DsmcError(f"verify: {header.name} is not UTF-8 text; got byte 0x{exc.object[exc.start]:02x} at "
-                        f"offset {exc.start}; expected a header written by dsmc-codegen. hint: regenerate it") \
-            from None
+    text = read_text_file(header, "verify", f"a header written by dsmc-codegen --prefix {prefix}")
     found = config_json(text)
     if found is None:
         raise DsmcError(f"verify: {header.name} has no '{CONFIG_TAG.strip()}' line; got a header not written by "

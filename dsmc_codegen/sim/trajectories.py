@@ -31,6 +31,7 @@ from typing import Union
 import numpy as np
 
 from ..errors import DsmcError
+from ..inputs import read_text_file
 
 
 @dataclass(frozen=True)
@@ -107,13 +108,7 @@ def load_csv(path: Union[str, Path], T: float, *, duration: float | None = None)
     Every problem is one ``DsmcError`` line naming the file and line.
     """
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise DsmcError(f"{p}: cannot read the reference file; got {exc.strerror or exc}; "
-                        "expected a readable CSV of time,position") from None
-    except UnicodeDecodeError:
-        raise DsmcError(f"{p}: not a text file; expected UTF-8 CSV of time,position") from None
+    text = read_text_file(p, "--csv", "a UTF-8 CSV of time,position")
     ts: list[float] = []
     xs: list[float] = []
     first_data = True
