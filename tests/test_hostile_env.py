@@ -104,3 +104,46 @@ def test_verify_a_fifo_header_and_a_fifo_csv(tmp_path, fifo):
     assert r.returncode == 2 and "is a FIFO, not a regular file" in r.stderr and r.stderr.count("\n") == 1
     r = _run(["simulate", "--csv", str(fifo), "--no-plots", "-q", "--out", str(tmp_path / "sim")], timeout=60)
     assert r.returncode == 2 and "is a FIFO, not a regular file" in r.stderr, r.stderr
+
+
+def _env(**kw):
+    import os
+    return {**os.environ, **kw}
+
+
+def test_a_compiler_that_writes_nothing_poisons_nothing(tmp_path):
+    """CC=true exits 0 and writes no module: one line, exit 1, and no cache entry published
+    without its module, so the next run with a real compiler proves as usual."""
+    cache, out = tmp_path / "cache", tmp_path / "out"
+    r = _run(["-q", "--out", str(out)], env=_env(CC="true", DSMC_CODEGEN_CACHE=str(cache)))
+    assert r.returncode == 1 and "the compiler wrote no module" in r.stderr and r.stderr.count("\n") == 1
+    assert not any(p.is_dir() for p in cache.iterdir())
+    r = _run(["-q", "--out", str(out)], env=_env(DSMC_CODEGEN_CACHE=str(cache)))
+    assert r.returncode == 0, r.stderr
+
+
+def test_a_corrupt_cached_module_is_built_anew(tmp_path):
+    cache, out = tmp_path / "cache", tmp_path / "out"
+    assert _run(["-q", "--out", str(out)], env=_env(DSMC_CODEGEN_CACHE=str(cache))).returncode == 0
+    modules = list(cache.glob("*/*.so"))
+    assert modules
+    for so in modules:
+        so.write_bytes(b"not an ELF file")
+    r = _run(["verify", str(out)], env=_env(DSMC_CODEGEN_CACHE=str(cache)))
+    assert r.returncode == 0 and "bit-exact" in r.stdout, r.stderr
+
+
+@pytest.mark.parametrize("cache", ["file", "relative", "/proc/dsmc-cache"])
+def test_unusable_or_relative_cache_paths(tmp_path, cache):
+    out = tmp_path / "out"
+    assert _run(["-q", "--no-verify", "--out", str(out)]).returncode == 0
+    if cache == "relative":  # the compiler runs elsewhere: the path is made absolute first
+        r = subprocess.run([*CLI, "verify", str(out)], capture_output=True, text=True, cwd=tmp_path,
+                           env=_env(DSMC_CODEGEN_CACHE="relcache", PYTHONPATH=str(REPO)))
+        assert r.returncode == 0 and (tmp_path / "relcache").is_dir(), r.stderr
+        return
+    path = tmp_path / "cachefile" if cache == "file" else cache
+    if cache == "file":
+        path.write_text("")
+    r = _run(["verify", str(out)], env=_env(DSMC_CODEGEN_CACHE=str(path)))
+    assert r.returncode == 1 and "is not a writable directory" in r.stderr and r.stderr.count("\n") == 1

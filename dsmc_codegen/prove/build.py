@@ -198,10 +198,31 @@ def check_strict(c_file: Path, include_dir: Path, cc: str | None = None, extra: 
 
 
 def _cache_root() -> Path:
+    """The build cache, absolute (the compiler runs in another directory), a directory this
+    process can write: else one line naming DSMC_CODEGEN_CACHE."""
     root = os.environ.get("DSMC_CODEGEN_CACHE")
-    if root:
-        return Path(root)
-    return Path(tempfile.gettempdir()) / f"dsmc-codegen-{os.getuid() if hasattr(os, 'getuid') else 'user'}"
+    path = Path(os.path.abspath(root)) if root else (
+        Path(tempfile.gettempdir()) / f"dsmc-codegen-{os.getuid() if hasattr(os, 'getuid') else 'user'}")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        probe = Path(tempfile.mkdtemp(prefix=".probe.", dir=path))
+        probe.rmdir()
+    except OSError as exc:
+        raise BuildError(f"build: the build cache {str(path)!r} is not a writable directory; got "
+                         f"{exc.strerror or exc}; expected one. hint: set DSMC_CODEGEN_CACHE to a writable "
+                         "directory") from None
+    return path
+
+
+def _published_module(work: Path, modname: str) -> Path | None:
+    """The compiled module of a cache entry, or None where there is none (an entry left
+    without one, e.g. by an older version or a cleaner, is removed so it is built again)."""
+    if not work.is_dir():
+        return None
+    so = next((p for p in work.glob(f"{modname}*.so") if p.is_file() and p.stat().st_size > 0), None)
+    if so is None:
+        shutil.rmtree(work, ignore_errors=True)
+    return so
 
 
 def build(c_dir: str | Path, prefix: str = "dsmc", *, sanitize: bool = False,
@@ -217,7 +238,7 @@ def build(c_dir: str | Path, prefix: str = "dsmc", *, sanitize: bool = False,
 
 
 def build_files(files: dict[str, str | bytes], prefix: str = "dsmc", *, sanitize: bool = False,
-                extra_cflags: tuple[str, ...] = ()) -> Controller:
+                extra_cflags: tuple[str, ...] = (), _retry: bool = False) -> Controller:
     """Compile the C files of ``files`` (``{filename: text}``, as ``generate`` returns them)
     into a loaded cffi module, without writing them anywhere but the build cache.
 
@@ -244,10 +265,11 @@ def build_files(files: dict[str, str | bytes], prefix: str = "dsmc", *, sanitize
     h.update(repr((flags, sys.version, prefix)).encode())
     digest = h.hexdigest()[:20]
     modname = f"_dsmc_{prefix}_{digest}"
-    work = _cache_root() / modname
-    so = next(work.glob(f"{modname}*.so"), None) if work.is_dir() else None
+    root = _cache_root()
+    work = root / modname
+    so = _published_module(work, modname)
     if so is None:
-        tmp = Path(tempfile.mkdtemp(prefix=modname + ".", dir=_mkdir(_cache_root())))
+        tmp = Path(tempfile.mkdtemp(prefix=modname + ".", dir=root))
         for name, data in sources.items():
             (tmp / name).write_bytes(data)
         try:
@@ -263,23 +285,55 @@ def build_files(files: dict[str, str | bytes], prefix: str = "dsmc", *, sanitize
         try:
             built = Path(ffi.compile(tmpdir=str(tmp), verbose=False))
         except Exception as exc:  # distutils/setuptools raise a zoo of types
-            raise BuildError(f"build: cffi could not compile {source_name}: {exc}") from exc
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise BuildError(f"build: cffi could not compile {source_name}: {_first_line(exc)}") from exc
+        if not (built.is_file() and built.stat().st_size > 0):  # a compiler that exits 0 and writes nothing
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise BuildError(f"build: the compiler wrote no module for {source_name} (CC="
+                             f"{os.environ.get('CC', 'cc')!r}); expected {built.name}. hint: set CC to a working C "
+                             "compiler")
         try:
-            os.replace(tmp, work)  # atomic publish: concurrent builders of the same digest agree
+            os.replace(tmp, work)  # atomic publish, whole: concurrent builders of the same digest agree
         except OSError:
             shutil.rmtree(tmp, ignore_errors=True)
-        so = work / built.name if (work / built.name).exists() else next(work.glob(f"{modname}*.so"))
-    spec = importlib.util.spec_from_file_location(modname, so)
-    if spec is None or spec.loader is None:
-        raise BuildError(f"build: cannot load {so}")
+        so = _published_module(work, modname)
+        if so is None:
+            raise BuildError(f"build: the build cache entry {str(work)!r} could not be published; expected a "
+                             "writable cache. hint: set DSMC_CODEGEN_CACHE to a writable directory")
     module = sys.modules.get(modname)
     if module is None:
-        module = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(module)
+        try:
+            module = _load(modname, so, work)
+        except _StaleModule:
+            if _retry:
+                raise
+            return build_files(files, prefix, sanitize=sanitize, extra_cflags=extra_cflags, _retry=True)
         sys.modules[modname] = module
     return Controller(prefix, x_ctype, u_ctype, module.ffi, module.lib, so, state_fields)
 
 
-def _mkdir(p: Path) -> Path:
-    p.mkdir(parents=True, exist_ok=True)
-    return p
+def _load(modname: str, so: Path, work: Path):
+    """Import the compiled module; a cached file that is not one (corrupt, truncated, another
+    module's) is removed from the cache (``build_files`` then builds it once more)."""
+    try:
+        spec = importlib.util.spec_from_file_location(modname, so)
+        if spec is None or spec.loader is None:
+            raise ImportError(f"no loader for {so}")
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+        module.ffi, module.lib  # noqa: B018 -- a foreign module has neither
+        return module
+    except (ImportError, OSError, AttributeError) as exc:
+        shutil.rmtree(work, ignore_errors=True)
+        raise _StaleModule(f"build: the cached module {so.name} does not load ({_first_line(exc)}), built anew, "
+                           "still does not; expected a module this Python can import") from None
+
+
+class _StaleModule(BuildError):
+    """A cache entry whose module does not load: removed, so that one more build makes it anew."""
+
+
+def _first_line(exc: BaseException) -> str:
+    return (str(exc).strip().splitlines() or [type(exc).__name__])[0][:200]
+
+
