@@ -11,9 +11,26 @@ this package's front door is the Python API (:mod:`dsmc_codegen.api`), re-export
 ``dsmc_codegen.verify`` proves a directory of generated files (docs/architecture.md).
 """
 
+import sys as _sys
+import types as _types
+
 from .version import __version__
 from .api import (DEFAULT_FORMAT, GAIN_PRESETS, PID_PRESETS, Design, Gains, Generated, Limits, Options, PidGains,
-                  Plant, Scaling, VerifyResult, emit, generate, plan, prove, write)
+                  Plant, Scaling, VerifyResult, emit, generate, plan, write)
+from .api import prove as _prove_function
+
+
+class _CallableStage(_types.ModuleType):
+    """``dsmc_codegen.prove`` is the prove stage (``dsmc_codegen.prove.formal.prove_formal``,
+    ...) and, called, the API's ``prove(generated)``: one name for both, so neither shadows the
+    other (the function alone made ``import dsmc_codegen.prove.formal`` fail)."""
+
+    def __call__(self, *args, **kwargs):
+        return _prove_function(*args, **kwargs)
+
+
+prove = _sys.modules[__name__ + ".prove"]
+prove.__class__ = _CallableStage
 
 __all__ = ["__version__", "DEFAULT_FORMAT", "GAIN_PRESETS", "PID_PRESETS", "Design", "Gains", "Generated", "Limits",
            "Options", "PidGains", "Plant", "Scaling", "VerifyResult", "emit", "generate", "plan", "prove", "write"]

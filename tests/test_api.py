@@ -32,3 +32,16 @@ def test_write_follows_the_cli_rules(tmp_path):
     assert (out / "dsmc.c").read_text() == "/* my own file */\n"  # nothing written
     dc.write(files, out, force=True)
     assert (out / "dsmc.c").read_text() == files["dsmc.c"]
+
+
+def test_prove_is_the_stage_and_the_function():
+    """`dsmc_codegen.prove.formal.prove_formal` (as the README writes it) imports, and
+    `dsmc_codegen.prove(generated)` still proves: the re-exported function no longer shadows
+    the subpackage."""
+    import importlib
+
+    import dsmc_codegen as dc
+
+    formal = importlib.import_module("dsmc_codegen.prove.formal")
+    assert dc.prove.formal.prove_formal is formal.prove_formal
+    assert dc.prove(dc.generate(dc.Design(), dc.Options()), n=2000).exact

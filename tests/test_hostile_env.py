@@ -147,3 +147,11 @@ def test_unusable_or_relative_cache_paths(tmp_path, cache):
         path.write_text("")
     r = _run(["verify", str(out)], env=_env(DSMC_CODEGEN_CACHE=str(path)))
     assert r.returncode == 1 and "is not a writable directory" in r.stderr and r.stderr.count("\n") == 1
+
+
+def test_simulate_csv_out_of_range(tmp_path):
+    csv = tmp_path / "ref.csv"
+    csv.write_text("time,position\n0,0\n0.01,1e300\n0.02,0\n")
+    r = _run(["simulate", "--csv", str(csv), "--no-plots", "-q", "--out", str(tmp_path / "sim")])
+    assert r.returncode == 2 and "out of range" in r.stderr and "ref.csv:3" in r.stderr, r.stderr
+    assert "RuntimeWarning" not in r.stderr

@@ -98,6 +98,12 @@ def arbitrary_motion(T: float, *, t_start: float = 1.0, duration: float = 4.0,
     return Reference("arbitrary", T, t, x, {"start": t_start, "window": (t_start, float(t[-1]))})
 
 
+# a reference a piezo stage could follow is microns to millimetres over seconds to hours: far
+# beyond these, a CSV is in the wrong units or broken, and the loop's numbers would overflow
+MAX_CSV_POSITION_UM = 1e6
+MAX_CSV_TIME_S = 1e6
+
+
 def load_csv(path: Union[str, Path], T: float, *, duration: float | None = None) -> Reference:
     """A reference from a CSV file of ``time, position`` rows (s, um), resampled to T.
 
@@ -131,6 +137,9 @@ def load_csv(path: Union[str, Path], T: float, *, duration: float | None = None)
             raise DsmcError(f"{p}:{lineno}: expected 2 columns (time s, position um); got {len(cells)}: {row!r}")
         if not (math.isfinite(tv) and math.isfinite(xv)):
             raise DsmcError(f"{p}:{lineno}: not finite; got {cells[0]!r}, {cells[1]!r}; expected finite numbers")
+        if abs(xv) > MAX_CSV_POSITION_UM or abs(tv) > MAX_CSV_TIME_S:
+            raise DsmcError(f"{p}:{lineno}: out of range; got {cells[0]!r} s, {cells[1]!r} um; expected |time| <= "
+                            f"{MAX_CSV_TIME_S:g} s and |position| <= {MAX_CSV_POSITION_UM:g} um")
         if ts and not tv > ts[-1]:
             raise DsmcError(f"{p}:{lineno}: time not increasing; got {tv:g} s after {ts[-1]:g} s; "
                             "expected strictly increasing times")
