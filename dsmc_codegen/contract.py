@@ -137,6 +137,13 @@ C_STANDARD_HEADERS = frozenset({
     "unistd", "fcntl", "strings", "pthread", "sched", "alloca", "malloc", "memory"})
 
 
+def own_file_names(prefix: str) -> tuple[str, ...]:
+    """Every file a generation of ``prefix`` may write besides the runtime headers (which
+    every controller in a folder shares): a set of one generation holds some of these, and
+    the writer removes those of an earlier generation the new set does not hold."""
+    return (f"{prefix}.h", f"{prefix}.c", f"{prefix}.v", f"{prefix}_report.md", f"{prefix}_report.json")
+
+
 def check_prefix(prefix: str) -> str:
     """A prefix must make valid, non-reserved C identifiers of every exported name."""
     if not isinstance(prefix, str) or not _IDENT.fullmatch(prefix):  # fullmatch: "dsmc\n" is no identifier

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -155,3 +156,45 @@ def test_simulate_csv_out_of_range(tmp_path):
     r = _run(["simulate", "--csv", str(csv), "--no-plots", "-q", "--out", str(tmp_path / "sim")])
     assert r.returncode == 2 and "out of range" in r.stderr and "ref.csv:3" in r.stderr, r.stderr
     assert "RuntimeWarning" not in r.stderr
+
+
+@pytest.mark.parametrize("first, then", [(["--fixed", "q15"], ["--float", "f32"]),
+                                         (["--fixed", "q15"], ["--backend", "verilog"]),
+                                         (["--backend", "verilog"], ["--fixed", "q15"])])
+def test_another_generation_leaves_one_set(tmp_path, first, then):
+    """A complete generation of another kind into the folder removes the earlier set's files
+    of the same prefix that it does not write (a report after float, the .c and .h after
+    Verilog), so verify accepts the folder; --list-outputs names exactly what is there then."""
+    out = tmp_path / "out"
+    assert _run([*first, "-q", "--no-verify", "--out", str(out)]).returncode == 0
+    assert _run([*then, "-q", "--no-verify", "--out", str(out)]).returncode == 0
+    listed = _run([*then, "--list-outputs", "-q", "--out", str(out)])
+    assert listed.returncode == 0
+    listed_names = {Path(p).name for p in listed.stdout.split()}
+    own = {p.name for p in out.iterdir() if p.name.startswith(("dsmc.", "dsmc_report"))}
+    assert listed_names <= {p.name for p in out.iterdir()} and own <= listed_names, (listed_names, own)
+    r = _run(["verify", str(out), "--vectors", "2000"])
+    assert r.returncode == 0, r.stderr
+
+
+def test_a_user_file_of_the_prefix_is_never_removed(tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "dsmc_report.md").write_text("my notes\n")
+    assert _run(["--float", "f32", "-q", "--no-verify", "--out", str(out)]).returncode == 0
+    assert (out / "dsmc_report.md").read_text() == "my notes\n"
+
+
+def test_a_no_op_run_keeps_every_mtime(tmp_path):
+    import os
+    import time
+    out = tmp_path / "out"
+    assert _run(["-q", "--no-verify", "--out", str(out)]).returncode == 0
+    before = {p.name: p.stat().st_mtime_ns for p in out.iterdir()}
+    time.sleep(0.05)
+    for p in out.iterdir():
+        os.utime(p, ns=(before[p.name], before[p.name]))
+    assert _run(["-q", "--no-verify", "--out", str(out)]).returncode == 0
+    assert {p.name: p.stat().st_mtime_ns for p in out.iterdir()} == before
+    listed = _run(["--list-outputs", "--out", str(out)]).stdout.split()
+    assert sorted(listed) == sorted(str(p) for p in out.iterdir())

@@ -180,7 +180,7 @@ def test_a_failure_between_renames_removes_the_temporaries(tmp_path, capsys, mon
     assert main(gen(out, "dsmc", "q15", "--u-max", "9")) == code
     err = capsys.readouterr().err
     if code == 2:
-        assert err.count("\n") == 1 and "1 of 6 files were replaced before it, so the set is mixed" in err, err
+        assert err.count("\n") == 1 and "1 of 4 files were replaced before it, so the set is mixed" in err, err  # 4 changed: the runtime headers keep their text
     assert temporaries(out) == []
     monkeypatch.undo()
     assert main(gen(out, "dsmc", "q15", "--u-max", "9")) == 0

@@ -27,6 +27,17 @@ def result(a, line: str = "") -> None:
             raise StdoutError(exc) from None
 
 
+def listing(line: str) -> None:
+    """A line of a listing the user asked for (``--list-outputs``): printed with or without
+    --quiet, since it is the command's whole answer."""
+    try:
+        print(line, file=sys.stdout)
+    except BrokenPipeError:
+        raise
+    except OSError as exc:
+        raise StdoutError(exc) from None
+
+
 def flush() -> None:
     """Flush stdout, so that a stream that cannot take the results says so here, not at exit."""
     try:

@@ -10,6 +10,12 @@ refuses it. The next run removes the temporaries a killed run left (only files o
 name pattern whose text is a generated file of that name) and writes the set whole.
 Two generations into one directory at the same time are not supported (each would take
 the other's temporaries for stale ones).
+
+A file whose text is already what the set holds is not written again (it keeps its mtime, so a
+build system rebuilds nothing for a no-op run). After the renames, the files of the same prefix
+that an earlier generation wrote and this set does not hold (a fixed-point set's report after a
+float one, a C set's files after a Verilog one) are removed, where they are generated files:
+the folder then holds one generation's set, which verify accepts.
 """
 
 from __future__ import annotations
@@ -19,7 +25,7 @@ import re
 import tempfile
 from pathlib import Path
 
-from ..contract import RUNTIME_HEADERS, TEMP_NAME, TEMP_SUFFIX, is_generated
+from ..contract import RUNTIME_HEADERS, TEMP_NAME, TEMP_SUFFIX, is_generated, own_file_names
 from ..errors import DsmcError
 
 # The temporaries of the writer before TEMP_SUFFIX (tempfile's default: 8 characters
@@ -111,22 +117,25 @@ def write_files(out_dir: str | Path, files: dict[str, str], force: bool = False)
     # version) last: an interruption after the first rename leaves a set that is already
     # visibly mixed, to the compiler and to verify, not one that looks old and is not.
     names = sorted(files, key=lambda n: (n.endswith(".h") and n[:-2] in RUNTIME_HEADERS, n))
+    changed = [n for n in names if not _holds(out / n, files[n])]
     temps: dict[str, Path] = {}
     renamed = 0
     try:
-        for name in names:
+        for name in changed:
             fd, tmp = tempfile.mkstemp(prefix=f".{name}.", suffix=TEMP_SUFFIX, dir=out)
             os.close(fd)
             temps[name] = Path(tmp)
             _fsynced(temps[name], files[name])
             os.chmod(tmp, 0o644)
-        for name in names:
+        for name in changed:
             os.replace(temps[name], out / name)
             del temps[name]
             renamed += 1
+        for stale in _earlier_generation(out, files):
+            stale.unlink(missing_ok=True)
         _sync_directory(out)
     except OSError as exc:
-        done = (f"; {renamed} of {len(names)} files were replaced before it, so the set is mixed (its .c does not "
+        done = (f"; {renamed} of {len(changed)} files were replaced before it, so the set is mixed (its .c does not "
                 "compile against the old header)" if renamed else "; nothing was replaced")
         raise DsmcError(f"--out: cannot write into {str(out)!r}; got {exc.strerror or exc}{done}; expected a "
                         "writable directory with space. hint: fix that and run again, which completes the set") \
@@ -135,6 +144,24 @@ def write_files(out_dir: str | Path, files: dict[str, str], force: bool = False)
         for tmp in temps.values():  # not renamed: ours, and of no use
             tmp.unlink(missing_ok=True)
     return [out / name for name in names]
+
+
+def _holds(path: Path, text: str) -> bool:
+    """Whether the regular file at ``path`` already holds exactly ``text``."""
+    try:
+        if not path.is_file() or path.is_symlink():
+            return False
+        with path.open("r", encoding="utf-8", newline="") as fh:
+            return fh.read(len(text) + 1) == text
+    except (OSError, UnicodeDecodeError):
+        return False
+
+
+def _earlier_generation(out: Path, files: dict[str, str]) -> list[Path]:
+    """The generated files of the set's prefix in ``out`` that the set does not hold."""
+    prefixes = {n[:-2] for n in files if n.endswith((".h", ".v")) and n[:-2] not in RUNTIME_HEADERS}
+    return [out / n for p in sorted(prefixes) for n in own_file_names(p)
+            if n not in files and (out / n).is_file() and not (out / n).is_symlink() and _is_ours(out / n)]
 
 
 def _sync_directory(out: Path) -> None:

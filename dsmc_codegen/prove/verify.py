@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..contract import CONFIG_TAG, RUNTIME_HEADERS, carried_digest, check_prefix, config_json
+from ..contract import CONFIG_TAG, RUNTIME_HEADERS, carried_digest, check_prefix, config_json, own_file_names
 from ..controllers.base import run_traced_runs
 from ..controllers.generate import Generated, generate, plan
 from ..controllers.options import Options
@@ -103,9 +103,8 @@ def check_one_generation(c_dir: str | Path, prefix: str) -> None:
     checked by the compiler.)"""
     check_prefix(prefix)  # a name, never a path
     c_dir = Path(c_dir)
-    names = [f"{prefix}.h", f"{prefix}.c", f"{prefix}.v", f"{prefix}_report.md", f"{prefix}_report.json"]
     seen = {}
-    for name in names:
+    for name in own_file_names(prefix):
         try:
             seen[name] = carried_digest((c_dir / name).read_text(encoding="utf-8", errors="replace"))
         except OSError:
