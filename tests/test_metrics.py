@@ -148,5 +148,5 @@ def test_csv_loader_errors(tmp_path, text, match):
 
 
 def test_csv_loader_missing_file(tmp_path):
-    with pytest.raises(DsmcError, match=r"nope\.csv: cannot read"):
+    with pytest.raises(DsmcError, match=r"--csv: cannot read '.*nope\.csv'; got No such file"):
         load_csv(tmp_path / "nope.csv", T)
