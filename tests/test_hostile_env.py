@@ -13,6 +13,8 @@ import pytest
 
 from conftest import REPO
 
+pytestmark = pytest.mark.slow  # a process per case, with its own builds
+
 CLI = [sys.executable, "-m", "dsmc_codegen.cli"]
 
 
