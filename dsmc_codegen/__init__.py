@@ -15,8 +15,8 @@ import sys as _sys
 import types as _types
 
 from .version import __version__
-from .api import (DEFAULT_FORMAT, GAIN_PRESETS, PID_PRESETS, Design, Gains, Generated, Limits, Options, PidGains,
-                  Plant, Scaling, VerifyResult, emit, generate, plan, write)
+from .api import (DEFAULT_FORMAT, GAIN_PRESETS, PID_PRESETS, Design, DsmcWarning, Gains, Generated, Limits, Options,
+                  PidGains, Plant, Scaling, VerifyResult, emit, generate, plan, write)
 from .api import prove as _prove_function
 
 
@@ -32,5 +32,6 @@ class _CallableStage(_types.ModuleType):
 prove = _sys.modules[__name__ + ".prove"]
 prove.__class__ = _CallableStage
 
-__all__ = ["__version__", "DEFAULT_FORMAT", "GAIN_PRESETS", "PID_PRESETS", "Design", "Gains", "Generated", "Limits",
+__all__ = ["__version__", "DEFAULT_FORMAT", "GAIN_PRESETS", "PID_PRESETS", "Design", "DsmcWarning", "Gains",
+           "Generated", "Limits",
            "Options", "PidGains", "Plant", "Scaling", "VerifyResult", "emit", "generate", "plan", "prove", "write"]

@@ -10,6 +10,7 @@
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 from .cli.writer import write_files
@@ -17,6 +18,7 @@ from .controllers.generate import Generated, emit, plan
 from .controllers.generate import generate as _generate
 from .controllers.options import DEFAULT_FORMAT, Options
 from .design.model import GAIN_PRESETS, PID_PRESETS, Design, Gains, Limits, PidGains, Plant, Scaling
+from .errors import DsmcWarning
 from .prove.verify import VerifyResult, prove, verify
 
 
@@ -29,12 +31,15 @@ def generate(design: Design | None = None, options: Options | None = None, **opt
 
     Refuses, as the CLI does, a fixed-point design whose per-step bound is a sizeable part
     of the output range (the one-line :class:`DsmcError` "plausibility: ..."), unless
-    ``accept_inaccurate=True``."""
+    ``accept_inaccurate=True``. Every warning the CLI would print (``Generated.warnings()``:
+    the loop unstable on the sampled plant, ...) is issued as a :class:`DsmcWarning`
+    (``warnings.warn``; ``warnings.simplefilter("error", DsmcWarning)`` makes them errors)."""
     options = options or Options()
     if option_values:
         options = options.replace(**option_values)
     gen = _generate(design or Design(), options)
-    gen.plausibility()
+    for line in gen.warnings() + gen.plausibility():
+        warnings.warn(line, DsmcWarning, stacklevel=2)
     return gen
 
 
@@ -49,5 +54,6 @@ def write(files, out_dir: str | Path = ".", force: bool = False) -> list[Path]:
     return write_files(out_dir, dict(files), force)
 
 
-__all__ = ["DEFAULT_FORMAT", "GAIN_PRESETS", "PID_PRESETS", "Design", "Gains", "Generated", "Limits", "Options",
+__all__ = ["DEFAULT_FORMAT", "GAIN_PRESETS", "PID_PRESETS", "Design", "DsmcWarning", "Gains", "Generated", "Limits",
+           "Options",
            "PidGains", "Plant", "Scaling", "VerifyResult", "emit", "generate", "plan", "prove", "verify", "write"]

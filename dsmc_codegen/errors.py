@@ -26,3 +26,11 @@ class BuildError(RuntimeError):
 
 class VerificationError(AssertionError):
     """Generated C disagrees with the Python reference."""
+
+
+class DsmcWarning(UserWarning):
+    """What the tool warns of (the loop unstable on the sampled plant, an inaccurate program
+    written because it was forced, ...): one line each, beginning with its topic, which is
+    its stable id ("stability:", "accuracy:", "plausibility:"). The Python API issues them
+    with ``warnings.warn``; the CLI prints them on stderr, with or without --quiet, and
+    ``--strict`` makes any of them an error."""

@@ -45,3 +45,20 @@ def test_prove_is_the_stage_and_the_function():
     formal = importlib.import_module("dsmc_codegen.prove.formal")
     assert dc.prove.formal.prove_formal is formal.prove_formal
     assert dc.prove(dc.generate(dc.Design(), dc.Options()), n=2000).exact
+
+
+def test_warnings_reach_python_users():
+    """The README's second design warns through warnings.warn, with the package's class, and
+    the default does not."""
+    import warnings as w
+
+    import dsmc_codegen as dc
+
+    with w.catch_warnings(record=True) as got:
+        w.simplefilter("always")
+        dc.generate(dc.Design(T=1e-3))
+    assert [str(x.message).split(":")[0] for x in got if issubclass(x.category, dc.DsmcWarning)] == ["stability"]
+    assert issubclass(dc.DsmcWarning, UserWarning)
+    with w.catch_warnings():
+        w.simplefilter("error", dc.DsmcWarning)
+        dc.generate()  # the paper's point: no warning

@@ -323,3 +323,14 @@ def test_missing_cffi_backend_is_one_line(tmp_path):
     last = r.stderr.strip().splitlines()[-1]
     assert "cffi cannot be loaded" in last and "--no-verify" in last
     assert not (tmp_path / "out").exists()
+
+
+def test_quiet_keeps_warnings_and_strict_makes_them_errors(tmp_path):
+    """-q silences information, never a warning; --strict fails an unstable design (exit 1,
+    nothing written) and passes the default, as a CI rule would use them."""
+    r = run("--T", "1e-3", "-q", "--no-verify", "--out", str(tmp_path / "a"))
+    assert r.returncode == 0 and r.stdout == "" and r.stderr.startswith("dsmc-codegen: warning: stability:")
+    r = run("--T", "1e-3", "-q", "--no-verify", "--strict", "--out", str(tmp_path / "b"))
+    assert r.returncode == 1 and "--strict: 1 warning (stability)" in r.stderr and not (tmp_path / "b").exists()
+    r = run("-q", "--strict", "--out", str(tmp_path / "c"))
+    assert r.returncode == 0 and r.stderr == "" and (tmp_path / "c" / "dsmc.c").is_file()

@@ -15,7 +15,7 @@ from ..sim.study import (DEFAULT_FORMATS, EXPERIMENTS, FORMAT_CSV_HEADER, PLANTS
 from ..sim.compiled import SPEC_GROUPINGS, parse_format_spec
 from ..sim.trajectories import load_csv
 from .flags import add_design_flags, design_and_output, flags_mapping
-from .streams import add_quiet, note, result
+from .streams import add_quiet, note, result, warn
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -90,13 +90,13 @@ def cmd_simulate(args) -> int:
     for r in st.results:
         for tag, tr in (("pid", r.pid), ("dsmc", r.dsmc)):
             if diverged(tr):
-                note(args, f"dsmc-codegen: warning: {r.name}: {tag.upper()} diverges on plant {args.plant} (|x| or u "
+                warn(f"{r.name}: {tag.upper()} diverges on plant {args.plant} (|x| or u "
                            "on the clamp)")
     if not args.no_plots:
         try:
             import matplotlib  # noqa: F401
         except ImportError:
-            note(args, "dsmc-codegen: warning: plots skipped: pip install matplotlib (or '.[plot]')")
+            warn("plots skipped: pip install matplotlib (or '.[plot]')")
         else:
             for p in plot(st.results, out):
                 result(args, f"wrote {p}")

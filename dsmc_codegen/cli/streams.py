@@ -1,7 +1,7 @@
 """Where the command's text goes, in every subcommand: results (what was generated, the
-proofs, 'wrote PATH', verify's result, simulate's tables) on stdout; diagnostics and
-warnings on stderr; ``--quiet`` silences both, so only errors remain (one line on stderr,
-printed by ``cli.main``)."""
+proofs, 'wrote PATH', verify's result, simulate's tables) on stdout; diagnostics on stderr;
+``--quiet`` silences both. Warnings (one line each on stderr) and errors are printed with or
+without ``--quiet``: a build rule that runs quietly still says the design is unstable."""
 
 from __future__ import annotations
 
@@ -48,6 +48,11 @@ def flush() -> None:
         raise StdoutError(exc) from None
 
 
+def warn(line: str) -> None:
+    """A warning on stderr, with or without --quiet: ``dsmc-codegen: warning: <topic>: ...``."""
+    print(f"dsmc-codegen: warning: {line}", file=sys.stderr)
+
+
 def note(a, line: str) -> None:
     """A diagnostic or warning on stderr (nothing with --quiet)."""
     if not getattr(a, "quiet", False):
@@ -55,4 +60,5 @@ def note(a, line: str) -> None:
 
 
 def add_quiet(p) -> None:
-    p.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors (files are still written)")
+    p.add_argument("-q", "--quiet", action="store_true", help="print nothing but warnings and errors (files are still "
+                   "written)")

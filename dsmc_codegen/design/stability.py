@@ -129,8 +129,9 @@ class LoopAnalysis:
             why.append(f"a {self.step.step_um:.3g} um step ends in a limit cycle between the output limits")
         return (f"stability: {what} is {' and '.join(why)}; got |z|max {self.zoh.radius:.4f} on ZOH "
                 f"({self.be.radius:.4f} on the backward-Euler model (5)); expected a stable loop on the plant. "
-                "hint: retune the gains on the ZOH model of the plant at this T (bench/investigate_closed_loop.py "
-                "shows why the paper's gains fail there)")
+                "hint: retune the gains on the ZOH model of the plant at this T, or sample nearer the paper's 4 ms: "
+                "its law inverts a backward-Euler model in one step, which puts the sampled plant's ZOH zero among "
+                "the closed-loop poles at faster T, so no gains may fix it there")
 
     def as_dict(self) -> dict:
         def poles(lp: LoopPoles) -> dict:
