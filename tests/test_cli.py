@@ -334,3 +334,13 @@ def test_quiet_keeps_warnings_and_strict_makes_them_errors(tmp_path):
     assert r.returncode == 1 and "--strict: 1 warning (stability)" in r.stderr and not (tmp_path / "b").exists()
     r = run("-q", "--strict", "--out", str(tmp_path / "c"))
     assert r.returncode == 0 and r.stderr == "" and (tmp_path / "c" / "dsmc.c").is_file()
+
+
+def test_a_sampling_period_in_the_wrong_unit_is_questioned(tmp_path):
+    r = run("--T", "4", "-q", "--no-verify", "--out", str(tmp_path / "a"))
+    assert r.returncode == 0 and "warning: sampling: T = 4 s" in r.stderr and "did you mean 0.004" in r.stderr
+    r = run("--T", "4", "-q", "--no-verify", "--strict", "--out", str(tmp_path / "b"))
+    assert r.returncode == 1 and "(sampling" in r.stderr
+    for T in ("4e-3", "1e-2", "2e-5"):  # the design space: no question
+        r = run("--T", T, "-q", "--no-verify", "--out", str(tmp_path / f"c{T}"))
+        assert "sampling:" not in r.stderr, (T, r.stderr)

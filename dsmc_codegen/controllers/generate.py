@@ -7,6 +7,8 @@ the disk) and only the CLI writes.
 
 from __future__ import annotations
 
+import math
+
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -48,8 +50,10 @@ class Generated(Mapping):
         return self.kind.summary(self.design, self.options.request(), self.plan, self.files)
 
     def warnings(self) -> list[str]:
-        """One line each: the loop on the real plant, the accuracy of the program, the QSD band."""
-        return self.kind.warnings(self.design, self.options.request(), self.plan, self.files)
+        """One line each: a sampling period far from the plant's dynamics, then the kind's (the
+        loop on the real plant, the accuracy of the program, the QSD band)."""
+        w = sampling_warning(self.design)
+        return ([w] if w else []) + self.kind.warnings(self.design, self.options.request(), self.plan, self.files)
 
     def implausible(self) -> str | None:
         """Why these files are too inaccurate to write unless forced (--accept-inaccurate), or None."""
@@ -66,6 +70,25 @@ class Generated(Mapping):
         if not self.options.accept_inaccurate:
             raise DsmcError(refusal)
         return [refusal.split(" hint:")[0] + "; written because of --accept-inaccurate"]
+
+
+# Beyond these a sampling period is questioned: a second or more per sample is no piezo loop,
+# and more than this many resonance periods per sample leave the plant's dynamics unobserved
+SLOW_T_S = 0.1
+MAX_PERIODS_PER_SAMPLE = 10.0
+
+
+def sampling_warning(design: Design) -> str | None:
+    """The one "sampling:" warning of a T far from the plant's dynamics (``--T 4`` meant as
+    4 ms), naming the likely intent, or None."""
+    T, k = design.T, design.plant.k
+    periods = T * math.sqrt(k) / (2 * math.pi) if k > 0 else 0.0
+    if T < SLOW_T_S and periods <= MAX_PERIODS_PER_SAMPLE:
+        return None
+    meant = f" did you mean {T * 1e-3:g} (ms given as s)?" if T >= SLOW_T_S else ""
+    resonance = f", {periods:.3g} resonance periods of the plant per sample" if periods else ""
+    return (f"sampling: T = {T:g} s{resonance}; expected T below {SLOW_T_S:g} s and at most "
+            f"{MAX_PERIODS_PER_SAMPLE:g} resonance periods. hint: T is in seconds;{meant or ' sample faster'}")
 
 
 def plan(design: Design, options: Options):
