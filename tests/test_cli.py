@@ -344,3 +344,18 @@ def test_a_sampling_period_in_the_wrong_unit_is_questioned(tmp_path):
     for T in ("4e-3", "1e-2", "2e-5"):  # the design space: no question
         r = run("--T", T, "-q", "--no-verify", "--out", str(tmp_path / f"c{T}"))
         assert "sampling:" not in r.stderr, (T, r.stderr)
+
+
+def test_verify_messages_say_what_is_wrong_in_words(tmp_path):
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    r = run("verify", str(empty))
+    assert r.returncode == 2 and "no generated files in" in r.stderr and "dsmc-codegen --out DIR" in r.stderr
+    d = tmp_path / "g"
+    assert run("-q", "--no-verify", "--out", str(d)).returncode == 0
+    c = (d / "dsmc.c").read_text()
+    (d / "dsmc.c").write_text(c.replace("#define DSMC_K_SP ((int16_t)(-1412))", "#define DSMC_K_SP ((int16_t)(-1411))"))
+    r = run("verify", str(d))
+    assert r.returncode == 1 and "render_check=False from Python" in r.stderr
+    r = run("verify", str(d), "--skip-render-check")
+    assert r.returncode == 1 and "steps of this run differ in the output or the state" in r.stderr

@@ -122,9 +122,13 @@ def find_prefix(c_dir: str | Path) -> str:
     """The prefix of the single controller in ``c_dir`` (found by its generated header)."""
     found = sorted({p.stem for p in [*Path(c_dir).glob("*.h"), *Path(c_dir).glob("*.v")]
                     if p.stem not in RUNTIME_HEADERS and p.is_file() and CONFIG_TAG in p.read_text(errors="replace")})
+    if not found:
+        raise DsmcError(f"verify: no generated files in {str(c_dir)!r}: no header or module there carries "
+                        "dsmc-codegen's config line; expected the folder a generation wrote. hint: dsmc-codegen "
+                        "--out DIR writes one")
     if len(found) != 1:
-        raise DsmcError(f"verify: cannot tell which controller to verify in {str(c_dir)!r}; got "
-                        f"{found or 'no generated header'}; expected exactly one. hint: pass --prefix")
+        raise DsmcError(f"verify: {len(found)} controllers in {str(c_dir)!r}: {', '.join(found)}; expected one to "
+                        "verify. hint: pass --prefix (prefix= from Python) to choose")
     return found[0]
 
 
@@ -149,7 +153,8 @@ def check_rendered(c_dir: str | Path, files: dict[str, str]) -> None:
                 f"verify: {name} is not what its config line generates: line {k + 1} is "
                 f"{(got[k] if k < len(got) else '<end of file>')[:80]!r}, expected "
                 f"{(want[k] if k < len(want) else '<end of file>')[:80]!r}. hint: regenerate the files, or pass "
-                "--skip-render-check to prove them as they stand with the vectors alone")
+                "--skip-render-check (render_check=False from Python) to prove them as they stand with the vectors "
+                "alone")
 
 
 def prove(gen: Generated, *, n: int = GENERATE_VECTORS, seed: int = 0, vectors: VectorSet | None = None,
@@ -290,9 +295,12 @@ def check_traced(what: str, against: str, ctrl: Controller, ref, vs: VectorSet, 
             i = j + 1 if name != "output" else j
             gv = got_u[j] if name == "output" else got_s[name.split()[1]][i]
             wv = want_u[j] if name == "output" else want_s[name.split()[1]][i]
-            n_bad = sum(int(np.count_nonzero(g != w)) for _, g, w, _ in rows)
+            bad_steps = np.zeros(b - a + 1, dtype=bool)  # index 0: the state init left
+            for _, g, w, off in rows:
+                bad_steps[np.flatnonzero(g != w) + off + 1] = True
             raise VerificationError(f"{what} differs from {against} {at}; {name}: C gave {plain(gv)!r}, reference {plain(wv)!r} "
-                                    f"({n_bad} values differ in this run of {b - a} steps)")
+                                    f"({int(bad_steps[1:].sum())} of the {b - a} steps of this run differ in the "
+                                    "output or the state)")
         outputs.extend(got_u.tolist())
         for n in before:
             before[n].extend(got_s[n][:-1].tolist())
