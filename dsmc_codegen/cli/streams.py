@@ -16,36 +16,32 @@ class StdoutError(Exception):
         super().__init__(exc.strerror or str(exc))
 
 
+def _to_stdout(write) -> None:
+    """Do one write to stdout; a stream that cannot take it is StdoutError (a reader that
+    went away stays BrokenPipeError)."""
+    try:
+        write()
+    except BrokenPipeError:
+        raise
+    except OSError as exc:
+        raise StdoutError(exc) from None
+
+
 def result(a, line: str = "") -> None:
     """A result line on stdout (nothing with --quiet)."""
     if not getattr(a, "quiet", False):
-        try:
-            print(line, file=sys.stdout)
-        except BrokenPipeError:
-            raise
-        except OSError as exc:
-            raise StdoutError(exc) from None
+        _to_stdout(lambda: print(line, file=sys.stdout))
 
 
 def listing(line: str) -> None:
     """A line of a listing the user asked for (``--list-outputs``): printed with or without
     --quiet, since it is the command's whole answer."""
-    try:
-        print(line, file=sys.stdout)
-    except BrokenPipeError:
-        raise
-    except OSError as exc:
-        raise StdoutError(exc) from None
+    _to_stdout(lambda: print(line, file=sys.stdout))
 
 
 def flush() -> None:
     """Flush stdout, so that a stream that cannot take the results says so here, not at exit."""
-    try:
-        sys.stdout.flush()
-    except BrokenPipeError:
-        raise
-    except OSError as exc:
-        raise StdoutError(exc) from None
+    _to_stdout(sys.stdout.flush)
 
 
 def warn(line: str) -> None:
@@ -54,7 +50,7 @@ def warn(line: str) -> None:
 
 
 def note(a, line: str) -> None:
-    """A diagnostic or warning on stderr (nothing with --quiet)."""
+    """A diagnostic on stderr (nothing with --quiet)."""
     if not getattr(a, "quiet", False):
         print(line, file=sys.stderr)
 
