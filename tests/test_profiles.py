@@ -6,7 +6,11 @@ import json
 
 import pytest
 
+from dsmc_codegen.api import Options, emit
+from dsmc_codegen.fixed.formats import parse_format
 from dsmc_codegen.prove.build import check_strict
+from dsmc_codegen.prove.on_target import verify_on_target
+from dsmc_codegen.prove.pil import TARGETS
 from dsmc_codegen.errors import DsmcError
 from dsmc_codegen.design.model import Design
 from dsmc_codegen.design.profiles import MEASURED, PROFILES, advice, profile
@@ -67,3 +71,18 @@ def test_every_measured_target_has_a_profile():
     assert set(MEASURED) <= set(PROFILES)
     for name, m in MEASURED.items():
         assert ("q15", 32) in m, name
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("target", ["avr", "cortex-m0"])
+def test_the_quoted_figures_are_measured(tmp_path, target):
+    """The figure --target advice quotes for the default q15 step is within 5 % of a fresh
+    measurement on the simulated processor (the stale 658 AVR cycles would fail)."""
+    if not TARGETS[target].available():
+        pytest.skip(f"{target} toolchain missing (bash .ci/install-pil-toolchains)")
+    for name, text in emit(Design(), Options(parse_format("q15"), acc_bits=32)).items():
+        (tmp_path / name).write_text(text)
+    got = verify_on_target(tmp_path, target, "dsmc", n=1000).count_median
+    quoted = MEASURED[target][("q15", 32)]
+    assert abs(got - quoted) <= 0.05 * quoted, (target, got, quoted)
+    assert f"{quoted} " in " ".join(advice(PROFILES[target], "q15", 32))

@@ -49,17 +49,18 @@ PROFILES = {
 }
 
 # Medians per step of the default design (paper model, DSMC #1, 64 um / 10 V), measured by
-# bench/pil_table.py with dsmc-codegen 0.1.0 on 2026-12-12 (one run, 1000 proof vectors; 100
-# for STM8's 64-bit steps): (format, accumulator bits or None) -> median count.
+# bench/pil_table.py with dsmc-codegen 0.1.0 on 2026-12-20 (one run, 1000 proof vectors; 100
+# for STM8's 64-bit steps): (format, accumulator bits or None) -> median count. A slow test
+# measures the q15/acc32 rows again and holds them to 5 %.
 MEASURED = {
-    "avr": {("q15", 32): 658, ("q15", 64): 4173, ("q31", 64): 5432, ("f32", None): 2445},
-    "stm8": {("q15", 32): 1483, ("q15", 64): 275200, ("q31", 64): 268288, ("f32", None): 8664},
-    "cortex-m0": {("q15", 32): 86, ("q15", 64): 537, ("q31", 64): 587, ("f32", None): 1498},
-    "cortex-m4": {("q15", 32): 71, ("q15", 64): 136, ("q31", 64): 180, ("f32", None): 803},
-    "cortex-m4f": {("q15", 32): 71, ("f32", None): 50},
-    "rv32": {("q15", 32): 77, ("q15", 64): 166, ("q31", 64): 216, ("f32", None): 1457},
+    "avr": {("q15", 32): 439, ("q15", 64): 4163, ("q31", 64): 5413, ("f32", None): 2741},
+    "stm8": {("q15", 32): 1111, ("q15", 64): 265984, ("q31", 64): 268288, ("f32", None): 9194},
+    "cortex-m0": {("q15", 32): 86, ("q15", 64): 541, ("q31", 64): 592, ("f32", None): 1698.5},
+    "cortex-m4": {("q15", 32): 71, ("q15", 64): 136, ("q31", 64): 180, ("f32", None): 943},
+    "cortex-m4f": {("q15", 32): 71, ("f32", None): 68},
+    "rv32": {("q15", 32): 77, ("q15", 64): 166, ("q31", 64): 216, ("f32", None): 1619},
 }
-MEASURED_BY = "bench/pil_table.py, dsmc-codegen 0.1.0, 2026-12-12"
+MEASURED_BY = "bench/pil_table.py, dsmc-codegen 0.1.0, 2026-12-20"
 
 
 def profile(name: str | None) -> TargetProfile | None:
