@@ -359,3 +359,23 @@ def test_verify_messages_say_what_is_wrong_in_words(tmp_path):
     assert r.returncode == 1 and "render_check=False from Python" in r.stderr
     r = run("verify", str(d), "--skip-render-check")
     assert r.returncode == 1 and "steps of this run differ in the output or the state" in r.stderr
+
+
+@pytest.mark.parametrize("args, said", [
+    (["--T", "4_0e-4"], "not a plain decimal number: '4_0e-4'"),
+    (["--T", "\u0664e-3"], "not a plain decimal number"),  # an Arabic-Indic 4: float() would take it
+    (["--T", "4e-3", "--T", "1e-3"], "--T given twice"),
+    (["--den", "1", "50", "4e5"], "a list flag takes one comma-separated value: --den 1,126.8,5.943e6"),
+    (["--den", "1,5_0,4e5"], "not a comma-separated list of numbers"),
+])
+def test_numbers_and_flags_are_what_they_look_like(tmp_path, args, said):
+    """Decided: a number on the command line is a plain ASCII decimal literal, a scalar flag is
+    given once, a list is one comma-separated value; each refusal is one line, exit 2."""
+    r = run(*args, "-q", "--no-verify", "--out", str(tmp_path / "o"))
+    assert r.returncode == 2 and said in r.stderr and r.stderr.count("\n") == 1, r.stderr
+    assert not (tmp_path / "o").exists()
+
+
+def test_top_level_help_shows_the_generate_flags():
+    r = run("--help")
+    assert r.returncode == 0 and "--fixed FMT" in r.stdout and "--T T" in r.stdout and "{generate,verify" in r.stdout

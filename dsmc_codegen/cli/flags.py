@@ -4,10 +4,41 @@ with them (flags override the file key by key)."""
 from __future__ import annotations
 
 import argparse
+import re
 from pathlib import Path
 
 from ..design.config import design_from_mapping, load_toml, merge
 from ..design.model import GAIN_PRESETS, PID_PRESETS
+
+
+# A number on the command line is a plain ASCII decimal literal (or inf/nan, which the design
+# refuses by name): Python's float() also takes "4_0e-4" (0.004) and Arabic-Indic digits, which
+# a user or a script almost never means to write
+_PLAIN_NUMBER = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?|[+-]?(?:inf|infinity|nan)",
+                           re.IGNORECASE)
+
+
+def number(text: str) -> float:
+    """A flag's number: a plain decimal literal, as float."""
+    if not _PLAIN_NUMBER.fullmatch(text.strip()):
+        raise argparse.ArgumentTypeError(f"not a plain decimal number: {text!r}; expected digits, one '.', an "
+                                         "exponent as in 4e-3 (no '_', ASCII digits)")
+    return float(text)
+
+
+number.numeric = True  # takes a negative value: --k -5e6 (cli.main joins it to the flag)
+
+
+class Once(argparse.Action):
+    """A flag that takes one value and may be given once: --T 4e-3 --T 1e-3 is refused (the
+    last one silently winning would hide a script's mistake)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        given = namespace.__dict__.setdefault("_given_once", set())
+        if self.dest in given:
+            parser.error(f"{option_string} given twice; expected each flag at most once")
+        given.add(self.dest)
+        setattr(namespace, self.dest, values)
 
 
 def add_design_flags(p: argparse.ArgumentParser) -> None:
@@ -16,36 +47,37 @@ def add_design_flags(p: argparse.ArgumentParser) -> None:
     m = p.add_argument_group("plant model (one form; default: the paper's actuator, eq. 30: b = 126.8, "
                              "k = 5.943e6, d = 1.141e8; of b, k, d or num, den, the values not given are its "
                              "values, so --b 200 alone is that actuator with b = 200; M, B, K, D go together)")
-    m.add_argument("--b", type=float, help="damping b = B/M, 1/s")
-    m.add_argument("--k", type=float, help="stiffness k = K/M, 1/s^2")
-    m.add_argument("--d", type=float, help="input gain d = D/M, um/(V s^2)")
+    m.add_argument("--b", type=number, action=Once, help="damping b = B/M, 1/s")
+    m.add_argument("--k", type=number, action=Once, help="stiffness k = K/M, 1/s^2")
+    m.add_argument("--d", type=number, action=Once, help="input gain d = D/M, um/(V s^2)")
     for name, doc in (("M", "mass"), ("B", "damping coefficient"), ("K", "stiffness"), ("D", "piezo coefficient")):
-        m.add_argument(f"--{name}", dest=f"big_{name}", type=float, help=f"{doc} of eq. (1)")
-    m.add_argument("--num", type=_float_list, help="transfer-function numerator, comma-separated: d")
-    m.add_argument("--den", type=_float_list, help="transfer-function denominator, comma-separated: a2,a1,a0")
+        m.add_argument(f"--{name}", dest=f"big_{name}", type=number, action=Once, help=f"{doc} of eq. (1)")
+    m.add_argument("--num", type=_float_list, action=Once, help="transfer-function numerator, comma-separated: d")
+    m.add_argument("--den", type=_float_list, action=Once, help="transfer-function denominator, comma-separated: a2,a1,a0")
     s = p.add_argument_group("sampling, gains, limits, scaling")
-    s.add_argument("--T", type=float, help="sampling time, s (default 0.004)")
+    s.add_argument("--T", type=number, action=Once, help="sampling time, s (default 0.004)")
     s.add_argument("--gains", choices=sorted(GAIN_PRESETS), help="gain preset (default dsmc1: the paper's DSMC #1)")
-    s.add_argument("--lambda-p", type=float, help="lambda_p of the sliding function (dimensionless)")
-    s.add_argument("--lambda-i", type=float, help="lambda_i of the sliding function (dimensionless)")
-    s.add_argument("--lambda-s", type=float, help="switching gain lambda_s, um (divided by dbar it is V)")
-    s.add_argument("--phi", type=float, help="boundary layer thickness phi, um")
-    s.add_argument("--delta-p", type=float, help="bound on the perturbation estimation error |p~|, for the QSD")
+    s.add_argument("--lambda-p", type=number, action=Once, help="lambda_p of the sliding function (dimensionless)")
+    s.add_argument("--lambda-i", type=number, action=Once, help="lambda_i of the sliding function (dimensionless)")
+    s.add_argument("--lambda-s", type=number, action=Once, help="switching gain lambda_s, um (divided by dbar it is V)")
+    s.add_argument("--phi", type=number, action=Once, help="boundary layer thickness phi, um")
+    s.add_argument("--delta-p", type=number, action=Once, help="bound on the perturbation estimation error |p~|, for the QSD")
     s.add_argument("--pid", choices=sorted(PID_PRESETS), help="PID baseline preset (default pid1)")
-    s.add_argument("--kp", type=float, help="PID proportional gain Kp, V/um (overrides the preset)")
-    s.add_argument("--ki", type=float, help="PID integral gain Ki, V/(um s): the term is Ki T sum(e)")
-    s.add_argument("--kd", type=float, help="PID derivative gain Kd, V/um per sample: the term is Kd (e_k - e_k-1)")
-    s.add_argument("--u-min", type=float, help="output lower limit, V (default -10)")
-    s.add_argument("--u-max", type=float, help="output upper limit, V (default 10)")
-    s.add_argument("--x-fullscale", type=float, help="position full scale, um (default 64)")
-    s.add_argument("--u-fullscale", type=float, help="voltage full scale, V (default 10)")
+    s.add_argument("--kp", type=number, action=Once, help="PID proportional gain Kp, V/um (overrides the preset)")
+    s.add_argument("--ki", type=number, action=Once, help="PID integral gain Ki, V/(um s): the term is Ki T sum(e)")
+    s.add_argument("--kd", type=number, action=Once, help="PID derivative gain Kd, V/um per sample: the term is Kd (e_k - e_k-1)")
+    s.add_argument("--u-min", type=number, action=Once, help="output lower limit, V (default -10)")
+    s.add_argument("--u-max", type=number, action=Once, help="output upper limit, V (default 10)")
+    s.add_argument("--x-fullscale", type=number, action=Once, help="position full scale, um (default 64)")
+    s.add_argument("--u-fullscale", type=number, action=Once, help="voltage full scale, V (default 10)")
 
 
 def _float_list(text: str) -> list[float]:
     try:
-        return [float(v) for v in text.replace(" ", "").split(",") if v]
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a comma-separated list of numbers: {text!r}") from None
+        return [number(v) for v in text.replace(" ", "").split(",") if v]
+    except argparse.ArgumentTypeError:
+        raise argparse.ArgumentTypeError(f"not a comma-separated list of numbers: {text!r}; expected e.g. "
+                                         "1,126.8,5.943e6 (one value, commas between, no spaces)") from None
 
 
 _float_list.numeric = True  # takes a negative first value: --den -1,2,3 (cli.main joins it to the flag)

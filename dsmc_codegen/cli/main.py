@@ -78,6 +78,9 @@ class _Parser(argparse.ArgumentParser):
         """For an unknown flag (an abbreviation, a typo), the flags it is closest to."""
         if not message.startswith("unrecognized arguments"):
             return ""
+        extra = message.split(":", 1)[1].split()
+        if extra and all(_negative_number(t) or t.replace(".", "", 1).replace("e", "", 1).isdigit() for t in extra):
+            return ("a list flag takes one comma-separated value: --den 1,126.8,5.943e6 (or --num, the same way); ")
         parsers = [self] + [sp for act in self._actions if isinstance(act, argparse._SubParsersAction)
                             for sp in act.choices.values()]  # the top parser reports its subcommand's extras
         known = sorted({o for sp in parsers for act in sp._actions for o in act.option_strings if o.startswith("--")})
@@ -384,6 +387,9 @@ def main(argv: list[str] | None = None) -> int:
     if not argv or (argv[0] not in SUBCOMMANDS and argv[0] not in ("-h", "--help", "--version")):
         argv.insert(0, "generate")
     parser = _parser()
+    if argv in (["-h"], ["--help"]):  # generate is the default: its flags are the top level's too
+        _to_stdout_or_exit(parser.format_help() + "\n" + parser.subcommands["generate"].format_help())
+        return 0
     if argv[0] in parser.subcommands:
         argv = [argv[0], *_negative_values(parser.subcommands[argv[0]], argv[1:])]
     a = parser.parse_args(argv)
@@ -423,6 +429,13 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     except KeyboardInterrupt:
         return 130
+
+
+def _to_stdout_or_exit(text: str) -> None:
+    try:
+        streams.listing(text.rstrip("\n"))
+    except (BrokenPipeError, streams.StdoutError):
+        _stdout_to_devnull()
 
 
 def _stdout_to_devnull() -> None:
