@@ -29,7 +29,7 @@ from ..prove.on_target import verify_on_target
 from ..prove.pil.runner import TARGETS, PilError
 from ..prove.vectors import GENERATE_VECTORS, TARGET_VECTORS, VERIFY_VECTORS
 from ..prove.verify import check_one_generation, find_prefix, prove, verify
-from .flags import add_design_flags, design_and_output
+from .flags import add_design_flags, design_and_output, number
 from .simulate import add_parser as add_simulate
 from .simulate import cmd_simulate
 from . import streams
@@ -79,12 +79,12 @@ class _Parser(argparse.ArgumentParser):
         if not message.startswith("unrecognized arguments"):
             return ""
         extra = message.split(":", 1)[1].split()
-        if extra and all(_negative_number(t) or t.replace(".", "", 1).replace("e", "", 1).isdigit() for t in extra):
+        if extra and all(_is_number(t) for t in extra):
             return ("a list flag takes one comma-separated value: --den 1,126.8,5.943e6 (or --num, the same way); ")
         parsers = [self] + [sp for act in self._actions if isinstance(act, argparse._SubParsersAction)
                             for sp in act.choices.values()]  # the top parser reports its subcommand's extras
         known = sorted({o for sp in parsers for act in sp._actions for o in act.option_strings if o.startswith("--")})
-        for tok in message.split(":", 1)[1].split():
+        for tok in extra:
             if tok.startswith("--"):
                 flag = tok.split("=", 1)[0]
                 near = [o for o in known if o.startswith(flag)] or difflib.get_close_matches(flag, known, n=2, cutoff=0.75)
@@ -387,21 +387,16 @@ def main(argv: list[str] | None = None) -> int:
     if not argv or (argv[0] not in SUBCOMMANDS and argv[0] not in ("-h", "--help", "--version")):
         argv.insert(0, "generate")
     parser = _parser()
-    if argv in (["-h"], ["--help"]):  # generate is the default: its flags are the top level's too
-        _to_stdout_or_exit(parser.format_help() + "\n" + parser.subcommands["generate"].format_help())
-        return 0
+    top_help = argv in (["-h"], ["--help"])  # generate is the default: its flags are the top level's too
     if argv[0] in parser.subcommands:
         argv = [argv[0], *_negative_values(parser.subcommands[argv[0]], argv[1:])]
-    a = parser.parse_args(argv)
+    a = None if top_help else parser.parse_args(argv)
     try:
-        if a.command in parser.subcommands:
-            _refuse_empty_values(parser.subcommands[a.command], a)
-        if a.command == "verify":
-            code = cmd_verify(a)
-        elif a.command == "simulate":
-            code = cmd_simulate(a)
+        if top_help:
+            streams.listing(parser.format_help() + "\n" + parser.subcommands["generate"].format_help().rstrip("\n"))
+            code = 0
         else:
-            code = cmd_generate(a)
+            code = _dispatch(parser, a)
         streams.flush()  # a closed or full stdout shows here, not at the interpreter's exit
         return code
     except BrokenPipeError:
@@ -431,11 +426,22 @@ def main(argv: list[str] | None = None) -> int:
         return 130
 
 
-def _to_stdout_or_exit(text: str) -> None:
+def _dispatch(parser: argparse.ArgumentParser, a: argparse.Namespace) -> int:
+    if a.command in parser.subcommands:
+        _refuse_empty_values(parser.subcommands[a.command], a)
+    if a.command == "verify":
+        return cmd_verify(a)
+    if a.command == "simulate":
+        return cmd_simulate(a)
+    return cmd_generate(a)
+
+
+def _is_number(text: str) -> bool:
     try:
-        streams.listing(text.rstrip("\n"))
-    except (BrokenPipeError, streams.StdoutError):
-        _stdout_to_devnull()
+        number(text)
+    except argparse.ArgumentTypeError:
+        return False
+    return True
 
 
 def _stdout_to_devnull() -> None:

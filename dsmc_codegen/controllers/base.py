@@ -97,14 +97,9 @@ def run_traced_runs(ref, runs) -> list[tuple[list, dict[str, list]]]:
     xm_all, xr_all = np.zeros((n, len(runs)), np.int64), np.zeros((n, len(runs)), np.int64)
     for j, (xm, xr, _, _) in enumerate(runs):
         xm_all[:len(xm), j], xr_all[:len(xr), j] = xm, xr
-    lanes.init(np.array([int(r[2]) for r in runs], np.int64), np.array([int(r[3]) for r in runs], np.int64))
-    first = lanes.c_state()
-    rows = {k: [v] for k, v in first.items()}
-    out = []
-    for a, b in zip(xm_all, xr_all):
-        out.append(lanes.step(a, b))
-        for k, v in lanes.c_state().items():
-            rows[k].append(v)
+    x0s = np.array([int(x0) for _, _, x0, _ in runs], np.int64)
+    u0s = np.array([int(u0) for _, _, _, u0 in runs], np.int64)
+    out, rows = run_traced(lanes, xm_all, xr_all, x0s, u0s)  # one step of every lane per row
     lanes.ops.check()
 
     def table(values: list) -> np.ndarray:  # (steps, runs); a value that is a constant in every lane, broadcast

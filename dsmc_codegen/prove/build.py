@@ -198,20 +198,16 @@ def check_strict(c_file: Path, include_dir: Path, cc: str | None = None, extra: 
 
 
 def _cache_root() -> Path:
-    """The build cache, absolute (the compiler runs in another directory), a directory this
-    process can write: else one line naming DSMC_CODEGEN_CACHE."""
+    """The build cache, absolute (the compiler runs in another directory); whether it can be
+    written shows where an entry is made (``_cache_error``)."""
     root = os.environ.get("DSMC_CODEGEN_CACHE")
-    path = Path(os.path.abspath(root)) if root else (
+    return Path(os.path.abspath(root)) if root else (
         Path(tempfile.gettempdir()) / f"dsmc-codegen-{os.getuid() if hasattr(os, 'getuid') else 'user'}")
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-        probe = Path(tempfile.mkdtemp(prefix=".probe.", dir=path))
-        probe.rmdir()
-    except OSError as exc:
-        raise BuildError(f"build: the build cache {str(path)!r} is not a writable directory; got "
-                         f"{exc.strerror or exc}; expected one. hint: set DSMC_CODEGEN_CACHE to a writable "
-                         "directory") from None
-    return path
+
+
+def _cache_error(path: Path, exc: OSError) -> BuildError:
+    return BuildError(f"build: the build cache {str(path)!r} is not a writable directory; got {exc.strerror or exc}; "
+                      "expected one. hint: set DSMC_CODEGEN_CACHE to a writable directory")
 
 
 def _published_module(work: Path, modname: str) -> Path | None:
@@ -269,7 +265,11 @@ def build_files(files: dict[str, str | bytes], prefix: str = "dsmc", *, sanitize
     work = root / modname
     so = _published_module(work, modname)
     if so is None:
-        tmp = Path(tempfile.mkdtemp(prefix=modname + ".", dir=root))
+        try:
+            root.mkdir(parents=True, exist_ok=True)
+            tmp = Path(tempfile.mkdtemp(prefix=modname + ".", dir=root))
+        except OSError as exc:
+            raise _cache_error(root, exc) from None
         for name, data in sources.items():
             (tmp / name).write_bytes(data)
         try:

@@ -194,7 +194,8 @@ def verify(c_dir: str | Path, prefix: str | None = None, *, design: Design | Non
         check_rendered(c_dir, generate(design, options).files)
     fixed_plan = plan(design, options)
     if controller is None and options.backend == "verilog":  # P.v as it stands on disk, co-simulated
-        v_files = {f"{prefix}.v": _read_text(Path(c_dir) / f"{prefix}.v")}
+        v_files = {f"{prefix}.v": read_text_file(Path(c_dir) / f"{prefix}.v", "verify",
+                                                 "the module dsmc-codegen wrote")}
         controller = verilog_controller(v_files, options.kind.hdl_module(design, fixed_plan, prefix),
                                         options.kind.integer_reference(fixed_plan))
     vs = vectors or proof_vectors(design, options.format, n=n, seed=seed,
@@ -207,13 +208,6 @@ def verify(c_dir: str | Path, prefix: str | None = None, *, design: Design | Non
         res = _compare(design, options, fixed_plan, build(c_dir, prefix, sanitize=sanitize, extra_cflags=flags), vs,
                        memo)
     return res
-
-
-def _read_text(path: Path) -> str:
-    try:
-        return path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise DsmcError(f"verify: cannot read {path.name} ({exc}); expected the module dsmc-codegen wrote") from None
 
 
 def _compare(design: Design, options: Options, fixed_plan, ctrl: Controller, vs: VectorSet,

@@ -47,16 +47,22 @@ class StepResult:
     diverged: bool
 
 
-def step_response(make: Callable[[Design], object], design: Design, plant: Plant, seconds: float) -> StepResult:
-    """``make(design)`` is a controller (init/step) designed on ``design``; it runs against the
-    ZOH model of ``plant`` (the true one, maybe a corner)."""
-    T = design.T
-    n = int(round(seconds / T))
-    t = np.arange(n) * T
-    ref = np.where(t >= STEP_AT, STEP_UM, 0.0)
+def _run(make: Callable[[Design], object], design: Design, plant: Plant, seconds: float,
+         reference: Callable[[np.ndarray], np.ndarray]):
+    """``make(design)`` is a controller (init/step) designed on ``design``; it runs for
+    ``seconds`` against the ZOH model of ``plant`` (the true one, maybe a corner), tracking
+    ``reference(t)``: the sample times and the trace."""
+    t = np.arange(int(round(seconds / design.T))) * design.T
     sensor, dac = hardware_io(design)
-    with np.errstate(all="ignore"):
-        tr = run_closed_loop(make(design), ZohPlant(design.with_(plant=plant)), ref, sensor=sensor, dac=dac)
+    with np.errstate(all="ignore"):  # a diverging loop overflows on its way; the caller says so
+        return t, run_closed_loop(make(design), ZohPlant(design.with_(plant=plant)), reference(t), sensor=sensor,
+                                  dac=dac)
+
+
+def step_response(make: Callable[[Design], object], design: Design, plant: Plant, seconds: float) -> StepResult:
+    """The set-point step of ``make(design)`` on ``plant`` (``_run``)."""
+    t, tr = _run(make, design, plant, seconds, lambda t: np.where(t >= STEP_AT, STEP_UM, 0.0))
+    n = len(t)
     x, u = tr.x, tr.u
     diverged = not np.all(np.isfinite(x)) or float(np.max(np.abs(x))) > 10 * design.scaling.x_fullscale
     lim = design.limits
@@ -73,13 +79,7 @@ def step_response(make: Callable[[Design], object], design: Design, plant: Plant
 def sine_rmse(make: Callable[[Design], object], design: Design, plant: Plant, hz: float, periods: int = 3) -> float:
     """RMSE (um) of |x - x_ref| tracking SINE_UM sin(2 pi hz t) over the last of ``periods``
     periods (the first ones are the start)."""
-    T = design.T
-    n = int(round(periods / hz / T))
-    t = np.arange(n) * T
-    ref = SINE_UM * np.sin(2 * math.pi * hz * t)
-    sensor, dac = hardware_io(design)
-    with np.errstate(all="ignore"):
-        tr = run_closed_loop(make(design), ZohPlant(design.with_(plant=plant)), ref, sensor=sensor, dac=dac)
+    t, tr = _run(make, design, plant, periods / hz, lambda t: SINE_UM * np.sin(2 * math.pi * hz * t))
     if not np.all(np.isfinite(tr.x)):
         return math.inf
-    return rmse(t, tr.x - ref, (t[-1] - 1.0 / hz, t[-1]))
+    return rmse(t, tr.x - tr.x_ref, (t[-1] - 1.0 / hz, t[-1]))

@@ -224,9 +224,9 @@ def _shape8_lin_bound(plan: FixedPlan) -> int:
 
 
 def _shape8_asserts(plan: FixedPlan, prefix: str) -> list[dict]:
-    """The 8-bit shape's folded linear sum fits its offset-binary word (sig), and its
-    switching term's clamp bounds do not wrap (both groupings), re-derived by the compiler
-    from the mantissas and the macros."""
+    """sig's 8-bit shape: its folded linear sum fits its offset-binary word and its switching
+    term's clamp bounds do not wrap, re-derived by the compiler from the mantissas and the
+    macros (wide clamps before the shift, on int32 bounds: nothing to assert)."""
     PU = prefix.upper()
     if plan.wide:  # clamped before its shift, on int32 bounds: nothing can wrap
         return []
@@ -420,7 +420,7 @@ def render_fixed(design: Design, plan: FixedPlan, prefix: str, output: dict,
                   and _shape8_sw_name(plan) == "SW_REACH" else ""),
         sw_frac32=_wide_sw_fraction(plan, PU, "sws", shape8=False) if plan.wide else "",
         sw_frac8=_wide_sw_fraction(plan, PU, "sw", shape8=True) if plan.wide and shape8 else "",
-        sw_bound8=_shape8_sw_name(plan) if shape8 else "SW_CLAMP",
+        sw_bound8=_shape8_sw_name(plan),
         eps_i_max=c_int_literal(plan.eps_i_bound, ct), sig_terms=sig_terms,
         shift_by_words=(prof is not None and not prof.barrel_shifter), target=prof.name if prof else "",
         has_eps_i=any(sig == "eps_i" for _, sig in plan.sw_terms), xfs=f"{design.scaling.x_fullscale:g}",

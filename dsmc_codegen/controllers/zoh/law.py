@@ -159,7 +159,7 @@ class ZohLawReference:
     def init(self, x0: float, u0: float) -> None:
         lim = self.design.limits
         u0 = min(max(float(u0), lim.u_min), lim.u_max)
-        self.x1 = self.x2 = self.x3 = float(x0)
+        self.x2 = self.x3 = float(x0)  # x_k-2, x_k-3 (x_k-1 comes with each call)
         self.u1 = self.u2 = u0
         self.f_hat = float(x0) / self.model.G0 - u0  # at rest at x0 under u0
         self.eps = 0.0
@@ -195,7 +195,7 @@ class ZohLawReference:
         if g.regime == "A":
             self.eps += g.g * (u_un - u) / g.lambda_i  # bumpless: what the clamp removed
         self.s = s
-        self.x3, self.x2, self.x1 = self.x2, x_meas, x_meas
+        self.x3, self.x2 = self.x2, x_meas
         self.u2, self.u1 = self.u1, u
         self.xd_prev, self.dc_prev = x_ref, dc
         return u
