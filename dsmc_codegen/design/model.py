@@ -239,6 +239,10 @@ PID_PRESETS: dict[str, PidGains] = {
 }
 
 
+# The one knob of the ZOH law's gain rule (--law zoh): its slow sliding pole, Hz.
+DEFAULT_BANDWIDTH_HZ = 150.0
+
+
 @dataclass(frozen=True)
 class Design:
     """Everything the generator needs: the validated inputs of one controller."""
@@ -250,9 +254,11 @@ class Design:
     scaling: Scaling = field(default_factory=lambda: Scaling(64.0, 10.0))
     delta_p: float | None = None
     pid: PidGains = field(default_factory=lambda: PID_PRESETS["pid1"])
+    bandwidth: float = DEFAULT_BANDWIDTH_HZ  # Hz: what the ZOH law's gain rule reads (the paper's law does not)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "T", _positive("sampling.T", self.T, " s"))
+        object.__setattr__(self, "bandwidth", _positive("gains.bandwidth", self.bandwidth, " Hz"))
         if self.delta_p is not None:
             object.__setattr__(self, "delta_p", _non_negative("gains.delta_p", self.delta_p, " um"))
 

@@ -6,7 +6,6 @@ plant and on the corners of its uncertainty (k +-20 %, d +-20 %, b +-50 %): what
 
 from __future__ import annotations
 
-import itertools
 import math
 from dataclasses import dataclass
 from typing import Callable
@@ -14,21 +13,12 @@ from typing import Callable
 import numpy as np
 
 from ..design.model import Design, Plant
+from ..design.stability import CORNERS, corners  # noqa: F401 (re-exported: the corners the runs take)
 from .metrics import overshoot_pct, rmse, settling_time
 from .plants import Dac, Sensor, ZohPlant, run_closed_loop
 
 STEP_UM, STEP_AT = 20.0, 0.01  # the set-point step and when it comes
 SINE_UM = 3.0
-CORNERS = {"k": 0.2, "d": 0.2, "b": 0.5}  # relative uncertainty of each plant parameter
-
-
-def corners(plant: Plant) -> list[Plant]:
-    """The 8 corners of the box k (1 +-0.2), d (1 +-0.2), b (1 +-0.5) around ``plant``."""
-    out = []
-    for sk, sd, sb in itertools.product((-1, 1), repeat=3):
-        out.append(Plant(b=plant.b * (1 + sb * CORNERS["b"]), k=plant.k * (1 + sk * CORNERS["k"]),
-                         d=plant.d * (1 + sd * CORNERS["d"])))
-    return out
 
 
 def hardware_io(design: Design) -> tuple[Sensor, Dac]:

@@ -31,17 +31,21 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...design.discretise import zoh_matrices
-from ...design.model import Design
+from ...design.model import DEFAULT_BANDWIDTH_HZ, Design
 from ...errors import DsmcError
 
 REGIME_BOUNDARY = 1.5  # omega_n T: regime A below, B at and above
-DEFAULT_BANDWIDTH_HZ = 150.0
 # multiples of the slow sliding pole f1 (a robustness scan's choice over the k +-20 %,
 # d +-20 %, b +-50 % corners from 20 us to 4 ms): second sliding pole, reaching pole,
 # perturbation low-pass; regime B's bandwidth as a fraction of 2 zeta f_n
 SECOND_POLE, REACHING_POLE, LOWPASS_POLE, REGIME_B_FRACTION = 3.0, 6.0, 4.0, 0.3
 REACHING_FRACTION = 0.25  # outside the boundary layer the reaching term is this part of u_max
 FEEDFORWARD_FRACTION = 0.1  # reference acceleration fed forward: up to this times (2 pi f1)^2 x_fs
+# The integral iota = lambda_i eps (um) is held within +-IOTA_FULLSCALES x_fullscale: beyond
+# it only saturates sat(s/phi) harder. A full-scale set-point jump (2 x_fs) absorbed into it
+# stays inside, so the hold never acts on motion within the full scale; it keeps the state
+# finite and bounded (the fixed-point range proof's bound) whatever the inputs.
+IOTA_FULLSCALES = 4.0
 
 
 @dataclass(frozen=True)
@@ -94,10 +98,11 @@ class ZohModel:
         return cls(Phi, Gamma, b1, b2, p.d / p.k, omega_n, p.b / (2.0 * omega_n))
 
 
-def gain_rule(design: Design, bandwidth_hz: float = DEFAULT_BANDWIDTH_HZ) -> ZohGains:
-    """The gains of ``design``'s plant at its T (``../shared`` note section 2, as the module
-    says): nothing tuned by hand; a change of T changes only the discrete numbers that map
-    the same continuous-time targets."""
+def gain_rule(design: Design, bandwidth_hz: float | None = None) -> ZohGains:
+    """The gains of ``design``'s plant at its T, with the knob ``bandwidth_hz`` (default: the
+    design's, ``--bandwidth``): nothing tuned by hand; a change of T changes only the discrete
+    numbers that map the same continuous-time targets."""
+    bandwidth_hz = design.bandwidth if bandwidth_hz is None else bandwidth_hz
     if not (math.isfinite(bandwidth_hz) and bandwidth_hz > 0.0):
         raise DsmcError(f"--bandwidth: must be positive; got {bandwidth_hz!r} Hz; expected e.g. "
                         f"{DEFAULT_BANDWIDTH_HZ:g}")
@@ -131,29 +136,97 @@ def _sat(v: float) -> float:
     return -1.0 if v < -1.0 else 1.0 if v > 1.0 else v
 
 
+def reconstruction(m: ZohModel) -> np.ndarray:
+    """R (2 x 5): [v_k-1, f] from [x_k-1, x_k-2, x_k-3, u_k-1, u_k-2] on the ZOH model, f
+    constant over the last two periods: the two position rows give v_k-3 and f, then v is
+    carried to k-1."""
+    (p11, p12), (p21, p22) = m.Phi
+    g1, g2 = m.Gamma
+    # unknowns (v3, f); columns of the knowns z = (x1, x2, x3, u1, u2)
+    # x2 = p11 x3 + p12 v3 + g1 (u2 + f)
+    # x1 = p11 x2 + p12 v2 + g1 (u1 + f), v2 = p21 x3 + p22 v3 + g2 (u2 + f)
+    M = np.array([[p12, g1], [p12 * p22, p12 * g2 + g1]])
+    N = np.array([[0.0, 1.0, -p11, 0.0, -g1],
+                  [1.0, -p11, -p12 * p21, -g1, -p12 * g2]])
+    sol = np.linalg.solve(M, N)  # rows: v3, f
+    v3, f = sol[0], sol[1]
+    v2 = np.array([0.0, 0.0, p21, 0.0, g2]) + p22 * v3 + g2 * f
+    v1 = np.array([0.0, p21, 0.0, g2, 0.0]) + p22 * v2 + g2 * f
+    return np.vstack([v1, f])
+
+
+def iota_max(design: Design) -> float:
+    """The bound (um) the integral iota = lambda_i eps is held within."""
+    return IOTA_FULLSCALES * design.scaling.x_fullscale
+
+
+@dataclass(frozen=True)
+class ZohCoefficients:
+    """The law regrouped as the generated step computes it (the note's psi form), in float64:
+    with D1 = x_k-1 - x_k-2, D2 = x_k-2 - x_k-3, du = u_k-1 - u_k-2,
+
+        v      = r_v . (D1, D2, du)                        (the reconstructed velocity, um/s)
+        dmu    = r_m . (D1, D2, du)                        (= u_k-1 + f_k-1 - x_k-1/G0, V)
+        psi   += D1/G0 + gamma_f (u_k-1 - psi - D1/G0 - dmu)   (psi = x/G0 - f_hat, V)
+        s      = lambda_v v - (lambda_v/T) dc_k-1 + lambda_p e + iota + lambda_i e
+        u      = psi + c_v v - c_i e + c_dv (dc - dc_k-1) + c_f dc - c_s sat(s/phi)
+
+    Every position enters as a difference, so at rest nothing survives: u_k-1 = psi is kept
+    exactly, whatever the coefficients round to. Regime B: s = e - (jump - dc),
+    u = u_k-1 + c_f dc - c_s sat(s/phi)."""
+
+    regime: str
+    r_v: tuple[float, float, float]
+    r_m: tuple[float, float, float]
+    inv_g0: float
+    gamma_f: float
+    lambda_v: float
+    lambda_v_t: float  # lambda_v / T: the weight of dc_k-1 (v_d,k-1 = dc_k-1 / T) in s
+    lambda_p: float
+    lambda_i: float
+    lambda_a: float
+    c_v: float
+    c_i: float
+    c_dv: float  # lambda_v / (g T)
+    c_f: float  # lambda_A / g
+    c_s: float  # eta / g
+    g: float
+    phi: float
+    kappa: float
+    iota_max: float
+
+
+def coefficients(design: Design, gains: ZohGains | None = None) -> ZohCoefficients:
+    g = gains or gain_rule(design)
+    m, T = ZohModel.of(design), design.T
+    R = reconstruction(m)
+    # dmu = f + u1 - x1/G0: its position coefficients sum to 0 (as v's do), so both are sums of
+    # differences: a x1 + b x2 + c x3 = a D1 - c D2 when a + b + c = 0, and r u1 - r u2 = r du
+    rows = (R[0], R[1] + np.array([-1.0 / m.G0, 0.0, 0.0, 1.0, 0.0]))
+    r_v, r_m = ((float(r[0]), float(-r[2]), float(r[3])) for r in rows)
+    (_, p12), (_, p22) = m.Phi
+    if g.regime == "A":
+        c_v = (g.lambda_v * (1.0 - p22) - g.lambda_a * p12) / g.g
+    else:
+        c_v = 0.0
+    return ZohCoefficients(g.regime, r_v, r_m, 1.0 / m.G0, g.gamma_f, g.lambda_v, g.lambda_v / T, g.lambda_p,
+                           g.lambda_i, g.lambda_a, c_v, g.lambda_i / g.g, g.lambda_v / (g.g * T), g.lambda_a / g.g,
+                           g.eta / g.g, g.g, g.phi, g.kappa, iota_max(design))
+
+
 class ZohLawReference:
-    """The ZOH-aware law in float64, in the project's call convention (``init`` / ``step``)."""
+    """The ZOH-aware law in float64 as the note writes it (eqs. 1-9: the reconstruction R,
+    the state prediction, the reaching law solved for u), in the project's call convention
+    (``init`` / ``step``): the independent statement of the law that the generated step,
+    computed in the regrouped form of :class:`ZohCoefficients`, is checked against. The
+    integral is kept as iota = lambda_i eps (um), held within +-:func:`iota_max`."""
 
     def __init__(self, design: Design, gains: ZohGains | None = None):
         self.design = design
         self.gains = gains or gain_rule(design)
         self.model = ZohModel.of(design)
-        m = self.model
-        # R: [v_k-1, f] from [x_k-1, x_k-2, x_k-3, u_k-1, u_k-2], f constant over the last two
-        # periods: the two position rows give v_k-3 and f, then v is carried to k-1
-        (p11, p12), (p21, p22) = m.Phi
-        g1, g2 = m.Gamma
-        # unknowns (v3, f); columns of the knowns z = (x1, x2, x3, u1, u2)
-        # x2 = p11 x3 + p12 v3 + g1 (u2 + f)
-        # x1 = p11 x2 + p12 v2 + g1 (u1 + f), v2 = p21 x3 + p22 v3 + g2 (u2 + f)
-        M = np.array([[p12, g1], [p12 * p22, p12 * g2 + g1]])
-        N = np.array([[0.0, 1.0, -p11, 0.0, -g1],
-                      [1.0, -p11, -p12 * p21, -g1, -p12 * g2]])
-        sol = np.linalg.solve(M, N)  # rows: v3, f
-        v3, f = sol[0], sol[1]
-        v2 = np.array([0.0, 0.0, p21, 0.0, g2]) + p22 * v3 + g2 * f
-        v1 = np.array([0.0, p21, 0.0, g2, 0.0]) + p22 * v2 + g2 * f
-        self.R = np.vstack([v1, f])
+        self.R = reconstruction(self.model)
+        self.iota_max = iota_max(design)
         self.init(0.0, 0.0)
 
     def init(self, x0: float, u0: float) -> None:
@@ -162,7 +235,7 @@ class ZohLawReference:
         self.x2 = self.x3 = float(x0)  # x_k-2, x_k-3 (x_k-1 comes with each call)
         self.u1 = self.u2 = u0
         self.f_hat = float(x0) / self.model.G0 - u0  # at rest at x0 under u0
-        self.eps = 0.0
+        self.iota = 0.0
         self.xd_prev = float(x0)
         self.dc_prev = 0.0
         self.s = 0.0
@@ -175,6 +248,7 @@ class ZohLawReference:
         jump = x_ref - self.xd_prev
         dc = min(max(jump, self.dc_prev - g.kappa), self.dc_prev + g.kappa)
         vd_prev, vd = self.dc_prev / T, dc / T
+        iota = self.iota
         if g.regime == "B":
             s = e - (jump - dc)
             u_un = self.u1 + (dc - g.eta * _sat(s / g.phi)) / m.G0
@@ -182,18 +256,19 @@ class ZohLawReference:
             z = np.array([x_meas, self.x2, self.x3, self.u1, self.u2])
             v1, f = (float(r) for r in self.R @ z)
             self.f_hat += g.gamma_f * (f - self.f_hat)
-            self.eps += e
-            s = g.lambda_v * (v1 - vd_prev) + g.lambda_p * e + g.lambda_i * self.eps
-            self.eps += g.lambda_a * (jump - dc) / g.lambda_i  # the unfed jump: the loop stays on the surface
+            iota += g.lambda_i * e
+            s = g.lambda_v * (v1 - vd_prev) + g.lambda_p * e + iota
+            iota += g.lambda_a * (jump - dc)  # the unfed jump: the loop stays on the surface
             s_star = s - g.eta * _sat(s / g.phi)
             (p11, p12), (p21, p22) = m.Phi
             xh = p11 * x_meas + p12 * v1 + m.Gamma[0] * self.f_hat
             vh = p21 * x_meas + p22 * v1 + m.Gamma[1] * self.f_hat
-            s0 = g.lambda_v * (vh - vd) + g.lambda_a * (xh - x_ref) + g.lambda_i * self.eps
+            s0 = g.lambda_v * (vh - vd) + g.lambda_a * (xh - x_ref) + iota
             u_un = (s_star - s0) / g.g
         u = min(max(u_un, lim.u_min), lim.u_max)
         if g.regime == "A":
-            self.eps += g.g * (u_un - u) / g.lambda_i  # bumpless: what the clamp removed
+            iota += g.g * (u_un - u)  # bumpless: what the clamp removed
+            self.iota = min(max(iota, -self.iota_max), self.iota_max)
         self.s = s
         self.x3, self.x2 = self.x2, x_meas
         self.u2, self.u1 = self.u1, u
