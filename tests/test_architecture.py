@@ -19,7 +19,7 @@ FLOORS = {
     "dsmc_codegen": 8,  # the package's front door: re-exports the API
 }
 # Inside controllers/: the plug-ins see only the interface; the registry sees the plug-ins.
-CONTROLLER_LAYERS = {"base": 0, "dsmc": 1, "pid": 1, "registry": 2, "options": 3, "generate": 4}
+CONTROLLER_LAYERS = {"base": 0, "dsmc": 1, "pid": 1, "zoh": 1, "registry": 2, "options": 3, "generate": 4}
 
 
 def _modules() -> dict[str, Path]:

@@ -9,16 +9,13 @@ with its reference output and state after every step). A mutant the compiler ref
 
 from __future__ import annotations
 
-import re
-
-import numpy as np
 import pytest
 
 from dsmc_codegen.api import Design, Options, generate
 from dsmc_codegen.errors import BuildError, VerificationError
 from dsmc_codegen.prove.verify import verify
 
-from conftest import write
+from conftest import mutants, write
 
 CONFIGS = {
     "q15": Options("q15"),
@@ -28,37 +25,6 @@ CONFIGS = {
     "f64": Options("f64"),
     "pid-q15": Options("q15", controller="pid"),
 }
-
-_DEFINE = re.compile(r"^#define (\w+) (.*?)(?=\s*(?:/\*|$))", re.M)
-_INT = re.compile(r"(?<![\w.])(-?\d+)(?=[uL)]*\s*$|[uL]?\)+\s*$)")
-_FLOAT = re.compile(r"^\(?(-?[0-9.]+(?:e[+-]?\d+)?)(f?)\)?$")
-
-
-def mutants(text: str, fmt) -> list[tuple[str, str]]:
-    """(macro name, mutated text) for every constant #define of a generated .c."""
-    out = []
-    for m in _DEFINE.finditer(text):
-        name, body = m.group(1), m.group(2)
-        if name.startswith("__STDC_"):  # C++ feature-test macros (their value is not read), not constants
-            continue
-        if fmt.is_fixed:
-            v = _INT.search(body)
-            if not v:
-                continue
-            new = body[:v.start(1)] + str(int(v.group(1)) + 1) + body[v.end(1):]
-        else:
-            v = _FLOAT.match(body)
-            if not v:
-                continue
-            t = np.float32 if fmt.name == "f32" else np.float64
-            w = t(float(v.group(1)))
-            for _ in range(16):
-                w = np.nextafter(w, t(np.inf))
-            lit = (str(w) if fmt.name == "f32" else repr(float(w))) + v.group(2)
-            new = f"({lit})" if lit.startswith("-") else lit
-        out.append((name, text[:m.start(2)] + new + text[m.end(2):]))
-    return out
-
 
 CASES = []
 for label, options in CONFIGS.items():

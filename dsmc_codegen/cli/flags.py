@@ -62,6 +62,9 @@ def add_design_flags(p: argparse.ArgumentParser) -> None:
     s.add_argument("--lambda-s", type=number, action=Once, help="switching gain lambda_s, um (divided by dbar it is V)")
     s.add_argument("--phi", type=number, action=Once, help="boundary layer thickness phi, um")
     s.add_argument("--delta-p", type=number, action=Once, help="bound on the perturbation estimation error |p~|, for the QSD")
+    s.add_argument("--bandwidth", type=number, action=Once, metavar="HZ", help="--law zoh: the gain rule's one knob, "
+                   "the slow sliding pole in Hz (default 150); the rule derives every gain from it, the model, T, "
+                   "the limits and the full scale")
     s.add_argument("--pid", choices=sorted(PID_PRESETS), help="PID baseline preset (default pid1)")
     s.add_argument("--kp", type=number, action=Once, help="PID proportional gain Kp, V/um (overrides the preset)")
     s.add_argument("--ki", type=number, action=Once, help="PID integral gain Ki, V/(um s): the term is Ki T sum(e)")
@@ -86,8 +89,8 @@ _float_list.numeric = True  # takes a negative first value: --den -1,2,3 (cli.ma
 def flags_mapping(a: argparse.Namespace) -> dict:
     plant = {k: getattr(a, k) for k in ("b", "k", "d", "num", "den") if getattr(a, k) is not None}
     plant.update({n: getattr(a, f"big_{n}") for n in "MBKD" if getattr(a, f"big_{n}") is not None})
-    gains = {k: getattr(a, k) for k in ("lambda_p", "lambda_i", "lambda_s", "phi", "delta_p")
-             if getattr(a, k) is not None}
+    gains = {k: getattr(a, k) for k in ("lambda_p", "lambda_i", "lambda_s", "phi", "delta_p", "bandwidth")
+             if getattr(a, k, None) is not None}
     if a.gains:
         gains["preset"] = a.gains
     out = {
@@ -110,4 +113,6 @@ def design_and_output(a: argparse.Namespace, file_data: dict | None = None):
     flags = flags_mapping(a)
     data = merge(file_data, flags)
     design = design_from_mapping(data, Path(a.config).name if a.config else "flags")
+    if "law" in data.get("gains", {}):  # the TOML's [gains] law picks the kind, as --law does
+        output.setdefault("law", data["gains"]["law"])
     return design, output

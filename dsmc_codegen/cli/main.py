@@ -118,6 +118,9 @@ def _parser() -> argparse.ArgumentParser:
                    "see the report")
     g.add_argument("--controller", metavar="|".join(KINDS), help="dsmc (default): the sliding mode controller; "
                    "pid: the PID baseline of eq. (31) with the [pid] gains (--pid pid1|pid2, --kp --ki --kd)")
+    g.add_argument("--law", choices=("paper", "zoh"), help="the sliding-mode controller's law: paper (default): Xu's "
+                   "law, stable on the sampled plant only near T = 4 ms; zoh: the same structure designed on the exact "
+                   "zero-order-hold model, stable at any T, its gains derived by a rule (--bandwidth); same C API")
     g.add_argument("--target", help="the processor the files are for: " + ", ".join(PROFILES) + "; shapes the "
                    "runtime's shift path and says in the report which format is the faster choice there")
     g.add_argument("--backend", choices=("c", "verilog"), help="c (default): P.h, P.c and the runtime headers; "
@@ -177,7 +180,7 @@ def _options(a, output: dict) -> Options:
         fmt = parse_float(name) if str(name).lower().startswith("f") else parse_fixed(name)
     if a.float_fmt:
         output = {k: v for k, v in output.items() if k not in _FILE_FIXED_KEYS}
-    return Options.from_output(output, format=fmt, controller=a.controller, prefix=a.prefix, acc_bits=a.acc,
+    return Options.from_output(output, format=fmt, controller=a.controller, law=a.law, prefix=a.prefix, acc_bits=a.acc,
                                rounding=a.rounding, grouping=a.grouping, target=a.target,
                                backend=a.backend, accept_inaccurate=a.accept_inaccurate)
 

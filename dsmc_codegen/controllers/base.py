@@ -21,7 +21,7 @@ import numpy as np
 from ..contract import CFunction
 from ..design.model import Design, Limits
 from ..design.profiles import TargetProfile
-from ..design.stability import LoopAnalysis, LoopStep, analyse
+from ..design.stability import PAPER_LAW_HINT, LoopAnalysis, LoopStep, analyse
 
 
 # Refused unless accepted (--accept-inaccurate, Options(accept_inaccurate=True)): a per-step bound
@@ -46,6 +46,21 @@ def implausible_line(program: str, bound: float, bound_lsb: float, design: Desig
     return (f"plausibility: {program} has a per-step bound of {bound:.3g} V ({bound_lsb:.0f} output LSB), "
             f"{bound / span:.1%} of the output range u_max - u_min = {span:g} V; got that design; expected at most "
             f"{IMPLAUSIBLE_FRACTION:.0%}. hint: {fix}--accept-inaccurate to write it anyway")
+
+
+# Filled by the registry: for a kind's name, the other laws of the same controller, whose
+# ``way_forward`` a "stability:" warning of that kind names first (a plug-in never imports another).
+ALTERNATIVES: dict[str, tuple["ControllerKind", ...]] = {}
+
+
+def stability_hint(name: str, design: Design, default: str = PAPER_LAW_HINT) -> str:
+    """The hint of kind ``name``'s stability warning: the first alternative law that is stable
+    at ``design``, with what it measured there, then ``default``."""
+    for other in ALTERNATIVES.get(name, ()):
+        better = other.way_forward(design)
+        if better:
+            return f"{better}; or {default}"
+    return default
 
 
 class Stepper(Protocol):
@@ -131,6 +146,7 @@ class ControllerKind:
     """Base of the plug-ins. A subclass sets the class attributes and overrides the methods."""
 
     name: str = ""  # the --controller value and the [output] controller key
+    default_prefix: str | None = None  # the prefix when none is given (None: the name)
     label: str = ""  # how the summary names it, e.g. "DSMC step"
     functions: Sequence[CFunction] = ()  # the C API with this kind's documentation
     takes: frozenset[str] = frozenset()  # the optional options it accepts: acc_bits, rounding, grouping, target
@@ -249,8 +265,14 @@ class ControllerKind:
     def warnings(self, design: Design, req: Request, plan, files: dict[str, str]) -> list[str]:
         """One line per warning (``generate`` prints them on stderr and writes the files): here
         the loop unstable, or chattering at the limits, on the ZOH model."""
-        w = self.closed_loop(design).warning(f"the {self.name.upper()} with these gains")
+        w = self.closed_loop(design).warning(f"the {self.name.upper()} with these gains",
+                                             hint=lambda: stability_hint(self.name, design))
         return [w] if w else []
+
+    def way_forward(self, design: Design) -> str | None:
+        """What this kind measures at ``design`` when another law of the same controller warns
+        that its loop is unstable (the hint of that warning), or None when it has nothing better."""
+        return None
 
     def implausible(self, design: Design, plan) -> str | None:
         """The one-line refusal of a plan whose error is a sizeable part of the output range

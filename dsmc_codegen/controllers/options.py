@@ -17,7 +17,7 @@ from ..errors import DsmcError
 from ..fixed.formats import FixedFormat, FloatFormat, parse_format
 from ..fixed.quantise import fixed_options
 from .base import Request
-from .registry import KINDS, kind
+from .registry import KINDS, kind_of
 
 DEFAULT_FORMAT = "q15"
 DEFAULT_ROUNDING = "nearest"
@@ -48,16 +48,22 @@ class Options:
     # Write files whose per-step bound is a sizeable part of the output range (the CLI's
     # --accept-inaccurate); it changes nothing in them, so no config line records it.
     accept_inaccurate: bool = False
+    # The sliding-mode controller's law: "paper" (Xu 2013, the default) or "zoh" (the same
+    # structure designed on the exact ZOH model of the plant). Last, so that the positional
+    # Options(format, controller, prefix, ...) of existing scripts keeps its meaning.
+    law: str = "paper"
 
     def __post_init__(self) -> None:
-        k = kind(self.controller)
+        k = kind_of(self.controller, self.law)
         fmt = self.format
         if not isinstance(fmt, (FloatFormat, FixedFormat)):
             if not isinstance(fmt, str):
                 raise DsmcError(f"--fixed: not a number format; got {fmt!r}; expected q15, q31, Qm.n, f32 or f64")
             fmt = parse_format(fmt)
         object.__setattr__(self, "format", fmt)
-        object.__setattr__(self, "prefix", check_prefix(k.name if self.prefix is None else self.prefix))
+        default_prefix = k.default_prefix or k.name
+        object.__setattr__(self, "prefix", check_prefix(default_prefix if self.prefix is None else self.prefix))
+        with_ = f"--law {self.law}" if self.law != "paper" else f"--controller {k.name}"
         profile(self.target)  # an unknown name is refused here, before anything is planned
         given = {name: getattr(self, name) for name in _FLAGS if getattr(self, name) is not None}
         if not fmt.is_fixed:
@@ -69,7 +75,7 @@ class Options:
             if name not in k.takes:
                 owners = " or ".join(o.name.upper() for o in KINDS.values() if name in o.takes)
                 flag = _FLAGS[name][0]
-                raise DsmcError(f"{flag}: a {owners} option; got {value!r} with --controller {k.name}; expected "
+                raise DsmcError(f"{flag}: a {owners} option; got {value!r} with {with_}; expected "
                                 f"no {flag} ({k.refusal.get(name, 'not an option of this controller')})")
         if self.acc_bits is not None and (type(self.acc_bits) is not int):
             raise DsmcError(f"--acc: unsupported accumulator width; got {self.acc_bits!r}; expected 32 or 64")
@@ -81,7 +87,7 @@ class Options:
             raise DsmcError(f"--backend: unknown backend; got {self.backend!r}; expected one of {', '.join(BACKENDS)}")
         if self.backend not in k.backends:
             raise DsmcError(f"--backend: the {k.name.upper()} has no {self.backend} backend; got --backend "
-                            f"{self.backend} with --controller {k.name}; expected one of {', '.join(k.backends)}")
+                            f"{self.backend} with {with_}; expected one of {', '.join(k.backends)}")
         if self.backend == "verilog":
             if not fmt.is_fixed:
                 raise DsmcError(f"--backend verilog: the HDL is the fixed-point step; got --float {fmt.name}; "
@@ -98,7 +104,8 @@ class Options:
         """From an ``[output]`` section (a TOML file's, or a header's config line), with
         ``override`` (the CLI's flags, None = not given) taking precedence key by key."""
         values = {"format": output.get("format", DEFAULT_FORMAT), "controller": output.get("controller", "dsmc"),
-                  "prefix": output.get("prefix"), "backend": output.get("backend", "c")}
+                  "law": output.get("law", "paper"), "prefix": output.get("prefix"),
+                  "backend": output.get("backend", "c")}
         values.update({name: output.get(key) for name, (_, key) in _FLAGS.items()})
         values.update({k: v for k, v in override.items() if v is not None})
         return cls(**values)
@@ -114,7 +121,7 @@ class Options:
 
     @property
     def kind(self):
-        return kind(self.controller)
+        return kind_of(self.controller, self.law)
 
     def request(self) -> Request:
         """What a controller kind reads: the defaults resolved, the target as its profile."""

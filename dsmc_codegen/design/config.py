@@ -19,26 +19,27 @@ from typing import Any, Mapping
 
 from ..errors import ConfigError
 from ..inputs import read_text_file
-from .model import (GAIN_PRESETS, PID_PRESETS, Design, Gains, Limits, PidGains, Plant, Scaling,
-                    DEFAULT_DESIGN)
+from .model import (DEFAULT_BANDWIDTH_HZ, GAIN_PRESETS, PID_PRESETS, Design, Gains, Limits, PidGains, Plant,
+                    Scaling, DEFAULT_DESIGN)
 
 SCHEMA: dict[str, tuple[str, ...]] = {
     "plant": ("b", "k", "d", "M", "B", "K", "D", "num", "den"),
     "sampling": ("T",),
-    "gains": ("preset", "lambda_p", "lambda_i", "lambda_s", "phi", "delta_p"),
+    "gains": ("preset", "lambda_p", "lambda_i", "lambda_s", "phi", "delta_p", "law", "bandwidth"),
     "limits": ("u_min", "u_max"),
     "scaling": ("x_fullscale", "u_fullscale"),
     "pid": ("preset", "kp", "ki", "kd"),
-    "output": ("format", "prefix", "out", "acc", "rounding", "grouping", "target", "controller", "backend"),
+    "output": ("format", "prefix", "out", "acc", "rounding", "grouping", "target", "controller", "backend", "law"),
     # for `dsmc-codegen simulate` only (the plant simulator, not the controller)
     "hysteresis": ("alpha", "beta", "gamma", "normalise_gain"),
     "creep": ("fraction", "tau"),
 }
+_NOT_PRESET = ("law", "bandwidth", "delta_p")  # [gains] keys that a gain preset does not set
 _PLANT_FORMS = (("b", "k", "d"), ("M", "B", "K", "D"), ("num", "den"))
 # The value types of the design's and the options' keys: a number is a TOML integer or float
 # (a boolean is not a number, nor is a string that spells one); the lists are of numbers.
-_TEXT_KEYS = {"gains": ("preset",), "pid": ("preset",),
-              "output": ("format", "prefix", "out", "rounding", "grouping", "target", "controller", "backend")}
+_TEXT_KEYS = {"gains": ("preset", "law"), "pid": ("preset",),
+              "output": ("format", "prefix", "out", "rounding", "grouping", "target", "controller", "backend", "law")}
 _LIST_KEYS = {"plant": ("num", "den")}
 _INT_KEYS = {"output": ("acc",)}
 _BOOL_KEYS = {"hysteresis": ("normalise_gain",)}
@@ -162,8 +163,9 @@ def merge(base: Mapping[str, Mapping[str, Any]], override: Mapping[str, Mapping[
             continue
         if section == "plant":
             out["plant"] = dict(body) if _plant_form(body) else {**out.get("plant", {}), **body}
-        elif section in ("gains", "pid") and "preset" in body:
-            out[section] = dict(body)
+        elif section in ("gains", "pid") and "preset" in body:  # a preset replaces the gains, not the law
+            kept = {k: v for k, v in out.get(section, {}).items() if k in _NOT_PRESET}
+            out[section] = {**kept, **body}
         else:
             out.setdefault(section, {}).update(body)
     return out
@@ -246,6 +248,7 @@ def design_from_mapping(data: Mapping[str, Mapping[str, Any]], source: str = "co
                         scaling.get("u_fullscale", d.scaling.u_fullscale)),
         delta_p=data.get("gains", {}).get("delta_p"),
         pid=_pid(data.get("pid", {})),
+        bandwidth=data.get("gains", {}).get("bandwidth", d.bandwidth),
     )
 
 
@@ -255,6 +258,8 @@ def design_to_mapping(design: Design) -> dict[str, dict[str, Any]]:
     gains: dict[str, Any] = {"lambda_p": g.lambda_p, "lambda_i": g.lambda_i, "lambda_s": g.lambda_s, "phi": g.phi}
     if design.delta_p is not None:
         gains["delta_p"] = design.delta_p
+    if design.bandwidth != DEFAULT_BANDWIDTH_HZ:  # only the ZOH law reads it; the paper's files stay as they were
+        gains["bandwidth"] = design.bandwidth
     return {
         "plant": {"b": design.plant.b, "k": design.plant.k, "d": design.plant.d},
         "sampling": {"T": design.T},

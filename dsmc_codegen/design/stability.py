@@ -26,8 +26,10 @@ from typing import Callable, Protocol
 
 import numpy as np
 
+import itertools
+
 from .discretise import euler_loop_model, zoh_loop_model
-from .model import Design
+from .model import Design, Plant
 
 # The controller as a linear map at xd = 0: (its state vector, x_meas) -> (u, next state vector),
 # evaluated with the output limits opened (a kind builds it from its float64 reference).
@@ -95,6 +97,11 @@ class StepRun:
         return out
 
 
+PAPER_LAW_HINT = ("retune the gains on the ZOH model of the plant at this T, or sample nearer the paper's 4 ms: "
+                  "its law inverts a backward-Euler model in one step, which puts the sampled plant's ZOH zero among "
+                  "the closed-loop poles at faster T, so no gains may fix it there")
+
+
 @dataclass(frozen=True)
 class LoopAnalysis:
     be: LoopPoles
@@ -116,8 +123,10 @@ class LoopAnalysis:
                 + (" -- UNSTABLE" if self.unstable else ""),
                 f"on the ZOH model, {self.step.text()}"]
 
-    def warning(self, what: str) -> str | None:
-        """The one warning line, or None when the loop is stable and does not chatter on ZOH."""
+    def warning(self, what: str, hint: str | Callable[[], str] | None = None) -> str | None:
+        """The one warning line, or None when the loop is stable and does not chatter on ZOH;
+        ``hint``: what to do (default: the paper's law's advice), or a function that says it,
+        called only when there is a warning (it may measure another law)."""
         if not (self.unstable or self.chatters):
             return None
         why = []
@@ -129,9 +138,7 @@ class LoopAnalysis:
             why.append(f"a {self.step.step_um:.3g} um step ends in a limit cycle between the output limits")
         return (f"stability: {what} is {' and '.join(why)}; got |z|max {self.zoh.radius:.4f} on ZOH "
                 f"({self.be.radius:.4f} on the backward-Euler model (5)); expected a stable loop on the plant. "
-                "hint: retune the gains on the ZOH model of the plant at this T, or sample nearer the paper's 4 ms: "
-                "its law inverts a backward-Euler model in one step, which puts the sampled plant's ZOH zero among "
-                "the closed-loop poles at faster T, so no gains may fix it there")
+                "hint: " + ((hint() if callable(hint) else hint) or PAPER_LAW_HINT))
 
     def as_dict(self) -> dict:
         def poles(lp: LoopPoles) -> dict:
@@ -211,6 +218,27 @@ def step_run(design: Design, ctrl: Stepper) -> StepRun:
                    settling_s=(last_out * T) if settled else None, limit_cycle=flips >= 4,
                    x_tail=(float(xs[tail].min()), float(xs[tail].max())),
                    u_tail=(float(us[tail].min()), float(us[tail].max())))
+
+
+CORNERS = {"k": 0.2, "d": 0.2, "b": 0.5}  # relative uncertainty of each plant parameter
+
+
+def corners(plant: Plant) -> list[Plant]:
+    """The 8 corners of the box k (1 +-0.2), d (1 +-0.2), b (1 +-0.5) around ``plant``."""
+    out = []
+    for sk, sd, sb in itertools.product((-1, 1), repeat=3):
+        out.append(Plant(b=plant.b * (1 + sb * CORNERS["b"]), k=plant.k * (1 + sk * CORNERS["k"]),
+                         d=plant.d * (1 + sd * CORNERS["d"])))
+    return out
+
+
+def worst_corner(design: Design, law: LoopStep, n_ctrl: int, scale: float) -> tuple[float, Plant]:
+    """The largest |z| of the loop linearised on the ZOH model of each of the 8 :func:`corners`
+    of the plant, the law designed on the nominal one (``law``: as :func:`analyse` takes it),
+    and the corner where it is."""
+    radii = [(max(abs(p) for p in _sorted_poles(loop_matrix(*zoh_loop_model(design.with_(plant=c)), law, n_ctrl,
+                                                              scale))), c) for c in corners(design.plant)]
+    return max(radii, key=lambda rc: rc[0])
 
 
 def analyse(design: Design, law: LoopStep, n_ctrl: int, scale: float, reference: Stepper) -> LoopAnalysis:

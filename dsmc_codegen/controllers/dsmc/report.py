@@ -28,7 +28,7 @@ from ...design.discretise import discretise, law_coefficients, qsd_width
 from ...design.profiles import advice
 from ...errors import DsmcError
 from ...render import markdown as md
-from ..base import implausible_line, plausible
+from ..base import implausible_line, plausible, stability_hint
 from .loop import closed_loop
 from .plan import (GROUPINGS, FixedPlan, bar_volts, bound_lsb, choose_program, meets_bar, plan_fixed,
                    predicted_step_error, wide_mantissas)
@@ -257,7 +257,8 @@ def report_dict(plan: FixedPlan, prefix: str, target=None) -> dict:
         sat_ops.append("increment sum: saturating adds (range not provable)")
     qsd = qsd_analysis(plan)
     loop = closed_loop(plan.design)
-    warnings = [w for w in (loop.warning("the DSMC with these gains"), accuracy_warning(plan),
+    warnings = [w for w in (loop.warning("the DSMC with these gains", hint=lambda: stability_hint("dsmc", plan.design)),
+                            accuracy_warning(plan),
                             qsd_warning(plan, qsd)) if w]
     return {
         "warnings": warnings,

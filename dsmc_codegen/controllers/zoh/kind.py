@@ -1,0 +1,83 @@
+"""The ZOH-aware sliding-mode law as a controller kind (``--law zoh``): the paper's
+structure designed on the exact sampled plant, with the gain rule of ``law.py``."""
+
+from __future__ import annotations
+
+from ...design.model import Design
+from ...design.stability import SETTLE_BAND, worst_corner
+from ...errors import DsmcError
+from ..base import ControllerKind, Request
+from .bound import law_check
+from .emulate import ZohFloatEmulation
+from .law import ZohLawReference, gain_rule
+from .loop import closed_loop, corner_line, loop_law
+from .probes import float_probes
+from .render import FUNCTIONS_ZOH, derived_summary, design_summary, render_float, target_lines
+
+
+class Zoh(ControllerKind):
+    name = "zoh"
+    label = "ZOH-law step"
+    default_prefix = "dsmc"  # the paper's law's files and symbols: firmware does not change with the law
+    functions = FUNCTIONS_ZOH
+    takes = frozenset({"target"})
+    refusal = {"acc_bits": "no fixed point for --law zoh yet", "rounding": "no fixed point for --law zoh yet",
+               "grouping": "no fixed point for --law zoh yet"}
+    backends = ("c",)
+    config_keys = {"law": "zoh"}
+
+    def plan(self, design: Design, req: Request):
+        gain_rule(design)  # a plant the rule cannot design for is refused before anything else
+        if req.fmt.is_fixed:
+            raise DsmcError(f"--law zoh: fixed point is not built for this law yet; got --fixed {req.fmt.name}; "
+                            "expected --float f32 or --float f64")
+        return None
+
+    def render_float(self, design: Design, req: Request, output: dict) -> dict[str, str]:
+        return render_float(design, req.fmt, req.prefix, output, req.target)
+
+    def summary(self, design: Design, req: Request, plan, files: dict[str, str]) -> list[str]:
+        return (design_summary(design) + derived_summary(design) + target_lines(req.target, req.fmt.name)
+                + self.closed_loop(design).lines() + [corner_line(design)])
+
+    def probes(self, design: Design, fmt, plan) -> list:
+        return [] if fmt.is_fixed else list(float_probes(design, fmt.bits))
+
+    def float_emulation(self, design: Design, bits: int) -> ZohFloatEmulation:
+        return ZohFloatEmulation(design, bits)
+
+    def law_check(self, design: Design, unit_roundoff: float, x_meas, x_ref, before: dict):
+        return law_check(design, unit_roundoff, x_meas, x_ref, before)
+
+    def float_model(self, design: Design) -> ZohLawReference:
+        return ZohLawReference(design)
+
+    def loop_law(self, design: Design):
+        return loop_law(design)
+
+    def closed_loop(self, design: Design):
+        return closed_loop(design)
+
+    def warnings(self, design: Design, req: Request, plan, files: dict[str, str]) -> list[str]:
+        w = self.closed_loop(design).warning("the ZOH law with its derived gains", hint=(
+            "lower --bandwidth, or check the model: the rule places the poles on the ZOH model of the given b, k, d"))
+        return [w] if w else []
+
+    def way_forward(self, design: Design) -> str | None:
+        try:
+            loop = self.closed_loop(design)
+        except DsmcError:  # a plant the rule cannot design for (no spring): nothing to offer
+            return None
+        if loop.unstable or loop.chatters:
+            return None
+        law, n, scale = loop_law(design)
+        worst, _ = worst_corner(design, law, n, scale)
+        s = loop.step
+        settles = (f"within {SETTLE_BAND:.0%} from {s.settling_s * 1e3:.3g} ms" if s.settling_s is not None
+                   else "not settled in the run")
+        return (f"--law zoh (the same C API, its gains derived from the model) is stable here: |z|max "
+                f"{loop.zoh.radius:.3f} on the ZOH model, {worst:.3f} at the worst of the 8 corners k +-20 %, "
+                f"d +-20 %, b +-50 %; a {s.step_um:.3g} um step overshoots {s.overshoot_pct:.1f} % and is {settles}")
+
+
+ZOH = Zoh()

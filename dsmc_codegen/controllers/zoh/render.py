@@ -1,0 +1,118 @@
+"""The ZOH law rendered as C (``--law zoh``): float (``templates/zoh_float.c.j2``).
+
+The same call convention, types, macros, banner and runtime headers as the paper's DSMC (the
+header is the shared ``controller.h.j2`` with this law's state and docs), so firmware,
+``build`` and ``verify`` treat both laws alike. The step is the regrouped form of
+:class:`~dsmc_codegen.controllers.zoh.law.ZohCoefficients`, operation by operation what
+:mod:`~dsmc_codegen.controllers.zoh.emulate` does.
+"""
+
+from __future__ import annotations
+
+import math
+
+from ...contract import FUNCTIONS, CFunction
+from ...design.model import Design
+from ...design.profiles import TargetProfile
+from ...fixed.floats import bound_at_least, limits
+from ...fixed.formats import FloatFormat
+from ...render.c_text import (Description, StateField, abi_check, banner, c_float_literal, controller_header,
+                              environment, file_set, float_coefficients)
+from .emulate import constants
+from .law import IOTA_FULLSCALES, REGIME_BOUNDARY, ZohModel, coefficients, gain_rule
+
+DESCRIPTION = Description("ZOH-aware sliding-mode step", (
+    "the sliding-mode law of Q. Xu, IET Control Theory Appl. 2013, designed on the exact",
+    "zero-order-hold model of the plant (--law zoh), with its gain rule."))
+
+FUNCTIONS_ZOH = (
+    CFunction(FUNCTIONS[0].ret, "init", FUNCTIONS[0].params,
+              "Reset the law at rest at x0 under u0: the last positions x0, the last outputs u0 (clamped), the "
+              "perturbation estimate that holds x0 under u0, no integral, no reference motion."),
+    FUNCTIONS[1],
+)
+
+NONFINITE_LINE = "non-finite x_meas or x_ref (NaN, +-inf): the state is left as it was, the last output returned"
+
+_DOCS = {
+    "R_V1": "velocity from D1 = x_k-1 - x_k-2, 1/s", "R_V2": "velocity from D2 = x_k-2 - x_k-3, 1/s",
+    "R_V3": "velocity from du = u_k-1 - u_k-2, um/(V s)", "R_M1": "dmu from D1, V/um", "R_M2": "dmu from D2, V/um",
+    "R_M3": "dmu from du", "INV_G0": "1/G0 = k/d, V/um", "GAMMA_F": "gamma_f, the perturbation low-pass",
+    "LAMBDA_V": "lambda_v, s", "LAMBDA_V_T": "lambda_v / T", "LAMBDA_P": "lambda_p", "LAMBDA_I": "lambda_i",
+    "LAMBDA_A": "lambda_p + lambda_i", "C_V": "(lambda_v (1 - Phi22) - lambda_A Phi12) / g, V s/um",
+    "C_I": "lambda_i / g, V/um", "C_DV": "lambda_v / (g T), V/um", "C_F": "lambda_A / g, V/um",
+    "C_S": "eta / g, V", "G": "g = d s_k / d u_k, um/V", "PHI": "phi, the boundary layer, um",
+    "INV_PHI": "1/phi, 1/um", "KAPPA": "kappa, the largest change of the fed-forward step, um",
+}
+
+
+def design_summary(design: Design) -> list[str]:
+    p, lim, sc = design.plant, design.limits, design.scaling
+    return [
+        f"plant:    b = {p.b!r} 1/s, k = {p.k!r} 1/s^2, d = {p.d!r} um/(V s^2)",
+        f"sampling: T = {design.T!r} s",
+        f"law:      zoh (gain rule, bandwidth = {design.bandwidth!r} Hz)",
+        f"limits:   u_min = {lim.u_min!r} V, u_max = {lim.u_max!r} V",
+        f"scaling:  x_fullscale = {sc.x_fullscale!r} um, u_fullscale = {sc.u_fullscale!r} V",
+    ]
+
+
+def derived_summary(design: Design) -> list[str]:
+    g, m = gain_rule(design), ZohModel.of(design)
+    wt = m.omega_n * design.T
+    where = (f"omega_n T = {wt:.4g} < {REGIME_BOUNDARY:g}: velocity in the sliding variable" if g.regime == "A" else
+             f"omega_n T = {wt:.4g} >= {REGIME_BOUNDARY:g}: the resonance near or past Nyquist, DC-gain model")
+    lines = [f"regime {g.regime} ({where}); f1 = {g.f1:.6g} Hz",
+             f"gains (derived): lambda_v = {g.lambda_v:.6g} s, lambda_p = {g.lambda_p:.6g}, lambda_i = "
+             f"{g.lambda_i:.6g}, sigma = {g.sigma:.6g}, gamma_f = {g.gamma_f:.6g},",
+             f"     eta = {g.eta:.6g} um, phi = {g.phi:.6g} um, kappa = {g.kappa:.6g} um, g = {g.g:.6g} um/V; "
+             f"ZOH zero -b2/b1 = {-m.b2 / m.b1:.6g} (kept a zero of the loop)"]
+    if g.regime == "A":
+        lines.append(f"anti-windup: bumpless; iota = lambda_i eps held within +-{IOTA_FULLSCALES:g} x_fullscale "
+                     f"= {coefficients(design).iota_max:.7g} um")
+    return lines
+
+
+def target_lines(prof: TargetProfile | None, fmt_name: str) -> list[str]:
+    """What this format means on the target (the cycle counts the tool quotes are the paper
+    law's, so none is quoted here)."""
+    if prof is None:
+        return []
+    out = []
+    if fmt_name not in prof.fpu:
+        out.append(f"{prof.name} has no {fmt_name} hardware: every operation is a software-float library call")
+    if fmt_name == "f64" and prof.int_bits == 16:
+        out.append("avr-gcc's double is 32 bits; f64 there is f32")
+    return [f"target {prof.name}: {a}" for a in out]
+
+
+def state_fields(prefix: str, fmt, regime: str) -> list[StateField]:
+    x, u, c = f"{prefix}_x_t", f"{prefix}_u_t", fmt.ctype
+    fields = [StateField(x, "xd_prev", "xd_k-1, um"),
+              StateField(c, "dc_prev", "the last fed-forward reference step, um"),
+              StateField(u, "u_prev", "u_k-1 as clamped, V")]
+    if regime == "A":
+        fields = ([StateField(x, "x2", "x_k-2, um"), StateField(x, "x3", "x_k-3, um")] + fields
+                  + [StateField(u, "u_prev2", "u_k-2, V"),
+                     StateField(c, "psi", "x/G0 - f_hat: the position's DC input less the perturbation estimate, V"),
+                     StateField(c, "iota", "lambda_i eps: the integral of the error, um")])
+    return fields
+
+
+def render_float(design: Design, fmt: FloatFormat, prefix: str, output: dict,
+                 prof: TargetProfile | None) -> dict[str, str]:
+    c = coefficients(design)
+    text = banner(design, output, DESCRIPTION, design_summary(design),
+                  derived_summary(design) + [NONFINITE_LINE] + target_lines(prof, fmt.name))
+    header = controller_header(design, fmt, prefix, state_fields(prefix, fmt, c.regime), text, FUNCTIONS_ZOH)
+    lo, hi = (float(v) for v in limits(design.limits.u_min, design.limits.u_max, fmt.bits))  # rounded inward
+    rows = [(name, v, _DOCS[name]) for name, v in constants(c).items()]
+    rows += [("U_MIN_Q", lo, "u_min, V"), ("U_MAX_Q", hi, "u_max, V")]
+    if c.regime == "A":
+        rows.append(("IOTA_MAX", float(bound_at_least(c.iota_max, fmt.bits)), "the bound of iota, um"))
+    assert all(math.isfinite(v) for _, v, _ in rows)  # the design's ranges keep every coefficient finite
+    body = environment().get_template("zoh_float.c.j2").render(
+        banner=text, P=prefix, PU=prefix.upper(), abi_check=abi_check(prefix, text), fmt=fmt.name, ctype=fmt.ctype,
+        zero=c_float_literal(0.0, fmt), one=c_float_literal(1.0, fmt), regime=c.regime,
+        coefficients=float_coefficients(prefix, fmt, rows))
+    return file_set(prefix, fmt, header, body)
