@@ -110,9 +110,9 @@ def test_the_config_line_rebuilds_it(tmp_path):
 
 
 @pytest.mark.parametrize("kw, match", [
-    ({"format": "q15"}, "--law zoh: fixed point is not built for this law yet; got --fixed q15"),
+    ({"format": "q15", "acc_bits": 32}, "--acc: the ZOH law.s fixed-point step has a 64-bit accumulator"),
     ({"format": "f32", "controller": "pid"}, "--law: the zoh law is a law of the sliding-mode controller"),
-    ({"format": "f32", "target": None, "acc_bits": 32}, "--acc: a fixed-point option"),
+    ({"format": "f32", "acc_bits": 32}, "--acc: a fixed-point option"),
     ({"format": "f32", "backend": "verilog"}, "--backend: the ZOH has no verilog backend; got --backend verilog "
                                               "with --law zoh"),
 ])
@@ -142,9 +142,11 @@ def test_cli_and_toml(tmp_path):
     r = _cli("--config", "z.toml", "--out", "b", "--vectors", "2000", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     assert (tmp_path / "a" / "dsmc.c").read_text() == (tmp_path / "b" / "dsmc.c").read_text()
-    r = _cli("--law", "zoh", "--out", "c", cwd=tmp_path)  # q15, the default format: not yet, in one line
-    assert r.returncode == 2 and r.stderr.count("\n") == 1 and "--float f32" in r.stderr
+    r = _cli("--law", "zoh", "--acc", "32", "--out", "c", cwd=tmp_path)  # refused in one line, nothing written
+    assert r.returncode == 2 and r.stderr.count("\n") == 1 and "--acc 64" in r.stderr
     assert not (tmp_path / "c").exists()
+    r = _cli("--law", "zoh", "--T", "1e-4", "--out", "d", "--vectors", "2000", cwd=tmp_path)  # q15, the default
+    assert r.returncode == 0 and "bit-exact against the integer reference" in r.stdout, r.stderr
 
 
 CASES = [pytest.param(T, name, text, id=f"{'A' if T == REGIME_A else 'B'}-{name}")
@@ -158,6 +160,7 @@ def test_every_constant_is_a_mutant():
             "DSMC_U_MAX_Q"} <= names
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("T, macro, text", CASES)
 def test_mutant_is_caught_by_the_vectors_alone(tmp_path, T, macro, text):
     files = dict(zoh(T).files)

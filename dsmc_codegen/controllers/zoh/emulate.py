@@ -45,6 +45,7 @@ class ZohFloatEmulation:
         self.k = {name: number(v, bits) for name, v in constants(self.c).items()}
         self.k["U_MIN"], self.k["U_MAX"] = limits(design.limits.u_min, design.limits.u_max, bits)
         self.k["IOTA_MAX"] = bound_at_least(self.c.iota_max, bits)
+        self.k["PSI_MAX"] = bound_at_least(self.c.psi_max, bits)
         self.zero, self.one = self.t(0.0), self.t(1.0)
         self.s = self.zero  # the last step's sliding variable (not state: for the probes)
         self.init(0.0, 0.0)
@@ -105,6 +106,10 @@ class ZohFloatEmulation:
                 q = d1 * k["INV_G0"]
                 psi = self.psi + q
                 psi = psi + k["GAMMA_F"] * (((self.u_prev - self.psi) - q) - dmu)
+                if psi > k["PSI_MAX"]:
+                    psi = k["PSI_MAX"]
+                elif psi < -k["PSI_MAX"]:
+                    psi = -k["PSI_MAX"]
                 iota = self.iota + k["LAMBDA_I"] * e
                 s = k["LAMBDA_V"] * v - k["LAMBDA_V_T"] * self.dc_prev
                 s = s + k["LAMBDA_P"] * e

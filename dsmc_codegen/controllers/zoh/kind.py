@@ -6,13 +6,15 @@ from __future__ import annotations
 from ...design.model import Design
 from ...design.stability import SETTLE_BAND, worst_corner
 from ...errors import DsmcError
-from ..base import ControllerKind, Request
+from ..base import ControllerKind, Request, implausible_line
 from .bound import law_check
 from .emulate import ZohFloatEmulation
 from .law import ZohLawReference, gain_rule
 from .loop import closed_loop, corner_line, loop_law
-from .probes import float_probes
-from .render import FUNCTIONS_ZOH, derived_summary, design_summary, render_float, target_lines
+from .fixed import (ACC_BITS, ZohFixedPlan, ZohFixedReference, plan_summary_lines, plan_zoh_fixed, state_bounds,
+                    step_error_bound)
+from .probes import fixed_probes, float_probes
+from .render import FUNCTIONS_ZOH, derived_summary, design_summary, render_fixed, render_float, target_lines
 
 
 class Zoh(ControllerKind):
@@ -20,28 +22,53 @@ class Zoh(ControllerKind):
     label = "ZOH-law step"
     default_prefix = "dsmc"  # the paper's law's files and symbols: firmware does not change with the law
     functions = FUNCTIONS_ZOH
-    takes = frozenset({"target"})
-    refusal = {"acc_bits": "no fixed point for --law zoh yet", "rounding": "no fixed point for --law zoh yet",
-               "grouping": "no fixed point for --law zoh yet"}
+    takes = frozenset({"acc_bits", "rounding", "target"})
+    refusal = {"grouping": "the ZOH law has one grouping"}
     backends = ("c",)
     config_keys = {"law": "zoh"}
 
     def plan(self, design: Design, req: Request):
         gain_rule(design)  # a plant the rule cannot design for is refused before anything else
-        if req.fmt.is_fixed:
-            raise DsmcError(f"--law zoh: fixed point is not built for this law yet; got --fixed {req.fmt.name}; "
-                            "expected --float f32 or --float f64")
-        return None
+        return super().plan(design, req)
+
+    def plan_fixed(self, design: Design, req: Request) -> ZohFixedPlan:
+        if req.acc_bits not in (None, ACC_BITS):
+            raise DsmcError(f"--acc: the ZOH law's fixed-point step has a {ACC_BITS}-bit accumulator; got --acc "
+                            f"{req.acc_bits}; expected --acc {ACC_BITS} or no --acc (a 32-bit path with two-word "
+                            "coefficients is not built yet)")
+        return plan_zoh_fixed(design, req.fmt, rounding=req.rounding)
+
+    def plan_keys(self, plan: ZohFixedPlan) -> dict:
+        return {"acc": plan.acc_bits, "rounding": plan.rounding}
+
+    def render_fixed(self, design: Design, req: Request, plan: ZohFixedPlan, output: dict) -> dict[str, str]:
+        return render_fixed(design, plan, req.prefix, output, req.target, self.state_bounds(plan))
+
+    def state_bounds(self, plan: ZohFixedPlan) -> dict[str, tuple[int, int]]:
+        return state_bounds(plan)
+
+    def integer_reference(self, plan: ZohFixedPlan) -> ZohFixedReference:
+        return ZohFixedReference(plan)
+
+    def implausible(self, design: Design, plan: ZohFixedPlan | None) -> str | None:
+        if plan is None:
+            return None
+        b = step_error_bound(plan)
+        return implausible_line(f"the ZOH law in {plan.fmt.name}/acc{plan.acc_bits}", b, b / plan.u_lsb, design)
 
     def render_float(self, design: Design, req: Request, output: dict) -> dict[str, str]:
         return render_float(design, req.fmt, req.prefix, output, req.target)
 
     def summary(self, design: Design, req: Request, plan, files: dict[str, str]) -> list[str]:
-        return (design_summary(design) + derived_summary(design) + target_lines(req.target, req.fmt.name)
+        fixed = plan_summary_lines(plan) if plan is not None else []
+        return (design_summary(design) + derived_summary(design) + fixed + target_lines(req.target, req.fmt.name)
                 + self.closed_loop(design).lines() + [corner_line(design)])
 
     def probes(self, design: Design, fmt, plan) -> list:
-        return [] if fmt.is_fixed else list(float_probes(design, fmt.bits))
+        if fmt.is_fixed:
+            return [(x0 * plan.x_lsb, u0 * plan.u_lsb, [(a * plan.x_lsb, b * plan.x_lsb) for a, b in steps])
+                    for x0, u0, steps in fixed_probes(plan)]
+        return list(float_probes(design, fmt.bits))
 
     def float_emulation(self, design: Design, bits: int) -> ZohFloatEmulation:
         return ZohFloatEmulation(design, bits)

@@ -46,6 +46,11 @@ FEEDFORWARD_FRACTION = 0.1  # reference acceleration fed forward: up to this tim
 # stays inside, so the hold never acts on motion within the full scale; it keeps the state
 # finite and bounded (the fixed-point range proof's bound) whatever the inputs.
 IOTA_FULLSCALES = 4.0
+# psi = x/G0 - f_hat (V), what the perturbation estimate leaves of the position's DC input, is
+# held within +-PSI_LIMITS times the larger output limit: at rest it is u, in motion it stays
+# near the output's range; beyond, the output is at its limit anyway. Like iota's, the hold
+# keeps the state bounded (the fixed-point proof's bound and its coefficients' precision).
+PSI_LIMITS = 4.0
 
 
 @dataclass(frozen=True)
@@ -155,6 +160,11 @@ def reconstruction(m: ZohModel) -> np.ndarray:
     return np.vstack([v1, f])
 
 
+def psi_max(design: Design) -> float:
+    """The bound (V) psi = x/G0 - f_hat is held within."""
+    return PSI_LIMITS * max(abs(design.limits.u_min), abs(design.limits.u_max))
+
+
 def iota_max(design: Design) -> float:
     """The bound (um) the integral iota = lambda_i eps is held within."""
     return IOTA_FULLSCALES * design.scaling.x_fullscale
@@ -194,6 +204,7 @@ class ZohCoefficients:
     phi: float
     kappa: float
     iota_max: float
+    psi_max: float
 
 
 def coefficients(design: Design, gains: ZohGains | None = None) -> ZohCoefficients:
@@ -211,7 +222,7 @@ def coefficients(design: Design, gains: ZohGains | None = None) -> ZohCoefficien
         c_v = 0.0
     return ZohCoefficients(g.regime, r_v, r_m, 1.0 / m.G0, g.gamma_f, g.lambda_v, g.lambda_v / T, g.lambda_p,
                            g.lambda_i, g.lambda_a, c_v, g.lambda_i / g.g, g.lambda_v / (g.g * T), g.lambda_a / g.g,
-                           g.eta / g.g, g.g, g.phi, g.kappa, iota_max(design))
+                           g.eta / g.g, g.g, g.phi, g.kappa, iota_max(design), psi_max(design))
 
 
 class ZohLawReference:
@@ -226,7 +237,7 @@ class ZohLawReference:
         self.gains = gains or gain_rule(design)
         self.model = ZohModel.of(design)
         self.R = reconstruction(self.model)
-        self.iota_max = iota_max(design)
+        self.iota_max, self.psi_max = iota_max(design), psi_max(design)
         self.init(0.0, 0.0)
 
     def init(self, x0: float, u0: float) -> None:
@@ -256,6 +267,8 @@ class ZohLawReference:
             z = np.array([x_meas, self.x2, self.x3, self.u1, self.u2])
             v1, f = (float(r) for r in self.R @ z)
             self.f_hat += g.gamma_f * (f - self.f_hat)
+            # psi = x/G0 - f_hat held within +-psi_max
+            self.f_hat = min(max(self.f_hat, x_meas / m.G0 - self.psi_max), x_meas / m.G0 + self.psi_max)
             iota += g.lambda_i * e
             s = g.lambda_v * (v1 - vd_prev) + g.lambda_p * e + iota
             iota += g.lambda_a * (jump - dc)  # the unfed jump: the loop stays on the surface

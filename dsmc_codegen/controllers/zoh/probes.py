@@ -61,3 +61,9 @@ def float_probes(design: Design, bits: int) -> tuple[tuple[float, float, tuple[t
         if xm is not None:
             out.append((0.0, 0.0, ((xm, 0.0),)))
     return tuple(out)
+
+
+def fixed_probes(plan) -> tuple[tuple[int, int, tuple[tuple[int, int], ...]], ...]:
+    """``((x0, u0, ((x_meas, x_ref), ...)), ...)`` in words: none needed so far (the ordinary
+    vectors reach every threshold of the fixed-point step: tests/test_zoh_fixed.py's mutants)."""
+    return ()

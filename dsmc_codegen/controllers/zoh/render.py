@@ -1,4 +1,5 @@
-"""The ZOH law rendered as C (``--law zoh``): float (``templates/zoh_float.c.j2``).
+"""The ZOH law rendered as C (``--law zoh``): float (``templates/zoh_float.c.j2``) and fixed
+point (``templates/zoh_fixed.c.j2`` with the plan of :mod:`~dsmc_codegen.controllers.zoh.fixed`).
 
 The same call convention, types, macros, banner and runtime headers as the paper's DSMC (the
 header is the shared ``controller.h.j2`` with this law's state and docs), so firmware,
@@ -15,11 +16,13 @@ from ...contract import FUNCTIONS, CFunction
 from ...design.model import Design
 from ...design.profiles import TargetProfile
 from ...fixed.floats import bound_at_least, limits
-from ...fixed.formats import FloatFormat
-from ...render.c_text import (Description, StateField, abi_check, banner, c_float_literal, controller_header,
-                              environment, file_set, float_coefficients)
+from ...fixed.formats import FloatFormat, c_int_type
+from ...render.c_text import (Description, StateField, abi_check, banner, c_float_literal, c_int_literal,
+                              controller_header, environment, file_set, fixed_coefficient, float_coefficients,
+                              rounding_doc)
 from .emulate import constants
-from .law import IOTA_FULLSCALES, REGIME_BOUNDARY, ZohModel, coefficients, gain_rule
+from .fixed import TERM_BITS, limit_words, plan_summary_lines, zoh_ops
+from .law import IOTA_FULLSCALES, PSI_LIMITS, REGIME_BOUNDARY, ZohModel, coefficients, gain_rule
 
 DESCRIPTION = Description("ZOH-aware sliding-mode step", (
     "the sliding-mode law of Q. Xu, IET Control Theory Appl. 2013, designed on the exact",
@@ -68,8 +71,9 @@ def derived_summary(design: Design) -> list[str]:
              f"     eta = {g.eta:.6g} um, phi = {g.phi:.6g} um, kappa = {g.kappa:.6g} um, g = {g.g:.6g} um/V; "
              f"ZOH zero -b2/b1 = {-m.b2 / m.b1:.6g} (kept a zero of the loop)"]
     if g.regime == "A":
+        c = coefficients(design)
         lines.append(f"anti-windup: bumpless; iota = lambda_i eps held within +-{IOTA_FULLSCALES:g} x_fullscale "
-                     f"= {coefficients(design).iota_max:.7g} um")
+                     f"= {c.iota_max:.7g} um, psi = x/G0 - f_hat within +-{PSI_LIMITS:g} |u|max = {c.psi_max:.7g} V")
     return lines
 
 
@@ -110,9 +114,62 @@ def render_float(design: Design, fmt: FloatFormat, prefix: str, output: dict,
     rows += [("U_MIN_Q", lo, "u_min, V"), ("U_MAX_Q", hi, "u_max, V")]
     if c.regime == "A":
         rows.append(("IOTA_MAX", float(bound_at_least(c.iota_max, fmt.bits)), "the bound of iota, um"))
+        rows.append(("PSI_MAX", float(bound_at_least(c.psi_max, fmt.bits)), "the bound of psi, V"))
     assert all(math.isfinite(v) for _, v, _ in rows)  # the design's ranges keep every coefficient finite
     body = environment().get_template("zoh_float.c.j2").render(
         banner=text, P=prefix, PU=prefix.upper(), abi_check=abi_check(prefix, text), fmt=fmt.name, ctype=fmt.ctype,
         zero=c_float_literal(0.0, fmt), one=c_float_literal(1.0, fmt), regime=c.regime,
         coefficients=float_coefficients(prefix, fmt, rows))
+    return file_set(prefix, fmt, header, body)
+
+
+def fixed_asserts(plan) -> list[dict]:
+    """The range proof as C constant expressions that cannot themselves overflow: each
+    product within its 59-bit term, and the proved bounds of the sums and the state within
+    the accumulator."""
+    top = (1 << (TERM_BITS - 1)) - 1
+    out = [{"cond": f"INT64_C({abs(q.mantissa)}) <= INT64_C({top}) / INT64_C({q.input_bound})",
+            "name": f"{q.name.lower()}_fits"} for q in plan.coefficients() if q.mantissa]
+    sums = {"un_fits": plan.un_bound, "dc_fits": plan.dc_bound + plan.kappa}
+    if plan.regime == "A":
+        sums.update({"psi_fits": plan.psi_sum_bound, "s_fits": plan.s_bound, "iota_fits": plan.iota_sum_bound})
+    out += [{"cond": f"INT64_C({v}) <= INT64_C({top})", "name": name} for name, v in sums.items()]
+    return out
+
+
+def render_fixed(design: Design, plan, prefix: str, output: dict, prof: TargetProfile | None,
+                 state_bounds: dict[str, tuple[int, int]]) -> dict[str, str]:
+    fmt = plan.fmt
+    ops = zoh_ops(plan)
+    PU = prefix.upper()
+    text = banner(design, output, DESCRIPTION, design_summary(design),
+                  derived_summary(design) + plan_summary_lines(plan) + target_lines(prof, fmt.name))
+    x, u = f"{prefix}_x_t", f"{prefix}_u_t"
+    docs = {"x2": (x, "x_k-2, input LSB"), "x3": (x, "x_k-3, input LSB"), "xd_prev": (x, "xd_k-1, input LSB"),
+            "u_prev": (u, "u_k-1, the last output word"), "u_prev2": (u, "u_k-2, output word"),
+            "dc_prev": ("int64_t", f"the last fed-forward step, 1/2^{plan.fx} input LSB"),
+            "psi": ("int64_t", f"x/G0 - f_hat, Q.{plan.f_u} of u_fullscale"),
+            "iota": ("int64_t", f"lambda_i eps, 1/2^{plan.fx} input LSB"),
+            "u_acc": ("int64_t", f"u_k-1, Q.{plan.f_u} of u_fullscale"),
+            "s": ("int64_t", f"the last sliding variable, 1/2^{plan.fx} input LSB (for telemetry: |s| <= phi is the "
+                             "boundary layer)")}
+    fields = [StateField(docs[name][0], name, docs[name][1]) for name in state_bounds]
+    header = controller_header(design, fmt, prefix, fields, text, FUNCTIONS_ZOH, state_bounds=state_bounds)
+    coefs = [fixed_coefficient(prefix, q, "int32_t") for q in plan.coefficients()]
+    c64 = "int64_t"
+    ut = c_int_type(fmt.word)
+    lo, hi = limit_words(plan)
+    body = environment().get_template("zoh_fixed.c.j2").render(
+        banner=text, P=prefix, PU=PU, abi_check=abi_check(prefix, text), fmt=fmt.name, regime=plan.regime,
+        coefficients=coefs, ops=ops, f_u=plan.f_u, fx=plan.fx, out_shift=plan.out_shift,
+        kappa=c_int_literal(plan.kappa, c64), phi=c_int_literal(plan.phi, c64), phi_shift=plan.phi_shift,
+        sat_clamps=plan.sat_clamps,
+        sat_a=(f"{ops.clamp}({ops.shr}(s, {PU}_PHI_SH), -{PU}_PHI, {PU}_PHI)" if plan.sat_clamps
+               else f"{ops.shr}(s, {PU}_PHI_SH)"),
+        u_min_acc=c_int_literal(plan.u_min_acc, c64), u_max_acc=c_int_literal(plan.u_max_acc, c64),
+        p_max=c_int_literal(plan.p_max, c64), i_max=c_int_literal(plan.i_max, c64),
+        u_min_word=c_int_literal(lo, ut), u_max_word=c_int_literal(hi, ut),
+        clamp_lo=lo > fmt.min_int, clamp_hi=hi < fmt.max_int,
+        asserts=fixed_asserts(plan), xfs=f"{design.scaling.x_fullscale:g}", x_lsb=f"{plan.x_lsb:.6g}",
+        ufs=f"{design.scaling.u_fullscale:g}", rounding=rounding_doc(plan.rounding))
     return file_set(prefix, fmt, header, body)

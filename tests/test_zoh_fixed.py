@@ -1,0 +1,185 @@
+"""The ZOH law in fixed point (--law zoh --fixed FMT): the C bit for bit against its integer
+reference, the reference over lanes equal to it run by run, the per-step bound against the
+float64 law from the same state, exactly zero increment at rest, q15 tracking as f64 does on
+the exact sampled plant, the refusals, and every constant nudged caught."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from dsmc_codegen.api import Design, Options, generate
+from dsmc_codegen.controllers.base import run_traced, run_traced_runs
+from dsmc_codegen.controllers.zoh.emulate import ZohFloatEmulation
+from dsmc_codegen.controllers.zoh.fixed import ZohFixedReference, plan_zoh_fixed, step_error_bound
+from dsmc_codegen.controllers.zoh.law import ZohLawReference
+from dsmc_codegen.errors import BuildError, DsmcError, VerificationError
+from dsmc_codegen.fixed.formats import parse_format
+from dsmc_codegen.prove.build import check_strict
+from dsmc_codegen.prove.vectors import proof_vectors
+from dsmc_codegen.prove.verify import prove, to_words, verify
+from dsmc_codegen.sim import law_runs as L
+
+from conftest import have, mutants, write
+
+REGIME_A, REGIME_B = 1e-4, 4e-3
+
+
+def zoh(T: float, fmt: str = "q15", **kw):
+    return generate(Design(T=T), Options(fmt, law="zoh", **kw))
+
+
+@pytest.mark.parametrize("T, fmt", [(REGIME_B, "q15"), (REGIME_A, "q15"), (REGIME_A, "q31")])
+def test_bit_exact_to_the_integer_reference(T, fmt):
+    res = prove(zoh(T, fmt))
+    assert res.worst_ratio == 0.0 and res.n_fields == (9 if T == REGIME_A else 3)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("T", [4e-3, 1e-3, 2e-4, 5e-5, 2e-5])
+@pytest.mark.parametrize("fmt", ["q15", "q31", "q7", "Q3.12"])
+def test_bit_exact_everywhere(T, fmt):
+    prove(zoh(T, fmt))
+
+
+@pytest.mark.parametrize("T", [REGIME_A, REGIME_B])
+def test_lanes_are_the_reference(T):
+    """Over lanes (every run side by side, preconditions checked on the whole trace) the
+    reference gives, run by run, the outputs and every state field of one run at a time."""
+    d = Design(T=T)
+    plan = plan_zoh_fixed(d, parse_format("q15"))
+    words = to_words(d, plan.fmt, proof_vectors(d, plan.fmt, n=3000))
+    runs = [(words.x_meas[a:b], words.x_ref[a:b], x0, u0) for a, b, x0, u0 in words.segments()]
+    together = run_traced_runs(ZohFixedReference(plan), runs)
+    for (xm, xr, x0, u0), (out, states) in zip(runs, together):
+        one = run_traced(ZohFixedReference(plan), list(map(int, xm)), list(map(int, xr)), int(x0), int(u0))
+        assert list(map(int, one[0])) == out and {k: list(map(int, v)) for k, v in one[1].items()} == states
+
+
+def _law_from_state(plan, before: dict, x_meas, x_ref) -> np.ndarray:
+    """The regrouped law in float64 (the 64-bit emulation) started from each integer state in
+    physical units, one step each."""
+    emu = ZohFloatEmulation(plan.design, 64)
+    out = []
+    for j, (a, b) in enumerate(zip(x_meas, x_ref)):
+        emu.xd_prev, emu.dc_prev = before["xd_prev"][j] * plan.x_lsb, before["dc_prev"][j] * plan.fine_lsb
+        if plan.regime == "A":
+            emu.x2, emu.x3 = before["x2"][j] * plan.x_lsb, before["x3"][j] * plan.x_lsb
+            emu.u_prev, emu.u_prev2 = before["u_prev"][j] * plan.u_lsb, before["u_prev2"][j] * plan.u_lsb
+            emu.psi, emu.iota = before["psi"][j] * plan.acc_lsb, before["iota"][j] * plan.fine_lsb
+        else:
+            emu.u_prev = before["u_acc"][j] * plan.acc_lsb
+        out.append(float(emu.step(a * plan.x_lsb, b * plan.x_lsb)))
+    return np.asarray(out)
+
+
+@pytest.mark.parametrize("T", [REGIME_B, 2e-4, REGIME_A, 2e-5])
+def test_the_per_step_bound_holds_and_is_not_vacuous(T):
+    d = Design(T=T)
+    plan = plan_zoh_fixed(d, parse_format("q15"))
+    words = to_words(d, plan.fmt, proof_vectors(d, plan.fmt, n=6000))
+    ref = ZohFixedReference(plan)
+    bound = step_error_bound(plan)
+    worst = 0.0
+    for a, b, x0, u0 in words.segments():
+        xm, xr = list(map(int, words.x_meas[a:b])), list(map(int, words.x_ref[a:b]))
+        out, states = run_traced(ref, xm, xr, int(x0), int(u0))
+        before = {k: v[:-1] for k, v in states.items()}
+        err = np.abs(np.asarray(out, float) * plan.u_lsb - _law_from_state(plan, before, xm, xr))
+        worst = max(worst, float(err.max()))
+    assert worst <= bound, (worst, bound)
+    assert worst >= 0.2 * bound  # half an output LSB of rounding is a good part of a 1.5 LSB bound
+
+
+@pytest.mark.parametrize("T", [4e-3, 1e-3, 2e-4, REGIME_A, 2e-5])
+@pytest.mark.parametrize("bits", [None, 16, 12])
+def test_exactly_zero_increment_at_rest(T, bits):
+    """At rest on the target (x_meas = x_ref = x0, the output held) the DAC code does not move
+    in 3000 calls, with the planned coefficients and with every mantissa cut to 16 and to 12
+    significant bits: the positions and outputs enter only as differences."""
+    plan = plan_zoh_fixed(Design(T=T), parse_format("q15"))
+    if bits is not None:
+        def cut(q):
+            drop = max(0, abs(q.mantissa).bit_length() - bits)
+            return dataclasses.replace(q, mantissa=(abs(q.mantissa) >> drop << drop) * (1 if q.mantissa >= 0 else -1))
+        plan = dataclasses.replace(plan, coefs={k: cut(q) for k, q in plan.coefs.items()})
+    for x0, u0 in ((0, 0), (12345, 3000), (-20000, -7000)):
+        ref = ZohFixedReference(plan)
+        ref.init(x0, u0)
+        out = {ref.step(x0, x0) for _ in range(3000)}
+        assert out == {u0}, (T, bits, x0, u0, sorted(out)[:5])
+
+
+class _Words:
+    """The integer reference in physical units, for the closed loop (bit-exact to the C)."""
+
+    def __init__(self, design: Design):
+        self.p = plan_zoh_fixed(design, parse_format("q15"))
+        self.r = ZohFixedReference(self.p)
+
+    def _w(self, x: float) -> int:
+        return max(self.p.fmt.min_int, min(self.p.fmt.max_int, round(x / self.p.x_lsb)))
+
+    def init(self, x0, u0):
+        self.r.init(self._w(x0), round(u0 / self.p.u_lsb))
+
+    def step(self, x_meas, x_ref):
+        return self.r.step(self._w(x_meas), self._w(x_ref)) * self.p.u_lsb
+
+
+@pytest.mark.parametrize("T", [1e-4, 5e-5])
+def test_q15_tracks_as_f64_does(T):
+    """On the exact ZOH plant with 16-bit sensor and DAC: the 5 Hz sine's RMSE within 1.5x + 1 nm
+    of the float64 law's, and the step's bars (overshoot <= 2 %, 2 % settling <= 10 ms)."""
+    d = Design(T=T)
+    f64, q15 = L.sine_rmse(ZohLawReference, d, d.plant, 5.0), L.sine_rmse(_Words, d, d.plant, 5.0)
+    assert q15 <= 1.5 * f64 + 0.001, (q15, f64)
+    r = L.step_response(_Words, d, d.plant, 0.05)
+    assert r.overshoot_pct <= 2.0 and r.settling_s <= 0.010 and not r.limit_cycle, r
+
+
+@pytest.mark.parametrize("kw, match", [
+    ({"acc_bits": 32}, "--acc: the ZOH law's fixed-point step has a 64-bit accumulator; got --acc 32"),
+    ({"grouping": "sig"}, "--grouping: a DSMC option; got 'sig' with --law zoh"),
+])
+def test_refusals(kw, match):
+    with pytest.raises(DsmcError, match=match):
+        zoh(REGIME_A, **kw)
+
+
+@pytest.mark.parametrize("cc", ["gcc", "clang"])
+def test_warning_free(tmp_path, cc):
+    if not have(cc):
+        pytest.skip(f"{cc} not installed (CI installs it)")
+    for T in (REGIME_A, REGIME_B):
+        for fmt in ("q15", "q31", "q7"):
+            d = write(dict(zoh(T, fmt).files), tmp_path / f"{fmt}{T}")
+            check_strict(d / "dsmc.c", d, cc=cc, extra=("-ffreestanding",))
+
+
+def test_config_line_rebuilds_it(tmp_path):
+    d = write(dict(zoh(REGIME_A).files), tmp_path / "z")
+    assert verify(d, n=4000).n_fields == 9
+
+
+CASES = [pytest.param(T, name, text, id=f"{'A' if T == REGIME_A else 'B'}-{name}")
+         for T in (REGIME_A, REGIME_B)
+         for name, text in mutants(zoh(T).files["dsmc.c"], parse_format("q15"))]
+
+
+def test_every_constant_is_a_mutant():
+    names = {v.values[1] for v in CASES if v.values[0] == REGIME_A}
+    assert {"DSMC_K_G", "DSMC_K_A1", "DSMC_K_S", "DSMC_K_GI", "DSMC_PHI", "DSMC_KAPPA", "DSMC_P_MAX", "DSMC_I_MAX",
+            "DSMC_U_MAX_ACC", "DSMC_OUT_SHIFT", "DSMC_FX", "DSMC_PHI_SH"} <= names
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("T, macro, text", CASES)
+def test_mutant_is_caught_by_the_vectors_alone(tmp_path, T, macro, text):
+    files = dict(zoh(T).files)
+    files["dsmc.c"] = text
+    d = write(files, tmp_path / "m")
+    with pytest.raises((VerificationError, BuildError)):
+        verify(d, n=20_000, render_check=False)
