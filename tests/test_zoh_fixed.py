@@ -183,3 +183,48 @@ def test_mutant_is_caught_by_the_vectors_alone(tmp_path, T, macro, text):
     d = write(files, tmp_path / "m")
     with pytest.raises((VerificationError, BuildError)):
         verify(d, n=20_000, render_check=False)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("T", [REGIME_A, REGIME_B, 2e-5])
+@pytest.mark.parametrize("fmt", ["q15", "q31", "q7"])
+def test_formal_proof(tmp_path, T, fmt):
+    """Frama-C EVA: no run-time error, the runtime's preconditions and the state invariant,
+    for every input and every state, on 16- and 32-bit int."""
+    from dsmc_codegen.prove.formal import prove_formal
+    if not have("frama-c"):
+        pytest.skip("frama-c not installed (CI installs it)")
+    d = write(dict(zoh(T, fmt).files), tmp_path / "z")
+    res = prove_formal(d)
+    assert res.alarms == 0 and res.properties > 0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("clamp", ["iota", "psi"])
+def test_formal_proof_sees_a_missing_clamp(tmp_path, clamp):
+    """Not vacuous: without the clamp that holds iota (or psi) the invariant is not proved."""
+    from dsmc_codegen.prove.formal import prove_formal
+    if not have("frama-c"):
+        pytest.skip("frama-c not installed (CI installs it)")
+    files = dict(zoh(REGIME_A).files)
+    text = files["dsmc.c"]
+    old = {"iota": "st->iota = dsmc_clamp_i64(iota, -DSMC_I_MAX, DSMC_I_MAX);",
+           "psi": "psi = dsmc_clamp_i64(psi, -DSMC_P_MAX, DSMC_P_MAX);"}[clamp]
+    assert old in text
+    files["dsmc.c"] = text.replace(old, "st->iota = iota;" if clamp == "iota" else "")
+    d = write(files, tmp_path / "z")
+    with pytest.raises(VerificationError):
+        prove_formal(d)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("target", ["avr", "cortex-m0", "cortex-m4", "rv32"])
+@pytest.mark.parametrize("T", [REGIME_A, REGIME_B])
+def test_bit_exact_on_target(tmp_path, target, T):
+    from dsmc_codegen.prove.on_target import verify_on_target
+    from dsmc_codegen.prove.pil import TARGETS
+    if not TARGETS[target].available():
+        pytest.skip(f"{target} toolchain missing (CI installs it)")
+    d = write(dict(zoh(T).files), tmp_path / "z")
+    res = verify_on_target(d, target, n=600)
+    assert res.exact and res.against == "the integer reference" and res.n_fields == (9 if T == REGIME_A else 3)

@@ -7,7 +7,7 @@ The integer step (names are the C variables of the generated ``P_step``; every `
 64-bit accumulator; ``fine`` units are x LSB * 2^-FX, ``acc`` units u_fullscale * 2^-F_u):
 
     e     = x_meas - xd_prev,  jump = x_ref - xd_prev             x LSB, |.| <= DB = 2^W - 1
-    dc    = clamp(jump << FX, dc_prev - KAPPA, dc_prev + KAPPA)   fine: the fed-forward step
+    dc    = dc_prev + clamp((jump << FX) - dc_prev, +-KAPPA)      fine: the fed-forward step
   regime A (the velocity in the sliding variable):
     d1 = x_meas - x2, d2 = x2 - x3, du = u_prev - u_prev2          x LSB, x LSB, output LSB
     psi   = clamp(psi + T_G((u_prev << OUT) - psi) + T_A1(d1) + T_A2(d2) + T_A3(du), +-P_MAX)  acc
@@ -263,8 +263,10 @@ def zoh_ops(plan: ZohFixedPlan) -> ZohOps:
 
 
 def limit_words(plan: ZohFixedPlan) -> tuple[int, int]:
-    """The output limits as output words (init clamps u0 to them)."""
-    return plan.u_min_acc >> plan.out_shift, plan.u_max_acc >> plan.out_shift
+    """The output limits as output words, within the word (init clamps u0 to them; the output's
+    own saturation holds a limit of +full scale at the largest word)."""
+    return (max(plan.u_min_acc >> plan.out_shift, plan.fmt.min_int),
+            min(plan.u_max_acc >> plan.out_shift, plan.fmt.max_int))
 
 
 STATE_A = ("x2", "x3", "xd_prev", "u_prev", "u_prev2", "dc_prev", "psi", "iota", "s")
@@ -319,7 +321,11 @@ class ZohFixedReference:
         e = f["wsub"](xm, self.xd_prev)
         jump = f["wsub"](xr, self.xd_prev)
         jf = f["shl"](jump, p.fx)
-        dc = f["clamp"](jf, add(self.dc_prev, -p.kappa), add(self.dc_prev, p.kappa))
+        # clamp(jf, dc_prev - K, dc_prev + K) as dc_prev + clamp(jf - dc_prev, -K, K): constant
+        # bounds (a clamp's precondition lo <= hi then holds for any analysis), and held within
+        # +-DB << FX, where it stays anyway (|dc| <= max(|dc_prev|, |jf|)), for the same reason
+        dc = f["clamp"](add(self.dc_prev, f["clamp"](add(jf, -self.dc_prev), -p.kappa, p.kappa)),
+                        -p.dc_bound, p.dc_bound)
         if p.regime == "B":
             s = add(add(f["shl"](e, p.fx), -jf), dc)
             ss = self._sat(s)

@@ -130,7 +130,7 @@ def fixed_asserts(plan) -> list[dict]:
     top = (1 << (TERM_BITS - 1)) - 1
     out = [{"cond": f"INT64_C({abs(q.mantissa)}) <= INT64_C({top}) / INT64_C({q.input_bound})",
             "name": f"{q.name.lower()}_fits"} for q in plan.coefficients() if q.mantissa]
-    sums = {"un_fits": plan.un_bound, "dc_fits": plan.dc_bound + plan.kappa}
+    sums = {"un_fits": plan.un_bound, "dc_fits": 2 * plan.dc_bound + plan.kappa}
     if plan.regime == "A":
         sums.update({"psi_fits": plan.psi_sum_bound, "s_fits": plan.s_bound, "iota_fits": plan.iota_sum_bound})
     out += [{"cond": f"INT64_C({v}) <= INT64_C({top})", "name": name} for name, v in sums.items()]
@@ -163,7 +163,7 @@ def render_fixed(design: Design, plan, prefix: str, output: dict, prof: TargetPr
         banner=text, P=prefix, PU=PU, abi_check=abi_check(prefix, text), fmt=fmt.name, regime=plan.regime,
         coefficients=coefs, ops=ops, f_u=plan.f_u, fx=plan.fx, out_shift=plan.out_shift,
         kappa=c_int_literal(plan.kappa, c64), phi=c_int_literal(plan.phi, c64), phi_shift=plan.phi_shift,
-        sat_clamps=plan.sat_clamps,
+        sat_clamps=plan.sat_clamps, dc_max=c_int_literal(plan.dc_bound, c64),
         sat_a=(f"{ops.clamp}({ops.shr}(s, {PU}_PHI_SH), -{PU}_PHI, {PU}_PHI)" if plan.sat_clamps
                else f"{ops.shr}(s, {PU}_PHI_SH)"),
         u_min_acc=c_int_literal(plan.u_min_acc, c64), u_max_acc=c_int_literal(plan.u_max_acc, c64),
