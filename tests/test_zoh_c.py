@@ -181,3 +181,19 @@ def test_the_papers_warning_names_the_way_forward(tmp_path):
     assert line.split("warning: ", 1)[1] in (tmp_path / "p" / "dsmc_report.md").read_text()
     r = _cli("--T", "4e-3", "--out", "q", "--no-verify", cwd=tmp_path)  # the paper's point: no warning at all
     assert r.returncode == 0 and "stability" not in r.stderr
+
+
+def test_simulate_runs_the_laws_side_by_side(tmp_path):
+    """--laws paper,zoh: the study once per law (the exact ZOH plant by default, since a law is
+    zoh), each in its own folder; at 100 us the paper's DSMC diverges and the ZOH law settles.
+    The PID baseline, whose integral does not fit 32 bits at 100 us, runs with a 64-bit one."""
+    r = _cli("simulate", "--laws", "paper,zoh", "--T", "1e-4", "--experiments", "setpoint", "--out", "s",
+             "--no-plots", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert "plant zoh (exact ZOH of (30))" in r.stdout
+    zoh_table = (tmp_path / "s" / "zoh" / "table1.md").read_text()
+    assert "ZOH law/PID #1" in zoh_table and (tmp_path / "s" / "paper" / "table1.md").is_file()
+    settle = next(line for line in zoh_table.splitlines() if line.startswith("| Settling time"))
+    assert float(settle.split("|")[3]) < 0.01  # s, the ZOH law's 5 % settling
+    r = _cli("simulate", "--laws", "paper,lqr", "--out", "t", cwd=tmp_path)
+    assert r.returncode == 2 and "--laws: unknown law; got 'lqr'" in r.stderr

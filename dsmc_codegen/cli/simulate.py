@@ -6,6 +6,7 @@ import argparse
 import math
 from pathlib import Path
 
+from ..controllers.registry import LAWS
 from ..design.config import load_toml
 from ..design.model import Design
 from ..errors import DsmcError
@@ -27,8 +28,14 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     add_design_flags(p)
     p.add_argument("--experiments", default=",".join(EXPERIMENTS),
                    help=f"comma-separated subset of {','.join(EXPERIMENTS)} (default all)")
-    p.add_argument("--plant", default="discrete", choices=PLANTS,
-                   help="discrete: eq. (5); zoh: exact ZOH of (30); hysteresis: ZOH + Bouc-Wen (default discrete)")
+    p.add_argument("--plant", default=None, choices=PLANTS,
+                   help="discrete: eq. (5); zoh: exact ZOH of (30); hysteresis: ZOH + Bouc-Wen (default discrete; zoh "
+                        "when a --law or --laws is zoh: that law is designed for the real sampled plant)")
+    p.add_argument("--law", choices=tuple(LAWS), default=None,
+                   help="the DSMC's law, as for generate: paper (default) or zoh")
+    p.add_argument("--laws", metavar="L1,L2", default=None,
+                   help="several laws side by side, e.g. paper,zoh: the study for each, its tables and plots in "
+                        "DIR/<law>/")
     p.add_argument("--formats", default=None,
                    help="comma-separated number formats, e.g. f64,f32,q31,q15,q15/acc64,q15/di (fixed point: "
                         f"/acc32|/acc64 and {'|'.join('/' + g for g in SPEC_GROUPINGS)}); the first is the DSMC's and "
@@ -52,8 +59,10 @@ def cmd_simulate(args) -> int:
         if e not in EXPERIMENTS:
             raise DsmcError(f"--experiments: unknown experiment; got {e!r}; expected a subset of "
                             f"{','.join(EXPERIMENTS)}")
-    if args.plant not in PLANTS:
-        raise DsmcError(f"--plant: unknown plant; got {args.plant!r}; expected one of {', '.join(PLANTS)}")
+    laws = _laws(args, cfg_law=None)
+    plant = args.plant or ("zoh" if "zoh" in laws else "discrete")
+    if plant not in PLANTS:
+        raise DsmcError(f"--plant: unknown plant; got {plant!r}; expected one of {', '.join(PLANTS)}")
     flags = flags_mapping(args)
     cfg = load_toml(args.config) if args.config else {}  # read once: design, and which sections were given
     base, output = design_and_output(args, cfg)
@@ -73,8 +82,34 @@ def cmd_simulate(args) -> int:
     if not exps and csv_ref is None:
         raise DsmcError("--experiments: empty; expected e.g. setpoint,sinusoid")
     popts = PlantOptions(dict(cfg.get("hysteresis", {})), dict(cfg.get("creep", {})))
-    st = run_study(exps, args.plant, formats, io=io, csv_ref=csv_ref, base=base, own=own, plant_options=popts)
-    out = Path(args.out)
+    if args.law is None and args.laws is None and "law" in output:  # the TOML's [gains] law, as generate reads it
+        laws = _laws(args, cfg_law=output["law"])
+        plant = args.plant or ("zoh" if "zoh" in laws else "discrete")
+    out_root = Path(args.out)
+    for law in laws:
+        out = out_root / law if len(laws) > 1 else out_root
+        st = run_study(exps, plant, formats, io=io, csv_ref=csv_ref, base=base, own=own, plant_options=popts,
+                       law=law)
+        _write_study(args, st, out, plant)
+    return 0
+
+
+def _laws(args, cfg_law: str | None) -> list[str]:
+    """The laws to run: --laws L1,L2, or --law L, or the config's, or the paper's; each known."""
+    if args.laws is not None and args.law is not None:
+        raise DsmcError(f"--laws: one of --law and --laws; got --law {args.law} and --laws {args.laws}; expected "
+                        "either")
+    text = args.laws if args.laws is not None else (args.law or cfg_law or "paper")
+    laws = [w.strip() for w in str(text).split(",") if w.strip()]
+    for w in laws:
+        if w not in LAWS:
+            raise DsmcError(f"--laws: unknown law; got {w!r}; expected {' or '.join(LAWS)}, comma-separated")
+    if not laws or len(set(laws)) != len(laws):
+        raise DsmcError(f"--laws: each law once; got {text!r}; expected e.g. paper,zoh")
+    return laws
+
+
+def _write_study(args, st, out: Path, plant: str) -> None:
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -90,8 +125,8 @@ def cmd_simulate(args) -> int:
     for r in st.results:
         for tag, tr in (("pid", r.pid), ("dsmc", r.dsmc)):
             if diverged(tr):
-                warn(f"{r.name}: {tag.upper()} diverges on plant {args.plant} (|x| or u "
-                           "on the clamp)")
+                what = "DSMC" if tag == "dsmc" and r.law == "paper" else f"{r.law.upper()} law" if tag == "dsmc" else "PID"
+                warn(f"{r.name}: the {what} diverges on plant {plant} (|x| or u on the clamp)")
     if not args.no_plots:
         try:
             import matplotlib  # noqa: F401
@@ -102,7 +137,6 @@ def cmd_simulate(args) -> int:
                 result(args, f"wrote {p}")
     result(args, f"wrote {out / 'table1.md'}, {out / 'table1.csv'}, {out / 'formats.md'}, {out / 'formats.csv'} "
           f"({st.seconds:.1f} s)")
-    return 0
 
 
 def _check_formats(formats: list[str], where: str) -> None:

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 from ..controllers.generate import generate
 from ..controllers.options import Options
-from ..controllers.registry import kind
+from ..controllers.registry import kind_of
 from ..design.model import Design
 from ..errors import DsmcError
 from ..fixed.formats import parse_format
@@ -31,7 +31,7 @@ from ..prove.build import build_files
 
 
 # the groupings a spec may name: the DSMC's (the PID has one, and the study runs both kinds from one spec)
-SPEC_GROUPINGS = kind("dsmc").groupings
+SPEC_GROUPINGS = kind_of("dsmc", "paper").groupings
 
 
 def parse_format_spec(spec: str) -> tuple[object, dict, str]:
@@ -64,13 +64,14 @@ class CController:
     has one) do not apply to it: the study runs both kinds from one spec."""
 
     def __init__(self, design: Design, fmt_name: str, prefix: str = "sim", *, reference: bool = False,
-                 controller: str = "dsmc"):
+                 controller: str = "dsmc", law: str = "paper"):
         self.design = design
         self.fmt, opts, self.fmt_name = parse_format_spec(fmt_name)
         self.prefix = prefix
         self.controller = controller
-        k = kind(controller)
-        options = Options(self.fmt, controller, prefix, **{n: v for n, v in opts.items() if n in k.takes})
+        law = law if controller == "dsmc" else "paper"  # the PID has one law
+        k = kind_of(controller, law)
+        options = Options(self.fmt, controller, prefix, **{n: v for n, v in opts.items() if n in k.takes}, law=law)
         self.c = build_files(generate(design, options).files, prefix)  # cached by content hash
         self._st = self.c.new_state()
         self._step = getattr(self.c.lib, f"{prefix}_step")

@@ -47,7 +47,7 @@ from ..controllers.generate import plan
 from ..controllers.options import DEFAULT_FORMAT, Options
 from ..design.discretise import discretise, qsd_width
 from ..design.model import GAIN_PRESETS, PID_PRESETS, Design
-from ..errors import DsmcError
+from ..errors import DsmcError, RepresentationError
 from ..render import markdown as md
 from . import metrics as M
 from .compiled import CController, parse_format_spec
@@ -146,6 +146,7 @@ class ExperimentResult:
     fmt_name: str = DEFAULT_FORMAT
     io: object = None  # Io
     plant: str = "discrete"  # the --plant it ran on
+    law: str = "paper"  # the DSMC's law
 
 
 def _tracking_rows(label: str, ref: Reference, tr, window) -> dict:
@@ -182,8 +183,8 @@ def _metrics(name: str, ref: Reference, tr) -> dict:
 def run_experiment(name: str, plant_kind: str = "discrete", fmt_name: str = DEFAULT_FORMAT, *, io: Io = HARDWARE_IO,
                    base: Design | None = None, csv_ref: Reference | None = None,
                    controllers: dict | None = None, own: tuple[bool, bool] = (False, False),
-                   plant_options: PlantOptions | None = None) -> ExperimentResult:
-    """One experiment of section 4.3: the C PID and the C DSMC, same format, on one plant."""
+                   plant_options: PlantOptions | None = None, law: str = "paper") -> ExperimentResult:
+    """One experiment of section 4.3: the C PID and the C DSMC (with ``law``), same format, on one plant."""
     gains = "dsmc1" if name == "setpoint" else "dsmc2"
     design = design_for(gains, base, own)
     if own[0]:
@@ -205,16 +206,16 @@ def run_experiment(name: str, plant_kind: str = "discrete", fmt_name: str = DEFA
         ref = csv_ref
     else:
         raise DsmcError(f"--experiments: unknown experiment; got {name!r}; expected one of {', '.join(EXPERIMENTS)}")
-    key = (gains, fmt_name, id(base))
+    key = (gains, fmt_name, id(base), law)
     ctl = (controllers or {}).get(key)
     if ctl is None:
-        ctl = CController(design, fmt_name)
+        ctl = CController(design, fmt_name, law=law)
         if controllers is not None:
             controllers[key] = ctl
     pkey = ("pid", gains, fmt_name, id(base))
     pid = (controllers or {}).get(pkey)
     if pid is None:
-        pid = CController(design, fmt_name, controller="pid")
+        pid = pid_controller(design, fmt_name)
         if controllers is not None:
             controllers[pkey] = pid
     sensor, dac = io.sensor(), io.dac()
@@ -225,10 +226,24 @@ def run_experiment(name: str, plant_kind: str = "discrete", fmt_name: str = DEFA
     md, mp = _metrics(name if name != "csv" else ref.name, ref, tr_d), _metrics(name if name != "csv" else ref.name,
                                                                                ref, tr_p)
     res = ExperimentResult(name, gains, ref, tr_p, tr_d, design=design, fmt_name=fmt_name, io=io,
-                           plant=plant_kind)
+                           plant=plant_kind, law=law)
     for k, (unit, vd) in md.items():
         res.rows.append((k, unit, mp[k][1], vd))
     return res
+
+
+def pid_controller(design: Design, fmt_name: str) -> CController:
+    """The PID baseline's C in ``fmt_name``; where its integral gain does not fit a 32-bit
+    accumulator (Ki T far below the proportional gain at fast T) and the spec names no
+    accumulator, in the same word with a 64-bit one (``.fmt_name`` says which): the baseline is
+    a reference, not the format under study."""
+    try:
+        return CController(design, fmt_name, controller="pid")
+    except RepresentationError:
+        fmt, opts, _ = parse_format_spec(fmt_name)
+        if not fmt.is_fixed or "acc_bits" in opts:
+            raise
+        return CController(design, f"{fmt_name}/acc64", controller="pid")
 
 
 def diverged(tr, limit_um: float = 1e3) -> bool:
@@ -264,7 +279,10 @@ def predicted_band(design: Design, fmt_name: str, io: Io) -> tuple[float, float,
 
 
 def measured_band(tr, band: float, t_from: float) -> float:
-    """max |s| from the first sample at or after t_from at which |s| <= band."""
+    """max |s| from the first sample at or after t_from at which |s| <= band (nan where the run
+    has no sliding variable: a kind without an observer)."""
+    if tr.s is None:
+        return math.nan
     s = np.abs(np.asarray(tr.s))
     idx = np.nonzero((tr.t >= t_from - 1e-12) & (s <= band))[0] if math.isfinite(band) else \
         np.nonzero(tr.t >= t_from - 1e-12)[0]
@@ -290,22 +308,22 @@ class FormatRow:
 
 def format_study(formats, plant_kind: str = "discrete", io: Io = IDEAL_IO, base: Design | None = None,
                  controllers: dict | None = None, own: tuple[bool, bool] = (False, False),
-                 plant_options: PlantOptions | None = None) -> tuple[list[FormatRow], dict]:
+                 plant_options: PlantOptions | None = None, law: str = "paper") -> tuple[list[FormatRow], dict]:
     """Set-point, DSMC #1 (or the user's gains), one run per format; returns the rows and {fmt: Trace}."""
     design = design_for("dsmc1", base, own)
     ref = setpoint_step(design.T)
     traces = {}
     for f in formats:
-        key = ("own" if own[0] else "dsmc1", f, id(base))
+        key = ("own" if own[0] else "dsmc1", f, id(base), law)
         ctl = (controllers or {}).get(key)
         if ctl is None:
-            ctl = CController(design, f)
+            ctl = CController(design, f, law=law)
             if controllers is not None:
                 controllers[key] = ctl
         traces[f] = run_closed_loop(ctl, make_plant(plant_kind, design, None, plant_options), ref,
                                     sensor=io.sensor(), dac=io.dac())
     if "f64" not in traces:
-        ctl = CController(design, "f64")
+        ctl = CController(design, "f64", law=law)
         traces_f64 = run_closed_loop(ctl, make_plant(plant_kind, design, None, plant_options), ref,
                                      sensor=io.sensor(), dac=io.dac())
     else:
@@ -315,7 +333,8 @@ def format_study(formats, plant_kind: str = "discrete", io: Io = IDEAL_IO, base:
     for f, tr in traces.items():
         r = M.rmse(tr.t, tr.e, window)
         dx = M.rmse(tr.t, np.asarray(tr.x) - np.asarray(traces_f64.x), window)
-        base_w, pred, what = predicted_band(design, f, io)
+        base_w, pred, what = (predicted_band(design, f, io) if law == "paper" else
+                              (math.nan, math.nan, "none: eq. 26 is the paper's law's band"))
         rows.append(FormatRow(parse_format_spec(f)[2], r, dx,
                               measured_band(tr, pred, ref.events["step"]), base_w, pred, what,
                               float(np.max(np.abs(tr.u_cmd - traces_f64.u_cmd)))))
@@ -367,6 +386,8 @@ def table_rows(results: list[ExperimentResult]) -> list[tuple]:
             p = "diverged" if pdiv else p
             d = "diverged" if ddiv else d
             pair = {"dsmc1": "DSMC #1/PID #1", "dsmc2": "DSMC #2/PID #2"}.get(r.gains, "given gains")
+            if r.law != "paper":
+                pair = f"{r.law.upper()} law/" + {"dsmc1": "PID #1", "dsmc2": "PID #2"}.get(r.gains, "given PID")
             out.append((f"{metric} [{unit}] ({pair})",
                         p, d, imp))
     return out
@@ -551,9 +572,11 @@ class Study:
 
 def run_study(experiments=EXPERIMENTS, plant_kind: str = "discrete", formats=(DEFAULT_FORMATS,), *, io: Io = HARDWARE_IO,
               csv_ref: Reference | None = None, format_io: Io | None = None, base: Design | None = None,
-              own: tuple[bool, bool] = (False, False), plant_options: PlantOptions | None = None) -> Study:
+              own: tuple[bool, bool] = (False, False), plant_options: PlantOptions | None = None,
+              law: str = "paper") -> Study:
     """``base``: plant, sampling, limits and scaling of every experiment (default the
-    paper's); ``own``: keep base's DSMC / PID gains instead of the paper's pairing."""
+    paper's); ``own``: keep base's DSMC / PID gains instead of the paper's pairing; ``law``:
+    the DSMC's (``--law zoh``: its gains come from its rule, the PID keeps the pairing)."""
     t0 = time.perf_counter()
     controllers: dict = {}
     formats = [parse_format_spec(f)[2] for f in formats]
@@ -561,19 +584,21 @@ def run_study(experiments=EXPERIMENTS, plant_kind: str = "discrete", formats=(DE
         raise DsmcError("--formats: empty; expected e.g. f32 or f64,f32,q31,q15")
     exps = list(experiments) + (["csv"] if csv_ref is not None else [])
     results = [run_experiment(e, plant_kind, formats[0], io=io, csv_ref=csv_ref, controllers=controllers,
-                              base=base, own=own, plant_options=plant_options) for e in exps]
+                              base=base, own=own, plant_options=plant_options, law=law) for e in exps]
     io_txt = (f"sensor {io.sensor_resolution * 1e3:g} nm" if io.sensor_resolution else "ideal sensor") + \
         (f" + noise {io.sensor_noise:g} um" if io.sensor_noise else "") + \
         (f", {io.dac_bits}-bit +-10 V DAC" if io.dac_bits else ", ideal DAC")
-    who = ("gains: " + ("the given DSMC gains" if own[0] else "DSMC #1 (set-point) / #2 (tracking)") + ", "
+    dsmc_who = ("the ZOH law with its derived gains" if law == "zoh" else
+                "the given DSMC gains" if own[0] else "DSMC #1 (set-point) / #2 (tracking)")
+    who = ("gains: " + dsmc_who + ", "
            + ("the given PID gains" if own[1] else "PID #1 / #2") + ("" if base is None else ", the given model"))
     caption = (f"Table 1 (simulated): plant {PLANT_NAMES.get(plant_kind, plant_kind)}, {io_txt}, "
                f"DSMC and PID in {formats[0]} C; {who}. "
                f"{PID_CAPTION}. Improvement = 100 (PID - DSMC) / PID.")
     fio = format_io if format_io is not None else IDEAL_IO
     frows, _ = format_study(formats, plant_kind, fio, controllers=controllers,
-                            base=base, own=own, plant_options=plant_options)
-    dsmc_g = "the given DSMC gains" if own[0] else "DSMC #1"
+                            base=base, own=own, plant_options=plant_options, law=law)
+    dsmc_g = "the ZOH law" if law == "zoh" else "the given DSMC gains" if own[0] else "DSMC #1"
     fio_txt = ("ideal I/O (only the format quantises)" if fio == IDEAL_IO else
                (f"sensor {fio.sensor_resolution * 1e3:g} nm" if fio.sensor_resolution else "ideal sensor")
                + (f" + noise {fio.sensor_noise:g} um" if fio.sensor_noise else "")
