@@ -110,7 +110,7 @@ def test_the_config_line_rebuilds_it(tmp_path):
 
 
 @pytest.mark.parametrize("kw, match", [
-    ({"format": "q15", "acc_bits": 32}, "--acc: the ZOH law.s fixed-point step has a 64-bit accumulator"),
+    ({"format": "q15", "acc_bits": 32}, "--acc: the ZOH law.s fixed-point step here has a 64-bit accumulator"),
     ({"format": "f32", "controller": "pid"}, "--law: the zoh law is a law of the sliding-mode controller"),
     ({"format": "f32", "acc_bits": 32}, "--acc: a fixed-point option"),
     ({"format": "f32", "backend": "verilog"}, "--backend: the ZOH has no verilog backend; got --backend verilog "
@@ -142,7 +142,7 @@ def test_cli_and_toml(tmp_path):
     r = _cli("--config", "z.toml", "--out", "b", "--vectors", "2000", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     assert (tmp_path / "a" / "dsmc.c").read_text() == (tmp_path / "b" / "dsmc.c").read_text()
-    r = _cli("--law", "zoh", "--acc", "32", "--out", "c", cwd=tmp_path)  # refused in one line, nothing written
+    r = _cli("--law", "zoh", "--T", "1e-4", "--acc", "32", "--out", "c", cwd=tmp_path)  # refused in one line
     assert r.returncode == 2 and r.stderr.count("\n") == 1 and "--acc 64" in r.stderr
     assert not (tmp_path / "c").exists()
     r = _cli("--law", "zoh", "--T", "1e-4", "--out", "d", "--vectors", "2000", cwd=tmp_path)  # q15, the default
@@ -197,3 +197,27 @@ def test_simulate_runs_the_laws_side_by_side(tmp_path):
     assert float(settle.split("|")[3]) < 0.01  # s, the ZOH law's 5 % settling
     r = _cli("simulate", "--laws", "paper,lqr", "--out", "t", cwd=tmp_path)
     assert r.returncode == 2 and "--laws: unknown law; got 'lqr'" in r.stderr
+
+
+def test_gains_given_by_hand_replace_the_derived_ones(tmp_path):
+    """[zoh] phi / eta / lambda_p (TOML, --zoh-gains, Design(zoh=...)): each replaces the rule's,
+    what depends on it follows (lambda_i = 1 - lambda_p, g), the summary says which were given,
+    and the config line rebuilds the same files."""
+    from dsmc_codegen.design.model import ZohGainOverrides
+    d = Design(T=REGIME_A)
+    ruled = gain_rule(d)
+    g = gain_rule(d.with_(zoh=ZohGainOverrides(phi=30.0, lambda_p=0.9)))
+    assert (g.phi, g.lambda_p, g.lambda_i, g.eta) == (30.0, 0.9, pytest.approx(0.1), pytest.approx(ruled.eta))
+    assert g.g == pytest.approx(ruled.g) and g.lambda_v == ruled.lambda_v  # lambda_A stays 1
+    (tmp_path / "z.toml").write_text('[sampling]\nT = 1e-4\n[gains]\nlaw = "zoh"\n[zoh]\nphi = 30\neta = 5\n')
+    r = _cli("--config", "z.toml", "--out", "a", "--vectors", "2000", cwd=tmp_path)
+    assert r.returncode == 0 and "given by hand: eta, phi" in r.stdout and "eta = 5 um, phi = 30 um" in r.stdout, r.stderr
+    r2 = _cli("--law", "zoh", "--T", "1e-4", "--zoh-gains", "eta=5,phi=30", "--out", "b", "--vectors", "2000",
+              cwd=tmp_path)
+    assert r2.returncode == 0 and (tmp_path / "a" / "dsmc.c").read_text() == (tmp_path / "b" / "dsmc.c").read_text()
+    assert verify(tmp_path / "a", n=2000).n_fields == 9  # the render check rebuilt the [zoh] section
+    for args, msg in ((("--zoh-gains", "lambda_v=1"), "zoh.lambda_v: regime B"),  # 4 ms: regime B
+                      (("--zoh-gains", "gamma_f=0"), "zoh.gamma_f: the perturbation low-pass must be in (0, 1]"),
+                      (("--zoh-gains", "phi"), "not NAME=VALUE")):
+        r = _cli("--law", "zoh", *args, "--out", "c", cwd=tmp_path)
+        assert r.returncode == 2 and msg in r.stderr and not (tmp_path / "c").exists(), r.stderr

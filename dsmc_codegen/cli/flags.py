@@ -65,6 +65,8 @@ def add_design_flags(p: argparse.ArgumentParser) -> None:
     s.add_argument("--bandwidth", type=number, action=Once, metavar="HZ", help="--law zoh: the gain rule's one knob, "
                    "the slow sliding pole in Hz (default 150); the rule derives every gain from it, the model, T, "
                    "the limits and the full scale")
+    s.add_argument("--zoh-gains", type=_zoh_gains, action=Once, metavar="NAME=V,...", help="--law zoh: gains given by "
+                   "hand, each replacing the derived one (" + ", ".join(_ZOH_GAINS) + "), e.g. phi=30,eta=5")
     s.add_argument("--pid", choices=sorted(PID_PRESETS), help="PID baseline preset (default pid1)")
     s.add_argument("--kp", type=number, action=Once, help="PID proportional gain Kp, V/um (overrides the preset)")
     s.add_argument("--ki", type=number, action=Once, help="PID integral gain Ki, V/(um s): the term is Ki T sum(e)")
@@ -73,6 +75,23 @@ def add_design_flags(p: argparse.ArgumentParser) -> None:
     s.add_argument("--u-max", type=number, action=Once, help="output upper limit, V (default 10)")
     s.add_argument("--x-fullscale", type=number, action=Once, help="position full scale, um (default 64)")
     s.add_argument("--u-fullscale", type=number, action=Once, help="voltage full scale, V (default 10)")
+
+
+_ZOH_GAINS = ("lambda_v", "lambda_p", "lambda_i", "sigma", "gamma_f", "eta", "phi", "kappa")
+
+
+def _zoh_gains(text: str) -> dict[str, float]:
+    """``phi=30,eta=5``: the ZOH law's gains given by hand."""
+    out: dict[str, float] = {}
+    for item in (i for i in text.replace(" ", "").split(",") if i):
+        name, eq, value = item.partition("=")
+        if not eq or name not in _ZOH_GAINS:
+            raise argparse.ArgumentTypeError(f"not NAME=VALUE with a ZOH-law gain: {item!r}; expected names of "
+                                             f"{', '.join(_ZOH_GAINS)}, e.g. phi=30,eta=5")
+        if name in out:
+            raise argparse.ArgumentTypeError(f"{name} given twice in {text!r}; expected each gain once")
+        out[name] = number(value)
+    return out
 
 
 def _float_list(text: str) -> list[float]:
@@ -101,6 +120,7 @@ def flags_mapping(a: argparse.Namespace) -> dict:
         "scaling": {k: getattr(a, k) for k in ("x_fullscale", "u_fullscale") if getattr(a, k) is not None},
         "pid": {**({"preset": a.pid} if a.pid else {}),
                 **{k: getattr(a, k) for k in ("kp", "ki", "kd") if getattr(a, k, None) is not None}},
+        "zoh": dict(getattr(a, "zoh_gains", None) or {}),
     }
     return out
 

@@ -1,7 +1,7 @@
 """Reading a design from a TOML file and/or flags; writing it back as a mapping.
 
 The file has the sections ``[plant]``, ``[sampling]``, ``[gains]``, ``[limits]``,
-``[scaling]``, ``[pid]`` and ``[output]`` (see ``examples/plant.toml``), and for the
+``[scaling]``, ``[pid]``, ``[zoh]`` (the ZOH law's gains given by hand) and ``[output]`` (see ``examples/plant.toml``), and for the
 simulator ``[hysteresis]`` (Bouc-Wen) and ``[creep]``, which generation ignores. Flags
 override the file key by key. The same mapping, serialised as JSON, is embedded in
 every generated header, so ``dsmc-codegen verify DIR`` can rebuild the reference
@@ -20,7 +20,7 @@ from typing import Any, Mapping
 from ..errors import ConfigError
 from ..inputs import read_text_file
 from .model import (DEFAULT_BANDWIDTH_HZ, GAIN_PRESETS, PID_PRESETS, Design, Gains, Limits, PidGains, Plant,
-                    Scaling, DEFAULT_DESIGN)
+                    Scaling, ZohGainOverrides, DEFAULT_DESIGN)
 
 SCHEMA: dict[str, tuple[str, ...]] = {
     "plant": ("b", "k", "d", "M", "B", "K", "D", "num", "den"),
@@ -29,6 +29,7 @@ SCHEMA: dict[str, tuple[str, ...]] = {
     "limits": ("u_min", "u_max"),
     "scaling": ("x_fullscale", "u_fullscale"),
     "pid": ("preset", "kp", "ki", "kd"),
+    "zoh": ("lambda_v", "lambda_p", "lambda_i", "sigma", "gamma_f", "eta", "phi", "kappa"),
     "output": ("format", "prefix", "out", "acc", "rounding", "grouping", "target", "controller", "backend", "law"),
     # for `dsmc-codegen simulate` only (the plant simulator, not the controller)
     "hysteresis": ("alpha", "beta", "gamma", "normalise_gain"),
@@ -249,6 +250,7 @@ def design_from_mapping(data: Mapping[str, Mapping[str, Any]], source: str = "co
         delta_p=data.get("gains", {}).get("delta_p"),
         pid=_pid(data.get("pid", {})),
         bandwidth=data.get("gains", {}).get("bandwidth", d.bandwidth),
+        zoh=ZohGainOverrides(**data.get("zoh", {})),
     )
 
 
@@ -260,6 +262,7 @@ def design_to_mapping(design: Design) -> dict[str, dict[str, Any]]:
         gains["delta_p"] = design.delta_p
     if design.bandwidth != DEFAULT_BANDWIDTH_HZ:  # only the ZOH law reads it; the paper's files stay as they were
         gains["bandwidth"] = design.bandwidth
+    zoh = {"zoh": design.zoh.given()} if design.zoh.given() else {}  # likewise
     return {
         "plant": {"b": design.plant.b, "k": design.plant.k, "d": design.plant.d},
         "sampling": {"T": design.T},
@@ -267,6 +270,7 @@ def design_to_mapping(design: Design) -> dict[str, dict[str, Any]]:
         "limits": {"u_min": design.limits.u_min, "u_max": design.limits.u_max},
         "scaling": {"x_fullscale": design.scaling.x_fullscale, "u_fullscale": design.scaling.u_fullscale},
         "pid": {"kp": p.kp, "ki": p.ki, "kd": p.kd},
+        **zoh,
     }
 
 

@@ -244,6 +244,46 @@ DEFAULT_BANDWIDTH_HZ = 150.0
 
 
 @dataclass(frozen=True)
+class ZohGainOverrides:
+    """Gains of the ZOH law given by hand, each replacing the one its rule derives (None: the
+    rule's). Units as the rule's: lambda_v in s, eta, phi and kappa in um; sigma (the reaching
+    pole) in [0, 1); gamma_f (the perturbation low-pass) in (0, 1]."""
+
+    lambda_v: float | None = None
+    lambda_p: float | None = None
+    lambda_i: float | None = None
+    sigma: float | None = None
+    gamma_f: float | None = None
+    eta: float | None = None
+    phi: float | None = None
+    kappa: float | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("lambda_v", "lambda_p", "lambda_i"):
+            if getattr(self, name) is not None:
+                object.__setattr__(self, name, _non_negative(f"zoh.{name}", getattr(self, name)))
+        for name, unit in (("eta", " um"), ("phi", " um")):
+            if getattr(self, name) is not None:
+                object.__setattr__(self, name, _positive(f"zoh.{name}", getattr(self, name), unit))
+        if self.kappa is not None:
+            object.__setattr__(self, "kappa", _non_negative("zoh.kappa", self.kappa, " um"))
+        if self.sigma is not None:
+            v = _finite("zoh.sigma", self.sigma)
+            if not 0.0 <= v < 1.0:
+                raise DsmcError(f"zoh.sigma: the reaching pole must be in [0, 1); got {v:g}; expected 0 <= sigma < 1")
+            object.__setattr__(self, "sigma", v)
+        if self.gamma_f is not None:
+            v = _finite("zoh.gamma_f", self.gamma_f)
+            if not 0.0 < v <= 1.0:
+                raise DsmcError(f"zoh.gamma_f: the perturbation low-pass must be in (0, 1]; got {v:g}; expected "
+                                "0 < gamma_f <= 1")
+            object.__setattr__(self, "gamma_f", v)
+
+    def given(self) -> dict[str, float]:
+        return {k: v for k, v in vars(self).items() if v is not None}
+
+
+@dataclass(frozen=True)
 class Design:
     """Everything the generator needs: the validated inputs of one controller."""
 
@@ -255,6 +295,7 @@ class Design:
     delta_p: float | None = None
     pid: PidGains = field(default_factory=lambda: PID_PRESETS["pid1"])
     bandwidth: float = DEFAULT_BANDWIDTH_HZ  # Hz: what the ZOH law's gain rule reads (the paper's law does not)
+    zoh: ZohGainOverrides = field(default_factory=ZohGainOverrides)  # the ZOH law's gains given by hand
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "T", _positive("sampling.T", self.T, " s"))

@@ -40,27 +40,45 @@ from fractions import Fraction
 import numpy as np
 
 from ...design.model import Design
-from ...errors import RepresentationError
+from ...errors import DsmcError, RepresentationError
 from ...fixed import primitives as fp
 from ...fixed.formats import FixedFormat, c_int_type
 from ...fixed.lanes import Lanes
 from ...fixed.quantise import QCoef, fixed_options, output_limits, quantise_coef
 from .law import ZohCoefficients, coefficients
 
-ACC_BITS = 64  # the law's terms need it (module docstring); a two-word 32-bit path is not built
+# The accumulator: 64 bits for regime A (its velocity terms need 20+ significant bits per
+# coefficient; a two-word 32-bit path is not built), and for 32-bit words; regime B, two terms of
+# modest range, fits 32 bits on 8/16-bit words, where 64-bit arithmetic is a library call.
+ACC_BITS = 64
 GUARD_BITS = 20
 PHI_UNITS = 1 << 15  # the boundary layer's width in units of the clamped s, at least (where phi allows)
-TERM_BITS = 60  # every product and term at most 2^59 in magnitude: eight of them and a state sum into int64
-MANT_BITS = 32
+# Every product and term at most 2^(TERM_BITS - 1) in magnitude, so that a sum of eight of them and a
+# state fits the accumulator; mantissas of half the accumulator (the multiply is acc x half -> acc).
+TERM_BITS = {64: 60, 32: 30}
+MANT_BITS = {64: 32, 32: 16}
+
+
+def accumulator(fmt: FixedFormat, regime: str, acc_bits: int | None) -> int:
+    """The accumulator width: ``acc_bits`` if given and possible, else 32 for regime B on 8/16-bit
+    words, 64 otherwise (the one-line error for a 32-bit accumulator where the law needs 64)."""
+    if acc_bits is None:
+        return 32 if regime == "B" and fmt.word <= 16 else 64
+    if acc_bits == 32 and (regime == "A" or fmt.word == 32):
+        why = ("regime A's velocity terms need 20+ significant bits per coefficient (a two-word 32-bit path is "
+               "not built)" if regime == "A" else f"{fmt.name}'s 33-bit differences need 64")
+        raise DsmcError(f"--acc: the ZOH law's fixed-point step here has a 64-bit accumulator: {why}; got --acc 32; "
+                        "expected --acc 64 or no --acc")
+    return acc_bits
 _U_TERMS = ("K_B1", "K_B2", "K_B3", "K_CI", "K_DV", "K_F", "K_S")  # the terms of un beside psi
 _HINT = {"what": "ZOH-law coefficient", "hint": "a wider word (--fixed q31) or a larger --x-fullscale"}
 
 
-def fine_bits(fmt: FixedFormat) -> int:
+def fine_bits(fmt: FixedFormat, acc_bits: int = 64) -> int:
     """FX: fraction bits below the input LSB for the reference step, the integral and the
     sliding variable (a 16-bit input LSB of 2 nm is coarser than lambda_i e or kappa at fast T;
-    a 32-bit one is not)."""
-    return 16 if fmt.word <= 16 else 0
+    a 32-bit one is not, and a 32-bit accumulator has no room for them)."""
+    return 16 if fmt.word <= 16 and acc_bits == 64 else 0
 
 
 @dataclass(frozen=True)
@@ -152,10 +170,12 @@ def _term_bound(q: QCoef) -> int:
     return q.term_bound() if q.mantissa else 0
 
 
-def plan_zoh_fixed(design: Design, fmt: FixedFormat, *, rounding: str = "nearest") -> ZohFixedPlan:
+def plan_zoh_fixed(design: Design, fmt: FixedFormat, *, rounding: str = "nearest",
+                   acc_bits: int | None = None) -> ZohFixedPlan:
     """Scale, quantise and prove the fixed-point ZOH-law step for ``design`` in ``fmt``."""
-    fixed_options(fmt, ACC_BITS, rounding)
     c = coefficients(design)
+    acc_bits = accumulator(fmt, c.regime, acc_bits)
+    fixed_options(fmt, acc_bits, rounding)
     W, n = fmt.word, fmt.frac_bits
     sc, lim = design.scaling, design.limits
     where = f"law zoh {fmt.name}"
@@ -166,7 +186,7 @@ def plan_zoh_fixed(design: Design, fmt: FixedFormat, *, rounding: str = "nearest
             raise RepresentationError(f"{name}: {v:g} V is outside what {fmt.name} can carry with u_fullscale = "
                                       f"{sc.u_fullscale:g} V; got |{v:g}| V; expected at most {u_top:g} V. hint: "
                                       "raise --u-fullscale")
-    fx = fine_bits(fmt)
+    fx = fine_bits(fmt, acc_bits)
     fine = x_lsb / (1 << fx)
     kappa = math.floor(Fraction(c.kappa) / fine + Fraction(1, 2))
     # sat(s/phi) on a coarse grid of PHI_UNITS across phi: finer than the output needs (a unit is
@@ -180,7 +200,7 @@ def plan_zoh_fixed(design: Design, fmt: FixedFormat, *, rounding: str = "nearest
     # coefficients of the widest inputs fewer mantissa bits within the 59-bit terms.
     best = None
     for f_u in range(n, n + GUARD_BITS + 1):
-        plan = _plan_at(design, fmt, rounding, c, f_u, fx, kappa, phi, phi_shift, i_max, where)
+        plan = _plan_at(design, fmt, rounding, c, f_u, fx, kappa, phi, phi_shift, i_max, where, acc_bits)
         if plan is not None and (best is None or step_error_bound(plan) < step_error_bound(best)):
             best = plan
     if best is None:
@@ -192,14 +212,14 @@ def plan_zoh_fixed(design: Design, fmt: FixedFormat, *, rounding: str = "nearest
 
 
 def _plan_at(design: Design, fmt: FixedFormat, rounding: str, c: ZohCoefficients, f_u: int, fx: int, kappa: int,
-             phi: int, phi_shift: int, i_max: int, where: str) -> ZohFixedPlan | None:
+             phi: int, phi_shift: int, i_max: int, where: str, acc_bits: int) -> ZohFixedPlan | None:
     """The plan with u in Q.f_u, or None where a term does not fit."""
     W, n = fmt.word, fmt.frac_bits
     sc, lim = design.scaling, design.limits
     x_lsb, u_lsb = Fraction(sc.x_fullscale) / (1 << n), Fraction(sc.u_fullscale) / (1 << n)
     DB = (1 << W) - 1
-    A_MAX = (1 << (ACC_BITS - 1)) - 1
-    T_MAX = (1 << (TERM_BITS - 1)) - 1
+    A_MAX = (1 << (acc_bits - 1)) - 1
+    T_MAX = (1 << (TERM_BITS[acc_bits] - 1)) - 1
     acc_lsb = Fraction(sc.u_fullscale) / (1 << f_u)
     try:
         u_min_acc, u_max_acc = output_limits(lim.u_min, lim.u_max, sc.u_fullscale, fmt, f_u, where)
@@ -211,7 +231,8 @@ def _plan_at(design: Design, fmt: FixedFormat, rounding: str, c: ZohCoefficients
         un_guess = math.ceil((p_max + sum(math.ceil(abs(K) * b) + 2 for name, _, K, b, _, _ in specs
                                           if name in _U_TERMS) + u_acc) * (1 + 2**-20) + 64)
         specs = _coef_specs(c, x_lsb, u_lsb, acc_lsb, fx, phi, DB, psi_in, un_guess + u_acc)
-        coefs = {name: quantise_coef(name, doc, K, bound, MANT_BITS, TERM_BITS, rounding, real, unit, where, **_HINT)
+        coefs = {name: quantise_coef(name, doc, K, bound, MANT_BITS[acc_bits], TERM_BITS[acc_bits], rounding, real,
+                                     unit, where, **_HINT)
                  for name, doc, K, bound, real, unit in specs}
     except RepresentationError:
         return None
@@ -236,7 +257,7 @@ def _plan_at(design: Design, fmt: FixedFormat, rounding: str, c: ZohCoefficients
                         u_lsb=float(u_lsb), fx=fx, f_u=f_u, dbound=DB, kappa=kappa, phi=phi, phi_shift=phi_shift,
                         sat_clamps=(s_reach >> phi_shift) + 1 > phi, p_max=p_max, i_max=i_max,
                         u_min_acc=u_min_acc, u_max_acc=u_max_acc, coefs=coefs, un_bound=un_bound, s_bound=s_bound,
-                        iota_sum_bound=iota_sum, psi_sum_bound=psi_sum, notes=tuple(notes))
+                        iota_sum_bound=iota_sum, psi_sum_bound=psi_sum, notes=tuple(notes), acc_bits=acc_bits)
 
 
 # ----------------------------------------------------------------------------------------
@@ -246,7 +267,7 @@ def _plan_at(design: Design, fmt: FixedFormat, rounding: str, c: ZohCoefficients
 @dataclass(frozen=True)
 class ZohOps:
     wsub: str  # the difference of two words, widened
-    mul: str  # int64 signal * int32 mantissa, proved to fit
+    mul: str  # signal * mantissa in the accumulator, proved to fit
     shr: str
     shl: str  # an exact left shift (proved not to saturate)
     add: str
@@ -255,11 +276,16 @@ class ZohOps:
 
 
 def zoh_ops(plan: ZohFixedPlan) -> ZohOps:
-    W, r = plan.fmt.word, plan.rounding
-    out = {8: f"dsmc_shr_{r}_sat_i8_i64", 16: f"dsmc_shr_{r}_sat_i16_i64", 32: f"dsmc_shr_{r}_sat_i32"}[W]
-    return ZohOps(wsub={8: "dsmc_wsub_i8", 16: "dsmc_wsub_i16", 32: "dsmc_wsub_i32"}[W],
-                  mul="dsmc_mul_fit_i64_i32", shr=f"dsmc_shr_{r}_i64", shl="dsmc_shl_sat_i64", add="dsmc_add_i64",
-                  clamp="dsmc_clamp_i64", out=out)
+    W, r, A = plan.fmt.word, plan.rounding, plan.acc_bits
+    if A == 32:
+        out = {8: f"dsmc_shr_{r}_sat_i8", 16: f"dsmc_shr_{r}_sat_i16"}[W]
+        mul = "dsmc_mul_fit_i32_i16"
+    else:
+        out = {8: f"dsmc_shr_{r}_sat_i8_i64", 16: f"dsmc_shr_{r}_sat_i16_i64", 32: f"dsmc_shr_{r}_sat_i32"}[W]
+        mul = "dsmc_mul_fit_i64_i32"
+    return ZohOps(wsub={8: "dsmc_wsub_i8", 16: "dsmc_wsub_i16", 32: "dsmc_wsub_i32"}[W], mul=mul,
+                  shr=f"dsmc_shr_{r}_i{A}", shl=f"dsmc_shl_sat_i{A}", add=f"dsmc_add_i{A}", clamp=f"dsmc_clamp_i{A}",
+                  out=out)
 
 
 def limit_words(plan: ZohFixedPlan) -> tuple[int, int]:

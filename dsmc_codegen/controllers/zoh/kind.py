@@ -11,7 +11,7 @@ from .bound import law_check
 from .emulate import ZohFloatEmulation
 from .law import ZohLawReference, gain_rule
 from .loop import closed_loop, corner_line, loop_law
-from .fixed import (ACC_BITS, ZohFixedPlan, ZohFixedReference, plan_summary_lines, plan_zoh_fixed, state_bounds,
+from .fixed import (ZohFixedPlan, ZohFixedReference, plan_summary_lines, plan_zoh_fixed, state_bounds,
                     step_error_bound)
 from .probes import fixed_probes, float_probes
 from .render import FUNCTIONS_ZOH, derived_summary, design_summary, render_fixed, render_float, target_lines
@@ -32,11 +32,7 @@ class Zoh(ControllerKind):
         return super().plan(design, req)
 
     def plan_fixed(self, design: Design, req: Request) -> ZohFixedPlan:
-        if req.acc_bits not in (None, ACC_BITS):
-            raise DsmcError(f"--acc: the ZOH law's fixed-point step has a {ACC_BITS}-bit accumulator; got --acc "
-                            f"{req.acc_bits}; expected --acc {ACC_BITS} or no --acc (a 32-bit path with two-word "
-                            "coefficients is not built yet)")
-        return plan_zoh_fixed(design, req.fmt, rounding=req.rounding)
+        return plan_zoh_fixed(design, req.fmt, rounding=req.rounding, acc_bits=req.acc_bits)
 
     def plan_keys(self, plan: ZohFixedPlan) -> dict:
         return {"acc": plan.acc_bits, "rounding": plan.rounding}

@@ -132,9 +132,26 @@ def gain_rule(design: Design, bandwidth_hz: float | None = None) -> ZohGains:
         lambda_v, lambda_p, lambda_i = 0.0, 1.0, 0.0
         sigma, gamma_f, g = math.exp(-2 * math.pi * f1 * T), 1.0, m.G0
         regime = "B"
-    eta = REACHING_FRACTION * u_max * g
-    return ZohGains(regime, f1, lambda_v, float(lambda_p), lambda_i, sigma, gamma_f, g, eta, eta / (1.0 - sigma),
-                    FEEDFORWARD_FRACTION * x_fs * (2 * math.pi * f1 * T) ** 2)
+    o = design.zoh  # gains given by hand replace the derived ones; what depends on them follows
+    if regime == "B":
+        for name in ("lambda_v", "lambda_p", "lambda_i", "gamma_f"):
+            if getattr(o, name) is not None:
+                raise DsmcError(f"zoh.{name}: regime B (omega_n T = {m.omega_n * T:.3g} >= {REGIME_BOUNDARY:g}) has no "
+                                f"such gain; got {name} = {getattr(o, name):g}; expected only sigma, eta, phi, kappa")
+    else:
+        lambda_v = lambda_v if o.lambda_v is None else o.lambda_v
+        lambda_p = float(lambda_p) if o.lambda_p is None else o.lambda_p
+        lambda_i = (1.0 - float(lambda_p) if o.lambda_p is not None else lambda_i) if o.lambda_i is None else o.lambda_i
+        gamma_f = gamma_f if o.gamma_f is None else o.gamma_f
+        g = lambda_v * float(m.Gamma[1]) + (float(lambda_p) + lambda_i) * m.b1
+        if not g > 0.0:
+            raise DsmcError(f"zoh: the given gains leave u no hold on s (g = lambda_v Gamma2 + lambda_A Gamma1 = {g:g}); "
+                            "got those gains; expected g > 0 (lambda_v or lambda_p + lambda_i positive)")
+    sigma = sigma if o.sigma is None else o.sigma
+    eta = REACHING_FRACTION * u_max * g if o.eta is None else o.eta
+    phi = eta / (1.0 - sigma) if o.phi is None else o.phi
+    kappa = FEEDFORWARD_FRACTION * x_fs * (2 * math.pi * f1 * T) ** 2 if o.kappa is None else o.kappa
+    return ZohGains(regime, f1, lambda_v, float(lambda_p), lambda_i, sigma, gamma_f, g, eta, phi, kappa)
 
 
 def _sat(v: float) -> float:

@@ -21,7 +21,7 @@ from ...render.c_text import (Description, StateField, abi_check, banner, c_floa
                               controller_header, environment, file_set, fixed_coefficient, float_coefficients,
                               rounding_doc)
 from .emulate import constants
-from .fixed import TERM_BITS, limit_words, plan_summary_lines, zoh_ops
+from .fixed import MANT_BITS, TERM_BITS, limit_words, plan_summary_lines, zoh_ops
 from .law import IOTA_FULLSCALES, PSI_LIMITS, REGIME_BOUNDARY, ZohModel, coefficients, gain_rule
 
 DESCRIPTION = Description("ZOH-aware sliding-mode step", (
@@ -65,8 +65,10 @@ def derived_summary(design: Design) -> list[str]:
     wt = m.omega_n * design.T
     where = (f"omega_n T = {wt:.4g} < {REGIME_BOUNDARY:g}: velocity in the sliding variable" if g.regime == "A" else
              f"omega_n T = {wt:.4g} >= {REGIME_BOUNDARY:g}: the resonance near or past Nyquist, DC-gain model")
+    given = design.zoh.given()
+    how = f"derived; given by hand: {', '.join(given)}" if given else "derived"
     lines = [f"regime {g.regime} ({where}); f1 = {g.f1:.6g} Hz",
-             f"gains (derived): lambda_v = {g.lambda_v:.6g} s, lambda_p = {g.lambda_p:.6g}, lambda_i = "
+             f"gains ({how}): lambda_v = {g.lambda_v:.6g} s, lambda_p = {g.lambda_p:.6g}, lambda_i = "
              f"{g.lambda_i:.6g}, sigma = {g.sigma:.6g}, gamma_f = {g.gamma_f:.6g},",
              f"     eta = {g.eta:.6g} um, phi = {g.phi:.6g} um, kappa = {g.kappa:.6g} um, g = {g.g:.6g} um/V; "
              f"ZOH zero -b2/b1 = {-m.b2 / m.b1:.6g} (kept a zero of the loop)"]
@@ -123,17 +125,22 @@ def render_float(design: Design, fmt: FloatFormat, prefix: str, output: dict,
     return file_set(prefix, fmt, header, body)
 
 
-def fixed_asserts(plan) -> list[dict]:
+def fixed_asserts(plan, prefix: str) -> list[dict]:
     """The range proof as C constant expressions that cannot themselves overflow: each
     product within its 59-bit term, and the proved bounds of the sums and the state within
     the accumulator."""
-    top = (1 << (TERM_BITS - 1)) - 1
-    out = [{"cond": f"INT64_C({abs(q.mantissa)}) <= INT64_C({top}) / INT64_C({q.input_bound})",
+    top = (1 << (TERM_BITS[plan.acc_bits] - 1)) - 1
+    C = f"INT{plan.acc_bits}_C"
+    out = [{"cond": f"{C}({abs(q.mantissa)}) <= {C}({top}) / {C}({q.input_bound})",
             "name": f"{q.name.lower()}_fits"} for q in plan.coefficients() if q.mantissa]
     sums = {"un_fits": plan.un_bound, "dc_fits": 2 * plan.dc_bound + plan.kappa}
     if plan.regime == "A":
         sums.update({"psi_fits": plan.psi_sum_bound, "s_fits": plan.s_bound, "iota_fits": plan.iota_sum_bound})
-    out += [{"cond": f"INT64_C({v}) <= INT64_C({top})", "name": name} for name, v in sums.items()]
+    out += [{"cond": f"{C}({v}) <= {C}({top})", "name": name} for name, v in sums.items()]
+    # the fed-forward step's hold never acts (|dc| <= max(|dc_prev|, |jump << FX|) by induction); it is
+    # there so that an interval analysis proves the bound too: its value is the proof's, pinned here
+    out.append({"cond": f"{prefix.upper()}_DC_MAX == {C}({plan.dbound}) * {C}({1 << plan.fx})",
+                "name": "dc_max_is_the_bound"})
     return out
 
 
@@ -145,18 +152,19 @@ def render_fixed(design: Design, plan, prefix: str, output: dict, prof: TargetPr
     text = banner(design, output, DESCRIPTION, design_summary(design),
                   derived_summary(design) + plan_summary_lines(plan) + target_lines(prof, fmt.name))
     x, u = f"{prefix}_x_t", f"{prefix}_u_t"
+    a = f"int{plan.acc_bits}_t"
     docs = {"x2": (x, "x_k-2, input LSB"), "x3": (x, "x_k-3, input LSB"), "xd_prev": (x, "xd_k-1, input LSB"),
             "u_prev": (u, "u_k-1, the last output word"), "u_prev2": (u, "u_k-2, output word"),
-            "dc_prev": ("int64_t", f"the last fed-forward step, 1/2^{plan.fx} input LSB"),
-            "psi": ("int64_t", f"x/G0 - f_hat, Q.{plan.f_u} of u_fullscale"),
-            "iota": ("int64_t", f"lambda_i eps, 1/2^{plan.fx} input LSB"),
-            "u_acc": ("int64_t", f"u_k-1, Q.{plan.f_u} of u_fullscale"),
-            "s": ("int64_t", f"the last sliding variable, 1/2^{plan.fx} input LSB (for telemetry: |s| <= phi is the "
+            "dc_prev": (a, f"the last fed-forward step, 1/2^{plan.fx} input LSB"),
+            "psi": (a, f"x/G0 - f_hat, Q.{plan.f_u} of u_fullscale"),
+            "iota": (a, f"lambda_i eps, 1/2^{plan.fx} input LSB"),
+            "u_acc": (a, f"u_k-1, Q.{plan.f_u} of u_fullscale"),
+            "s": (a, f"the last sliding variable, 1/2^{plan.fx} input LSB (for telemetry: |s| <= phi is the "
                              "boundary layer)")}
     fields = [StateField(docs[name][0], name, docs[name][1]) for name in state_bounds]
     header = controller_header(design, fmt, prefix, fields, text, FUNCTIONS_ZOH, state_bounds=state_bounds)
-    coefs = [fixed_coefficient(prefix, q, "int32_t") for q in plan.coefficients()]
-    c64 = "int64_t"
+    coefs = [fixed_coefficient(prefix, q, f"int{MANT_BITS[plan.acc_bits]}_t") for q in plan.coefficients()]
+    c64 = a
     ut = c_int_type(fmt.word)
     lo, hi = limit_words(plan)
     body = environment().get_template("zoh_fixed.c.j2").render(
@@ -170,6 +178,6 @@ def render_fixed(design: Design, plan, prefix: str, output: dict, prof: TargetPr
         p_max=c_int_literal(plan.p_max, c64), i_max=c_int_literal(plan.i_max, c64),
         u_min_word=c_int_literal(lo, ut), u_max_word=c_int_literal(hi, ut),
         clamp_lo=lo > fmt.min_int, clamp_hi=hi < fmt.max_int,
-        asserts=fixed_asserts(plan), xfs=f"{design.scaling.x_fullscale:g}", x_lsb=f"{plan.x_lsb:.6g}",
-        ufs=f"{design.scaling.u_fullscale:g}", rounding=rounding_doc(plan.rounding))
+        asserts=fixed_asserts(plan, prefix), xfs=f"{design.scaling.x_fullscale:g}", x_lsb=f"{plan.x_lsb:.6g}",
+        ufs=f"{design.scaling.u_fullscale:g}", rounding=rounding_doc(plan.rounding), acc_t=a, acc_bits=plan.acc_bits)
     return file_set(prefix, fmt, header, body)
