@@ -221,3 +221,27 @@ def test_gains_given_by_hand_replace_the_derived_ones(tmp_path):
                       (("--zoh-gains", "phi"), "not NAME=VALUE")):
         r = _cli("--law", "zoh", *args, "--out", "c", cwd=tmp_path)
         assert r.returncode == 2 and msg in r.stderr and not (tmp_path / "c").exists(), r.stderr
+
+
+@pytest.mark.parametrize("args, msg", [
+    (("--b", "0"), "law zoh: regime B (omega_n T = 9.75 >= 1.5) sets its bandwidth from the plant's damping"),
+    (("--T", "1.2e-6", "--bandwidth", "1e-6"), "--bandwidth: too low for T = 1.2e-06 s"),
+])
+def test_degenerate_designs_are_one_line(tmp_path, args, msg):
+    """Found by the CLI walker and a random sweep: an undamped plant in regime B, a bandwidth whose
+    poles are 1 to float precision. One line, exit 2, nothing written; and the paper's law's
+    stability warning for the undamped plant offers no way forward rather than failing."""
+    r = _cli("--law", "zoh", *args, "--out", "z", "--no-verify", cwd=tmp_path)
+    assert r.returncode == 2 and r.stderr.count("\n") == 1 and msg in r.stderr and not (tmp_path / "z").exists()
+    r = _cli("--b", "0", "--out", "p", "--no-verify", "-q", cwd=tmp_path)
+    assert r.returncode == 0 and "stability:" in r.stderr and "--law zoh" not in r.stderr, r.stderr
+
+
+def test_where_the_resonance_aliases_to_nyquist():
+    """omega_d T = pi: the velocity reconstruction is singular there, but that T is regime B,
+    which reconstructs nothing: the files are written and proved."""
+    import math
+    p = Design().plant
+    T = math.pi / math.sqrt(p.k - p.b**2 / 4)
+    for fmt in ("q15", "f32"):
+        assert prove(generate(Design(T=T), Options(fmt, law="zoh")), n=2000).n_fields == 3

@@ -123,9 +123,8 @@ def _write_study(args, st, out: Path, plant: str) -> None:
     (out / "formats.md").write_text(format_markdown(st.format_rows, st.format_caption), encoding="utf-8")
     write_csv(out / "formats.csv", FORMAT_CSV_HEADER, format_csv_rows(st.format_rows))
     for r in st.results:
-        for tag, tr in (("pid", r.pid), ("dsmc", r.dsmc)):
+        for what, tr in (("PID", r.pid), ("DSMC" if r.law == "paper" else f"{r.law.upper()} law", r.dsmc)):
             if diverged(tr):
-                what = "DSMC" if tag == "dsmc" and r.law == "paper" else f"{r.law.upper()} law" if tag == "dsmc" else "PID"
                 warn(f"{r.name}: the {what} diverges on plant {plant} (|x| or u on the clamp)")
     if not args.no_plots:
         try:

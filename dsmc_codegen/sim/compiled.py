@@ -69,7 +69,6 @@ class CController:
         self.fmt, opts, self.fmt_name = parse_format_spec(fmt_name)
         self.prefix = prefix
         self.controller = controller
-        law = law if controller == "dsmc" else "paper"  # the PID has one law
         k = kind_of(controller, law)
         options = Options(self.fmt, controller, prefix, **{n: v for n, v in opts.items() if n in k.takes}, law=law)
         self.c = build_files(generate(design, options).files, prefix)  # cached by content hash

@@ -39,6 +39,7 @@ REGIME_BOUNDARY = 1.5  # omega_n T: regime A below, B at and above
 # d +-20 %, b +-50 % corners from 20 us to 4 ms): second sliding pole, reaching pole,
 # perturbation low-pass; regime B's bandwidth as a fraction of 2 zeta f_n
 SECOND_POLE, REACHING_POLE, LOWPASS_POLE, REGIME_B_FRACTION = 3.0, 6.0, 4.0, 0.3
+MIN_POLE_ANGLE = 1e-6  # 2 pi f1 T below this: the poles are 1 to float precision, nothing to place
 REACHING_FRACTION = 0.25  # outside the boundary layer the reaching term is this part of u_max
 FEEDFORWARD_FRACTION = 0.1  # reference acceleration fed forward: up to this times (2 pi f1)^2 x_fs
 # The integral iota = lambda_i eps (um) is held within +-IOTA_FULLSCALES x_fullscale: beyond
@@ -117,10 +118,22 @@ def gain_rule(design: Design, bandwidth_hz: float | None = None) -> ZohGains:
     x_fs = design.scaling.x_fullscale
     if m.omega_n * T < REGIME_BOUNDARY:
         f1 = min(bandwidth_hz, 1.0 / (10.0 * T))
+        if 2 * math.pi * f1 * T < MIN_POLE_ANGLE:  # the poles at 1 to float precision: nothing to place
+            raise DsmcError(f"--bandwidth: too low for T = {T:g} s; got {bandwidth_hz:g} Hz (2 pi f1 T = "
+                            f"{2 * math.pi * f1 * T:.3g}); expected at least {MIN_POLE_ANGLE / (2 * math.pi * T):.3g} "
+                            f"Hz, e.g. the default {DEFAULT_BANDWIDTH_HZ:g}")
         za, zb = math.exp(-2 * math.pi * f1 * T), math.exp(-2 * math.pi * SECOND_POLE * f1 * T)
         c1, c0 = za + zb, za * zb
-        w, lambda_p = np.linalg.solve(np.array([[c1 - 2.0, -m.b1], [1.0 - c0, -m.b2]]),
-                                      np.array([-(c1 * m.b1 + m.b2), c0 * m.b1]))
+        try:
+            w, lambda_p = np.linalg.solve(np.array([[c1 - 2.0, -m.b1], [1.0 - c0, -m.b2]]),
+                                          np.array([-(c1 * m.b1 + m.b2), c0 * m.b1]))
+        except np.linalg.LinAlgError:  # b1 z + b2 and the placed poles share a root: no gains place them
+            raise DsmcError(f"law zoh: the sliding poles cannot be placed on this plant at T = {T:g} s; got b1 = "
+                            f"{m.b1:.3g}, b2 = {m.b2:.3g} (the ZOH numerator) and f1 = {f1:g} Hz; expected a "
+                            "numerator apart from the placed poles. hint: another --bandwidth or T") from None
+        if not (math.isfinite(float(w)) and math.isfinite(float(lambda_p))):
+            raise DsmcError(f"law zoh: the sliding poles cannot be placed on this plant at T = {T:g} s; got "
+                            f"non-finite gains for f1 = {f1:g} Hz; expected finite ones. hint: another --bandwidth or T")
         lambda_v, lambda_i = float(w) / float(m.Gamma[1]), 1.0 - float(lambda_p)
         sigma = math.exp(-2 * math.pi * REACHING_POLE * f1 * T)
         gamma_f = 1.0 - math.exp(-2 * math.pi * LOWPASS_POLE * f1 * T)
@@ -129,6 +142,11 @@ def gain_rule(design: Design, bandwidth_hz: float | None = None) -> ZohGains:
     else:
         f_n = m.omega_n / (2 * math.pi)
         f1 = min(1.0 / (10.0 * T), REGIME_B_FRACTION * 2.0 * m.zeta * f_n)
+        if not f1 > 0.0 or math.exp(-2 * math.pi * f1 * T) >= 1.0:
+            raise DsmcError(f"law zoh: regime B (omega_n T = {m.omega_n * T:.3g} >= {REGIME_BOUNDARY:g}) sets its "
+                            f"bandwidth from the plant's damping, and this plant has none to speak of; got b = "
+                            f"{design.plant.b:g} 1/s (zeta = {m.zeta:.3g}); expected b > 0. hint: sample faster "
+                            f"(T < {REGIME_BOUNDARY / m.omega_n:.3g} s puts the law in regime A)")
         lambda_v, lambda_p, lambda_i = 0.0, 1.0, 0.0
         sigma, gamma_f, g = math.exp(-2 * math.pi * f1 * T), 1.0, m.G0
         regime = "B"
@@ -144,11 +162,11 @@ def gain_rule(design: Design, bandwidth_hz: float | None = None) -> ZohGains:
         lambda_i = (1.0 - float(lambda_p) if o.lambda_p is not None else lambda_i) if o.lambda_i is None else o.lambda_i
         gamma_f = gamma_f if o.gamma_f is None else o.gamma_f
         g = lambda_v * float(m.Gamma[1]) + (float(lambda_p) + lambda_i) * m.b1
-        if not g > 0.0:
-            raise DsmcError(f"zoh: the given gains leave u no hold on s (g = lambda_v Gamma2 + lambda_A Gamma1 = {g:g}); "
-                            "got those gains; expected g > 0 (lambda_v or lambda_p + lambda_i positive)")
+        if not (math.isfinite(g) and g != 0.0):
+            raise DsmcError(f"zoh: the gains leave u no hold on s (g = lambda_v Gamma2 + lambda_A Gamma1 = {g:g}); "
+                            "got those gains; expected g != 0 (lambda_v or lambda_p + lambda_i positive)")
     sigma = sigma if o.sigma is None else o.sigma
-    eta = REACHING_FRACTION * u_max * g if o.eta is None else o.eta
+    eta = REACHING_FRACTION * u_max * abs(g) if o.eta is None else o.eta  # g < 0 for an input gain d < 0
     phi = eta / (1.0 - sigma) if o.phi is None else o.phi
     kappa = FEEDFORWARD_FRACTION * x_fs * (2 * math.pi * f1 * T) ** 2 if o.kappa is None else o.kappa
     return ZohGains(regime, f1, lambda_v, float(lambda_p), lambda_i, sigma, gamma_f, g, eta, phi, kappa)
@@ -227,7 +245,7 @@ class ZohCoefficients:
 def coefficients(design: Design, gains: ZohGains | None = None) -> ZohCoefficients:
     g = gains or gain_rule(design)
     m, T = ZohModel.of(design), design.T
-    R = reconstruction(m)
+    R = reconstruction(m) if g.regime == "A" else np.zeros((2, 5))  # regime B reconstructs nothing
     # dmu = f + u1 - x1/G0: its position coefficients sum to 0 (as v's do), so both are sums of
     # differences: a x1 + b x2 + c x3 = a D1 - c D2 when a + b + c = 0, and r u1 - r u2 = r du
     rows = (R[0], R[1] + np.array([-1.0 / m.G0, 0.0, 0.0, 1.0, 0.0]))
@@ -253,7 +271,9 @@ class ZohLawReference:
         self.design = design
         self.gains = gains or gain_rule(design)
         self.model = ZohModel.of(design)
-        self.R = reconstruction(self.model)
+        # regime B reconstructs nothing (and R is singular where the resonance aliases to
+        # Nyquist, omega_d T = pi, which only regime B's T reach)
+        self.R = reconstruction(self.model) if self.gains.regime == "A" else np.zeros((2, 5))
         self.iota_max, self.psi_max = iota_max(design), psi_max(design)
         self.init(0.0, 0.0)
 
