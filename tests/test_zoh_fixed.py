@@ -253,3 +253,37 @@ def test_regime_b_on_8_bit_cores(tmp_path, target, bar):
     d = write(dict(zoh(REGIME_B).files), tmp_path / "z")
     res = verify_on_target(d, target, n=600)
     assert res.exact and res.count_kind == "cycles" and res.count_median <= bar, res.count_median
+
+
+@pytest.mark.parametrize("T", [REGIME_A, REGIME_B])
+def test_verilog_cosimulation_is_bit_exact(T):
+    """--backend verilog: the same integer program as one module around a shared multiplier,
+    co-simulated (Icarus Verilog) against the integer reference, outputs and state registers."""
+    from conftest import have
+    if not (have("iverilog") and have("vvp")):
+        pytest.skip("Icarus Verilog not installed (CI installs it)")
+    gen = zoh(T, backend="verilog")
+    res = prove(gen, n=2000)
+    assert res.via.startswith("Icarus Verilog co-simulation") and res.n_fields == (9 if T == REGIME_A else 3)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("T", [REGIME_A, REGIME_B])
+def test_verilog_lint_clean_and_every_constant_caught(tmp_path, T):
+    import subprocess
+    from test_verilog import verilog_mutants
+    if not (have("iverilog") and have("verilator")):
+        pytest.skip("Icarus Verilog and Verilator not installed (CI installs them)")
+    gen = zoh(T, backend="verilog")
+    d = write(dict(gen.files), tmp_path / "ok")
+    lint = subprocess.run(["verilator", "--lint-only", "-Wall", "dsmc.v"], cwd=d, capture_output=True, text=True)
+    assert lint.returncode == 0 and not lint.stderr.strip(), lint.stderr
+    missed = []
+    for name, text in verilog_mutants(gen.files["dsmc.v"]):
+        m = write({**gen.files, "dsmc.v": text}, tmp_path / name)
+        try:
+            verify(m, n=4000, render_check=False)
+        except VerificationError:
+            continue
+        missed.append(name)
+    assert not missed, f"mutants not caught: {missed}"

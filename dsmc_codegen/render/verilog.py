@@ -45,7 +45,7 @@ class Reg:
     width: int
     doc: str
     state: bool = False
-
+    read: bool = True  # False: written for the state's sake only (telemetry), read by no step
 
 @dataclass(frozen=True)
 class Action:

@@ -14,6 +14,7 @@ from .loop import closed_loop, corner_line, loop_law
 from .fixed import (ZohFixedPlan, ZohFixedReference, plan_summary_lines, plan_zoh_fixed, state_bounds,
                     step_error_bound)
 from .probes import fixed_probes, float_probes
+from .verilog import hdl_module, render_verilog
 from .render import FUNCTIONS_ZOH, derived_summary, design_summary, render_fixed, render_float, target_lines
 
 
@@ -24,7 +25,7 @@ class Zoh(ControllerKind):
     functions = FUNCTIONS_ZOH
     takes = frozenset({"acc_bits", "rounding", "target"})
     refusal = {"grouping": "the ZOH law has one grouping"}
-    backends = ("c",)
+    backends = ("c", "verilog")
     config_keys = {"law": "zoh"}
 
     def plan(self, design: Design, req: Request):
@@ -39,6 +40,12 @@ class Zoh(ControllerKind):
 
     def render_fixed(self, design: Design, req: Request, plan: ZohFixedPlan, output: dict) -> dict[str, str]:
         return render_fixed(design, plan, req.prefix, output, req.target, self.state_bounds(plan))
+
+    def render_verilog(self, design: Design, req: Request, plan: ZohFixedPlan, output: dict) -> dict[str, str]:
+        return render_verilog(design, plan, req.prefix, output)
+
+    def hdl_module(self, design: Design, plan: ZohFixedPlan, prefix: str):
+        return hdl_module(plan, prefix)
 
     def state_bounds(self, plan: ZohFixedPlan) -> dict[str, tuple[int, int]]:
         return state_bounds(plan)
