@@ -103,3 +103,21 @@ def test_summary_says_what_was_compared():
     assert "inits" in s and "5 state fields bit-exact against the integer reference" in s
     s = prove(generate(Design(), Options("f32")), n=3000).summary()
     assert "bit-exact against the emulation" in s and "per-step bound of the float64 law" in s
+
+
+def test_a_kept_reference_trace_still_catches_an_edit(tmp_path):
+    """verify keeps the reference's trace of the last designs it proved: the same design's files,
+    edited, are still compared with it (and fail), and another design gets its own."""
+    from conftest import write
+
+    files = dict(generate(Design(), Options("q15")).files)
+    good = write(files, tmp_path / "good")
+    verify(good, n=3000)
+    text = files["dsmc.c"]
+    edited = text.replace("#define DSMC_OUT_SHIFT ", "#define DSMC_OUT_SHIFT 1 + ", 1)
+    assert edited != text
+    bad = write({**files, "dsmc.c": edited}, tmp_path / "bad")
+    with pytest.raises(VerificationError, match="differs from the integer reference"):
+        verify(bad, n=3000, render_check=False)
+    other = write(dict(generate(Design(T=1e-3), Options("q15")).files), tmp_path / "other")
+    assert verify(other, n=3000).n_steps == 3000

@@ -19,6 +19,8 @@ and takes the same path, so the files alone are enough.
 
 from __future__ import annotations
 
+from collections import OrderedDict
+
 import json
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -203,11 +205,29 @@ def verify(c_dir: str | Path, prefix: str | None = None, *, design: Design | Non
     if controller is not None:
         return _compare(design, options, fixed_plan, controller, vs)
     c_file = Path(c_dir) / f"{prefix}.c"  # build() says so if it is missing
-    memo: dict = {}
+    memo = _reference_memo(design, options, n, seed) if vectors is None else {}
     for flags in shape_cflags(c_file.read_text(encoding="utf-8", errors="replace") if c_file.is_file() else ""):
         res = _compare(design, options, fixed_plan, build(c_dir, prefix, sanitize=sanitize, extra_cflags=flags), vs,
                        memo)
     return res
+
+
+# The integer reference's trace of the last few proofs, by (design, options, n, seed): what one
+# verify makes for both shapes of a file, kept for the next verify of the same design (the
+# mutation tests prove dozens of edited copies of one set; a script may verify a folder again).
+_MEMOS: "OrderedDict[tuple, dict]" = OrderedDict()
+_MEMO_SLOTS = 4
+
+
+def _reference_memo(design: Design, options: Options, n: int, seed: int) -> dict:
+    key = (repr(design), repr(options), n, seed)
+    memo = _MEMOS.pop(key, None)
+    if memo is None:
+        memo = {}
+        while len(_MEMOS) >= _MEMO_SLOTS:
+            _MEMOS.popitem(last=False)
+    _MEMOS[key] = memo
+    return memo
 
 
 def _compare(design: Design, options: Options, fixed_plan, ctrl: Controller, vs: VectorSet,
@@ -218,9 +238,10 @@ def _compare(design: Design, options: Options, fixed_plan, ctrl: Controller, vs:
     what = f"{options.prefix}.{'v' if options.backend == 'verilog' else 'c'} ({k.name.upper()}, {fmt.name})"
     memo = {} if memo is None else memo
     if fmt.is_fixed:
-        if "words" not in memo:
-            memo["words"] = words = to_words(design, fmt, vs)
+        if "trace" not in memo:  # both at once: a reference that raised leaves no half memo
+            words = to_words(design, fmt, vs)
             memo["trace"] = reference_trace(k.integer_reference(fixed_plan), words)
+            memo["words"] = words
         check_traced(what, "the integer reference", ctrl, None, memo["words"], memo["trace"])
         via = (f"Icarus Verilog co-simulation; {ctrl.module.latency} cycles from start to done at every step"
                if options.backend == "verilog" else "")
