@@ -113,8 +113,7 @@ def test_the_config_line_rebuilds_it(tmp_path):
     ({"format": "q15", "acc_bits": 32}, "--acc: the ZOH law.s fixed-point step here has a 64-bit accumulator"),
     ({"format": "f32", "controller": "pid"}, "--law: the zoh law is a law of the sliding-mode controller"),
     ({"format": "f32", "acc_bits": 32}, "--acc: a fixed-point option"),
-    ({"format": "f32", "backend": "verilog"}, "--backend: the ZOH has no verilog backend; got --backend verilog "
-                                              "with --law zoh"),
+    ({"format": "f32", "backend": "verilog"}, "--backend verilog: the HDL is the fixed-point step; got --float f32"),
 ])
 def test_refusals(kw, match):
     with pytest.raises(DsmcError, match=match):

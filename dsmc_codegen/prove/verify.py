@@ -250,8 +250,15 @@ def _compare(design: Design, options: Options, fixed_plan, ctrl: Controller, vs:
     seen = as_seen(vs, ctrl.x_dtype, ctrl.u_dtype)
     bits = 8 * np.dtype(ctrl.x_dtype).itemsize
     emu = k.float_emulation(design, bits)
-    got, before = check_traced(what, "the reference (the emulation of its float operations)", ctrl, emu, seen)
-    law, bound = k.law_check(design, fmt.unit_roundoff, seen.x_meas, seen.x_ref, before)
+    if ("emulation", bits) not in memo:
+        memo[("emulation", bits)] = reference_trace(emu, seen)
+    got, before = check_traced(what, "the reference (the emulation of its float operations)", ctrl, emu, seen,
+                               memo[("emulation", bits)])
+    # the C's states equal the emulation's here (bit for bit, or check_traced raised): the law's
+    # check from them is the same for every build that gets this far
+    if ("law", bits) not in memo:
+        memo[("law", bits)] = k.law_check(design, fmt.unit_roundoff, seen.x_meas, seen.x_ref, before)
+    law, bound = memo[("law", bits)]
     res = check_within_bound(what, fmt.name, seen, got, law, bound)
     return replace(res, exact=True, n_inits=len(vs.inits) + 1, n_fields=len(ctrl.state_fields),
                    n_probe_steps=vs.probe_steps)
