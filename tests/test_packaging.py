@@ -4,6 +4,7 @@ from any directory."""
 from __future__ import annotations
 
 import os
+import shutil
 import subprocess
 import sys
 import zipfile
@@ -32,7 +33,9 @@ def test_wheel_contains_templates_and_runtime(wheel):
     for f in ("dsmc_codegen/templates/controller.h.j2", "dsmc_codegen/templates/float.c.j2",
               "dsmc_codegen/templates/fixed.c.j2", "dsmc_codegen/templates/pid_float.c.j2",
               "dsmc_codegen/templates/pid_fixed.c.j2", "dsmc_codegen/c_runtime/dsmc_runtime.h",
-              "dsmc_codegen/c_runtime/dsmc_fixed.h"):
+              "dsmc_codegen/c_runtime/dsmc_fixed.h", "dsmc_codegen/cmake/DsmcCodegenConfig.cmake",
+              "dsmc_codegen/cmake/DsmcCodegenConfigVersion.cmake", "dsmc_codegen/templates/zoh_fixed.c.j2",
+              "dsmc_codegen/templates/zoh_float.c.j2"):
         assert f in names, f
 
 
@@ -53,6 +56,18 @@ def test_installed_command_runs_from_another_directory(wheel, tmp_path):
     r = subprocess.run([str(py), "-c", "import dsmc_codegen, sys; print(dsmc_codegen.__file__)"], cwd=work,
                        capture_output=True, text=True, env=env)
     assert str(venv) in r.stdout
+    # the CMake package of the installed copy finds its own dsmc-codegen, with no PATH to it
+    cmake_dir = subprocess.run([str(venv / "bin" / "dsmc-codegen"), "--cmake-dir"], capture_output=True, text=True,
+                               env=env, check=True).stdout.strip()
+    assert cmake_dir.startswith(str(venv))
+    if shutil.which("cmake"):
+        (work / "CMakeLists.txt").write_text("cmake_minimum_required(VERSION 3.16)\nproject(p C)\n"
+                                             "find_package(DsmcCodegen CONFIG REQUIRED)\n"
+                                             'message(STATUS "tool: ${DSMC_CODEGEN_EXECUTABLE} ${DsmcCodegen_VERSION}")\n')
+        bare = {**env, "PATH": "/usr/bin:/bin"}
+        r = subprocess.run(["cmake", "-S", str(work), "-B", str(work / "b"), f"-DDsmcCodegen_DIR={cmake_dir}"],
+                           capture_output=True, text=True, env=bare)
+        assert r.returncode == 0 and f"tool: {venv}/bin/dsmc-codegen 0.1.0" in r.stdout, r.stderr
 
 
 def _readme_block(title: str) -> str:

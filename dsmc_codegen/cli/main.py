@@ -28,6 +28,7 @@ from ..prove.formal import prove_formal
 from ..prove.on_target import verify_on_target
 from ..prove.pil.runner import TARGETS, PilError
 from ..prove.vectors import GENERATE_VECTORS, TARGET_VECTORS, VERIFY_VECTORS
+from ..render import resources
 from ..prove.verify import check_one_generation, find_prefix, prove, verify
 from .flags import add_design_flags, design_and_output, number
 from .simulate import add_parser as add_simulate
@@ -98,6 +99,9 @@ def _parser() -> argparse.ArgumentParser:
                   "Xu (IET CTA 2013): float or fixed point, proven through cffi against a Python reference.",
                   epilog="With no subcommand, 'generate' is meant: dsmc-codegen --fixed q15 writes the C files.")
     top.add_argument("--version", action="version", version=f"dsmc-codegen {__version__}")
+    top.add_argument("--cmake-dir", action="store_true", help="print the folder of the CMake package "
+                     "(DsmcCodegenConfig.cmake: cmake -DDsmcCodegen_DIR=$(dsmc-codegen --cmake-dir), then "
+                     "find_package(DsmcCodegen CONFIG REQUIRED) and dsmc_codegen_add(<name> CONFIG <file.toml>))")
     sub = top.add_subparsers(dest="command", parser_class=_Parser)
 
     g = sub.add_parser("generate", help="write the C files (the default)",
@@ -387,6 +391,10 @@ def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if len(argv) > 1 and argv[0] in ("-q", "--quiet") and argv[1] in SUBCOMMANDS:
         argv[0], argv[1] = argv[1], argv[0]  # dsmc-codegen -q verify DIR
+    if argv == ["--cmake-dir"]:  # the folder of DsmcCodegenConfig.cmake, for -DDsmcCodegen_DIR=...
+        streams.listing(str(resources.cmake_dir()))
+        streams.flush()
+        return 0
     if not argv or (argv[0] not in SUBCOMMANDS and argv[0] not in ("-h", "--help", "--version")):
         argv.insert(0, "generate")
     parser = _parser()

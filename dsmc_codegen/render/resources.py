@@ -1,4 +1,4 @@
-"""Locating the package data: the Jinja2 templates and the C runtime.
+"""Locating the package data: the Jinja2 templates, the C runtime and the CMake package.
 
 In a wheel, ``templates/`` and ``c_runtime/`` are installed as the data packages
 ``dsmc_codegen.templates`` and ``dsmc_codegen.c_runtime`` (see pyproject.toml). From a
@@ -30,3 +30,9 @@ def read_template(filename: str) -> str:
 
 def read_runtime(filename: str) -> str:
     return (_folder("c_runtime") / filename).read_text(encoding="utf-8")
+
+
+def cmake_dir() -> Path:
+    """The folder of the CMake package (``DsmcCodegenConfig.cmake``), inside the package in a
+    wheel and in a checkout alike."""
+    return Path(__file__).resolve().parents[1] / "cmake"

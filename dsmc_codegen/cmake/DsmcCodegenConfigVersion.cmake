@@ -1,0 +1,18 @@
+# find_package(DsmcCodegen <version>): this package is compatible with a request of the same major version
+# and a minor/patch at most its own (the C API and the CLI are a contract within a major version).
+file(READ "${CMAKE_CURRENT_LIST_DIR}/../version.py" _dsmc_codegen_version_py)
+string(REGEX MATCH "__version__ = \"([0-9.]+)\"" _dsmc_codegen_m "${_dsmc_codegen_version_py}")
+set(PACKAGE_VERSION "${CMAKE_MATCH_1}")
+if(PACKAGE_FIND_VERSION)
+  string(REGEX MATCH "^[0-9]+" _dsmc_codegen_major "${PACKAGE_VERSION}")
+  if(PACKAGE_FIND_VERSION_MAJOR STREQUAL _dsmc_codegen_major AND NOT PACKAGE_VERSION VERSION_LESS PACKAGE_FIND_VERSION)
+    set(PACKAGE_VERSION_COMPATIBLE TRUE)
+    if(PACKAGE_VERSION VERSION_EQUAL PACKAGE_FIND_VERSION)
+      set(PACKAGE_VERSION_EXACT TRUE)
+    endif()
+  else()
+    set(PACKAGE_VERSION_COMPATIBLE FALSE)
+  endif()
+else()
+  set(PACKAGE_VERSION_COMPATIBLE TRUE)
+endif()
