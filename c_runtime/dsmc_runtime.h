@@ -1,4 +1,5 @@
 /* dsmc_runtime.h -- part of the dsmc-codegen runtime; do not edit (regenerate instead).
+ * SPDX-License-Identifier: MIT (dsmc-codegen's licence)
  *
  * Common definitions shared by every generated controller, whatever its prefix or
  * number format.

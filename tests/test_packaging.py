@@ -35,7 +35,7 @@ def test_wheel_contains_templates_and_runtime(wheel):
               "dsmc_codegen/templates/pid_fixed.c.j2", "dsmc_codegen/c_runtime/dsmc_runtime.h",
               "dsmc_codegen/c_runtime/dsmc_fixed.h", "dsmc_codegen/cmake/DsmcCodegenConfig.cmake",
               "dsmc_codegen/cmake/DsmcCodegenConfigVersion.cmake", "dsmc_codegen/templates/zoh_fixed.c.j2",
-              "dsmc_codegen/templates/zoh_float.c.j2"):
+              "dsmc_codegen/templates/zoh_float.c.j2", "dsmc_codegen/docs/law.md", "dsmc_codegen/examples/plant.toml"):
         assert f in names, f
 
 

@@ -43,7 +43,7 @@ class Once(argparse.Action):
 
 def add_design_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument("--config", metavar="FILE", help="TOML file with [plant], [sampling], [gains], [limits], "
-                   "[scaling], [pid], [output] (see examples/plant.toml); flags override it")
+                   "[scaling], [pid], [output] (dsmc-codegen --example-config prints one); flags override it")
     m = p.add_argument_group("plant model (one form; default: the paper's actuator, eq. 30: b = 126.8, "
                              "k = 5.943e6, d = 1.141e8; of b, k, d or num, den, the values not given are its "
                              "values, so --b 200 alone is that actuator with b = 200; M, B, K, D go together)")

@@ -99,6 +99,10 @@ def _parser() -> argparse.ArgumentParser:
                   "Xu (IET CTA 2013): float or fixed point, proven through cffi against a Python reference.",
                   epilog="With no subcommand, 'generate' is meant: dsmc-codegen --fixed q15 writes the C files.")
     top.add_argument("--version", action="version", version=f"dsmc-codegen {__version__}")
+    top.add_argument("--example-config", action="store_true", help="print an annotated configuration file (the "
+                     "default design: every section and key --config reads)")
+    top.add_argument("--doc", metavar="NAME", help="print one of the notes the generated files cite: " +
+                     ", ".join(resources.docs()))
     top.add_argument("--cmake-dir", action="store_true", help="print the folder of the CMake package "
                      "(DsmcCodegenConfig.cmake: cmake -DDsmcCodegen_DIR=$(dsmc-codegen --cmake-dir), then "
                      "find_package(DsmcCodegen CONFIG REQUIRED) and dsmc_codegen_add(<name> CONFIG <file.toml>))")
@@ -387,13 +391,36 @@ def _refuse_empty_values(parser: argparse.ArgumentParser, a: argparse.Namespace)
                             "wrote the files into")
 
 
+def _package_text(argv: list[str]) -> str | None:
+    """The text of a top-level flag that shows what the package holds, or None."""
+    if argv == ["--cmake-dir"]:  # the folder of DsmcCodegenConfig.cmake, for -DDsmcCodegen_DIR=...
+        return str(resources.cmake_dir())
+    if argv == ["--example-config"]:
+        return resources.example_config().rstrip("\n")
+    if len(argv) == 2 and argv[0] == "--doc":
+        notes = resources.docs()
+        if argv[1] not in notes:
+            raise DsmcError(f"--doc: no such note; got {argv[1]!r}; expected one of {', '.join(notes)}")
+        return notes[argv[1]].rstrip("\n")
+    return None
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if len(argv) > 1 and argv[0] in ("-q", "--quiet") and argv[1] in SUBCOMMANDS:
         argv[0], argv[1] = argv[1], argv[0]  # dsmc-codegen -q verify DIR
-    if argv == ["--cmake-dir"]:  # the folder of DsmcCodegenConfig.cmake, for -DDsmcCodegen_DIR=...
-        streams.listing(str(resources.cmake_dir()))
-        streams.flush()
+    try:
+        shown = _package_text(argv)  # --cmake-dir, --example-config, --doc NAME: what the package holds
+    except DsmcError as exc:
+        print(f"dsmc-codegen: error: {exc}", file=sys.stderr)
+        return 2
+    if shown is not None:
+        try:
+            streams.listing(shown)
+            streams.flush()
+        except BrokenPipeError:
+            _stdout_to_devnull()
+            return 1
         return 0
     if not argv or (argv[0] not in SUBCOMMANDS and argv[0] not in ("-h", "--help", "--version")):
         argv.insert(0, "generate")

@@ -148,7 +148,7 @@ def load_toml(path: str | Path) -> dict[str, dict[str, Any]]:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"--config: {p.name} is not valid TOML; got {exc}; expected TOML as in "
-                          "examples/plant.toml") from None
+                          "dsmc-codegen --example-config") from None
     except RecursionError:  # arrays or tables nested thousands deep
         raise ConfigError(f"--config: {p.name} nests arrays or tables too deep to parse; expected the flat "
                           "sections of a dsmc-codegen config ([plant], [gains], ...)") from None

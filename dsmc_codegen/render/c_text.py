@@ -71,6 +71,11 @@ def environment() -> jinja2.Environment:
     )
 
 
+# Every generated file and runtime header says under which licence it may be used: dsmc-codegen's
+# (LICENSE), whose templates and runtime the files are made of.
+LICENCE_LINE = "SPDX-License-Identifier: MIT (dsmc-codegen's licence, of the templates and runtime this file is made of)"
+
+
 def banner(design: Design, output: dict, description: Description, inputs: Sequence[str],
            derived: Sequence[str]) -> str:
     """The header comment: what made the file, from which inputs, and what they imply.
@@ -85,6 +90,7 @@ def banner(design: Design, output: dict, description: Description, inputs: Seque
              f" * {description.what}: {description.source[0]}",
              f" * {description.source[1]}",
              f" * format: {output['format']}; prefix: {output['prefix']}; {DIGEST_TEXT.format(digest=digest)}",
+             f" * {LICENCE_LINE}",
              " * inputs:"]
     lines += [f" *   {line}" for line in inputs]
     lines.append(" * derived:")

@@ -1,7 +1,8 @@
 """Locating the package data: the Jinja2 templates, the C runtime and the CMake package.
 
-In a wheel, ``templates/`` and ``c_runtime/`` are installed as the data packages
-``dsmc_codegen.templates`` and ``dsmc_codegen.c_runtime`` (see pyproject.toml). From a
+In a wheel, ``templates/``, ``c_runtime/``, ``docs/`` and ``examples/plant.toml`` are installed as
+the data packages ``dsmc_codegen.templates``, ``.c_runtime``, ``.docs`` and ``.examples`` (see
+pyproject.toml). From a
 source checkout (tests run with the repository on sys.path) they are the top-level
 folders beside the package.
 """
@@ -30,6 +31,17 @@ def read_template(filename: str) -> str:
 
 def read_runtime(filename: str) -> str:
     return (_folder("c_runtime") / filename).read_text(encoding="utf-8")
+
+
+def docs() -> dict[str, str]:
+    """``{name: text}`` of the notes the generated files cite (``docs/*.md``; ``dsmc-codegen --doc NAME``)."""
+    folder = _folder("docs")
+    return {p.name[:-3]: p.read_text(encoding="utf-8") for p in sorted(folder.iterdir()) if p.name.endswith(".md")}
+
+
+def example_config() -> str:
+    """The annotated default configuration (``examples/plant.toml``; ``dsmc-codegen --example-config``)."""
+    return (_folder("examples") / "plant.toml").read_text(encoding="utf-8")
 
 
 def cmake_dir() -> Path:

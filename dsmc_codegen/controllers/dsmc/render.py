@@ -26,7 +26,7 @@ from .report import report_dict, report_json, report_markdown, report_summary_li
 
 DESCRIPTION = Description("DSMC step", (
     "discrete-time sliding mode controller of Q. Xu, IET Control Theory Appl. 2013,",
-    "7(18):2153-2163, eqs. (12)-(14), (20), (29); call convention: dsmc-codegen docs/law.md section 3."))
+    "7(18):2153-2163, eqs. (12)-(14), (20), (29); call convention: section 3 of dsmc-codegen --doc law."))
 
 
 # The float step's rule for NaN and +-inf (templates/float.c.j2), for the header comment.

@@ -1,0 +1,44 @@
+"""What the installed package shows of itself: --example-config (a configuration --config reads),
+--doc NAME (the notes the generated files cite), and the licence every generated file states."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+from dsmc_codegen.api import Options, generate
+from dsmc_codegen.design.model import Design
+
+from conftest import REPO
+
+
+def _cli(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "dsmc_codegen.cli", *args], capture_output=True, text=True, cwd=cwd)
+
+
+def test_example_config_is_the_default_design(tmp_path):
+    r = _cli("--example-config")
+    assert r.returncode == 0 and "[plant]" in r.stdout
+    (tmp_path / "plant.toml").write_text(r.stdout)
+    a = _cli("--config", "plant.toml", "--out", "a", "--no-verify", "-q", cwd=tmp_path)
+    b = _cli("--out", "b", "--no-verify", "-q", cwd=tmp_path)
+    assert a.returncode == 0 and b.returncode == 0, a.stderr
+    assert (tmp_path / "a" / "dsmc.c").read_text() == (tmp_path / "b" / "dsmc.c").read_text()
+
+
+def test_the_cited_notes_are_shown():
+    header = generate(Design(), Options("q15")).files["dsmc.h"]
+    assert "section 3 of dsmc-codegen --doc law" in header
+    r = _cli("--doc", "law")
+    assert r.returncode == 0 and "## 3" in r.stdout
+    r = _cli("--doc", "nope")
+    assert r.returncode == 2 and r.stderr.count("\n") == 1 and "expected one of architecture, law" in r.stderr
+
+
+def test_every_file_states_its_licence():
+    assert "MIT License" in (REPO / "LICENSE").read_text()
+    for options in (Options("q15"), Options("f32"), Options("q15", controller="pid"), Options("q15", law="zoh"),
+                    Options("q15", backend="verilog")):
+        for name, text in generate(Design(), options).files.items():
+            if name.endswith((".c", ".h", ".v")):
+                assert "SPDX-License-Identifier: MIT" in text.split("\n", 3)[1] + text[:2000], (options, name)
