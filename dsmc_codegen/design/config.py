@@ -20,7 +20,7 @@ from typing import Any, Mapping
 from ..errors import ConfigError
 from ..inputs import read_text_file
 from .model import (DEFAULT_BANDWIDTH_HZ, GAIN_PRESETS, PID_PRESETS, Design, Gains, Limits, PidGains, Plant,
-                    Scaling, ZohGainOverrides, DEFAULT_DESIGN)
+                    Scaling, ZohGainOverrides, IoConverters, DEFAULT_DESIGN)
 
 SCHEMA: dict[str, tuple[str, ...]] = {
     "plant": ("b", "k", "d", "M", "B", "K", "D", "num", "den"),
@@ -30,6 +30,7 @@ SCHEMA: dict[str, tuple[str, ...]] = {
     "scaling": ("x_fullscale", "u_fullscale"),
     "pid": ("preset", "kp", "ki", "kd"),
     "zoh": ("lambda_v", "lambda_p", "lambda_i", "sigma", "gamma_f", "eta", "phi", "kappa"),
+    "io": ("adc_bits", "dac_bits", "adc_coding", "dac_coding", "adc_fullscale", "dac_fullscale"),
     "output": ("format", "prefix", "out", "acc", "rounding", "grouping", "target", "controller", "backend", "law"),
     # for `dsmc-codegen simulate` only (the plant simulator, not the controller)
     "hysteresis": ("alpha", "beta", "gamma", "normalise_gain"),
@@ -39,10 +40,10 @@ _NOT_PRESET = ("law", "bandwidth", "delta_p")  # [gains] keys that a gain preset
 _PLANT_FORMS = (("b", "k", "d"), ("M", "B", "K", "D"), ("num", "den"))
 # The value types of the design's and the options' keys: a number is a TOML integer or float
 # (a boolean is not a number, nor is a string that spells one); the lists are of numbers.
-_TEXT_KEYS = {"gains": ("preset", "law"), "pid": ("preset",),
+_TEXT_KEYS = {"gains": ("preset", "law"), "pid": ("preset",), "io": ("adc_coding", "dac_coding"),
               "output": ("format", "prefix", "out", "rounding", "grouping", "target", "controller", "backend", "law")}
 _LIST_KEYS = {"plant": ("num", "den")}
-_INT_KEYS = {"output": ("acc",)}
+_INT_KEYS = {"output": ("acc",), "io": ("adc_bits", "dac_bits")}
 _BOOL_KEYS = {"hysteresis": ("normalise_gain",)}
 # The simulator's sections: typed here, their ranges checked by the plant elements
 # (sim.plants.BoucWen, Creep), which take floats: an integer beyond binary64 is refused here.
@@ -106,7 +107,7 @@ def check_types(data: Mapping[str, Any], source: str) -> None:
             elif key in _INT_KEYS.get(section, ()):
                 if not isinstance(value, int) or isinstance(value, bool):
                     raise ConfigError(f"{where}: not an integer but {_type_name(value)}; got {_shown(value)}; "
-                                      "expected 32 or 64")
+                                      + ("expected 32 or 64" if section == "output" else "expected an integer"))
             elif key in _BOOL_KEYS.get(section, ()):
                 if not isinstance(value, bool):
                     raise ConfigError(f"{where}: not a boolean but {_type_name(value)}; got {_shown(value)}; "
@@ -236,6 +237,16 @@ def _pid(body: Mapping[str, Any]) -> PidGains:
     return _preset("pid", body, PID_PRESETS, "pid1")
 
 
+def _io(body: Mapping[str, Any] | None) -> IoConverters | None:
+    if not body:
+        return None
+    for key in ("adc_bits", "dac_bits"):
+        if key not in body:
+            raise ConfigError(f"io.{key}: missing; got [io] with {', '.join(sorted(body))}; expected adc_bits and "
+                              "dac_bits (the converters' widths) with any other [io] key")
+    return IoConverters(**body)
+
+
 def design_from_mapping(data: Mapping[str, Mapping[str, Any]], source: str = "config") -> Design:
     check_schema(data, source)
     d = DEFAULT_DESIGN
@@ -251,6 +262,7 @@ def design_from_mapping(data: Mapping[str, Mapping[str, Any]], source: str = "co
         pid=_pid(data.get("pid", {})),
         bandwidth=data.get("gains", {}).get("bandwidth", d.bandwidth),
         zoh=ZohGainOverrides(**data.get("zoh", {})),
+        io=_io(data.get("io")),
     )
 
 
@@ -263,6 +275,8 @@ def design_to_mapping(design: Design) -> dict[str, dict[str, Any]]:
     if design.bandwidth != DEFAULT_BANDWIDTH_HZ:  # only the ZOH law reads it; the paper's files stay as they were
         gains["bandwidth"] = design.bandwidth
     zoh = {"zoh": design.zoh.given()} if design.zoh.given() else {}  # likewise
+    if design.io is not None:
+        zoh["io"] = {k: v for k, v in vars(design.io).items() if v is not None}
     return {
         "plant": {"b": design.plant.b, "k": design.plant.k, "d": design.plant.d},
         "sampling": {"T": design.T},

@@ -243,6 +243,36 @@ PID_PRESETS: dict[str, PidGains] = {
 DEFAULT_BANDWIDTH_HZ = 150.0
 
 
+CODINGS = ("offset", "twos")  # offset binary (codes 0 .. 2^b - 1) or two's complement
+
+
+@dataclass(frozen=True)
+class IoConverters:
+    """The converters at the controller's I/O, for integer conversions in the header
+    (``P_x_from_adc``, ``P_u_to_dac``): bits, coding, and the physical value at the positive
+    full-scale code (um for the ADC, V for the DAC; default: the design's full scales)."""
+
+    adc_bits: int
+    dac_bits: int
+    adc_coding: str = "offset"
+    dac_coding: str = "offset"
+    adc_fullscale: float | None = None
+    dac_fullscale: float | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("adc_bits", "dac_bits"):
+            v = getattr(self, name)
+            if type(v) is not int or not 2 <= v <= 32:
+                raise DsmcError(f"io.{name}: the converter's width; got {v!r}; expected an integer 2 .. 32")
+        for name in ("adc_coding", "dac_coding"):
+            if getattr(self, name) not in CODINGS:
+                raise DsmcError(f"io.{name}: unknown coding; got {getattr(self, name)!r}; expected offset (offset "
+                                "binary, codes 0 .. 2^b - 1) or twos (two's complement)")
+        for name, unit in (("adc_fullscale", " um"), ("dac_fullscale", " V")):
+            if getattr(self, name) is not None:
+                object.__setattr__(self, name, _positive(f"io.{name}", getattr(self, name), unit))
+
+
 @dataclass(frozen=True)
 class ZohGainOverrides:
     """Gains of the ZOH law given by hand, each replacing the one its rule derives (None: the
@@ -296,6 +326,7 @@ class Design:
     pid: PidGains = field(default_factory=lambda: PID_PRESETS["pid1"])
     bandwidth: float = DEFAULT_BANDWIDTH_HZ  # Hz: what the ZOH law's gain rule reads (the paper's law does not)
     zoh: ZohGainOverrides = field(default_factory=ZohGainOverrides)  # the ZOH law's gains given by hand
+    io: IoConverters | None = None  # the converters, for integer I/O in the header
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "T", _positive("sampling.T", self.T, " s"))

@@ -19,6 +19,8 @@ from ..contract import (CONFIG_TAG, DIGEST_TEXT, FUNCTIONS, MARKER, RUNTIME_ABI,
                         RUNTIME_FILES_FLOAT, CFunction, carried_digest, inputs_digest, prototype)
 from ..design.config import design_to_json
 from ..design.model import Design
+from ..errors import DsmcError
+from ..fixed.converters import c_functions, plan_converters
 from ..fixed.formats import FixedFormat, FloatFormat
 from .resources import read_runtime, read_template
 
@@ -236,7 +238,14 @@ def controller_header(design: Design, fmt: FloatFormat | FixedFormat, prefix: st
         io = dict(x_doc=f"position in um, as a plain {fmt.ctype}.", u_doc=f"voltage in V, as a plain {fmt.ctype}.",
                   x_from_phys=f"(({prefix}_x_t)(v))", u_to_phys="((double)(q))", x_conv_doc=" (a cast)",
                   conv=None)
-    return environment().get_template("controller.h.j2").render(
+    int_io = ""
+    if design.io is not None:
+        if not fmt.is_fixed:
+            raise DsmcError(f"io: integer converter I/O is for the fixed-point formats; got [io] with --float "
+                            f"{fmt.name}; expected --fixed FMT, or no [io]")
+        int_io = c_functions(plan_converters(fmt, sc.x_fullscale, sc.u_fullscale, design.io), prefix, sc.x_fullscale,
+                             sc.u_fullscale)
+    return environment().get_template("controller.h.j2").render(int_io=int_io,
         banner=banner_text, digest=carried_digest(banner_text), guard=f"{prefix.upper()}_H", P=prefix,
         PU=prefix.upper(),
         x_ctype=fmt.ctype, u_ctype=fmt.ctype, state_fields=fields,
