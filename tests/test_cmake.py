@@ -52,6 +52,13 @@ def test_example_builds_runs_and_proves(tmp_path, generator):
     assert "100% tests passed" in test.stdout, test.stdout
     again = _run(["cmake", "--build", str(build)]).stdout
     assert "generating" not in again  # nothing changed: nothing generated or rebuilt
+    c_file = build / "piezo" / "piezo.c"
+    good = c_file.read_text()
+    c_file.write_text(good.replace("#define PIEZO_K_G ", "#define PIEZO_K_G 1 + ", 1))  # a constant corrupted
+    assert c_file.read_text() != good
+    failed = _run(["ctest", "--output-on-failure"], cwd=build, check=False)
+    assert failed.returncode != 0 and "piezo_verify" in failed.stdout, failed.stdout
+    c_file.write_text(good)
     (src / "piezo.toml").write_text((src / "piezo.toml").read_text().replace("T = 1e-4", "T = 5e-5"))
     changed = _run(["cmake", "--build", str(build)]).stdout
     assert "dsmc-codegen: generating piezo" in changed
