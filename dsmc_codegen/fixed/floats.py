@@ -71,3 +71,25 @@ def bound_at_least(value: float, bits: int):
     type and the literal means the same where ``double`` has 32 bits (AVR, STM8) as on the
     host. For the float step's anti-windup bound eps_max."""
     return TYPES[bits](limit(value, 32, False))
+
+
+def c_finite(v) -> bool:
+    """The float C's test ``(v - v) == 0``: false exactly for NaN and +-inf (the emulations'
+    rule for the non-finite inputs the templates hold on)."""
+    with np.errstate(invalid="ignore"):
+        return bool(v - v == 0)
+
+
+def init_inputs(t, x0, u0, u_min, u_max):
+    """``init``'s inputs as the float templates take them, in the C type ``t``: a non-finite
+    x0 or u0 is 0, and u0 is clamped into [u_min, u_max] (the literals)."""
+    x0, u0 = t(x0), t(u0)
+    if not c_finite(x0):
+        x0 = t(0.0)
+    if not c_finite(u0):
+        u0 = t(0.0)
+    if u0 > u_max:
+        u0 = u_max
+    elif u0 < u_min:
+        u0 = u_min
+    return x0, u0

@@ -29,9 +29,11 @@ unsigned and no width is left to Verilog's context rules.
 
 from __future__ import annotations
 
+import json
 import re
 from dataclasses import dataclass, field
 
+from ..contract import DIGEST_TEXT, carried_digest
 from .c_text import environment
 
 
@@ -275,3 +277,21 @@ def module_report_markdown(h: dict) -> str:
         "- Ports: " + ", ".join(f"`{n}`" + (f" [{w - 1}:0]" if w > 1 else "") for n, w in h["ports"].items())
         + " (data ports signed two's complement).",
         f"- Resources and Fmax: measured by {h['resources']}.", ""])
+
+
+def module_files(m: HdlModule, banner_text: str, prefix: str, title: str, plan_lines: list[str],
+                 keys: dict) -> dict[str, str]:
+    """``{P.v, P_report.md, P_report.json}`` of a kind's module ``m`` rendered under
+    ``banner_text``: the module, and its report (``title``, the plan's summary lines, how the
+    files are proved, the module's architecture; ``keys``: the plan's choices for the JSON)."""
+    h = module_report(m)
+    first = banner_text.splitlines()[0][3:]
+    first = first[:-1] if first.endswith(".") else first
+    digest = carried_digest(banner_text)  # the reports are of this generation too
+    md = "\n".join([f"<!-- {first} -->", f"<!-- {DIGEST_TEXT.format(digest=digest)} -->", f"# `{prefix}`: {title}", "",
+                    "## Plan", "", *[f"- {x}" for x in plan_lines], "", "## How these files are proved", "",
+                    *[f"- {k.replace('_', ' ')}: {v}." for k, v in PROOF.items()], ""]) + module_report_markdown(h)
+    js = {"_generator": first, "prefix": prefix, **keys, "plan": plan_lines, "proof": PROOF, "verilog": h,
+          "inputs_digest": digest}
+    return {f"{prefix}.v": render_module(m), f"{prefix}_report.md": md,
+            f"{prefix}_report.json": json.dumps(js, indent=2, sort_keys=True) + "\n"}

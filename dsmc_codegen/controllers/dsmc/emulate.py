@@ -17,7 +17,7 @@ import numpy as np
 
 from ...design.discretise import eps_max, law_coefficients
 from ...design.model import Design
-from ...fixed.floats import TYPES, bound_at_least, limits, number
+from ...fixed.floats import TYPES, bound_at_least, c_finite, init_inputs, limits, number
 
 
 class DsmcFloatEmulation:
@@ -33,22 +33,13 @@ class DsmcFloatEmulation:
         self.zero, self.one = self.t(0.0), self.t(1.0)
         self.init(0.0, 0.0)
 
-    def _finite(self, v) -> bool:
-        """The C's test ``(v - v) == 0``: false exactly for NaN and +-inf."""
-        with np.errstate(invalid="ignore"):
-            return bool(v - v == self.zero)
+    @staticmethod
+    def _finite(v) -> bool:
+        return c_finite(v)
 
     def init(self, x0, u0) -> None:
         t, k = self.t, self.k
-        x0, u0 = t(x0), t(u0)
-        if not self._finite(x0):
-            x0 = self.zero
-        if not self._finite(u0):
-            u0 = self.zero
-        if u0 > k["u_max"]:
-            u0 = k["u_max"]
-        elif u0 < k["u_min"]:
-            u0 = k["u_min"]
+        x0, u0 = init_inputs(t, x0, u0, k["u_min"], k["u_max"])
         self.x2 = self.x3 = self.xd_prev = x0
         self.u_prev = u0
         self.eps = self.zero

@@ -10,12 +10,8 @@ product outside the shared multiplier: a multiplication by a constant, in the in
 
 from __future__ import annotations
 
-import json
-
-from ...contract import DIGEST_TEXT, carried_digest
 from ...render.c_text import banner
-from ...render.verilog import (PROOF, Action, HdlModule, Reg, bits_for, clamp, module_report, module_report_markdown,
-                               render_module, schedule, shr)
+from ...render.verilog import Action, HdlModule, Reg, bits_for, clamp, module_files, schedule, shr
 from .fixed import PidFixedPlan, plan_summary_lines
 from .render import DESCRIPTION, pid_derived_summary, pid_design_summary
 
@@ -82,16 +78,5 @@ def render_verilog(design, plan: PidFixedPlan, prefix: str, output: dict) -> dic
     (the plan's summary and the module's architecture)."""
     lines = plan_summary_lines(plan)
     text = banner(design, output, DESCRIPTION, pid_design_summary(design), pid_derived_summary(design) + lines)
-    m = hdl_module(plan, prefix, text)
-    h = module_report(m)
-    first = text.splitlines()[0][3:]
-    digest = carried_digest(text)  # the reports are of this generation too
-    md = "\n".join([f"<!-- {first[:-1] if first.endswith('.') else first} -->",
-                    f"<!-- {DIGEST_TEXT.format(digest=digest)} -->", f"# `{prefix}`: the PID in "
-                    f"{plan.fmt.name} as Verilog", "", "## Plan", "", *[f"- {x}" for x in lines], "",
-                    "## How these files are proved", "", *[f"- {k.replace('_', ' ')}: {v}." for k, v in PROOF.items()],
-                    ""]) + module_report_markdown(h)
-    js = {"_generator": first[:-1] if first.endswith(".") else first, "prefix": prefix, "format": plan.fmt.name,
-          "acc_bits": plan.acc_bits, "rounding": plan.rounding, "plan": lines, "proof": PROOF, "verilog": h, "inputs_digest": digest}
-    return {f"{prefix}.v": render_module(m), f"{prefix}_report.md": md,
-            f"{prefix}_report.json": json.dumps(js, indent=2, sort_keys=True) + "\n"}
+    return module_files(hdl_module(plan, prefix, text), text, prefix, f"the PID in {plan.fmt.name} as Verilog",
+                        lines, {"format": plan.fmt.name, "acc_bits": plan.acc_bits, "rounding": plan.rounding})

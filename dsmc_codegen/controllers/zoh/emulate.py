@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from ...design.model import Design
-from ...fixed.floats import TYPES, bound_at_least, limits, number
+from ...fixed.floats import TYPES, bound_at_least, c_finite, init_inputs, limits, number
 from .law import ZohCoefficients, coefficients
 
 # The constants of the float C, by macro name (without the prefix), from the regrouped law;
@@ -50,22 +50,13 @@ class ZohFloatEmulation:
         self.s = self.zero  # the last step's sliding variable (not state: for the probes)
         self.init(0.0, 0.0)
 
-    def _finite(self, v) -> bool:
-        """The C's test ``(v - v) == 0``: false exactly for NaN and +-inf."""
-        with np.errstate(invalid="ignore"):
-            return bool(v - v == self.zero)
+    @staticmethod
+    def _finite(v) -> bool:
+        return c_finite(v)
 
     def init(self, x0, u0) -> None:
         t, k = self.t, self.k
-        x0, u0 = t(x0), t(u0)
-        if not self._finite(x0):
-            x0 = self.zero
-        if not self._finite(u0):
-            u0 = self.zero
-        if u0 > k["U_MAX"]:
-            u0 = k["U_MAX"]
-        elif u0 < k["U_MIN"]:
-            u0 = k["U_MIN"]
+        x0, u0 = init_inputs(t, x0, u0, k["U_MIN"], k["U_MAX"])
         self.xd_prev, self.dc_prev, self.u_prev = x0, self.zero, u0
         if self.regime == "A":
             self.x2 = self.x3 = x0

@@ -42,9 +42,9 @@ import numpy as np
 from ...design.model import Design
 from ...errors import DsmcError, RepresentationError
 from ...fixed import primitives as fp
-from ...fixed.formats import FixedFormat, c_int_type
+from ...fixed.formats import FixedFormat
 from ...fixed.lanes import Lanes
-from ...fixed.quantise import QCoef, fixed_options, output_limits, quantise_coef
+from ...fixed.quantise import AccumulatorScale, QCoef, fixed_options, output_limits, quantise_coef
 from .law import ZohCoefficients, coefficients
 
 # The accumulator: 64 bits for regime A (its velocity terms need 20+ significant bits per
@@ -82,7 +82,7 @@ def fine_bits(fmt: FixedFormat, acc_bits: int = 64) -> int:
 
 
 @dataclass(frozen=True)
-class ZohFixedPlan:
+class ZohFixedPlan(AccumulatorScale):
     design: Design
     fmt: FixedFormat
     rounding: str
@@ -108,14 +108,6 @@ class ZohFixedPlan:
     psi_sum_bound: int  # |psi + T_G + T_A*| <= this, before the clamp (acc)
     notes: tuple[str, ...] = field(default=())
     acc_bits: int = ACC_BITS
-
-    @property
-    def out_shift(self) -> int:
-        return self.f_u - self.fmt.frac_bits
-
-    @property
-    def acc_lsb(self) -> float:
-        return self.design.scaling.u_fullscale * 2.0**-self.f_u
 
     @property
     def fine_lsb(self) -> float:

@@ -8,13 +8,10 @@ The state registers are the C's ``P_state_t`` fields; what the C shifts at the e
 
 from __future__ import annotations
 
-import json
 import re
 
-from ...contract import DIGEST_TEXT, carried_digest
 from ...render.c_text import banner
-from ...render.verilog import (PROOF, Action, HdlModule, Reg, bits_for, clamp, lit, module_report,
-                               module_report_markdown, render_module, schedule, shr)
+from ...render.verilog import Action, HdlModule, Reg, bits_for, clamp, lit, module_files, schedule, shr
 from .fixed import MANT_BITS, ZohFixedPlan, limit_words, plan_summary_lines, state_bounds
 from .render import DESCRIPTION, derived_summary, design_summary
 
@@ -174,17 +171,5 @@ def render_verilog(design, plan: ZohFixedPlan, prefix: str, output: dict) -> dic
     report (the plan's summary and the module's architecture)."""
     lines = plan_summary_lines(plan)
     text = banner(design, output, DESCRIPTION, design_summary(design), derived_summary(design) + lines)
-    m = hdl_module(plan, prefix, text)
-    h = module_report(m)
-    first = text.splitlines()[0][3:]
-    digest = carried_digest(text)  # the reports are of this generation too
-    md = "\n".join([f"<!-- {first[:-1] if first.endswith('.') else first} -->",
-                    f"<!-- {DIGEST_TEXT.format(digest=digest)} -->", f"# `{prefix}`: the ZOH law in "
-                    f"{plan.fmt.name} as Verilog", "", "## Plan", "", *[f"- {x}" for x in lines], "",
-                    "## How these files are proved", "", *[f"- {k.replace('_', ' ')}: {v}." for k, v in PROOF.items()],
-                    ""]) + module_report_markdown(h)
-    js = {"_generator": first[:-1] if first.endswith(".") else first, "prefix": prefix, "format": plan.fmt.name,
-          "acc_bits": plan.acc_bits, "rounding": plan.rounding, "plan": lines, "proof": PROOF, "verilog": h,
-          "inputs_digest": digest}
-    return {f"{prefix}.v": render_module(m), f"{prefix}_report.md": md,
-            f"{prefix}_report.json": json.dumps(js, indent=2, sort_keys=True) + "\n"}
+    return module_files(hdl_module(plan, prefix, text), text, prefix, f"the ZOH law in {plan.fmt.name} as Verilog",
+                        lines, {"format": plan.fmt.name, "acc_bits": plan.acc_bits, "rounding": plan.rounding})
