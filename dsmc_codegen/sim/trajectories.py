@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import csv
 import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Union
@@ -104,10 +105,22 @@ MAX_CSV_POSITION_UM = 1e6
 MAX_CSV_TIME_S = 1e6
 
 
+_TIME_UNITS = {"s": 1.0, "sec": 1.0, "ms": 1e-3, "us": 1e-6, "µs": 1e-6}
+_UNIT = re.compile(r"(?:^|[_\s(\[])(s|sec|ms|us|µs)[)\]]?$")
+
+
+def header_time_unit(name: str) -> float:
+    """Seconds per unit of the time column named ``name`` in a header: ``time_ms``, ``t_us``,
+    ``time (ms)``, ``t [s]``; a plain ``time`` or ``t`` is seconds, as is any name without a unit."""
+    m = _UNIT.search(name.strip().lower())
+    return _TIME_UNITS[m.group(1)] if m else 1.0
+
+
 def load_csv(path: Union[str, Path], T: float, *, duration: float | None = None) -> Reference:
     """A reference from a CSV file of ``time, position`` rows (s, um), resampled to T.
 
-    An optional first header row (non-numeric) is skipped; blank lines and lines starting
+    An optional first header row (non-numeric) is skipped, and the unit its time column names
+    (``time_ms``, ``t_us``, ``time (ms)``) is read: seconds without one. Blank lines and lines starting
     with ``#`` are ignored. Times must be finite and strictly increasing, positions
     finite, at least 2 rows. The result is sampled at t_j = t_first + j T up to
     t_last (or t_first + duration) by linear interpolation; time is shifted to start at 0.
@@ -118,6 +131,7 @@ def load_csv(path: Union[str, Path], T: float, *, duration: float | None = None)
     ts: list[float] = []
     xs: list[float] = []
     first_data = True
+    time_scale = 1.0  # the header's time unit (time_ms, t [us], ...) to seconds
     for lineno, row in enumerate(csv.reader(text.splitlines()), start=1):
         cells = [c.strip() for c in row]
         if not cells or all(c == "" for c in cells) or cells[0].startswith("#"):
@@ -125,10 +139,11 @@ def load_csv(path: Union[str, Path], T: float, *, duration: float | None = None)
         if len(cells) < 2:
             raise DsmcError(f"{p}:{lineno}: expected 2 columns (time s, position um); got {len(cells)}: {row!r}")
         try:
-            tv, xv = float(cells[0]), float(cells[1])
+            tv, xv = float(cells[0]) * time_scale, float(cells[1])
         except ValueError:
             if first_data and not ts:
                 first_data = False
+                time_scale = header_time_unit(cells[0])
                 continue  # header row
             raise DsmcError(f"{p}:{lineno}: not a number; got {cells[0]!r}, {cells[1]!r}; "
                             "expected time (s), position (um)") from None

@@ -195,6 +195,24 @@ def accuracy_warning(plan: FixedPlan) -> str | None:
             f"expected at most {bar_volts(plan) / plan.u_lsb:.3g} LSB ({bar_volts(plan):.3g} V). hint: {hint}")
 
 
+COEFFICIENT_MIN_BITS = 4  # a nonzero coefficient that keeps fewer significant bits is named in a warning
+
+
+def coefficient_warning(plan: FixedPlan) -> str | None:
+    """One line naming the nonzero coefficients that quantise to 0 or keep fewer than
+    COEFFICIENT_MIN_BITS significant bits (``--T 4`` meant as 4 ms: c_m - c_b and -c_m vanish)."""
+    lost = [q for q, _ in plan.sw_terms + plan.u_terms
+            if q.real != 0.0 and (q.mantissa == 0 or q.significant_bits < COEFFICIENT_MIN_BITS)]
+    if not lost:
+        return None
+    names = ", ".join(f"{q.name} = {q.unit_real:.3g} {q.unit} ({'0' if q.mantissa == 0 else q.significant_bits} bits)"
+                      for q in lost)
+    return (f"quantisation: {len(lost)} coefficient{'s' if len(lost) > 1 else ''} of {_program(plan)} "
+            f"{'quantise' if len(lost) > 1 else 'quantises'} to 0 or keep{'' if len(lost) > 1 else 's'} fewer than "
+            f"{COEFFICIENT_MIN_BITS} significant bits: {names}; expected every term of the law in the step. hint: "
+            "check T (in seconds) and the model, or a wider word")
+
+
 def qsd_warning(plan: FixedPlan, q: dict) -> str | None:
     fs = plan.design.scaling.x_fullscale
     band = q["qsd_quantised_um"]
@@ -258,7 +276,7 @@ def report_dict(plan: FixedPlan, prefix: str, target=None) -> dict:
     qsd = qsd_analysis(plan)
     loop = closed_loop(plan.design)
     warnings = [w for w in (loop.warning("the DSMC with these gains", hint=lambda: stability_hint("dsmc", plan.design)),
-                            accuracy_warning(plan),
+                            accuracy_warning(plan), coefficient_warning(plan),
                             qsd_warning(plan, qsd)) if w]
     return {
         "warnings": warnings,

@@ -1,0 +1,54 @@
+"""First use, round 2 (the remaining points): a coefficient that quantises to nothing is named in
+a warning; a reference CSV says its time unit in its header."""
+
+from __future__ import annotations
+
+import warnings
+
+import pytest
+
+from dsmc_codegen.api import Design, DsmcWarning, Options, generate
+from dsmc_codegen.sim.trajectories import header_time_unit, load_csv
+
+
+def test_a_coefficient_quantised_to_nothing_is_named():
+    """--T 4 (meant as 4 ms): c_m - c_b and -c_m vanish in q15; at the paper's T nothing does."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        generate(Design(T=4.0), Options("q15"))
+    lines = [str(w.message) for w in caught if issubclass(w.category, DsmcWarning)]
+    q = [line for line in lines if line.startswith("quantisation: 2 coefficients")]
+    assert q and "K_X2 = 2.79e-07 V/um (0 bits)" in q[0] and "K_X3" in q[0], lines
+    gen = generate(Design(), Options("q15"))
+    assert not [w for w in gen.warnings() if "quantise to 0" in w or "quantises to 0" in w]
+
+
+@pytest.mark.parametrize("name, scale", [("time_ms", 1e-3), ("t_us", 1e-6), ("time (ms)", 1e-3), ("t [s]", 1.0),
+                                         ("time", 1.0), ("Time_MS", 1e-3)])
+def test_csv_time_unit_from_the_header(name, scale):
+    assert header_time_unit(name) == scale
+
+
+def test_a_csv_in_milliseconds_is_read_as_such(tmp_path):
+    (tmp_path / "r.csv").write_text("time_ms,position_um\n0,0\n100,5\n200,5\n")
+    ref = load_csv(tmp_path / "r.csv", 1e-3)
+    assert ref.t[-1] == pytest.approx(0.2) and len(ref.t) == 201  # 0.2 s, not 200 s
+
+
+def test_the_runtime_keeps_to_its_namespace():
+    """What the README says: the runtime headers define macros only in DSMC_ (and C++'s
+    __STDC_ feature macros nowhere) and functions and types only in dsmc_; a controller's own
+    header, with --prefix motor, defines nothing else outside MOTOR_/motor_."""
+    import re
+
+    from conftest import REPO
+    for name in ("dsmc_runtime.h", "dsmc_fixed.h"):
+        text = (REPO / "c_runtime" / name).read_text()
+        macros = set(re.findall(r"^\s*#\s*define\s+(\w+)", text, re.M))
+        assert macros and all(m.startswith("DSMC_") for m in macros), sorted(m for m in macros if not m.startswith("DSMC_"))
+        funcs = set(re.findall(r"^static inline [\w ]+?\b(\w+)\(", text, re.M))
+        assert all(f.startswith("dsmc_") for f in funcs), sorted(f for f in funcs if not f.startswith("dsmc_"))
+        assert funcs or name == "dsmc_runtime.h"  # the primitives are found
+    header = generate(Design(), Options("q15", prefix="motor")).files["motor.h"]
+    macros = set(re.findall(r"^\s*#\s*define\s+(\w+)", header, re.M))
+    assert all(m.startswith("MOTOR_") for m in macros), sorted(m for m in macros if not m.startswith("MOTOR_"))
