@@ -52,3 +52,14 @@ def test_the_runtime_keeps_to_its_namespace():
     header = generate(Design(), Options("q15", prefix="motor")).files["motor.h"]
     macros = set(re.findall(r"^\s*#\s*define\s+(\w+)", header, re.M))
     assert all(m.startswith("MOTOR_") for m in macros), sorted(m for m in macros if not m.startswith("MOTOR_"))
+
+
+def test_a_64_bit_program_names_its_32_bit_alternative():
+    """The trade-off of a 64-bit accumulator on a 16-bit word is on the page: the 32-bit
+    program's bound and what each costs on the AVR; a 32-bit program says nothing of it."""
+    gen = generate(Design(), Options("q15", acc_bits=64))
+    line = next(s for s in gen.summary() if s.startswith("64-bit accumulator:"))
+    assert "--acc 32 --grouping sig, has 1.06 LSB" in line and "439 cycles a step against 4163" in line
+    import json
+    assert json.loads(gen.files["dsmc_report.json"])["acc32_alternative"]["grouping"] == "sig"
+    assert not any(s.startswith("64-bit accumulator:") for s in generate(Design(), Options("q15")).summary())

@@ -25,7 +25,7 @@ import math
 from ...version import __version__
 from ...contract import DIGEST_TEXT, MARKER
 from ...design.discretise import discretise, law_coefficients, qsd_width
-from ...design.profiles import advice
+from ...design.profiles import MEASURED, MEASURED_BY, advice
 from ...errors import DsmcError
 from ...render import markdown as md
 from ..base import implausible_line, plausible, stability_hint
@@ -195,6 +195,21 @@ def accuracy_warning(plan: FixedPlan) -> str | None:
             f"expected at most {bar_volts(plan) / plan.u_lsb:.3g} LSB ({bar_volts(plan):.3g} V). hint: {hint}")
 
 
+def acc32_alternative(plan: FixedPlan) -> dict | None:
+    """Where a 16-bit (or narrower) word runs a 64-bit accumulator: the best 32-bit program,
+    its bound, and what the two cost on the AVR (the paper's q15 step, ``design.profiles``'s
+    measurements), so that the trade-off the default made is on the page; else None."""
+    if plan.acc_bits != 64 or plan.fmt.word > 16:
+        return None
+    try:
+        alt = choose_program(plan.design, plan.fmt, 32, plan.rounding)
+    except (DsmcError, ArithmeticError):
+        return None
+    m = MEASURED["avr"]
+    return {"grouping": alt.grouping, "bound_lsb": float(f"{bound_lsb(alt):.6g}"), "meets_bar": meets_bar(alt),
+            "avr_cycles_acc32": m[("q15", 32)], "avr_cycles_acc64": m[("q15", 64)], "measured_by": MEASURED_BY}
+
+
 COEFFICIENT_MIN_BITS = 4  # a nonzero coefficient that keeps fewer significant bits is named in a warning
 
 
@@ -280,6 +295,7 @@ def report_dict(plan: FixedPlan, prefix: str, target=None) -> dict:
                             qsd_warning(plan, qsd)) if w]
     return {
         "warnings": warnings,
+        "acc32_alternative": acc32_alternative(plan),
         "stability": {**loop.as_dict(), "lines": loop.lines()},
         "_generator": f"{MARKER} {__version__} -- do not edit; regenerate instead",
         "prefix": prefix, "format": plan.fmt.name, "word_bits": W, "acc_bits": plan.acc_bits,
@@ -317,6 +333,13 @@ def report_summary_lines(plan: FixedPlan, short: bool = False, r: dict | None = 
              f"{r['per_step_error_bound_without_output_rounding_V']:.3g} V before output rounding)",
              f"QSD: {q['qsd_sampling_um']:.4g} um (eq. 26) + {q['widening_um']:.4g} um from quantisation = "
              f"{q['qsd_quantised_um']:.4g} um"]
+    alt = r.get("acc32_alternative")
+    if alt:
+        lines.append(f"64-bit accumulator: {bound_lsb(plan):.2f} LSB; the 32-bit alternative, --acc 32 --grouping "
+                     f"{alt['grouping']}, has {alt['bound_lsb']:.2f} LSB"
+                     f"{'' if alt['meets_bar'] else ' (above the bar)'} and costs on an AVR about "
+                     f"{alt['avr_cycles_acc32']} cycles a step against {alt['avr_cycles_acc64']} (the paper's q15 "
+                     f"step; {alt['measured_by']})")
     if r.get("target"):
         lines += [f"target {r['target']['name']}: {a}" for a in r["target"]["advice"]]
     if not short:
