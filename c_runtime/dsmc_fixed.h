@@ -32,6 +32,15 @@
 #ifndef DSMC_FIXED_H
 #define DSMC_FIXED_H
 
+#if defined(__SDCC)
+/* sdcc says "unreachable code" (126) and "conditional flow changed by optimizer" (110) wherever
+ * a constant shift count or bound folds a branch of a primitive away, which is the intent: every
+ * count is a constant in generated code. Silenced for these primitives only (restored at the end). */
+#pragma save
+#pragma disable_warning 110
+#pragma disable_warning 126
+#endif
+
 #include <stdint.h>
 
 #include "dsmc_runtime.h"
@@ -868,5 +877,9 @@ static inline int16_t dsmc_ob_shr_nearest_sat_i16(uint32_t x, unsigned n)
 {
     return dsmc_ob_shr_nearest_sat_in_i16(x, 0u, UINT32_MAX, n);
 }
+
+#if defined(__SDCC)
+#pragma restore
+#endif
 
 #endif /* DSMC_FIXED_H */
