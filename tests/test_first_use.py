@@ -81,3 +81,31 @@ def test_sdcc_compiles_every_fixed_point_file_without_a_warning(tmp_path, kw):
     r = subprocess.run(["sdcc", "-mstm8", "--std-c99", "-c", f"{options.prefix}.c"], cwd=d, capture_output=True,
                        text=True)
     assert r.returncode == 0 and "warning" not in r.stdout + r.stderr, r.stdout + r.stderr
+
+
+def test_oscillation_is_told_from_a_settled_run():
+    """A swing both ways beyond 5 % of the full scale in the last quarter is an oscillation; a
+    steady offset, a decaying swing or noise within the band are not."""
+    import numpy as np
+    from types import SimpleNamespace
+
+    from dsmc_codegen.sim.study import oscillation
+    t = np.arange(4000) * 1e-3
+    swing = SimpleNamespace(e=10.0 * np.sin(2 * np.pi * 5 * t))
+    assert oscillation(swing, 64.0) == pytest.approx(10.0, rel=1e-3)
+    for e in (np.full_like(t, 8.0), 10.0 * np.exp(-5 * t) * np.sin(2 * np.pi * 5 * t), 2.0 * np.sin(2 * np.pi * 50 * t)):
+        assert oscillation(SimpleNamespace(e=e), 64.0) is None
+
+
+@pytest.mark.slow
+def test_simulate_marks_and_warns_an_oscillating_loop(tmp_path):
+    """simulate --plant zoh at 4 ms: DSMC #2 and the PID oscillate by tens of um (issue 23, point 6):
+    the table says so instead of a recovery time, and a warning names each."""
+    import subprocess
+    import sys
+    r = subprocess.run([sys.executable, "-m", "dsmc_codegen.cli", "simulate", "--plant", "zoh", "--experiments",
+                        "disturbance", "--out", str(tmp_path / "s"), "--no-plots"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    recovery = next(line for line in r.stdout.splitlines() if line.startswith("Recovery time"))
+    assert recovery.split()[-3:-1] == ["oscillates", "oscillates"], recovery
+    assert "disturbance: the DSMC oscillates on plant zoh" in r.stderr and "the PID oscillates" in r.stderr

@@ -11,8 +11,8 @@ from ..design.config import load_toml
 from ..design.model import Design
 from ..errors import DsmcError
 from ..sim.study import (DEFAULT_FORMATS, EXPERIMENTS, FORMAT_CSV_HEADER, PLANTS, Io, PlantOptions, diverged,
-                         format_csv_rows, format_markdown, format_text, plot, run_study, table_markdown, table_text,
-                         write_csv)
+                         format_csv_rows, format_markdown, format_text, oscillation, plot, run_study, table_markdown,
+                         table_text, write_csv)
 from ..sim.compiled import SPEC_GROUPINGS, parse_format_spec
 from ..sim.trajectories import load_csv
 from .flags import add_design_flags, design_and_output, flags_mapping
@@ -126,6 +126,9 @@ def _write_study(args, st, out: Path, plant: str) -> None:
         for what, tr in (("PID", r.pid), ("DSMC" if r.law == "paper" else f"{r.law.upper()} law", r.dsmc)):
             if diverged(tr):
                 warn(f"{r.name}: the {what} diverges on plant {plant} (|x| or u on the clamp)")
+            elif (amp := oscillation(tr, (r.design or Design()).scaling.x_fullscale)) is not None:
+                warn(f"{r.name}: the {what} oscillates on plant {plant} (|e| up to {amp:.3g} um in the last quarter "
+                     "of the run; no settling or recovery time is given for it)")
     if not args.no_plots:
         try:
             import matplotlib  # noqa: F401

@@ -253,6 +253,35 @@ def diverged(tr, limit_um: float = 1e3) -> bool:
                 or np.mean(np.abs(tr.u_cmd[-50:]) >= 9.99) > 0.5)
 
 
+OSCILLATION_OF_FULLSCALE = 0.05  # |e| beyond this part of the full scale, swinging both ways, at the end
+OSCILLATION_CROSSINGS = 6  # sign changes of e in the last quarter of the run that make it a swing
+
+
+def oscillation(tr, x_fullscale: float) -> float | None:
+    """The amplitude (um) of a sustained oscillation of a run that did not diverge: in its last
+    quarter the error swings both ways (OSCILLATION_CROSSINGS sign changes at least) beyond
+    OSCILLATION_OF_FULLSCALE of the full scale (3.2 um of 64); else None. Such a loop has no
+    settling or recovery time to report."""
+    e = np.asarray(tr.e, dtype=float)
+    tail = e[len(e) * 3 // 4:]
+    if tail.size < 8 or not np.all(np.isfinite(tail)):
+        return None
+    big = np.abs(tail) > OSCILLATION_OF_FULLSCALE * x_fullscale
+    signs = np.sign(tail[big])
+    if signs.size == 0 or int(np.count_nonzero(np.diff(signs))) < OSCILLATION_CROSSINGS:
+        return None
+    return float(np.max(np.abs(tail)))
+
+
+def status(tr, design: Design | None) -> str | None:
+    """'diverged', 'oscillates' or None: what the tables print instead of a run's numbers."""
+    if diverged(tr):
+        return "diverged"
+    if oscillation(tr, (design or Design()).scaling.x_fullscale) is not None:
+        return "oscillates"
+    return None
+
+
 # ----------------------------------------------------------------------------------------
 # Format study
 # ----------------------------------------------------------------------------------------
@@ -374,17 +403,18 @@ def _fmt(v: float) -> str:
 
 
 def table_rows(results: list[ExperimentResult]) -> list[tuple]:
-    """(metric, PID, DSMC, improvement %); a diverged run shows 'diverged' instead of numbers."""
+    """(metric, PID, DSMC, improvement %); a run that diverged or oscillates shows 'diverged' or
+    'oscillates' instead of numbers (an oscillating loop has no settling or recovery time)."""
     out = []
     for r in results:
-        pdiv, ddiv = diverged(r.pid), diverged(r.dsmc)
+        pdiv, ddiv = status(r.pid, r.design), status(r.dsmc, r.design)
         T = (r.design or Design()).T
         for metric, unit, p, d in r.rows:
             imp = M.improvement_pct(p, d) if (math.isfinite(d) and not (pdiv or ddiv)) else math.nan
             if unit == "s":  # a time of 0: within the first sample, which the tables say in words
                 p, d = (WithinFirstSample(T) if v == 0.0 else v for v in (p, d))
-            p = "diverged" if pdiv else p
-            d = "diverged" if ddiv else d
+            p = pdiv or p
+            d = ddiv or d
             pair = {"dsmc1": "DSMC #1/PID #1", "dsmc2": "DSMC #2/PID #2"}.get(r.gains, "given gains")
             if r.law != "paper":
                 pair = f"{r.law.upper()} law/" + {"dsmc1": "PID #1", "dsmc2": "PID #2"}.get(r.gains, "given PID")
@@ -454,7 +484,8 @@ def format_markdown(rows: list[FormatRow], caption: str) -> str:
     return "\n".join(lines) + "\n"
 
 
-def axis_limits(reference_x, traces: dict) -> tuple[tuple[float, float], float, list[str]]:
+def axis_limits(reference_x, traces: dict, fullscale: float = 64.0
+                ) -> tuple[tuple[float, float], float, list[str]]:
     """The position axis, the error axis' half-height and the divergence notes of one plot.
 
     The axes are set by the reference, not by a run that left: position c +- H with c the
@@ -477,6 +508,9 @@ def axis_limits(reference_x, traces: dict) -> tuple[tuple[float, float], float, 
             notes.append(f"{label} diverges (|x| up to {peak:.0f} um)" if math.isfinite(peak) and fin.size == x.size
                          else f"{label} diverges (|x| not finite)")
             continue
+        amp = oscillation(tr, fullscale)
+        if amp is not None:
+            notes.append(f"{label} oscillates (|e| up to {amp:.3g} um at the end)")
         pad = 0.05 * max(float(np.max(x) - np.min(x)), span, 1.0)
         lo, hi = min(lo, float(np.min(x)) - pad), max(hi, float(np.max(x)) + pad)
         e_half = max(e_half, 1.05 * float(np.max(np.abs(np.asarray(tr.e, dtype=float)))))
@@ -508,7 +542,7 @@ def figure(r: ExperimentResult):
     ax[1].plot(t, r.pid.e, label="PID", alpha=fade["PID"])
     ax[1].plot(t, r.dsmc.e, label="DSMC", alpha=fade["DSMC"])
     ax[1].set_ylabel("e (um)")
-    (lo, hi), e_half, notes = axis_limits(r.reference.x, {"PID": r.pid, "DSMC": r.dsmc})
+    (lo, hi), e_half, notes = axis_limits(r.reference.x, {"PID": r.pid, "DSMC": r.dsmc}, design.scaling.x_fullscale)
     ax[0].set_ylim(lo, hi)
     ax[1].set_ylim(-e_half, e_half)
     if notes:
