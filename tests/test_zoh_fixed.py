@@ -287,3 +287,19 @@ def test_verilog_lint_clean_and_every_constant_caught(tmp_path, T):
             continue
         missed.append(name)
     assert not missed, f"mutants not caught: {missed}"
+
+
+@pytest.mark.parametrize("T", [REGIME_A, REGIME_B])
+def test_the_report(T):
+    """The fixed-point files carry a report: the derived gains and regime, the loop on the ZOH
+    model and at the corners, the coefficients, the state invariant and the per-step bound."""
+    import json
+    gen = zoh(T)
+    r = json.loads(gen.files["dsmc_report.json"])
+    assert r["law"] == "zoh" and r["gains"]["regime"] == ("A" if T == REGIME_A else "B")
+    assert any("worst of the 8 corners" in line for line in r["stability"]["lines"])
+    assert {c["name"] for c in r["coefficients"]} == set(gen.plan.coefs)
+    assert r["state_invariant"] == {k: list(v) for k, v in gen.kind.state_bounds(gen.plan).items()}
+    assert r["per_step_error_bound_V"] == pytest.approx(step_error_bound(gen.plan))
+    text = gen.files["dsmc_report.md"]
+    assert "## Gains" in text and "## Per-step bound" in text and "overshoot 1.6e-13" not in text

@@ -90,7 +90,9 @@ class StepRun:
     def text(self) -> str:
         what = (f"within {SETTLE_BAND:.0%} from {self.settling_s * 1e3:.3g} ms on" if self.settling_s is not None
                 else f"not within {SETTLE_BAND:.0%} for the last quarter of {self.samples * self.T * 1e3:.3g} ms")
-        out = f"{self.step_um:.3g} um step: overshoot {self.overshoot_pct:.3g} %, {what}"
+        # an overshoot of float rounding (1e-13 %) is none: the text is compared by verify's render check
+        overshoot = self.overshoot_pct if self.overshoot_pct >= 1e-6 else 0.0
+        out = f"{self.step_um:.3g} um step: overshoot {overshoot:.3g} %, {what}"
         if self.limit_cycle:
             out += (f"; limit cycle at the limits (u {self.u_tail[0]:.3g} .. {self.u_tail[1]:.3g} V, "
                     f"x {self.x_tail[0]:.4g} .. {self.x_tail[1]:.4g} um)")

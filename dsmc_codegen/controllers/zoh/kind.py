@@ -39,7 +39,8 @@ class Zoh(ControllerKind):
         return {"acc": plan.acc_bits, "rounding": plan.rounding}
 
     def render_fixed(self, design: Design, req: Request, plan: ZohFixedPlan, output: dict) -> dict[str, str]:
-        return render_fixed(design, plan, req.prefix, output, req.target, self.state_bounds(plan))
+        return render_fixed(design, plan, req.prefix, output, req.target, self.state_bounds(plan),
+                            self.warnings(design, req, None, {}))
 
     def render_verilog(self, design: Design, req: Request, plan: ZohFixedPlan, output: dict) -> dict[str, str]:
         return render_verilog(design, plan, req.prefix, output)

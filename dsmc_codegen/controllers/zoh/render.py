@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 
-from ...contract import FUNCTIONS, CFunction
+from ...contract import FUNCTIONS, CFunction, carried_digest
 from ...design.model import Design
 from ...design.profiles import TargetProfile
 from ...fixed.floats import bound_at_least, limits
@@ -21,6 +21,7 @@ from ...render.c_text import (Description, StateField, abi_check, banner, c_floa
                               controller_header, environment, file_set, fixed_coefficient, float_coefficients,
                               rounding_doc)
 from .emulate import constants
+from .report import report_dict, report_json, report_markdown
 from .fixed import MANT_BITS, TERM_BITS, limit_words, plan_summary_lines, zoh_ops
 from .law import IOTA_FULLSCALES, PSI_LIMITS, REGIME_BOUNDARY, ZohModel, coefficients, gain_rule
 
@@ -145,7 +146,9 @@ def fixed_asserts(plan, prefix: str) -> list[dict]:
 
 
 def render_fixed(design: Design, plan, prefix: str, output: dict, prof: TargetProfile | None,
-                 state_bounds: dict[str, tuple[int, int]]) -> dict[str, str]:
+                 state_bounds: dict[str, tuple[int, int]], warnings: list[str]) -> dict[str, str]:
+    """``{P.h, P.c, runtime headers, P_report.md, P_report.json}``; ``warnings``: the kind's, for the
+    report's top block."""
     fmt = plan.fmt
     ops = zoh_ops(plan)
     PU = prefix.upper()
@@ -180,4 +183,9 @@ def render_fixed(design: Design, plan, prefix: str, output: dict, prof: TargetPr
         clamp_lo=lo > fmt.min_int, clamp_hi=hi < fmt.max_int,
         asserts=fixed_asserts(plan, prefix), xfs=f"{design.scaling.x_fullscale:g}", x_lsb=f"{plan.x_lsb:.6g}",
         ufs=f"{design.scaling.u_fullscale:g}", rounding=rounding_doc(plan.rounding), acc_t=a, acc_bits=plan.acc_bits)
-    return file_set(prefix, fmt, header, body)
+    files = file_set(prefix, fmt, header, body)
+    r = report_dict(plan, prefix, warnings)
+    r["inputs_digest"] = carried_digest(text)  # the report is of this generation too
+    files[f"{prefix}_report.json"] = report_json(r)
+    files[f"{prefix}_report.md"] = report_markdown(r, plan)
+    return files
