@@ -66,3 +66,65 @@ def test_cortex_m0_runs_as_the_reference(tmp_path):
         x_meas = min((n - 10) * 400, 10000) if n >= 10 else 0
         want.append(int(ref.step(x_meas, x_ref)))
     assert got == want and len(set(got)) > 10, (got, want)
+
+
+def _build_sketch(sketch: Path, library_src: Path, out: Path) -> str:
+    """The sketch built as the Arduino AVR core would: the .ino as C++ with Arduino.h first, the
+    library's .c as C, one link for the ATmega328P; returns avr-nm's symbols."""
+    stub = REPO / "tests" / "arduino_stub"
+    out.mkdir(parents=True, exist_ok=True)
+    cpp = out / "sketch.cpp"
+    cpp.write_text('#include <Arduino.h>\n' + sketch.read_text())
+    mcu = ["-mmcu=atmega328p", "-DF_CPU=16000000UL", "-Os"]
+    objs = []
+    for src in library_src.glob("*.c"):
+        obj = out / (src.stem + ".o")
+        subprocess.run(["avr-gcc", *mcu, "-std=gnu11", "-Wall", "-Wextra", "-Werror", "-c", str(src), "-o", str(obj)],
+                       check=True)
+        objs.append(obj)
+    for src in (cpp, stub / "core.cpp"):
+        obj = out / (src.stem + ".o")
+        subprocess.run(["avr-g++", *mcu, "-std=gnu++11", "-fno-exceptions", "-Wall", "-Wextra", "-Werror", "-I",
+                        str(stub), "-I", str(library_src), "-c", str(src), "-o", str(obj)], check=True)
+        objs.append(obj)
+    elf = out / "sketch.elf"
+    subprocess.run(["avr-gcc", *mcu, *map(str, objs), "-o", str(elf)], check=True)
+    size = subprocess.run(["avr-size", str(elf)], capture_output=True, text=True, check=True).stdout
+    print(f"{sketch.name}: {size.splitlines()[1]}")
+    return subprocess.run(["avr-nm", str(elf)], capture_output=True, text=True, check=True).stdout
+
+
+def test_arduino_library(tmp_path):
+    if not (have("avr-gcc") and have("avr-g++")):
+        pytest.skip("avr-gcc/avr-g++ not installed (CI installs them)")
+    lib = tmp_path / "DsmcController"
+    shutil.copytree(REPO / "examples" / "arduino" / "DsmcController", lib)
+    props = dict(line.split("=", 1) for line in (lib / "library.properties").read_text().splitlines() if "=" in line)
+    assert props["name"] == "DsmcController" and props["architectures"] == "avr" and props["includes"] == "dsmc.h"
+    subprocess.run([sys.executable, "-m", "dsmc_codegen.cli", "--config",
+                    str(REPO / "examples" / "avr-atmega328p" / "controller.toml"), "--out", str(lib / "src"), "-q"],
+                   check=True, env=ENV)
+    syms = _build_sketch(lib / "examples" / "StepResponse" / "StepResponse.ino", lib / "src", tmp_path / "b")
+    assert "dsmc_step" in syms and not any(f in syms for f in ("__addsf3", "__mulsf3", "__fixsfsi"))
+
+
+def test_platformio_project(tmp_path):
+    """The layout PlatformIO reads, and its pre-build script run by hand: the files land in
+    lib/dsmc/ and a second run rewrites none; then the build PlatformIO would make."""
+    import configparser
+    if not (have("avr-gcc") and have("avr-g++")):
+        pytest.skip("avr-gcc/avr-g++ not installed (CI installs them)")
+    proj = tmp_path / "pio"
+    shutil.copytree(REPO / "examples" / "platformio", proj)
+    ini = configparser.ConfigParser()
+    ini.read(proj / "platformio.ini")
+    env = ini["env:uno"]
+    assert env["platform"] == "atmelavr" and env["framework"] == "arduino" and env["extra_scripts"] == "pre:generate.py"
+    subprocess.run([sys.executable, str(proj / "generate.py")], check=True, env=ENV)
+    lib = proj / "lib" / "dsmc"
+    mtimes = {p.name: p.stat().st_mtime_ns for p in lib.iterdir()}
+    assert {"dsmc.c", "dsmc.h", "dsmc_fixed.h", "dsmc_runtime.h"} <= set(mtimes)
+    subprocess.run([sys.executable, str(proj / "generate.py")], check=True, env=ENV)
+    assert {p.name: p.stat().st_mtime_ns for p in lib.iterdir()} == mtimes  # a no-op rewrites nothing
+    syms = _build_sketch(proj / "src" / "main.cpp", lib, tmp_path / "b")
+    assert "dsmc_step" in syms
