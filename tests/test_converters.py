@@ -103,3 +103,13 @@ def test_refusals(io, fmt, msg):
         IoConverters(1, 12)
     with pytest.raises(DsmcError, match="io.dac_coding: unknown coding"):
         IoConverters(12, 12, dac_coding="gray")
+
+
+def test_the_report_says_which_full_scales_make_a_shift():
+    import json
+    files = generate(Design(io=IoConverters(12, 12, adc_fullscale=80.0)), Options("q15")).files
+    io = json.loads(files["dsmc_report.json"])["io"]
+    assert io[0].startswith("io: ADC conversion a multiply") and "adc_fullscale = 64 um times a power of two" in io[0]
+    assert io[1] == "io: DAC conversion a rounded right shift by 4"
+    assert "## Integer I/O" in files["dsmc_report.md"]
+    assert "io" not in json.loads(generate(Design(), Options("q15")).files["dsmc_report.json"])  # no [io]: unchanged

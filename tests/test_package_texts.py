@@ -42,3 +42,19 @@ def test_every_file_states_its_licence():
         for name, text in generate(Design(), options).files.items():
             if name.endswith((".c", ".h", ".v")):
                 assert "SPDX-License-Identifier: MIT" in text.split("\n", 3)[1] + text[:2000], (options, name)
+
+
+def test_no_file_cites_what_the_wheel_lacks():
+    """The generated files name no repository path (bench/, docs/, examples/, tests/): what they
+    cite is a command of the installed tool (--doc law, --example-config, verify --target)."""
+    import re
+    from dsmc_codegen.design.model import IoConverters
+    for design, options in ((Design(), Options("q15")), (Design(), Options("q15", target="avr")),
+                            (Design(), Options("q15", acc_bits=64)), (Design(), Options("f32", target="cortex-m0")),
+                            (Design(T=1e-4), Options("q15", law="zoh", target="cortex-m4")),
+                            (Design(io=IoConverters(12, 12)), Options("q15")),
+                            (Design(), Options("q15", controller="pid", target="avr")),
+                            (Design(), Options("q15", backend="verilog"))):
+        for name, text in generate(design, options).files.items():
+            cited = re.findall(r"\b(?:bench|docs|examples|tests)/[\w./-]+", text)
+            assert not cited, (options, name, cited)

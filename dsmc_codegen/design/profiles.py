@@ -60,7 +60,10 @@ MEASURED = {
     "cortex-m4f": {("q15", 32): 71, ("f32", None): 68},
     "rv32": {("q15", 32): 77, ("q15", 64): 166, ("q31", 64): 216, ("f32", None): 1619},
 }
-MEASURED_BY = "bench/pil_table.py, dsmc-codegen 0.1.0, 2026-12-20"
+# What the files and messages say of these figures: nothing the user does not have (the bench is
+# the repository's; `verify --target` measures the user's own step the same way).
+MEASURED_BY = ("measured on the simulated processor by dsmc-codegen 0.1.0, 2026-12-20; "
+               "dsmc-codegen verify DIR --target T measures yours")
 
 
 def profile(name: str | None) -> TargetProfile | None:

@@ -237,7 +237,7 @@ PROOF = {
                   "every output and every state register after init and after every step, bit for bit against "
                   "the integer-only reference of the plan, and the cycles from start to done equal to the stated "
                   "latency at every step",
-    "lint": "verilator --lint-only -Wall: no warning (tests/test_verilog.py)",
+    "lint": "verilator --lint-only -Wall: no warning (dsmc-codegen's own tests lint every module it can write)",
 }
 
 
@@ -252,7 +252,8 @@ def module_report(m: HdlModule) -> dict:
         "state_registers": {r.name: r.width for r in m.state},
         "ports": {"clk": 1, "rst": 1, "init": 1, "u0": m.word, "start": 1, "x_meas": m.word, "x_ref": m.word,
                   "u": m.word, "done": 1, "busy": 1},
-        "resources": "bench/fpga_table.py (yosys synth_ice40 / synth_ecp5, nextpnr-ice40 --up5k); see the README",
+        "resources": "by synthesis, e.g. yosys synth_ice40 -dsp or synth_ecp5 and nextpnr-ice40 --up5k; the README "
+                     "gives dsmc-codegen's figures",
     }
 
 
@@ -261,7 +262,7 @@ def module_report_markdown(h: dict) -> str:
     why = ("both operands fit 16 bits, so the multiplier is one iCE40 UP5K SB_MAC16 (16 x 16) or one ECP5 "
            "MULT18X18D" if h["multiplier"].startswith("one shared 16 x 16") else
            "the plan's products are wider than one 16 x 16 MAC block, so the synthesiser spreads the one "
-           "multiplier over several (bench/fpga_table.py counts them)")
+           "multiplier over several (yosys synth_ice40 -dsp counts them)")
     return "\n".join([
         "", "## Verilog module", "",
         f"`{h['module']}.v`: the plan above as one synthesizable Verilog-2005 module, with the same mantissas, "

@@ -26,6 +26,7 @@ from ...version import __version__
 from ...contract import DIGEST_TEXT, MARKER
 from ...design.discretise import discretise, law_coefficients, qsd_width
 from ...design.profiles import MEASURED, MEASURED_BY, advice
+from ...fixed.converters import plan_converters
 from ...errors import DsmcError
 from ...render import markdown as md
 from ..base import implausible_line, plausible, stability_hint
@@ -195,6 +196,24 @@ def accuracy_warning(plan: FixedPlan) -> str | None:
             f"expected at most {bar_volts(plan) / plan.u_lsb:.3g} LSB ({bar_volts(plan):.3g} V). hint: {hint}")
 
 
+def io_lines(plan: FixedPlan) -> list[str]:
+    """With [io]: what the header's integer conversions are, and the full scales that make a
+    multiply a plain shift."""
+    io = plan.design.io
+    if io is None:
+        return []
+    sc = plan.design.scaling
+    conv = plan_converters(plan.fmt, sc.x_fullscale, sc.u_fullscale, io)
+    out = []
+    for name, c, fs, unit, key in (("ADC", conv.adc, sc.x_fullscale, "um", "adc_fullscale"),
+                                   ("DAC", conv.dac, sc.u_fullscale, "V", "dac_fullscale")):
+        how = {"shl": f"a left shift by {c.k}", "shr": f"a rounded right shift by {c.k}",
+               "mul": f"a multiply by {c.m} and a rounded shift by {c.k}"}[c.kind]
+        out.append(f"io: {name} conversion {how}" + ("" if c.kind != "mul" else
+                   f"; {key} = {fs:g} {unit} times a power of two would make it a plain shift"))
+    return out
+
+
 def acc32_alternative(plan: FixedPlan) -> dict | None:
     """Where a 16-bit (or narrower) word runs a 64-bit accumulator: the best 32-bit program,
     its bound, and what the two cost on the AVR (the paper's q15 step, ``design.profiles``'s
@@ -296,6 +315,7 @@ def report_dict(plan: FixedPlan, prefix: str, target=None) -> dict:
     return {
         "warnings": warnings,
         "acc32_alternative": acc32_alternative(plan),
+        **({"io": io_lines(plan)} if plan.design.io is not None else {}),
         "stability": {**loop.as_dict(), "lines": loop.lines()},
         "_generator": f"{MARKER} {__version__} -- do not edit; regenerate instead",
         "prefix": prefix, "format": plan.fmt.name, "word_bits": W, "acc_bits": plan.acc_bits,
@@ -340,6 +360,7 @@ def report_summary_lines(plan: FixedPlan, short: bool = False, r: dict | None = 
                      f"{'' if alt['meets_bar'] else ' (above the bar)'} and costs on an AVR about "
                      f"{alt['avr_cycles_acc32']} cycles a step against {alt['avr_cycles_acc64']} (the paper's q15 "
                      f"step; {alt['measured_by']})")
+    lines += r.get("io", [])
     if r.get("target"):
         lines += [f"target {r['target']['name']}: {a}" for a in r["target"]["advice"]]
     if not short:
@@ -376,6 +397,7 @@ def report_markdown(plan: FixedPlan, prefix: str, r: dict | None = None) -> str:
                "the sum is never rounded -- twelve 16 x 16-bit products, four shifts"
                if plan.wide else "") + ").", "",
            *_warning_block(r["warnings"]),
+           *(["## Integer I/O", "", *[f"- {md.text(line)}" for line in r["io"]], ""] if r.get("io") else []),
            "## Signals and states", "", "| signal | C type | format | LSB | range |", "|---|---|---|---|---|"]
     out += [md.row((s["signal"], f"`{s['type']}`", s["format"], s["lsb"], s["range"])) for s in r["signals"]]
     out += ["", "## Coefficients", "",
