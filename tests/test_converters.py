@@ -113,3 +113,29 @@ def test_the_report_says_which_full_scales_make_a_shift():
     assert io[1] == "io: DAC conversion a rounded right shift by 4"
     assert "## Integer I/O" in files["dsmc_report.md"]
     assert "io" not in json.loads(generate(Design(), Options("q15")).files["dsmc_report.json"])  # no [io]: unchanged
+
+
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_static_asserts_and_cxx98(tmp_path, name):
+    """The conversions' range proof is in the header as static assertions the compiler checks
+    (a nudged bound fails to compile), and the header stays C++98 and 16-bit-int clean."""
+    fmt_name, io = CASES[name]
+    files = dict(generate(Design(io=io), Options(fmt_name)).files)
+    header = files["dsmc.h"]
+    assert "DSMC_STATIC_ASSERT(" in header and ("_offset_sum_fits" in header or "_shift_fits" in header)
+    d = write(files, tmp_path / "g")
+    (d / "use.c").write_text('#include "dsmc.h"\nint use(void);\nint use(void) { return dsmc_x_from_adc(0); }\n')
+    subprocess.run(["cc", *STRICT_CFLAGS, "-fsyntax-only", "-I", str(d), str(d / "use.c")], check=True)
+    subprocess.run(["g++", "-std=c++98", "-pedantic", "-Wall", "-Wextra", "-Werror", "-x", "c++", "-fsyntax-only",
+                    "-I", str(d), str(d / "use.c")], check=True)
+    if have("avr-gcc"):  # 16-bit int, 32-bit long
+        subprocess.run(["avr-gcc", "-mmcu=atmega328p", *STRICT_CFLAGS, "-fsyntax-only", "-I", str(d), str(d / "use.c")],
+                       check=True)
+        subprocess.run(["avr-g++", "-mmcu=atmega328p", "-std=c++98", "-pedantic", "-Wall", "-Wextra", "-Werror", "-x",
+                        "c++", "-fsyntax-only", "-I", str(d), str(d / "use.c")], check=True)
+    broken = header.replace("<= 4294967295UL", "<= 4UL", 1) if "4294967295UL" in header else \
+        header.replace("<= 1073741824L", "<= 1L", 1)
+    (d / "dsmc.h").write_text(broken)
+    r = subprocess.run(["cc", *STRICT_CFLAGS, "-fsyntax-only", "-I", str(d), str(d / "use.c")], capture_output=True,
+                       text=True)
+    assert r.returncode != 0 and "dsmc_static_assert" in r.stderr

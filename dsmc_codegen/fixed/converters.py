@@ -153,6 +153,20 @@ def _c_conversion(c: Conversion, v: str) -> list[str]:
             f"const int32_t y = (int32_t)w - (int32_t){o >> k}L;"]
 
 
+def _c_asserts(c: Conversion, name: str) -> list[str]:
+    """The conversion's proof as static assertions (constant expressions in long, which has at
+    least 32 bits): the product fits int32 and the offset sum fits uint32."""
+    b = 1 << (c.bits_in - 1)
+    if c.kind == "shl":
+        # b 2^k <= 2^31, written as b 2^(k-1) <= 2^30: no literal beyond a 32-bit long (C++98 has no long long)
+        return [f"DSMC_STATIC_ASSERT({b}L * {1 << c.k}L / 2L <= 1073741824L, {name}_shift_fits);"]
+    bound = b * (1 if c.kind == "shr" else abs(c.m))
+    o = 1 << max((bound - 1).bit_length(), c.k)
+    out = [f"DSMC_STATIC_ASSERT({b}L * {abs(c.m)}L <= 2147483647L, {name}_product_fits);"] if c.kind == "mul" else []
+    return out + [f"DSMC_STATIC_ASSERT({bound}UL <= {o}UL && {o}UL + {o + (1 << (c.k - 1))}UL <= 4294967295UL, "
+                  f"{name}_offset_sum_fits);"]
+
+
 def _coding_doc(bits: int, offset: bool) -> str:
     return (f"offset binary, 0 .. {(1 << bits) - 1}" if offset else
             f"two's complement, {-(1 << (bits - 1))} .. {(1 << (bits - 1)) - 1}")
@@ -170,7 +184,9 @@ def c_functions(conv: Converters, prefix: str, x_fullscale: float = 0.0, u_fulls
     at = f"{'u' if conv.adc_offset else ''}int16_t"
     dt = f"{'u' if conv.dac_offset else ''}int16_t"
     a, d = conv.adc, conv.dac
-    lines = [f"/** ADC code ({ab} bits, {_coding_doc(ab, conv.adc_offset)}) to the input word, integer only:",
+    lines = ["/* The conversions' range proof, checked again by the compiler. */",
+             *_c_asserts(a, f"{P}_adc"), *_c_asserts(d, f"{P}_dac"), "",
+             f"/** ADC code ({ab} bits, {_coding_doc(ab, conv.adc_offset)}) to the input word, integer only:",
              f" *  x = sat(round(s * {float(a.ratio):.9g})), s the signed code (a code past the range is taken at "
              f"its end).{_shift_hint(a, 'adc_fullscale', x_fullscale, 'um')} */",
              f"static inline {P}_x_t {P}_x_from_adc({at} code)", "{"]
