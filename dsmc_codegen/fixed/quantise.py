@@ -121,6 +121,17 @@ def fixed_options(fmt: FixedFormat, acc_bits: int | None, rounding: str) -> int:
     return acc_bits
 
 
+def check_limits_carried(fmt: FixedFormat, u_min: float, u_max: float, u_fullscale: float) -> None:
+    """The one-line refusal of output limits the output word cannot carry at this full scale
+    (every kind's fixed-point plan asks it first)."""
+    u_top = (1 << (fmt.word - 1)) * u_fullscale * 2.0**-fmt.frac_bits  # what the output word can carry, V
+    for where, v in (("limits.u_min", u_min), ("limits.u_max", u_max)):
+        if abs(v) > u_top:
+            raise RepresentationError(f"{where}: {v:g} V is outside what {fmt.name} can carry with u_fullscale = "
+                                      f"{u_fullscale:g} V; got |{v:g}| V; expected at most {u_top:g} V. hint: "
+                                      "raise --u-fullscale")
+
+
 def output_limits(u_min: float, u_max: float, u_fullscale: float, fmt: FixedFormat, f_u: int,
                   where: str) -> tuple[int, int]:
     """The clamp bounds of u in the accumulator (Q.f_u of u_fullscale): the limits rounded

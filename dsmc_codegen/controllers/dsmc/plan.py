@@ -51,8 +51,8 @@ from ...design.discretise import eps_max, law_coefficients
 from ...design.model import Design
 from ...errors import DsmcError, RepresentationError
 from ...fixed.formats import FixedFormat, c_int_type
-from ...fixed.quantise import (MIN_SIGNIFICANT_BITS, AccumulatorScale, QCoef, fixed_options, output_limits,
-                               quantise_coef, round_rule)
+from ...fixed.quantise import (MIN_SIGNIFICANT_BITS, AccumulatorScale, QCoef, check_limits_carried, fixed_options,
+                               output_limits, quantise_coef, round_rule)
 
 GROUPINGS = ("sig", "ed", "di")  # sig: per signal, one scale (above); ed: c_e e + c_d (xd - x1);
 #                                 di: c_d (xd - xd_prev) - c_i e
@@ -158,12 +158,7 @@ def plan_fixed(design: Design, fmt: FixedFormat, *, acc_bits: int | None = None,
     n = fmt.frac_bits
     x_lsb = sc.x_fullscale * 2.0**-n
     u_lsb = sc.u_fullscale * 2.0**-n
-    u_top = (1 << (W - 1)) * u_lsb  # what the output word can carry, V
-    for where, v in (("limits.u_min", lim.u_min), ("limits.u_max", lim.u_max)):
-        if abs(v) > u_top:
-            raise RepresentationError(f"{where}: {v:g} V is outside what {fmt.name} can carry with u_fullscale = "
-                                      f"{sc.u_fullscale:g} V; got |{v:g}| V; expected at most {u_top:g} V. hint: "
-                                      "raise --u-fullscale")
+    check_limits_carried(fmt, lim.u_min, lim.u_max, sc.u_fullscale)
     c = law_coefficients(design)
     diff_bits = 64 if W == 32 else 32
     mant_bits = 16 if acc_bits == 32 else 32

@@ -44,7 +44,8 @@ from ...errors import RepresentationError
 from ...fixed import primitives as fp
 from ...fixed.lanes import Lanes
 from ...fixed.formats import FixedFormat, c_int_type
-from ...fixed.quantise import AccumulatorScale, QCoef, fixed_options, output_limits, quantise_coef  # one rule for every kind
+from ...fixed.quantise import (AccumulatorScale, QCoef, check_limits_carried, fixed_options,  # one rule for every kind
+                               output_limits, quantise_coef)
 
 PID_CONVENTION = "ki_T"  # the only convention generated as C (PidReference's default)
 _PID = {"what": "PID coefficient", "hint": "--acc 64 or a wider word (--fixed q31)"}
@@ -107,12 +108,7 @@ def plan_pid_fixed(design: Design, fmt: FixedFormat, *, acc_bits: int | None = N
     sc, lim = design.scaling, design.limits
     x_lsb = sc.x_fullscale * 2.0**-n
     u_lsb = sc.u_fullscale * 2.0**-n
-    u_top = (1 << (W - 1)) * u_lsb
-    for where, v in (("limits.u_min", lim.u_min), ("limits.u_max", lim.u_max)):
-        if abs(v) > u_top:
-            raise RepresentationError(f"{where}: {v:g} V is outside what {fmt.name} can carry with u_fullscale = "
-                                      f"{sc.u_fullscale:g} V; got |{v:g}| V; expected at most {u_top:g} V. hint: "
-                                      "raise --u-fullscale")
+    check_limits_carried(fmt, lim.u_min, lim.u_max, sc.u_fullscale)
     kp, ki_s, kd_s = per_sample_gains(design)
     where = f"pid {fmt.name}/acc{acc_bits}"
     A_MAX = (1 << (acc_bits - 1)) - 1

@@ -44,7 +44,7 @@ from ...errors import DsmcError, RepresentationError
 from ...fixed import primitives as fp
 from ...fixed.formats import FixedFormat
 from ...fixed.lanes import Lanes
-from ...fixed.quantise import AccumulatorScale, QCoef, fixed_options, output_limits, quantise_coef
+from ...fixed.quantise import AccumulatorScale, QCoef, check_limits_carried, fixed_options, output_limits, quantise_coef
 from .law import ZohCoefficients, coefficients
 
 # The accumulator: 64 bits for regime A (its velocity terms need 20+ significant bits per
@@ -168,18 +168,12 @@ def plan_zoh_fixed(design: Design, fmt: FixedFormat, *, rounding: str = "nearest
     c = coefficients(design)
     acc_bits = accumulator(fmt, c.regime, acc_bits)
     fixed_options(fmt, acc_bits, rounding)
-    W, n = fmt.word, fmt.frac_bits
+    n = fmt.frac_bits
     sc, lim = design.scaling, design.limits
     where = f"law zoh {fmt.name}"
-    x_lsb, u_lsb = Fraction(sc.x_fullscale) / (1 << n), Fraction(sc.u_fullscale) / (1 << n)
-    u_top = (1 << (W - 1)) * float(u_lsb)
-    for name, v in (("limits.u_min", lim.u_min), ("limits.u_max", lim.u_max)):
-        if abs(v) > u_top:
-            raise RepresentationError(f"{name}: {v:g} V is outside what {fmt.name} can carry with u_fullscale = "
-                                      f"{sc.u_fullscale:g} V; got |{v:g}| V; expected at most {u_top:g} V. hint: "
-                                      "raise --u-fullscale")
+    check_limits_carried(fmt, lim.u_min, lim.u_max, sc.u_fullscale)
     fx = fine_bits(fmt, acc_bits)
-    fine = x_lsb / (1 << fx)
+    fine = Fraction(sc.x_fullscale) / (1 << n) / (1 << fx)
     kappa = math.floor(Fraction(c.kappa) / fine + Fraction(1, 2))
     # sat(s/phi) on a coarse grid of PHI_UNITS across phi: finer than the output needs (a unit is
     # 1/4 output LSB of c_s at the default scales), coarse enough that every unit of PHI shows
