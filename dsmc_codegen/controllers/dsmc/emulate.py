@@ -33,10 +33,6 @@ class DsmcFloatEmulation:
         self.zero, self.one = self.t(0.0), self.t(1.0)
         self.init(0.0, 0.0)
 
-    @staticmethod
-    def _finite(v) -> bool:
-        return c_finite(v)
-
     def init(self, x0, u0) -> None:
         t, k = self.t, self.k
         x0, u0 = init_inputs(t, x0, u0, k["u_min"], k["u_max"])
@@ -66,7 +62,7 @@ class DsmcFloatEmulation:
             u = u - k["c_b"] * (self.x2 - xm)
             u = u - k["c_m"] * (self.x3 - self.x2)
             u = u - k["c_s"] * sw
-        if not self._finite(u):
+        if not c_finite(u):
             return self.u_prev
         if u > k["u_max"]:
             u = k["u_max"]

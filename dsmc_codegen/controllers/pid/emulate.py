@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 
 from ...design.model import Design
-from ...fixed.floats import TYPES, limits, number
+from ...fixed.floats import TYPES, c_finite, limits, number
 from .fixed import per_sample_gains
 
 
@@ -21,16 +21,11 @@ class PidFloatEmulation:
         self.zero = self.t(0.0)
         self.init(0.0, 0.0)
 
-    def _finite(self, v) -> bool:
-        """The C's test ``(v - v) == 0``: false exactly for NaN and +-inf."""
-        with np.errstate(invalid="ignore"):
-            return bool(v - v == self.zero)
-
     def init(self, x0, u0) -> None:
         x0, u0 = self.t(x0), self.t(u0)
-        if not self._finite(x0):
+        if not c_finite(x0):
             x0 = self.zero
-        if not self._finite(u0):
+        if not c_finite(u0):
             u0 = self.zero
         self.xd_prev = x0
         self.e_prev = self.zero
@@ -51,7 +46,7 @@ class PidFloatEmulation:
             if not ((u >= self.u_max and e > self.zero) or (u <= self.u_min and e < self.zero)):
                 integral = integral + e
                 u = pd + self.ki * integral
-        if not (self._finite(u) and self._finite(xr)):
+        if not (c_finite(u) and c_finite(xr)):
             return self.u_prev
         if u > self.u_max:
             u = self.u_max

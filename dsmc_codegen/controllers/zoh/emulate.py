@@ -50,10 +50,6 @@ class ZohFloatEmulation:
         self.s = self.zero  # the last step's sliding variable (not state: for the probes)
         self.init(0.0, 0.0)
 
-    @staticmethod
-    def _finite(v) -> bool:
-        return c_finite(v)
-
     def init(self, x0, u0) -> None:
         t, k = self.t, self.k
         x0, u0 = init_inputs(t, x0, u0, k["U_MIN"], k["U_MAX"])
@@ -87,7 +83,7 @@ class ZohFloatEmulation:
                 s = self.s = e - (jump - dc)
                 u = self.u_prev + k["C_F"] * dc
                 u = u - k["C_S"] * self._sat(s)
-                fin = self._finite(u) and self._finite(xm) and self._finite(xr)
+                fin = c_finite(u) and c_finite(xm) and c_finite(xr)
             else:
                 d1, d2, du = xm - self.x2, self.x2 - self.x3, self.u_prev - self.u_prev2
                 v = k["R_V1"] * d1 + k["R_V2"] * d2
@@ -111,8 +107,8 @@ class ZohFloatEmulation:
                 u = u + k["C_DV"] * (dc - self.dc_prev)
                 u = u + k["C_F"] * dc
                 u = u - k["C_S"] * self._sat(s)
-                fin = (self._finite(u) and self._finite(xm) and self._finite(xr) and self._finite(psi)
-                       and self._finite(iota))
+                fin = (c_finite(u) and c_finite(xm) and c_finite(xr) and c_finite(psi)
+                       and c_finite(iota))
         if not fin:
             return self.u_prev
         un = u

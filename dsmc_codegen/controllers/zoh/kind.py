@@ -4,13 +4,13 @@ structure designed on the exact sampled plant, with the gain rule of ``law.py``.
 from __future__ import annotations
 
 from ...design.model import Design
-from ...design.stability import SETTLE_BAND, worst_corner
+from ...design.stability import SETTLE_BAND
 from ...errors import DsmcError
 from ..base import ControllerKind, Request, implausible_line
 from .bound import law_check
 from .emulate import ZohFloatEmulation
 from .law import ZohLawReference, gain_rule
-from .loop import closed_loop, corner_line, loop_law
+from .loop import closed_loop, corner_line, corners_worst, loop_law
 from .fixed import (ZohFixedPlan, ZohFixedReference, plan_summary_lines, plan_zoh_fixed, state_bounds,
                     step_error_bound)
 from .probes import fixed_probes, float_probes
@@ -101,8 +101,7 @@ class Zoh(ControllerKind):
             return None
         if loop.unstable or loop.chatters:
             return None
-        law, n, scale = loop_law(design)
-        worst, _ = worst_corner(design, law, n, scale)
+        worst, _ = corners_worst(design)
         s = loop.step
         settles = (f"within {SETTLE_BAND:.0%} from {s.settling_s * 1e3:.3g} ms" if s.settling_s is not None
                    else "not settled in the run")

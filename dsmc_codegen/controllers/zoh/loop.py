@@ -3,9 +3,11 @@
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
-from ...design.model import Design
+from ...design.model import Design, Plant
 from ...design.stability import LoopAnalysis, analyse, worst_corner
 from ..base import open_limits
 from .law import ZohLawReference
@@ -37,16 +39,25 @@ def loop_law(design: Design):
     return law_a, 6, 1e-3 * g.phi / reach
 
 
+# One generation asks for the loop's analysis from its summary, its warnings, its report and
+# (through the paper's law's warning) its way forward: each design is analysed once.
+@functools.lru_cache(maxsize=16)
 def closed_loop(design: Design) -> LoopAnalysis:
     law, n, scale = loop_law(design)
     return analyse(design, law, n, scale, ZohLawReference(design))
 
 
-def corner_line(design: Design) -> str:
-    """The worst pole over the 8 corners k +-20 %, d +-20 %, b +-50 % (the law designed on the
-    nominal plant), as the summary and the report say it."""
+@functools.lru_cache(maxsize=16)
+def corners_worst(design: Design) -> tuple[float, Plant]:
+    """The largest |z| of the loop over the 8 corners k +-20 %, d +-20 %, b +-50 % (the law
+    designed on the nominal plant), and the corner where it is."""
     law, n, scale = loop_law(design)
-    radius, plant = worst_corner(design, law, n, scale)
+    return worst_corner(design, law, n, scale)
+
+
+def corner_line(design: Design) -> str:
+    """:func:`corners_worst` as the summary and the report say it."""
+    radius, plant = corners_worst(design)
     return (f"closed loop on the ZOH model, worst of the 8 corners k +-20 %, d +-20 %, b +-50 %: |z|max {radius:.4f} "
             f"(at b = {plant.b:.6g}, k = {plant.k:.6g}, d = {plant.d:.6g})"
             + (" -- UNSTABLE" if radius > 1.0 + 1e-9 else ""))
