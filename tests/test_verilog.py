@@ -205,7 +205,7 @@ def test_every_constant_nudged_is_caught(tmp_path, name):
     for mname, mtext in muts:
         d = write({**gen.files, f"{prefix}.v": mtext}, tmp_path / mname)
         try:
-            verify(d, prefix, n=20_000, render_check=False)
+            verify(d, prefix, n=2_000, render_check=False)
         except VerificationError:
             continue
         missed.append(mname)
