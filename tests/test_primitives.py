@@ -782,39 +782,48 @@ static void dsmc_fixed_check_failed(const char *cond, const char *file, int line
 #include "dsmc_fixed.h"
 """
 
+_UB_READ = r"""
+static int64_t rd(FILE *f)
+{
+    int64_t v;
+    if (fread(&v, sizeof v, 1, f) != 1) {
+        fprintf(stderr, "short read\n");
+        exit(3);
+    }
+    return v;
+}
+"""
+
 _FMT = {"int8_t": "PRId8", "int16_t": "PRId16", "int32_t": "PRId32", "int64_t": "PRId64", "unsigned": None,
         "uint16_t": "PRIu16", "uint32_t": "PRIu32"}
 
 
-def _c_literal(v: int, ctype: str) -> str:
-    if ctype in ("unsigned", "uint16_t"):
-        return f"{v}u"
-    if ctype == "uint32_t":
-        return f"UINT32_C({v})"
-    if v == fp.INT64_MIN:
-        return "INT64_MIN"
-    return f"INT64_C({v})" if ctype == "int64_t" else f"INT32_C({v})"
-
-
-def ubsan_program(rows_by_name: dict[str, list[tuple[int, ...]]]) -> str:
-    out = [_UB_PROGRAM_HEAD]
-    main = ["int main(int argc, char **argv)\n{\n    size_t i;",
+def ubsan_program(rows_by_name: dict[str, list[tuple[int, ...]]]) -> tuple[str, bytes]:
+    """The UBSan program and its operands. The operands are read from a file of native int64
+    words rather than compiled in as literals: half a million rows as C initialisers were a
+    30 MB source that took each of the nine sanitizer builds seconds to compile."""
+    out = [_UB_PROGRAM_HEAD, _UB_READ]
+    main = ["int main(int argc, char **argv)\n{\n    size_t i;\n    FILE *f;",
             '    if (argc > 1 && strcmp(argv[1], "misuse") == 0) {',
             "        volatile unsigned n = 32u;",
             '        printf("%" PRId32 "\\n", dsmc_shr_floor_i32(1, n));\n        return 0;\n    }',
             '    if (argc > 1 && strcmp(argv[1], "overflow") == 0) {',
             "        volatile int32_t x = INT32_MAX;",
-            '        printf("%" PRId32 "\\n", x + 1);\n        return 0;\n    }']
+            '        printf("%" PRId32 "\\n", x + 1);\n        return 0;\n    }',
+            '    f = argc > 1 ? fopen(argv[1], "rb") : NULL;',
+            '    if (f == NULL) {\n        fprintf(stderr, "usage: ub OPERANDS\\n");\n        return 2;\n    }']
+    words = []
     for name, rows in rows_by_name.items():
         ret, _, params = SIGS[name]
-        for k, (t, _) in enumerate(params):
-            vals = ", ".join(_c_literal(r[k], t) for r in rows)
-            out.append(f"static const {t} {name}_{k}[] = {{{vals}}};")
-        args = ", ".join(f"{name}_{k}[i]" for k in range(len(params)))
-        main.append(f"    for (i = 0; i < {len(rows)}u; ++i) "
-                    f'printf("%" {_FMT[ret]} "\\n", {name}({args}));')
-    main.append("    return 0;\n}\n")
-    return "\n".join(out) + "\n" + "\n".join(main)
+        # one operand per declarator: each initialiser is sequenced, so the file is read in
+        # parameter order; the explicit casts narrow values the table keeps within the type
+        decls = " ".join(f"const {t} a{k} = ({t})rd(f);" for k, (t, _) in enumerate(params))
+        args = ", ".join(f"a{k}" for k in range(len(params)))
+        main.append(f"    for (i = 0; i < {len(rows)}u; ++i) {{ {decls} "
+                    f'printf("%" {_FMT[ret]} "\\n", {name}({args})); }}')
+        words.extend(v for r in rows for v in r)
+    main.append("    fclose(f);\n    return 0;\n}\n")
+    return "\n".join(out) + "\n" + "\n".join(main), np.array(words, dtype=np.int64).tobytes()
 
 
 def _ubsan_compilers():
@@ -843,7 +852,9 @@ def ubsan_exe(request, tmp_path_factory):
             if modular is None or (name in MODULAR) == modular}
     work = tmp_path_factory.mktemp(f"ubsan_{cc}_{len(extra)}_{modular}")
     src = work / "ub.c"
-    src.write_text(ubsan_program(rows))
+    text, operands = ubsan_program(rows)
+    src.write_text(text)
+    (work / "operands.bin").write_bytes(operands)
     exe = work / "ub"
     cmd = [cc, "-std=c99", "-O1", "-g", *UBSAN, *extra, "-I", str(RUNTIME), str(src), "-o", str(exe),
            "-fsanitize=undefined", *extra]
@@ -856,7 +867,8 @@ def ubsan_exe(request, tmp_path_factory):
 def test_ubsan_edges(ubsan_exe):
     """Every edge combination and shift count under UBSan: no report, and twin results."""
     exe, rows = ubsan_exe
-    proc = subprocess.run([str(exe)], capture_output=True, text=True, timeout=120)
+    proc = subprocess.run([str(exe), str(exe.parent / "operands.bin")], capture_output=True, text=True,
+                          timeout=120)
     assert proc.returncode == 0 and proc.stderr == "", proc.stderr[-3000:]
     got = proc.stdout.split()
     total = sum(len(r) for r in rows.values())
