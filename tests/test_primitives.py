@@ -171,7 +171,7 @@ def clib(request, tmp_path_factory) -> CLib:
                         [f"-DDSMC_SHIFT_BY_WORDS={words}", f"-DDSMC_OB_SAT_FIRST={sat_first}"])
 
 
-def compile_clib(include: Path, work: Path, tag: str, flags: list[str]) -> CLib:
+def compile_clib(include: Path, work: Path, tag: str, flags: list[str], opt: str = "-O2") -> CLib:
     """The batch wrappers of every primitive over the header in `include`, as a cffi module."""
     import cffi
 
@@ -180,7 +180,7 @@ def compile_clib(include: Path, work: Path, tag: str, flags: list[str]) -> CLib:
     ffi.cdef(cdef())
     # cffi's own glue is not held to -Wconversion; test_header_strict checks this same source.
     ffi.set_source(modname, batch_source(), include_dirs=[str(include)],
-                   extra_compile_args=["-std=c99", "-O2", "-fno-wrapv", *flags])
+                   extra_compile_args=["-std=c99", opt, "-fno-wrapv", *flags])
     so = ffi.compile(tmpdir=str(work), verbose=False)
     spec = importlib.util.spec_from_file_location(modname, so)
     module = importlib.util.module_from_spec(spec)
@@ -722,7 +722,10 @@ def test_offset_binary_checks_catch_mutants(tmp_path, old, new, check, words, sa
         (tmp_path / f.name).write_text(f.read_text(encoding="utf-8"))
     (tmp_path / "dsmc_fixed.h").write_text(text.replace(old, new))
     tag = f"mutant_{zlib.crc32((old + new).encode()):08x}"
-    lib = compile_clib(tmp_path, tmp_path, tag, [f"-DDSMC_SHIFT_BY_WORDS={words}", f"-DDSMC_OB_SAT_FIRST={sat_first}"])
+    # -O0: a changed token changes the value at any optimisation level, and the build takes a
+    # third of the time of -O2 (the -O2 build of the real header is what the twins prove)
+    lib = compile_clib(tmp_path, tmp_path, tag, [f"-DDSMC_SHIFT_BY_WORDS={words}", f"-DDSMC_OB_SAT_FIRST={sat_first}"],
+                       opt="-O0")
     with pytest.raises((AssertionError, pytest.fail.Exception)):
         check(lib)
 
