@@ -160,15 +160,89 @@ class CLib:
         return int(getattr(self.lib, name)(*args))
 
 
-@pytest.fixture(scope="session", params=[("0", "1"), ("1", "1"), ("1", "0")],
-                ids=["shifts", "shifts-by-words", "by-words-round-first"])
-def clib(request, tmp_path_factory) -> CLib:
-    """The header compiled three ways: as on 32-bit cores, with DSMC_SHIFT_BY_WORDS as on
-    AVR/MSP430, and that with DSMC_OB_SAT_FIRST=0 as sdcc (STM8) builds it, so the host
-    proves every code path the targets take."""
-    words, sat_first = request.param
-    return compile_clib(RUNTIME, tmp_path_factory.mktemp("dsmc_fixed_cffi"), f"{words}{sat_first}",
-                        [f"-DDSMC_SHIFT_BY_WORDS={words}", f"-DDSMC_OB_SAT_FIRST={sat_first}"])
+BUILDS = [("0", "1"), ("1", "1"), ("1", "0")]
+BUILD_IDS = ["shifts", "shifts-by-words", "by-words-round-first"]
+
+
+def _bodies(words: str, sat_first: str) -> dict[str, str]:
+    """Each primitive's text after the preprocessor, for one build of the header."""
+    proc = subprocess.run(["gcc", "-E", "-P", "-std=c99", f"-DDSMC_SHIFT_BY_WORDS={words}",
+                           f"-DDSMC_OB_SAT_FIRST={sat_first}", "-I", str(RUNTIME), "-x", "c", str(HEADER)],
+                          capture_output=True, text=True, check=True)
+    text = " ".join(proc.stdout.split())
+    out = {}
+    for m in re.finditer(r"\b(dsmc_\w+)\s*\([^;{]*\)\s*\{", text):
+        depth, i = 1, m.end()
+        while depth:
+            depth += {"{": 1, "}": -1}.get(text[i], 0)
+            i += 1
+        out[m.group(1)] = text[m.start():i]
+    return out
+
+
+def _build_dependent() -> set[str]:
+    """The primitives whose code differs between the three builds, themselves or through a
+    primitive they call; all of them where gcc cannot tell (then every build runs everything)."""
+    if shutil.which("gcc") is None:
+        return set(PRIMITIVES)
+    bodies = [_bodies(w, s) for w, s in BUILDS]
+    varies = {n for n in PRIMITIVES if len({b.get(n) for b in bodies}) > 1}
+    calls = {n: set(re.findall(r"\b(dsmc_\w+)\s*\(", bodies[0].get(n, ""))) - {n} for n in PRIMITIVES}
+    while True:
+        more = {n for n in PRIMITIVES if calls[n] & varies} - varies
+        if not more:
+            return varies
+        varies |= more
+
+
+BUILD_DEPENDENT = _build_dependent()
+
+
+def builds_for(name: str) -> list:
+    """The builds a test of `name` runs on: all three where the preprocessor gives its code a
+    different text, else the first (the other two compile the same text)."""
+    keep = BUILDS if name in BUILD_DEPENDENT else BUILDS[:1]
+    return [pytest.param(b, id=i) for b, i in zip(BUILDS, BUILD_IDS) if b in keep]
+
+
+def over_builds(names: list[str]) -> list:
+    """(build, name) pairs for a test parametrised over primitives, as builds_for has them."""
+    return [pytest.param(p.values[0], n, id=f"{p.id}-{n}") for n in names for p in builds_for(n)]
+
+
+@pytest.fixture(scope="session")
+def clib_builds(tmp_path_factory):
+    """The header compiled three ways, each once per session, on first use: as on 32-bit
+    cores, with DSMC_SHIFT_BY_WORDS as on AVR/MSP430, and that with DSMC_OB_SAT_FIRST=0 as
+    sdcc (STM8) builds it, so the host proves every code path the targets take."""
+    built: dict[tuple[str, str], CLib] = {}
+
+    def get(build: tuple[str, str]) -> CLib:
+        if build not in built:
+            words, sat_first = build
+            built[build] = compile_clib(RUNTIME, tmp_path_factory.mktemp("dsmc_fixed_cffi"), f"{words}{sat_first}",
+                                        [f"-DDSMC_SHIFT_BY_WORDS={words}", f"-DDSMC_OB_SAT_FIRST={sat_first}"])
+        return built[build]
+    return get
+
+
+@pytest.fixture(params=BUILDS, ids=BUILD_IDS)
+def clib(request, clib_builds) -> CLib:
+    """One of the three builds. A test over one primitive runs on the builds where that
+    primitive's code differs (builds_for); a session fixture with parameters would be built
+    again each time the tests' order switches builds, which indirect parameters do."""
+    return clib_builds(request.param)
+
+
+def test_build_dependence_is_seen():
+    """The analysis that lets a test skip two builds sees what the macros change: the shifts by
+    words and the offset-binary saturation order vary, a multiply-accumulate does not."""
+    if shutil.which("gcc") is None:
+        pytest.skip("gcc absent: every test runs on every build")
+    for n in ("dsmc_shr_floor_i32", "dsmc_ob_shr_nearest_sat_i16"):
+        assert n in BUILD_DEPENDENT, n
+    assert "dsmc_ob_mac_i16" not in BUILD_DEPENDENT and "dsmc_mul_i8_i8" not in BUILD_DEPENDENT
+    assert set(_bodies(*BUILDS[0])) >= set(PRIMITIVES)
 
 
 def compile_clib(include: Path, work: Path, tag: str, flags: list[str], opt: str = "-O2") -> CLib:
@@ -395,18 +469,23 @@ def test_twin_asserts_preconditions(name):
 # --------------------------------------------------------------- exhaustive and dense
 
 @pytest.mark.slow
+@pytest.mark.parametrize("clib", builds_for("dsmc_mul_i8_i8"), indirect=True)
 def test_mul_i8_i8_exhaustive(clib):
     a, b = np.meshgrid(np.arange(-128, 128), np.arange(-128, 128))
     twin_check(clib, "dsmc_mul_i8_i8", list(zip(a.ravel().tolist(), b.ravel().tolist())))
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name,lo,hi", [("dsmc_sat_i8", -(1 << 15), 1 << 15), ("dsmc_sat_i16", -70000, 70000)])
+@pytest.mark.parametrize("clib, name, lo, hi", [
+    pytest.param(b.values[0], n, lo, hi, id=f"{b.id}-{n}")
+    for n, lo, hi in [("dsmc_sat_i8", -(1 << 15), 1 << 15), ("dsmc_sat_i16", -70000, 70000)] for b in builds_for(n)],
+    indirect=["clib"])
 def test_sat_narrow_exhaustive(clib, name, lo, hi):
     xs = sorted(set(range(lo, hi + 1)) | set(edges("int32_t")))
     twin_check(clib, name, [(x,) for x in xs])
 
 
+@pytest.mark.parametrize("clib", builds_for("dsmc_sat_i32"), indirect=True)
 def test_sat_i32(clib):
     xs = sorted(set(edges("int64_t") + randoms("int64_t", 5000, 7)
                     + [fp.INT32_MAX + d for d in range(-300, 300)] + [fp.INT32_MIN + d for d in range(-300, 300)]))
@@ -414,7 +493,7 @@ def test_sat_i32(clib):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["dsmc_add_sat_i16", "dsmc_sub_sat_i16"])
+@pytest.mark.parametrize("clib, name", over_builds(["dsmc_add_sat_i16", "dsmc_sub_sat_i16"]), indirect=["clib"])
 def test_add_sub_i16_exhaustive_a(clib, name):
     """All int16 a against 2000 b (C vs numpy); the twin on all int8-range pairs and a sample."""
     sign = 1 if "add" in name else -1
@@ -422,6 +501,7 @@ def test_add_sub_i16_exhaustive_a(clib, name):
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("clib", builds_for("dsmc_mul_i16_i16"), indirect=True)
 def test_mul_i16_i16_dense(clib):
     _dense_i16(clib, "dsmc_mul_i16_i16", lambda a, b, n: a * b, with_n=False)
 
@@ -494,6 +574,7 @@ def _mul_i32_i16_grids():
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("clib", builds_for("dsmc_mul_i32_i16"), indirect=True)
 def test_mul_i32_i16_dense(clib):
     """dsmc_mul_i32_i16 and its split _shr_floor/_shr_nearest, C vs numpy int64 on dense
     grids with every shift count 16..47 spread over them; the twins on a sample."""
@@ -522,7 +603,7 @@ SHIFTING = [n for n, p in PRIMITIVES.items() if p.shift_range]
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", SHIFTING)
+@pytest.mark.parametrize("clib, name", over_builds(SHIFTING), indirect=["clib"])
 def test_every_shift_count(clib, name):
     """Edge and random operands, each with every valid shift count (C vs twin)."""
     k = 400 if len(SIGS[name][2]) == 2 else 14
@@ -532,7 +613,7 @@ def test_every_shift_count(clib, name):
 NOT_SHIFTING = [n for n, p in PRIMITIVES.items() if not p.shift_range]
 
 
-@pytest.mark.parametrize("name", NOT_SHIFTING)
+@pytest.mark.parametrize("clib, name", over_builds(NOT_SHIFTING), indirect=["clib"])
 def test_edges_and_randoms(clib, name):
     """Cross product of edge and random operands (C vs twin), plus overflow boundaries."""
     arity = len(SIGS[name][2])
@@ -555,6 +636,7 @@ MAC_K = [fp.INT16_MIN, fp.INT16_MIN + 1, -21477, -1412, -230, -47, -1, 0, 1, 47,
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("clib", builds_for("dsmc_ob_mac_i16"), indirect=True)
 @pytest.mark.parametrize("k", MAC_K)
 def test_ob_mac_i16_dense(clib, k):
     """Every int16 a against a dense b set, for edge and default-design mantissas k and
@@ -764,7 +846,7 @@ HYPOTHESIS_TESTS = {name: _hypothesis_test(name) for name in PRIMITIVES}
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", list(PRIMITIVES))
+@pytest.mark.parametrize("clib, name", over_builds(list(PRIMITIVES)), indirect=["clib"])
 def test_hypothesis(clib, name):
     HYPOTHESIS_TESTS[name](clib)
 
