@@ -172,6 +172,26 @@ def test_generate_ignores_the_simulator_sections(tmp_path):
     assert r.returncode == 2 and "did you mean 'alpha'" in r.stderr
 
 
+@pytest.mark.parametrize("section, said", [
+    ("[hysteresis]\nalpha = 1.5\n", "hysteresis.alpha: out of range; got 1.5; expected 0 < alpha < 1"),
+    ("[hysteresis]\nbeta = 0.001\ngamma = 0.01\n", "hysteresis.beta: must be > 0 and >= |gamma|"),
+    ("[creep]\nfraction = 2.0\n", "creep.fraction: out of range; got 2.0"),
+    ("[creep]\nfraction = 0.05\ntau = 0.0\n", "creep.tau: out of range; got 0.0 s"),
+])
+def test_an_out_of_range_simulator_key_fails_generate_as_it_fails_simulate(tmp_path, section, said):
+    """Decided (issue 25, point 8): generate does not use [hysteresis] or [creep], but a
+    configuration with a bad value there is a bad configuration whichever subcommand reads it:
+    the same one line as simulate's, exit 2, nothing written."""
+    cfg = tmp_path / "p.toml"
+    cfg.write_text(section)
+    for argv in (["--config", str(cfg), "-q", "--no-verify", "--out", str(tmp_path / "o")],
+                 ["simulate", "--config", str(cfg), "--no-plots", "-q", "--experiments", "setpoint",
+                  "--out", str(tmp_path / "o")]):
+        r = run(*argv)
+        assert r.returncode == 2 and said in r.stderr and r.stderr.count("\n") == 1, (argv, r.stderr)
+        assert "Traceback" not in r.stderr and not (tmp_path / "o").exists()
+
+
 def test_no_c_compiler_is_one_line_and_writes_nothing(tmp_path):
     """A missing compiler (here a CC that does not exist, with an empty build cache) is
     named in one line with the way out, not a traceback."""

@@ -21,6 +21,7 @@ from ..contract import check_prefix
 from ..controllers.generate import Generated, generate
 from ..controllers.options import DEFAULT_FORMAT, Options
 from ..controllers.registry import KINDS
+from ..design.config import load_toml
 from ..design.profiles import PROFILES
 from ..errors import BuildError, DsmcError, VerificationError
 from ..fixed.formats import parse_fixed, parse_float
@@ -29,6 +30,7 @@ from ..prove.on_target import verify_on_target
 from ..prove.pil.runner import TARGETS, PilError
 from ..prove.vectors import GENERATE_VECTORS, TARGET_VECTORS, VERIFY_VECTORS
 from ..render import resources
+from ..sim.study import PlantOptions
 from ..prove.verify import check_one_generation, find_prefix, prove, verify
 from .flags import add_design_flags, design_and_output, number
 from .simulate import add_parser as add_simulate
@@ -194,7 +196,11 @@ def _options(a, output: dict) -> Options:
 
 
 def cmd_generate(a) -> int:
-    design, output = design_and_output(a)
+    cfg = load_toml(a.config) if a.config else {}
+    # the simulator's sections, unused here, are validated as simulate validates them: a bad
+    # configuration fails in one line whichever subcommand reads it
+    PlantOptions(dict(cfg.get("hysteresis", {})), dict(cfg.get("creep", {})))
+    design, output = design_and_output(a, cfg)
     options = _options(a, output)
     gen = generate(design, options)
     out_dir = Path(a.out or output.get("out", "."))
