@@ -200,3 +200,39 @@ def test_a_no_op_run_keeps_every_mtime(tmp_path):
     assert {p.name: p.stat().st_mtime_ns for p in out.iterdir()} == before
     listed = _run(["--list-outputs", "--out", str(out)]).stdout.split()
     assert sorted(listed) == sorted(str(p) for p in out.iterdir())
+
+
+@pytest.mark.parametrize("odd", ["fifo notes.h", "directory x.h", "dangling link y.h", "all three"])
+def test_verify_ignores_unrelated_odd_files_of_the_folder(tmp_path, odd):
+    """An unrelated FIFO (no writer: opening it blocks forever), a directory and a dangling
+    link named *.h beside a set: verify proves the set as usual, opening none of them."""
+    import os
+    out = tmp_path / "out"
+    assert _run(["-q", "--no-verify", "--out", str(out)]).returncode == 0
+    if odd in ("fifo notes.h", "all three"):
+        os.mkfifo(out / "notes.h")
+    if odd in ("directory x.h", "all three"):
+        (out / "x.h").mkdir()
+    if odd in ("dangling link y.h", "all three"):
+        (out / "y.h").symlink_to(tmp_path / "nowhere.h")
+    r = _run(["verify", str(out), "--vectors", "200"], timeout=120)
+    assert r.returncode == 0 and "bit-exact" in r.stdout and "Traceback" not in r.stderr, r.stderr
+
+
+@pytest.mark.parametrize("name, kind", [("dsmc_report.md", "fifo"), ("dsmc_fixed.h", "fifo"),
+                                        ("dsmc_report.json", "directory"), ("dsmc.c", "dangling link")])
+def test_verify_refuses_a_file_of_the_set_that_is_no_regular_file(tmp_path, name, kind):
+    import os
+    out = tmp_path / "out"
+    assert _run(["-q", "--no-verify", "--out", str(out)]).returncode == 0
+    (out / name).unlink()
+    if kind == "fifo":
+        os.mkfifo(out / name)
+    elif kind == "directory":
+        (out / name).mkdir()
+    else:
+        (out / name).symlink_to(tmp_path / "nowhere")
+    r = _run(["verify", str(out), "--vectors", "200"], timeout=60)
+    assert r.returncode == 2 and r.stderr.count("\n") == 1 and "Traceback" not in r.stderr, r.stderr
+    assert f"an incomplete file set in {str(out)!r}: {name} is missing ({name} is there but not a regular file)" \
+        in r.stderr, r.stderr

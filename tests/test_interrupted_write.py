@@ -9,6 +9,7 @@ whose ``os.replace`` calls ``os._exit`` after the first rename (no cleanup can r
 from __future__ import annotations
 
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -97,7 +98,7 @@ def test_a_generation_killed_after_its_first_rename(tmp_path, capsys, controller
     assert temporaries(out), "the kill came after the temporaries were written"
     assert all(TEMP_NAME.match(t) for t in temporaries(out))
     now = digests(out, P)
-    assert now[f"{P}.c"] != now[f"{P}.h"] == carried_digest(old[f"{P}.h"])  # new .c, old .h: mixed
+    assert now[f"{P}.h"] != now[f"{P}.c"] == carried_digest(old[f"{P}.c"])  # new .h, old .c: mixed
     for cc in CC:  # the mixed pair does not compile, and says what to do
         r = compile_c(out, P, cc)
         assert r.returncode != 0 and "regenerate" in r.stderr, (cc, r.stderr)
@@ -236,3 +237,88 @@ def test_the_python_api_writes_all_or_nothing_too(tmp_path, monkeypatch):
     files = dc.generate(dc.Design(limits=dc.Limits(-10.0, 9.0)))
     dc.write(files, out)
     assert {p.name: p.read_text() for p in out.iterdir()} == dict(files)
+
+
+KILL_AT_CALL = """
+import os, sys
+from dsmc_codegen.cli import main
+
+at, calls = int(sys.argv[1]), []
+real_replace, real_unlink = os.replace, os.unlink
+def counted(real):
+    def call(*args, **kwargs):
+        calls.append(args[0])
+        if len(calls) == at:
+            os._exit(9)  # killed just before this rename or removal: no finally, no cleanup
+        return real(*args, **kwargs)
+    return call
+os.replace, os.unlink = counted(real_replace), counted(real_unlink)
+sys.exit(main(sys.argv[2:]))
+"""
+
+
+def visible(d: Path) -> dict[str, str]:
+    return {p.name: p.read_text() for p in sorted(d.iterdir()) if not p.name.startswith(".")} if d.is_dir() else {}
+
+
+@pytest.mark.parametrize("first, then", [
+    (None, ["--fixed", "q15"]),  # into an empty folder
+    (["--fixed", "q15"], ["--fixed", "q15", "--u-max", "9"]),  # another design, same files
+    (["--fixed", "q15"], ["--float", "f32"]),  # the reports become stale
+    (["--float", "f32"], ["--fixed", "q15"]),  # a report and dsmc_fixed.h appear
+    (["--backend", "verilog"], ["--fixed", "q15", "--u-max", "9"]),  # the module becomes stale
+    (["--fixed", "q15"], ["--backend", "verilog", "--u-max", "9"]),  # the .c and .h become stale
+], ids=["fresh", "redesign", "fixed-to-float", "float-to-fixed", "verilog-to-c", "c-to-verilog"])
+def test_a_kill_at_any_rename_or_removal_leaves_no_set_verify_accepts(tmp_path, capsys, first, then):
+    """A writer killed before each of its renames and removals in turn: the folder is then the
+    old set, the new set, or one verify refuses in one line (incomplete or mixed), before
+    anything is compiled; never a set of two generations that verify takes for one."""
+    start = tmp_path / "start"
+    start.mkdir()
+    if first:
+        assert main(["--no-verify", "-q", "--out", str(start), *first]) == 0
+    old = visible(start)
+    new_dir = tmp_path / "new"
+    shutil.copytree(start, new_dir)
+    assert main(["--no-verify", "-q", "--out", str(new_dir), *then]) == 0
+    new = visible(new_dir)
+    assert new != old
+    refused = 0
+    for at in range(1, 40):
+        d = tmp_path / f"kill{at}"
+        shutil.copytree(start, d)
+        child = subprocess.run([sys.executable, "-c", KILL_AT_CALL, str(at), "--no-verify", "-q", "--out", str(d),
+                                *then], capture_output=True, text=True)
+        if child.returncode == 0:  # fewer calls than that: the write completed
+            assert visible(d) == new
+            break
+        assert child.returncode == 9, child.stderr
+        state = visible(d)
+        if state in (old, new):
+            continue
+        capsys.readouterr()
+        assert main(["verify", str(d), "--vectors", "10"]) == 2, (at, sorted(state))
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and ("an incomplete file set" in err or "a mixed file set" in err), (at, err)
+        refused += 1
+    else:
+        raise AssertionError("the writer never completed")
+    assert refused >= 1 and at >= 3, (refused, at)  # the kills did land between renames
+
+
+@pytest.mark.parametrize("controller, fmt, name", [
+    ("dsmc", "q15", "dsmc_report.md"), ("dsmc", "q15", "dsmc_report.json"), ("dsmc", "q15", "dsmc.c"),
+    ("dsmc", "q15", "dsmc_fixed.h"), ("dsmc", "f32", "dsmc_runtime.h"), ("pid", "q15", "pid.h")])
+def test_verify_refuses_a_set_with_a_file_missing(tmp_path, capsys, controller, fmt, name):
+    """A set is the files its options write (--list-outputs lists them): one missing is named
+    in one line, exit 2, with --skip-render-check too, before anything is compiled."""
+    out = tmp_path / "gen"
+    assert main(gen(out, controller, fmt)) == 0
+    capsys.readouterr()
+    assert main([*gen(out, controller, fmt), "--list-outputs"]) == 0
+    assert name in {Path(p).name for p in capsys.readouterr().out.split()}
+    (out / name).unlink()
+    for extra in ([], ["--skip-render-check"]):
+        assert main(["verify", str(out), "--vectors", "10", *extra]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and f"an incomplete file set in {str(out)!r}: {name} is missing" in err, err

@@ -3,10 +3,12 @@
 A file set is written in two phases: every file to a temporary beside its target first
 (``.<name>.<random>.dsmc-tmp``, contract.TEMP_NAME), then the renames. A failure before
 the renames leaves the directory as it was (the temporaries are removed). The renames
-themselves are one per file, so a run killed between two of them leaves files of two
-generations side by side; that set cannot pass for one: every ``.c`` refuses to compile
-against a header of another inputs digest (render.c_text.abi_check) and ``verify DIR``
-refuses it. The next run removes the temporaries a killed run left (only files of our
+themselves are one per file (the header or module first, its other files, the runtime
+headers last; then the removal of the earlier generation's stale files), so a run killed
+between two of them leaves files of two generations side by side, or a set with files
+missing; that set cannot pass for one: every ``.c`` refuses to compile against a header of
+another inputs digest (render.c_text.abi_check), and ``verify DIR`` refuses a set that lacks
+a file its options write or holds a file of another digest (prove.verify.check_one_generation). The next run removes the temporaries a killed run left (only files of our
 name pattern whose text is a generated file of that name) and writes the set whole.
 Two generations into one directory at the same time are not supported (each would take
 the other's temporaries for stale ones).
@@ -113,10 +115,12 @@ def write_files(out_dir: str | Path, files: dict[str, str], force: bool = False)
         raise DsmcError(f"--out: cannot create {str(out)!r}; got {exc.strerror}; expected a writable path") from None
     for stale in stale_temporaries(out):
         stale.unlink(missing_ok=True)
-    # The controller's own files first, the runtime headers (the same for every design of a
-    # version) last: an interruption after the first rename leaves a set that is already
-    # visibly mixed, to the compiler and to verify, not one that looks old and is not.
-    names = sorted(files, key=lambda n: (n.endswith(".h") and n[:-2] in RUNTIME_HEADERS, n))
+    # The controller's header (or module) first, which carries the config line verify reads, then
+    # its other files, the runtime headers (the same for every design of a version) last: an
+    # interruption after the first rename leaves a set that is already visibly mixed (to the
+    # compiler, its .c against a header of another digest) or incomplete, and verify, reading
+    # the new header, names what is missing or of the other generation.
+    names = sorted(files, key=_rename_order)
     changed = [n for n in names if not _holds(out / n, files[n])]
     temps: dict[str, Path] = {}
     renamed = 0
@@ -144,6 +148,13 @@ def write_files(out_dir: str | Path, files: dict[str, str], force: bool = False)
         for tmp in temps.values():  # not renamed: ours, and of no use
             tmp.unlink(missing_ok=True)
     return [out / name for name in names]
+
+
+def _rename_order(name: str) -> tuple[int, str]:
+    stem, dot, ext = name.rpartition(".")
+    if ext == "h" and stem in RUNTIME_HEADERS:
+        return (2, name)
+    return (0 if ext in ("h", "v") else 1, name)
 
 
 def _holds(path: Path, text: str) -> bool:

@@ -30,8 +30,9 @@ except ImportError as _exc:  # pragma: no cover - depends on the installation
     cffi = None
     _CFFI_MISSING = f"{type(_exc).__name__}: {_exc}"
 
-from ..contract import FUNCTIONS, prototype
+from ..contract import FUNCTIONS, RUNTIME_FILES_FIXED, prototype
 from ..errors import BuildError, DsmcError
+from ..inputs import read_text_file
 
 STRICT_CFLAGS = ("-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Wconversion", "-Wsign-conversion",
                  "-Wdouble-promotion", "-Wshadow", "-Werror")
@@ -229,7 +230,12 @@ def build(c_dir: str | Path, prefix: str = "dsmc", *, sanitize: bool = False,
         if not (c_dir / name).is_file():
             raise DsmcError(f"build: missing {name} in {str(c_dir)!r}; expected the files written by "
                             f"dsmc-codegen --prefix {prefix}")
-    files = {p.name: p.read_bytes() for p in sorted(c_dir.glob("*.[ch]"))}
+    # The set's own C files only: the .c includes its header and the runtime headers, nothing
+    # else of the folder (an unrelated notes.h, a FIFO, a directory or a dangling link named
+    # *.h is never opened); each read as a regular file of bounded size.
+    names = [f"{prefix}.h", f"{prefix}.c", *(n for n in RUNTIME_FILES_FIXED if os.path.lexists(c_dir / n))]
+    files = {n: read_text_file(c_dir / n, "build", f"the files written by dsmc-codegen --prefix {prefix}")
+             for n in names}
     return build_files(files, prefix, sanitize=sanitize, extra_cflags=extra_cflags)
 
 

@@ -22,12 +22,15 @@ from __future__ import annotations
 from collections import OrderedDict
 
 import json
+import os
+import stat
 from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
-from ..contract import CONFIG_TAG, RUNTIME_HEADERS, carried_digest, check_prefix, config_json, own_file_names
+from ..contract import (CONFIG_TAG, RUNTIME_HEADERS, carried_digest, check_prefix, config_json, is_generated,
+                        own_file_names)
 from ..controllers.base import run_traced_runs
 from ..controllers.generate import Generated, generate, plan
 from ..controllers.options import Options
@@ -78,6 +81,13 @@ def read_config(c_dir: str | Path, prefix: str) -> tuple[Design, Options]:
     header = Path(c_dir) / f"{prefix}.h"
     if not header.exists() and (Path(c_dir) / f"{prefix}.v").exists():
         header = Path(c_dir) / f"{prefix}.v"  # --backend verilog: the module carries the same config line
+    if not os.path.lexists(header):
+        others = [n for n in own_file_names(prefix) if os.path.lexists(Path(c_dir) / n)]
+        if others:  # the rest of a set whose header is gone (removed, or a generation killed early)
+            raise DsmcError(f"verify: an incomplete file set in {str(c_dir)!r}: {prefix}.h is missing (beside "
+                            f"{', '.join(others)}); expected the header (or the module {prefix}.v) that carries the "
+                            "set's config line. hint: a generation was interrupted or a file was removed; regenerate "
+                            "the whole set")
     text = read_text_file(header, "verify", f"a header written by dsmc-codegen --prefix {prefix}")
     found = config_json(text)
     if found is None:
@@ -97,20 +107,54 @@ def read_config(c_dir: str | Path, prefix: str) -> tuple[Design, Options]:
     return design_from_mapping(data, header.name), Options.from_output(output)
 
 
-def check_one_generation(c_dir: str | Path, prefix: str) -> None:
-    """The controller's files in ``c_dir`` (``P.h``, ``P.c`` or ``P.v``, and the reports there are) all
-    carry the header's inputs digest: a set mixed by an interrupted generation (or by
-    hand) is refused in one line, naming the file and both digests, before anything is
-    compiled. (The runtime headers are the same for every design: their ABI number is
-    checked by the compiler.)"""
+def _regular(path: Path) -> bool:
+    """Whether ``path`` is a regular file (a link to one counts; a dangling link, a FIFO, a
+    directory do not), asked with one stat and nothing opened."""
+    try:
+        return stat.S_ISREG(os.stat(path).st_mode)
+    except OSError:
+        return False
+
+
+def set_names(c_dir: str | Path, prefix: str) -> tuple[str, ...]:
+    """The files the generation in ``c_dir`` of ``prefix`` wrote: what its config line's
+    options write (``generate --list-outputs`` with them lists the same names)."""
+    design, options = read_config(c_dir, prefix)
+    return tuple(sorted(generate(design, options).files))
+
+
+def check_complete(c_dir: str | Path, names) -> None:
+    """Every file of the set (``names``) is in ``c_dir`` as a regular file: a set that lacks
+    one (a report deleted, a generation killed before its last rename) is refused in one line
+    naming it, before anything is compiled."""
+    c_dir = Path(c_dir)
+    missing = [n for n in sorted(names) if not _regular(c_dir / n)]
+    if missing:
+        what = ", ".join(missing[:3]) + (f" and {len(missing) - 3} more" if len(missing) > 3 else "")
+        odd = [n for n in missing if os.path.lexists(c_dir / n)]
+        how = f" ({odd[0]} is there but not a regular file)" if odd else ""
+        raise DsmcError(f"verify: an incomplete file set in {str(c_dir)!r}: {what} {'is' if len(missing) == 1 else 'are'} "
+                        f"missing{how}; expected every file its generation writes ({', '.join(sorted(names))}). "
+                        "hint: a generation was interrupted or a file was removed; regenerate the whole set "
+                        "(generate --list-outputs with the same options names it)")
+
+
+def check_one_generation(c_dir: str | Path, prefix: str, names=None) -> None:
+    """The set in ``c_dir`` is complete (:func:`check_complete`: every file its config line's
+    options write, ``names`` if given) and of one generation: every controller file of the
+    prefix there (``P.h``, ``P.c`` or ``P.v``, the reports, and any other of
+    contract.own_file_names left beside them) carries the header's inputs digest. A set mixed
+    by an interrupted generation (or by hand) is refused in one line, naming the file and both
+    digests, before anything is compiled. (The runtime headers are the same for every design
+    of a version: the render check compares their text, the compiler their ABI number.)"""
     check_prefix(prefix)  # a name, never a path
     c_dir = Path(c_dir)
+    check_complete(c_dir, set_names(c_dir, prefix) if names is None else names)
     seen = {}
     for name in own_file_names(prefix):
-        try:
-            seen[name] = carried_digest((c_dir / name).read_text(encoding="utf-8", errors="replace"))
-        except OSError:
-            continue  # absent (a report the user did not keep; a missing .c fails the build)
+        if not os.path.lexists(c_dir / name):
+            continue  # not of this set (check_complete has required the set's own)
+        seen[name] = carried_digest(read_text_file(c_dir / name, "verify", "a file written by dsmc-codegen"))
     want = seen.get(f"{prefix}.h", seen.get(f"{prefix}.v"))  # the header, or the module (Verilog sets)
     for name, digest in seen.items():
         if digest != want:
@@ -123,7 +167,13 @@ def check_one_generation(c_dir: str | Path, prefix: str) -> None:
 def find_prefix(c_dir: str | Path) -> str:
     """The prefix of the single controller in ``c_dir`` (found by its generated header)."""
     found = sorted({p.stem for p in [*Path(c_dir).glob("*.h"), *Path(c_dir).glob("*.v")]
-                    if p.stem not in RUNTIME_HEADERS and p.is_file() and CONFIG_TAG in p.read_text(errors="replace")})
+                    if p.stem not in RUNTIME_HEADERS and CONFIG_TAG in _text_or_empty(p)})
+    if not found:  # a set whose header is gone: its other generated files name the prefix
+        orphans = sorted({p.name.rsplit(".", 1)[0].removesuffix("_report")
+                          for p in [*Path(c_dir).glob("*.c"), *Path(c_dir).glob("*_report.*")]
+                          if is_generated(_text_or_empty(p)[:400], p.name)})
+        if len(orphans) == 1:
+            read_config(c_dir, orphans[0])  # refuses: the header is missing
     if not found:
         raise DsmcError(f"verify: no generated files in {str(c_dir)!r}: no header or module there carries "
                         "dsmc-codegen's config line; expected the folder a generation wrote. hint: dsmc-codegen "
@@ -134,20 +184,24 @@ def find_prefix(c_dir: str | Path) -> str:
     return found[0]
 
 
+def _text_or_empty(path: Path) -> str:
+    """The text of a regular, readable UTF-8 file of bounded size, else "" (a FIFO, a
+    directory or a dangling link of the name is no generated header: it is never opened)."""
+    if not _regular(path):
+        return ""
+    try:
+        return read_text_file(path, "verify", "a text file")
+    except DsmcError:
+        return ""
+
+
 def check_rendered(c_dir: str | Path, files: dict[str, str]) -> None:
-    """Every file of ``files`` that is in ``c_dir`` (the controller's header and source
-    always) has exactly that text; raise :class:`VerificationError` at the first line
+    """Every file of ``files`` is in ``c_dir`` with exactly that text; raise :class:`VerificationError` at the first line
     that differs."""
     c_dir = Path(c_dir)
     for name in sorted(files):
         path = c_dir / name
-        if not path.exists() and not name.endswith((".h", ".c", ".v")):
-            continue  # a report the user did not keep
-        try:
-            have = path.read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as exc:
-            raise VerificationError(f"verify: cannot read {name} in {str(c_dir)!r} ({exc}); expected the file its "
-                                    "config line generates") from None
+        have = read_text_file(path, "verify", "the file its config line generates", error=VerificationError)
         if have != files[name]:
             got, want = have.splitlines(), files[name].splitlines()
             k = next((i for i, (a, b) in enumerate(zip(got, want)) if a != b), min(len(got), len(want)))
@@ -190,10 +244,11 @@ def verify(c_dir: str | Path, prefix: str | None = None, *, design: Design | Non
     of vectors (default ``VERIFY_VECTORS``, 100 000, as ``dsmc-codegen verify DIR``)."""
     prefix = prefix or find_prefix(c_dir)
     file_design, options = read_config(c_dir, prefix)
-    check_one_generation(c_dir, prefix)
     design = design or file_design
+    files = generate(design, options).files
+    check_one_generation(c_dir, prefix, names=files)
     if render_check:
-        check_rendered(c_dir, generate(design, options).files)
+        check_rendered(c_dir, files)
     fixed_plan = plan(design, options)
     if controller is None and options.backend == "verilog":  # P.v as it stands on disk, co-simulated
         v_files = {f"{prefix}.v": read_text_file(Path(c_dir) / f"{prefix}.v", "verify",
