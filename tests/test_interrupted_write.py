@@ -322,3 +322,38 @@ def test_verify_refuses_a_set_with_a_file_missing(tmp_path, capsys, controller, 
         assert main(["verify", str(out), "--vectors", "10", *extra]) == 2
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and f"an incomplete file set in {str(out)!r}: {name} is missing" in err, err
+
+
+KILL_IN_SECOND_WRITE = """
+import os, sys
+from dsmc_codegen.cli import main, writer
+
+real, calls = writer._fsynced, []
+def fsynced(path, text):
+    calls.append(path)
+    if len(calls) == 2:
+        os._exit(9)  # killed after creating the second temporary, before writing a byte of it
+    real(path, text)
+writer._fsynced = fsynced
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+def test_an_empty_temporary_left_by_a_kill_is_removed_by_the_next_write(tmp_path, capsys):
+    out = tmp_path / "gen"
+    assert main(gen(out, "dsmc", "q15")) == 0
+    child = subprocess.run([sys.executable, "-c", KILL_IN_SECOND_WRITE, *gen(out, "dsmc", "q15", "--u-max", "9")],
+                           capture_output=True, text=True)
+    assert child.returncode == 9, child.stderr
+    left = [out / t for t in temporaries(out)]
+    assert len(left) == 2 and sorted(p.stat().st_size == 0 for p in left) == [False, True], left
+    # empty files a user may have, which are not named as this writer names its temporaries
+    users = [".notes.txt.abcdefgh.dsmc-tmp", ".dsmc.c.ABCDEFGH.dsmc-tmp", ".dsmc.c.abc.dsmc-tmp",
+             "dsmc.c.abcdefgh.dsmc-tmp", ".dsmc.c.abcdefgh", ".dsmc.c.abcdefgh.dsmc-tmp.bak", ".my notes.h.abcdefgh.dsmc-tmp"]
+    for name in users:
+        (out / name).write_text("")
+    assert main(gen(out, "dsmc", "q15", "--u-max", "9")) == 0
+    assert temporaries(out) == sorted(n for n in users if n.startswith("."))
+    assert all((out / n).read_text() == "" for n in users)
+    capsys.readouterr()
+    assert main(["verify", str(out), "--vectors", "50"]) == 0, capsys.readouterr().err

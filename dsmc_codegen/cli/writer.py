@@ -9,7 +9,8 @@ between two of them leaves files of two generations side by side, or a set with 
 missing; that set cannot pass for one: every ``.c`` refuses to compile against a header of
 another inputs digest (render.c_text.abi_check), and ``verify DIR`` refuses a set that lacks
 a file its options write or holds a file of another digest (prove.verify.check_one_generation). The next run removes the temporaries a killed run left (only files of our
-name pattern whose text is a generated file of that name) and writes the set whole.
+name pattern whose text is a generated file of that name, or that are empty and named
+exactly as this writer names its temporaries) and writes the set whole.
 Two generations into one directory at the same time are not supported (each would take
 the other's temporaries for stale ones).
 
@@ -33,6 +34,13 @@ from ..errors import DsmcError
 # The temporaries of the writer before TEMP_SUFFIX (tempfile's default: 8 characters
 # after ".<name>."), which a run killed by then can have left too.
 _LEGACY_TEMP_NAME = re.compile(r"^\.(?P<name>.+\.(?:c|h|md|json))\.[a-z0-9_]{8}$")
+
+# An empty temporary (a run killed between creating it and writing it) has no text to tell
+# it by, so its name alone must be unmistakable: this writer's suffix, tempfile's eight
+# characters, and the name of a file the tool writes (a controller's .h, .c, .v or report,
+# or a runtime header).
+_EMPTY_TEMP_NAME = re.compile(r"^\.(?:[A-Za-z_][A-Za-z0-9_]*\.(?:c|h|v)|[A-Za-z_][A-Za-z0-9_]*_report\.(?:md|json))"
+                              r"\.[a-z0-9_]{8}" + re.escape(TEMP_SUFFIX) + "$")
 
 
 def _is_ours(path: Path) -> bool:
@@ -88,7 +96,7 @@ def stale_temporaries(out_dir: Path) -> list[Path]:
                     head = fh.read(400)
             except OSError:
                 continue
-            if is_generated(head, m.group("name")):
+            if is_generated(head, m.group("name")) or (head == "" and _EMPTY_TEMP_NAME.match(path.name)):
                 found.append(path)
     return found
 
