@@ -21,7 +21,13 @@ class RepresentationError(DsmcError):
 
 
 class BuildError(RuntimeError):
-    """Generated C failed to compile (a bug of the tool, or a broken toolchain)."""
+    """Generated C failed to compile (a bug of the tool, or a broken toolchain). Its message
+    is one line; ``output`` holds what the compiler printed, in full ("" where there is
+    none), which the CLI prints after the line when ``DSMC_CODEGEN_COMPILER_OUTPUT=1``."""
+
+    def __init__(self, message: str = "", output: str = ""):
+        super().__init__(message)
+        self.output = output
 
 
 class VerificationError(AssertionError):

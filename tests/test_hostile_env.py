@@ -5,6 +5,7 @@ never a traceback, and nothing is written for a refused prefix."""
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -236,3 +237,47 @@ def test_verify_refuses_a_file_of_the_set_that_is_no_regular_file(tmp_path, name
     assert r.returncode == 2 and r.stderr.count("\n") == 1 and "Traceback" not in r.stderr, r.stderr
     assert f"an incomplete file set in {str(out)!r}: {name} is missing ({name} is there but not a regular file)" \
         in r.stderr, r.stderr
+
+
+def test_a_build_failure_is_one_line_and_the_full_output_on_request(tmp_path):
+    """A .c that does not compile (here an edited one, proved as it stands): one line naming
+    the first error and how many there were, and how to see the rest; with
+    DSMC_CODEGEN_COMPILER_OUTPUT=1 the compiler's full output follows that line."""
+    out = tmp_path / "out"
+    assert _run(["-q", "--no-verify", "--out", str(out)]).returncode == 0
+    c = (out / "dsmc.c").read_text()
+    (out / "dsmc.c").write_text(c + "\nint oops = ;\n")
+    argv = ["verify", str(out), "--skip-render-check", "--vectors", "100"]
+    r = _run(argv, env=_env(DSMC_CODEGEN_CACHE=str(tmp_path / "cache")))
+    assert r.returncode == 1 and r.stderr.count("\n") == 1 and "Traceback" not in r.stderr, r.stderr
+    assert "dsmc.c does not compile warning-free" in r.stderr and "dsmc.c:" in r.stderr and ": error: " in r.stderr
+    assert re.search(r"\(\d+ errors?; \d+ lines of compiler output\)\. hint: DSMC_CODEGEN_COMPILER_OUTPUT=1 shows the "
+                     "compiler's full output", r.stderr), r.stderr
+    assert str(tmp_path / "cache") not in r.stderr  # the build folder's path is not the user's
+    r = _run(argv, env=_env(DSMC_CODEGEN_CACHE=str(tmp_path / "cache"), DSMC_CODEGEN_COMPILER_OUTPUT="1"))
+    lines = r.stderr.splitlines()
+    assert r.returncode == 1 and lines[0].startswith("dsmc-codegen: failed: build: dsmc.c") and len(lines) > 3
+    assert lines[1].startswith("$ ") and "-Werror" in lines[1] and "int oops = ;" in r.stderr, r.stderr
+
+
+def test_a_compiler_that_fails_the_module_build_is_one_line(tmp_path):
+    """A CC that passes the warning check (-fsyntax-only) but fails the module's build with a
+    long dump (which distutils lets the compiler print straight to stderr): one line, the dump
+    on request only."""
+    import shutil
+    real = shutil.which("gcc") or shutil.which("cc")
+    if real is None:
+        pytest.skip("no C compiler")
+    cc = tmp_path / "cc"
+    cc.write_text(f'#!/bin/sh\ncase "$*" in *-fsyntax-only*) exec {real} "$@";; esac\n'
+                  'i=0; while [ $i -lt 40 ]; do echo "x.c:$i:1: error: broken toolchain line $i" >&2; '
+                  'i=$((i+1)); done; exit 1\n')
+    cc.chmod(0o755)
+    env = _env(CC=str(cc), DSMC_CODEGEN_CACHE=str(tmp_path / "cache"))
+    r = _run(["-q", "--out", str(tmp_path / "out")], env=env)
+    assert r.returncode == 1 and r.stderr.count("\n") == 1 and "Traceback" not in r.stderr, r.stderr
+    assert "cffi could not compile dsmc.c" in r.stderr and "x.c:0:1: error: broken toolchain line 0" in r.stderr
+    assert "40 errors" in r.stderr and "DSMC_CODEGEN_COMPILER_OUTPUT=1" in r.stderr
+    assert not (tmp_path / "out").exists()
+    r = _run(["-q", "--out", str(tmp_path / "out")], env={**env, "DSMC_CODEGEN_COMPILER_OUTPUT": "1"})
+    assert r.returncode == 1 and "broken toolchain line 39" in r.stderr and r.stderr.count("\n") > 40, r.stderr

@@ -25,6 +25,7 @@ from ..design.config import load_toml
 from ..design.profiles import PROFILES
 from ..errors import BuildError, DsmcError, VerificationError
 from ..fixed.formats import parse_fixed, parse_float
+from ..prove.build import COMPILER_OUTPUT_ENV
 from ..prove.formal import prove_formal
 from ..prove.on_target import verify_on_target
 from ..prove.pil.runner import TARGETS, PilError
@@ -253,7 +254,7 @@ def _prove_on_target(a, gen: Generated, target: str, n: int) -> None:
         try:
             res = verify_on_target(tmp, target, gen.options.prefix, n=n)
         except PilError as exc:
-            raise BuildError(f"--target {target}: {str(exc).splitlines()[0]}") from None
+            raise BuildError(f"--target {target}: {_first_of(exc)}", output=str(exc)) from None
     result(a, f"  proof on {target}: {res.summary()}")
 
 
@@ -299,7 +300,7 @@ def cmd_verify(a) -> int:
         try:
             res = verify_on_target(a.dir, a.target, a.prefix, n=a.vectors or TARGET_VECTORS, seed=a.seed)
         except PilError as exc:
-            raise BuildError(f"--target {a.target}: {str(exc).splitlines()[0]}") from None
+            raise BuildError(f"--target {a.target}: {_first_of(exc)}", output=str(exc)) from None
         result(a, res.summary())
         result(a, f"counts: {res.count_note}")
         if a.json:
@@ -376,6 +377,13 @@ def _negative_values(parser: argparse.ArgumentParser, argv: list[str]) -> list[s
         out.append(tok)
         i += 1
     return out
+
+
+def _first_of(exc: BaseException) -> str:
+    """The first line of a tool's failure, saying how to see the rest where there is more."""
+    lines = str(exc).strip().splitlines() or [type(exc).__name__]
+    more = (f" ({len(lines) - 1} more lines. hint: {COMPILER_OUTPUT_ENV}=1 shows them)" if len(lines) > 1 else "")
+    return lines[0][:300] + more
 
 
 def _one_line(exc: BaseException) -> str:
@@ -464,7 +472,10 @@ def main(argv: list[str] | None = None) -> int:
               "please report this input", file=sys.stderr)
         return 2
     except (BuildError, VerificationError) as exc:
-        print(f"dsmc-codegen: failed: {exc}", file=sys.stderr)
+        print(f"dsmc-codegen: failed: {_one_line(exc)}", file=sys.stderr)
+        output = getattr(exc, "output", "")
+        if output and os.environ.get(COMPILER_OUTPUT_ENV, "") not in ("", "0"):  # the dump, on request
+            sys.stderr.write(output if output.endswith("\n") else output + "\n")
         return 1
     except KeyboardInterrupt:
         return 130

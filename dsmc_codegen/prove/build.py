@@ -10,6 +10,7 @@ arrays, so that a million steps are checked in a fraction of a second.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import importlib.util
 import os
@@ -195,7 +196,33 @@ def check_strict(c_file: Path, include_dir: Path, cc: str | None = None, extra: 
                          "for the proof. hint: apt-get install gcc, or set CC=..., or pass --no-verify to write the "
                          "files without the proof") from None
     if proc.returncode != 0:
-        raise BuildError(f"{c_file.name}: does not compile warning-free with {' '.join(cmd)}:\n{proc.stderr}")
+        raise BuildError(f"build: {c_file.name} does not compile warning-free with {cmd[0]} and the contract's "
+                         f"flags: {compiler_summary(proc.stderr, include_dir)}",
+                         output=f"$ {' '.join(cmd)}\n{proc.stdout}{proc.stderr}")
+
+
+# What a user sets to see the compiler's whole output after the one line of a failed build.
+COMPILER_OUTPUT_ENV = "DSMC_CODEGEN_COMPILER_OUTPUT"
+_DIAGNOSTIC = re.compile(r"^(?P<where>[^\s:][^:]*:\d+(?::\d+)?): (?:fatal )?(?P<kind>error|warning): (?P<what>.*)$")
+
+
+def compiler_summary(output: str, build_dir: Path | None = None) -> str:
+    """One line for a compiler's output: its first error (else its first warning, else its
+    first line), without the build directory's path, the count of errors and warnings, and
+    how to see the rest (``DSMC_CODEGEN_COMPILER_OUTPUT=1``)."""
+    lines = [ln for ln in output.splitlines() if ln.strip()]
+    if build_dir is not None:
+        lines = [ln.replace(f"{build_dir}{os.sep}", "") for ln in lines]
+    found = [m for m in map(_DIAGNOSTIC.match, lines) if m]
+    first = next((m for m in found if m.group("kind") == "error"), found[0] if found else None)
+    head = (f"{first.group('where')}: {first.group('kind')}: {first.group('what')}" if first else
+            (lines[0] if lines else "no output, a non-zero exit status"))
+    errors = sum(m.group("kind") == "error" for m in found)
+    warnings = len(found) - errors
+    counts = ", ".join(f"{n} {w}{'s' if n != 1 else ''}" for n, w in ((errors, "error"), (warnings, "warning")) if n)
+    more = f"{counts}; " if counts else ""
+    return (f"{head[:200]} ({more}{len(lines)} line{'s' if len(lines) != 1 else ''} of compiler output). hint: "
+            f"{COMPILER_OUTPUT_ENV}=1 shows the compiler's full output")
 
 
 def _cache_root() -> Path:
@@ -289,10 +316,13 @@ def build_files(files: dict[str, str | bytes], prefix: str = "dsmc", *, sanitize
                        include_dirs=[str(tmp)], extra_compile_args=["-std=c99", *flags],
                        extra_link_args=["-Wl,-Bsymbolic", *(SANITIZE_CFLAGS if sanitize else ())])
         try:
-            built = Path(ffi.compile(tmpdir=str(tmp), verbose=False))
+            with _captured_stderr() as said:  # the compiler, run by distutils, prints to fd 2 itself
+                built = Path(ffi.compile(tmpdir=str(tmp), verbose=False))
         except Exception as exc:  # distutils/setuptools raise a zoo of types
             shutil.rmtree(tmp, ignore_errors=True)
-            raise BuildError(f"build: cffi could not compile {source_name}: {_first_line(exc)}") from exc
+            output = said.get("text", "")
+            raise BuildError(f"build: cffi could not compile {source_name}: {_first_line(exc)}; "
+                             f"{compiler_summary(output, tmp)}", output=output) from None
         if not (built.is_file() and built.stat().st_size > 0):  # a compiler that exits 0 and writes nothing
             shutil.rmtree(tmp, ignore_errors=True)
             raise BuildError(f"build: the compiler wrote no module for {source_name} (CC="
@@ -316,6 +346,25 @@ def build_files(files: dict[str, str | bytes], prefix: str = "dsmc", *, sanitize
             return build_files(files, prefix, sanitize=sanitize, extra_cflags=extra_cflags, _retry=True)
         sys.modules[modname] = module
     return Controller(prefix, x_ctype, u_ctype, module.ffi, module.lib, so, state_fields)
+
+
+@contextlib.contextmanager
+def _captured_stderr():
+    """File descriptor 2 into a temporary file for the block (what a child process such as
+    the compiler prints there too); yields a dict whose "text" is it, after the block."""
+    said: dict[str, str] = {}
+    sys.stderr.flush()
+    with tempfile.TemporaryFile(mode="w+b") as tmp:
+        saved = os.dup(2)
+        os.dup2(tmp.fileno(), 2)
+        try:
+            yield said
+        finally:
+            sys.stderr.flush()
+            os.dup2(saved, 2)
+            os.close(saved)
+            tmp.seek(0)
+            said["text"] = tmp.read().decode("utf-8", "replace")
 
 
 def _load(modname: str, so: Path, work: Path):

@@ -29,6 +29,7 @@ import numpy as np
 from ..errors import BuildError, DsmcError, VerificationError
 from ..render.verilog import HdlModule, render_testbench
 from .build import _cache_root as build_cache_root
+from .build import compiler_summary
 
 TOOLS = ("iverilog", "vvp")
 
@@ -85,10 +86,10 @@ class VerilogController:
         proc = subprocess.run(["iverilog", "-g2005", "-Wall", "-o", "sim.vvp", f"{self.prefix}.v", "tb.v"], cwd=tmp,
                               capture_output=True, text=True)
         if proc.returncode != 0:
-            first = (proc.stderr or proc.stdout).strip().splitlines()
             shutil.rmtree(tmp, ignore_errors=True)
-            why = first[0] if first else f"exit status {proc.returncode}"
-            raise BuildError(f"cosim: iverilog cannot compile {self.prefix}.v: {why}")
+            said = proc.stderr + proc.stdout
+            raise BuildError(f"cosim: iverilog cannot compile {self.prefix}.v (exit status {proc.returncode}): "
+                             f"{compiler_summary(said, tmp)}", output=said)
         try:
             tmp.rename(work)  # atomic: a concurrent build of the same text wins or loses whole
         except OSError:

@@ -55,7 +55,7 @@ from pathlib import Path
 
 from ..controllers.generate import plan
 from ..errors import BuildError, DsmcError, VerificationError
-from .build import read_state_fields
+from .build import COMPILER_OUTPUT_ENV, read_state_fields
 from .verify import find_prefix, read_config
 
 MACHDEPS = ("x86_16", "x86_32")  # int of 16 bits (AVR, MSP430, STM8) and of 32 bits (Cortex-M, RISC-V)
@@ -201,7 +201,8 @@ def prove_formal(c_dir: str | Path, prefix: str | None = None, machdeps: tuple[s
             log = p.stdout + p.stderr
             if p.returncode != 0 or not csv_path.is_file():
                 raise BuildError(f"formal: {file}: frama-c -machdep {m} failed (exit {p.returncode}): "
-                                 f"{_first_error(log)}")
+                                 f"{_first_error(log)}. hint: {COMPILER_OUTPUT_ENV}=1 shows its full output",
+                                 output=log)
             return _Run(m, cmd, _read_csv(csv_path), asserts, log, bounds)
 
         per_machdep = [0.0] * len(machdeps)
