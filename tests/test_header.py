@@ -15,6 +15,9 @@ from dsmc_codegen.api import Options, emit
 from dsmc_codegen.design.model import Design, Scaling
 from dsmc_codegen.fixed.formats import parse_format
 from dsmc_codegen.fixed.io import phys_to_q
+from dsmc_codegen.render.c_text import exact_float_conversion
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from conftest import have, write
 
@@ -162,9 +165,11 @@ def test_x_from_double_is_the_python_rule_and_the_macro(probes, fmt, xfs):
     assert lib.w_x_from_double(math.nan) == 0
 
 
-@pytest.mark.parametrize("fmt", FIXED)
+@pytest.mark.parametrize("fmt", [f for f in FIXED if parse_format(f).word < 32])
 @pytest.mark.parametrize("xfs", [64.0, 60.0])
 def test_x_from_float_is_its_float_arithmetic(probes, fmt, xfs):
+    """8- and 16-bit words: the float product rounded once, then rounded to the word (within
+    one LSB of P_x_from_double, at a half-LSB boundary); 32-bit words are exact (below)."""
     f = parse_format(fmt)
     lib = probes(fmt, xfs)
     scale = 2.0**f.frac_bits / xfs
@@ -289,3 +294,75 @@ def test_cxx_macros_come_before_any_include():
     for fmt, controller in CXX_CASES + [("f64", "dsmc"), ("f32", "pid")]:
         c = files_for(fmt, controller, controller)[f"{controller}.c"]
         assert c.index("#define __STDC_LIMIT_MACROS") < c.index("#define __STDC_CONSTANT_MACROS") < c.index("#include")
+
+
+# --- P_x_from_float for 32-bit words: exactly P_x_from_double of the float --------------------
+
+WORDS32 = [("q31", 60.0), ("q31", 64.0), ("q31", 1e-3), ("Q1.30", 3000.0), ("Q8.23", 123.456), ("Q8.23", 1e6),
+           ("Q16.15", 0.1), ("Q30.1", 60.0), ("Q30.1", 1e-12), ("Q31.0", 1.0),
+           # a scale where v = 12345 makes the double product 0.5 - 2^-54, which the double
+           # version's + 0.5 rounds up to 1 (its one exception to half away from zero)
+           ("Q31.0", 24690.000000000004), ("Q30.1", 49380.00000000001)]
+
+
+def python_rule(fmt: str, xfs: float):
+    f = parse_format(fmt)
+    scale = 2.0**f.frac_bits / xfs
+    return lambda v: phys_to_q(float(np.float32(v)), scale, f.min_int, f.max_int)
+
+
+def edge_floats(fmt: str, xfs: float) -> list[float]:
+    """Ties and their float neighbours, +-full scale and the saturation bounds, the window's
+    ends (|v * scale| at 1/8 and 2^32), zero of both signs, denormals, the largest float, inf."""
+    f = parse_format(fmt)
+    scale = 2.0**f.frac_bits / xfs
+    f32 = np.float32
+    out = [v for v in sample_values(fmt, xfs) if abs(v) < 3e38]
+    for y in (0.125, 0.25, 0.5, 1.5, 2.0**23 + 0.5, 2.0**24 + 0.5, 2.0**31 - 1.5, 2.0**31 - 0.5, 2.0**31, 2.0**31 + 0.5,
+              2.0**32):
+        for sign in (1.0, -1.0):
+            v = f32(sign * y / scale)
+            out += [float(v), float(np.nextafter(v, f32(np.inf))), float(np.nextafter(v, f32(-np.inf)))]
+    tiny = np.array([1, 2, 3, 0x7FFFFF, 0x800000], dtype=np.uint32).view(np.float32)  # denormals, the least normal
+    out += [float(t) for t in tiny] + [-float(t) for t in tiny]
+    out += [0.0, -0.0, xfs, -xfs, float(np.finfo(np.float32).max), -float(np.finfo(np.float32).max), math.inf,
+            -math.inf, 12345.0, -12345.0]
+    return out
+
+
+@pytest.mark.parametrize("fmt, xfs", WORDS32)
+def test_x_from_float_is_exactly_the_double_rule_on_32_bit_words(probes, fmt, xfs):
+    """Exact, not within an LSB: the float rule had about half of 20 000 values more than one
+    LSB from P_x_from_double on q31 (up to 171 LSB, where the scale is no power of two)."""
+    lib, want = probes(fmt, xfs), python_rule(fmt, xfs)
+    rng = np.random.default_rng(11)
+    every_float = rng.integers(0, 2**32, 60_000, dtype=np.uint64).astype(np.uint32).view(np.float32)  # all exponents
+    in_range = rng.uniform(-1.2 * xfs, 1.2 * xfs, 60_000).astype(np.float32)
+    vals = [float(v) for v in (*every_float, *in_range) if not math.isnan(v)] + edge_floats(fmt, xfs)
+    bad = [(v, lib.w_x_from_float(v), want(v)) for v in vals if lib.w_x_from_float(v) != want(v)]
+    assert bad == [], (len(bad), bad[:5])
+    assert lib.w_x_from_float(math.nan) == 0 == lib.w_x_from_float(-math.nan)
+    assert all(lib.w_x_from_float(v) == lib.w_x_from_double(float(np.float32(v))) for v in vals[:5000])
+
+
+def test_the_exception_of_the_double_rule_is_kept():
+    """0.5 - 2^-54 rounds half away from zero to 0, but the double version's y + 0.5 rounds to 1:
+    the float version says 1 as well (the case is reachable: the scale of WORDS32 above)."""
+    scale = 2.0**0 / 24690.000000000004
+    assert 12345.0 * scale == 0.5 - 2.0**-54 and phys_to_q(12345.0, scale, -2**31, 2**31 - 1) == 1
+
+
+@pytest.mark.parametrize("fmt, xfs", WORDS32[:4])
+@settings(max_examples=3000)
+@given(v=st.floats(width=32, allow_nan=True, allow_infinity=True))
+def test_x_from_float_on_32_bit_words_hypothesis(probes, fmt, xfs, v):
+    assert probes(fmt, xfs).w_x_from_float(v) == python_rule(fmt, xfs)(v)
+
+
+@pytest.mark.parametrize("n", [0, 1, 15, 23, 30, 31])
+def test_the_exact_conversion_has_its_shift_counts_in_range_for_every_scale(n):
+    """Its constants (render.c_text.exact_float_conversion) assert every shift count of the
+    window within 1..63 and every power of two a normal float, over the full-scale range."""
+    for xfs in np.geomspace(1e-12, 1e12, 400):
+        e = exact_float_conversion(2.0**n / float(xfs))
+        assert e["b"] - e["a"] <= 40

@@ -12,6 +12,8 @@ from dataclasses import dataclass
 from typing import Mapping, Sequence
 
 import jinja2
+import math
+
 import numpy as np
 
 from ..version import __version__
@@ -188,7 +190,36 @@ def conversions(fmt: FixedFormat, x_fullscale: float, u_fullscale: float) -> dic
     return dict(x_scale_d=double_literal(2.0**n / x_fullscale), x_scale_f=float32_literal(2.0**n / x_fullscale),
                 hi=header_int_literal(hi, fmt.ctype), lo=header_int_literal(lo, fmt.ctype),
                 hi_d=f"{hi}.0", lo_d=f"({lo}.0)", hi_f=f"{int(np.float32(hi))}.0f", lo_f=f"({int(np.float32(lo))}.0f)",
-                u_lsb_d=double_literal(u_fullscale * 2.0**-n), u_lsb_f=float32_literal(u_fullscale * 2.0**-n))
+                u_lsb_d=double_literal(u_fullscale * 2.0**-n), u_lsb_f=float32_literal(u_fullscale * 2.0**-n),
+                exact=exact_float_conversion(2.0**n / x_fullscale) if fmt.word == 32 else None)
+
+
+def exact_float_conversion(scale: float) -> dict:
+    """The constants of the 32-bit words' ``P_x_from_float``, which is exactly ``P_x_from_double``
+    of the float (``fixed.io.phys_to_q``) in float and integer arithmetic: for |v| in [2^a, 2^b)
+    (below, |v * scale| < 1/8 gives 0; above, |v * scale| >= 2^32 saturates), ``w = |v| 2^(23-a)``
+    is an integer-valued float in [2^23, 2^(23+b-a)), halved by powers of two (k in all) into
+    [2^23, 2^24): |v| = m 2^(a-23+k) with m a 24-bit integer, exactly. With ``scale = M 2^s``
+    (M of 53 bits, split into m_hi 2^29 + m_lo), ``m M`` (75 to 77 bits) is formed exactly in
+    two 64-bit words, rounded to 53 bits as the double product rounds, and then rounded half
+    away from zero as the double version does: the product is ``r 2^-h``, h = f0 - 24 - k (or
+    - 23 where m M < 2^76)."""
+    mant, exp = math.frexp(scale)  # scale = mant 2^exp, mant in [0.5, 1)
+    M, s = int(mant * 2.0**53), exp - 53
+    assert M * 2.0**s == scale and 1 << 52 <= M < 1 << 53
+    a = math.floor(math.log2(0.125 / scale)) + 1
+    while math.ldexp(scale, a) > 0.125:  # the largest a with 2^a scale <= 1/8, by exact comparisons
+        a -= 1
+    b = math.ceil(math.log2(2.0**32 / scale)) - 1
+    while math.ldexp(scale, b) < 2.0**32:  # the smallest b with 2^b scale >= 2^32
+        b += 1
+    f0 = 23 - s - a
+    k_max = b - a - 1
+    # every shift count in range: h - 1 >= 0 and h <= 63 for every k of the window
+    assert 1 <= f0 - 24 - k_max and f0 - 23 <= 63 and k_max < 64 and -126 <= a and b <= 127 and abs(23 - a) <= 127
+    return dict(small=float32_literal(2.0**a), big=float32_literal(2.0**b), up=float32_literal(2.0**(23 - a)),
+                steps=[(float32_literal(2.0**(23 + st)), float32_literal(2.0**-st), f"{st}u") for st in (32, 16, 8, 4, 2, 1)],
+                m_hi=f"{M >> 29}UL", m_lo=f"{M & ((1 << 29) - 1)}UL", f0=f"{f0}u", a=a, b=b)
 
 
 def acsl_contract(fn: CFunction, prefix: str, invariant: bool) -> list[str]:
