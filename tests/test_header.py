@@ -166,7 +166,7 @@ def test_x_from_double_is_the_python_rule_and_the_macro(probes, fmt, xfs):
 
 
 @pytest.mark.parametrize("fmt", [f for f in FIXED if parse_format(f).word < 32])
-@pytest.mark.parametrize("xfs", [64.0, 60.0])
+@pytest.mark.parametrize("xfs", [64.0, 60.0, 123.456])
 def test_x_from_float_is_its_float_arithmetic(probes, fmt, xfs):
     """8- and 16-bit words: the float product rounded once, then rounded to the word (within
     one LSB of P_x_from_double, at a half-LSB boundary); 32-bit words are exact (below)."""
@@ -177,6 +177,7 @@ def test_x_from_float_is_its_float_arithmetic(probes, fmt, xfs):
     bad = [(v, lib.w_x_from_float(v), float_emulation(v, scale, f.min_int, f.max_int))
            for v in vals if lib.w_x_from_float(v) != float_emulation(v, scale, f.min_int, f.max_int)]
     assert bad == []
+    assert max(abs(lib.w_x_from_float(v) - lib.w_x_from_double(float(np.float32(v)))) for v in vals) <= 1  # the bound
     assert lib.w_x_from_float(math.nan) == 0
     assert lib.w_x_from_float(math.inf) == f.max_int and lib.w_x_from_float(-math.inf) == f.min_int
     # Exactly on a float tie it rounds away from zero, and it agrees with the double
