@@ -281,3 +281,71 @@ def test_a_compiler_that_fails_the_module_build_is_one_line(tmp_path):
     assert not (tmp_path / "out").exists()
     r = _run(["-q", "--out", str(tmp_path / "out")], env={**env, "DSMC_CODEGEN_COMPILER_OUTPUT": "1"})
     assert r.returncode == 1 and "broken toolchain line 39" in r.stderr and r.stderr.count("\n") > 40, r.stderr
+
+
+# ---- a walk over hostile folders: verify DIR after random changes to a generated set -----------
+
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+SET = ("dsmc.h", "dsmc.c", "dsmc_report.md", "dsmc_report.json", "dsmc_fixed.h", "dsmc_runtime.h")
+CHANGES = st.lists(st.tuples(st.sampled_from(["remove", "fifo", "directory", "dangling link", "other generation",
+                                              "unrelated fifo", "unrelated directory", "unrelated link",
+                                              "empty temporary"]),
+                             st.sampled_from(SET)), max_size=3)
+
+
+@pytest.fixture(scope="module")
+def two_generations(tmp_path_factory):
+    root = tmp_path_factory.mktemp("two")
+    for name, extra in (("a", []), ("b", ["--u-max", "9"])):
+        assert _run(["-q", "--no-verify", "--out", str(root / name), *extra]).returncode == 0
+    return root
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(changes=CHANGES)
+def test_verify_walk_over_hostile_folders(two_generations, tmp_path_factory, changes):
+    """Whatever is removed, replaced by a FIFO, a directory or a dangling link, taken from
+    another generation or added beside the set: verify exits 0 where the set is still whole
+    and of one generation, else 2 in one line (incomplete, mixed or no regular file); no
+    hang (each run under a timeout), no traceback."""
+    import os
+    import shutil
+    d = tmp_path_factory.mktemp("walk") / "out"
+    shutil.copytree(two_generations / "a", d)
+    for change, name in changes:
+        target = d / name
+        if change in ("remove", "fifo", "directory", "dangling link", "other generation"):
+            if os.path.lexists(target):
+                shutil.rmtree(target) if target.is_dir() and not target.is_symlink() else target.unlink()
+            if change == "fifo":
+                os.mkfifo(target)
+            elif change == "directory":
+                target.mkdir()
+            elif change == "dangling link":
+                target.symlink_to(d / "nowhere")
+            elif change == "other generation":
+                shutil.copy(two_generations / "b" / name, target)
+        elif change == "empty temporary":
+            (d / f".{name}.abcd1234.dsmc-tmp").write_text("")
+        else:
+            other = d / f"other_{len(list(d.iterdir()))}.h"
+            if change == "unrelated fifo":
+                os.mkfifo(other)
+            elif change == "unrelated directory":
+                other.mkdir()
+            else:
+                other.symlink_to(d / "nowhere.h")
+    # whole: every file of the set a regular file, the controller's all of one generation
+    regular = all((d / n).is_file() and not (d / n).is_symlink() for n in SET)
+    whole = regular and any(all((d / n).read_bytes() == (two_generations / g / n).read_bytes() for n in SET)
+                            for g in ("a", "b"))
+    r = _run(["verify", str(d), "--vectors", "100"], timeout=120)
+    assert "Traceback" not in r.stderr, (changes, r.stderr)
+    if whole:
+        assert r.returncode == 0 and "bit-exact" in r.stdout, (changes, r.stderr)
+    else:
+        assert r.returncode == 2 and r.stderr.count("\n") == 1, (changes, r.stderr)
+        assert any(w in r.stderr for w in ("an incomplete file set", "a mixed file set", "not a regular file")), \
+            (changes, r.stderr)
