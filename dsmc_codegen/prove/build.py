@@ -351,16 +351,34 @@ def build_files(files: dict[str, str | bytes], prefix: str = "dsmc", *, sanitize
 @contextlib.contextmanager
 def _captured_stderr():
     """File descriptor 2 into a temporary file for the block (what a child process such as
-    the compiler prints there too); yields a dict whose "text" is it, after the block."""
+    the compiler prints there too); yields a dict whose "text" is it, after the block. Where
+    there is no descriptor 2 or no temporary file to be had, nothing is captured."""
     said: dict[str, str] = {}
-    sys.stderr.flush()
-    with tempfile.TemporaryFile(mode="w+b") as tmp:
-        saved = os.dup(2)
-        os.dup2(tmp.fileno(), 2)
+    try:
+        sys.stderr.flush()
+        tmp = tempfile.TemporaryFile(mode="w+b")
+    except (OSError, ValueError, AttributeError):
+        yield said
+        return
+    with tmp:
+        try:
+            saved = os.dup(2)
+        except OSError:
+            yield said
+            return
+        try:
+            os.dup2(tmp.fileno(), 2)
+        except OSError:
+            os.close(saved)
+            yield said
+            return
         try:
             yield said
         finally:
-            sys.stderr.flush()
+            try:
+                sys.stderr.flush()
+            except (OSError, ValueError, AttributeError):
+                pass
             os.dup2(saved, 2)
             os.close(saved)
             tmp.seek(0)
