@@ -349,7 +349,8 @@ def test_an_empty_temporary_left_by_a_kill_is_removed_by_the_next_write(tmp_path
     assert len(left) == 2 and sorted(p.stat().st_size == 0 for p in left) == [False, True], left
     # empty files a user may have, which are not named as this writer names its temporaries
     users = [".notes.txt.abcdefgh.dsmc-tmp", ".dsmc.c.ABCDEFGH.dsmc-tmp", ".dsmc.c.abc.dsmc-tmp",
-             "dsmc.c.abcdefgh.dsmc-tmp", ".dsmc.c.abcdefgh", ".dsmc.c.abcdefgh.dsmc-tmp.bak", ".my notes.h.abcdefgh.dsmc-tmp"]
+             "dsmc.c.abcdefgh.dsmc-tmp", ".dsmc.c.abcdefgh", ".dsmc.c.abcdefgh.dsmc-tmp.bak",
+             ".my notes.h.abcdefgh.dsmc-tmp"]
     for name in users:
         (out / name).write_text("")
     assert main(gen(out, "dsmc", "q15", "--u-max", "9")) == 0

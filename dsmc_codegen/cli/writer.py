@@ -8,9 +8,10 @@ headers last; then the removal of the earlier generation's stale files), so a ru
 between two of them leaves files of two generations side by side, or a set with files
 missing; that set cannot pass for one: every ``.c`` refuses to compile against a header of
 another inputs digest (render.c_text.abi_check), and ``verify DIR`` refuses a set that lacks
-a file its options write or holds a file of another digest (prove.verify.check_one_generation). The next run removes the temporaries a killed run left (only files of our
-name pattern whose text is a generated file of that name, or that are empty and named
-exactly as this writer names its temporaries) and writes the set whole.
+a file its options write or holds a file of another digest (prove.verify.check_one_generation).
+The next run removes the temporaries a killed run left (only files of our name pattern whose
+text is a generated file of that name, or that are empty and named exactly as this writer
+names its temporaries) and writes the set whole.
 Two generations into one directory at the same time are not supported (each would take
 the other's temporaries for stale ones).
 

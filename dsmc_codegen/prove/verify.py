@@ -133,8 +133,9 @@ def check_complete(c_dir: str | Path, names) -> None:
         what = ", ".join(missing[:3]) + (f" and {len(missing) - 3} more" if len(missing) > 3 else "")
         odd = [n for n in missing if os.path.lexists(c_dir / n)]
         how = f" ({odd[0]} is there but not a regular file)" if odd else ""
-        raise DsmcError(f"verify: an incomplete file set in {str(c_dir)!r}: {what} {'is' if len(missing) == 1 else 'are'} "
-                        f"missing{how}; expected every file its generation writes ({', '.join(sorted(names))}). "
+        verb = "is" if len(missing) == 1 else "are"
+        raise DsmcError(f"verify: an incomplete file set in {str(c_dir)!r}: {what} {verb} missing{how}; expected "
+                        f"every file its generation writes ({', '.join(sorted(names))}). "
                         "hint: a generation was interrupted or a file was removed; regenerate the whole set "
                         "(generate --list-outputs with the same options names it)")
 
@@ -196,8 +197,8 @@ def _text_or_empty(path: Path) -> str:
 
 
 def check_rendered(c_dir: str | Path, files: dict[str, str]) -> None:
-    """Every file of ``files`` is in ``c_dir`` with exactly that text; raise :class:`VerificationError` at the first line
-    that differs."""
+    """Every file of ``files`` is in ``c_dir`` with exactly that text; raise
+    :class:`VerificationError` at the first line that differs."""
     c_dir = Path(c_dir)
     for name in sorted(files):
         path = c_dir / name

@@ -218,7 +218,8 @@ def exact_float_conversion(scale: float) -> dict:
     # every shift count in range: h - 1 >= 0 and h <= 63 for every k of the window
     assert 1 <= f0 - 24 - k_max and f0 - 23 <= 63 and k_max < 64 and -126 <= a and b <= 127 and abs(23 - a) <= 127
     return dict(small=float32_literal(2.0**a), big=float32_literal(2.0**b), up=float32_literal(2.0**(23 - a)),
-                steps=[(float32_literal(2.0**(23 + st)), float32_literal(2.0**-st), f"{st}u") for st in (32, 16, 8, 4, 2, 1)],
+                steps=[(float32_literal(2.0**(23 + st)), float32_literal(2.0**-st), f"{st}u")
+                       for st in (32, 16, 8, 4, 2, 1)],
                 m_hi=f"{M >> 29}UL", m_lo=f"{M & ((1 << 29) - 1)}UL", f0=f"{f0}u", a=a, b=b)
 
 
