@@ -349,3 +349,19 @@ def test_verify_walk_over_hostile_folders(two_generations, tmp_path_factory, cha
         assert r.returncode == 2 and r.stderr.count("\n") == 1, (changes, r.stderr)
         assert any(w in r.stderr for w in ("an incomplete file set", "a mixed file set", "not a regular file")), \
             (changes, r.stderr)
+
+
+def test_a_verilog_module_that_does_not_compile_is_one_line(tmp_path):
+    import shutil
+    if shutil.which("iverilog") is None:
+        pytest.skip("iverilog not installed (CI installs it)")
+    out = tmp_path / "out"
+    assert _run(["--backend", "verilog", "-q", "--no-verify", "--out", str(out)]).returncode == 0
+    v = (out / "dsmc.v").read_text()
+    (out / "dsmc.v").write_text(v.replace("endmodule", "wire oops = ;\nendmodule", 1))
+    argv = ["verify", str(out), "--skip-render-check", "--vectors", "50"]
+    r = _run(argv, env=_env(DSMC_CODEGEN_CACHE=str(tmp_path / "cache")))
+    assert r.returncode == 1 and r.stderr.count("\n") == 1 and "Traceback" not in r.stderr, r.stderr
+    assert "iverilog cannot compile dsmc.v" in r.stderr and "DSMC_CODEGEN_COMPILER_OUTPUT=1" in r.stderr, r.stderr
+    r = _run(argv, env=_env(DSMC_CODEGEN_CACHE=str(tmp_path / "cache"), DSMC_CODEGEN_COMPILER_OUTPUT="1"))
+    assert r.returncode == 1 and r.stderr.count("\n") > 1, r.stderr
