@@ -5,6 +5,7 @@ never a traceback, and nothing is written for a refused prefix."""
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -200,3 +201,167 @@ def test_a_no_op_run_keeps_every_mtime(tmp_path):
     assert {p.name: p.stat().st_mtime_ns for p in out.iterdir()} == before
     listed = _run(["--list-outputs", "--out", str(out)]).stdout.split()
     assert sorted(listed) == sorted(str(p) for p in out.iterdir())
+
+
+@pytest.mark.parametrize("odd", ["fifo notes.h", "directory x.h", "dangling link y.h", "all three"])
+def test_verify_ignores_unrelated_odd_files_of_the_folder(tmp_path, odd):
+    """An unrelated FIFO (no writer: opening it blocks forever), a directory and a dangling
+    link named *.h beside a set: verify proves the set as usual, opening none of them."""
+    import os
+    out = tmp_path / "out"
+    assert _run(["-q", "--no-verify", "--out", str(out)]).returncode == 0
+    if odd in ("fifo notes.h", "all three"):
+        os.mkfifo(out / "notes.h")
+    if odd in ("directory x.h", "all three"):
+        (out / "x.h").mkdir()
+    if odd in ("dangling link y.h", "all three"):
+        (out / "y.h").symlink_to(tmp_path / "nowhere.h")
+    r = _run(["verify", str(out), "--vectors", "200"], timeout=120)
+    assert r.returncode == 0 and "bit-exact" in r.stdout and "Traceback" not in r.stderr, r.stderr
+
+
+@pytest.mark.parametrize("name, kind", [("dsmc_report.md", "fifo"), ("dsmc_fixed.h", "fifo"),
+                                        ("dsmc_report.json", "directory"), ("dsmc.c", "dangling link")])
+def test_verify_refuses_a_file_of_the_set_that_is_no_regular_file(tmp_path, name, kind):
+    import os
+    out = tmp_path / "out"
+    assert _run(["-q", "--no-verify", "--out", str(out)]).returncode == 0
+    (out / name).unlink()
+    if kind == "fifo":
+        os.mkfifo(out / name)
+    elif kind == "directory":
+        (out / name).mkdir()
+    else:
+        (out / name).symlink_to(tmp_path / "nowhere")
+    r = _run(["verify", str(out), "--vectors", "200"], timeout=60)
+    assert r.returncode == 2 and r.stderr.count("\n") == 1 and "Traceback" not in r.stderr, r.stderr
+    assert f"an incomplete file set in {str(out)!r}: {name} is missing ({name} is there but not a regular file)" \
+        in r.stderr, r.stderr
+
+
+def test_a_build_failure_is_one_line_and_the_full_output_on_request(tmp_path):
+    """A .c that does not compile (here an edited one, proved as it stands): one line naming
+    the first error and how many there were, and how to see the rest; with
+    DSMC_CODEGEN_COMPILER_OUTPUT=1 the compiler's full output follows that line."""
+    out = tmp_path / "out"
+    assert _run(["-q", "--no-verify", "--out", str(out)]).returncode == 0
+    c = (out / "dsmc.c").read_text()
+    (out / "dsmc.c").write_text(c + "\nint oops = ;\n")
+    argv = ["verify", str(out), "--skip-render-check", "--vectors", "100"]
+    r = _run(argv, env=_env(DSMC_CODEGEN_CACHE=str(tmp_path / "cache")))
+    assert r.returncode == 1 and r.stderr.count("\n") == 1 and "Traceback" not in r.stderr, r.stderr
+    assert "dsmc.c does not compile warning-free" in r.stderr and "dsmc.c:" in r.stderr and ": error: " in r.stderr
+    assert re.search(r"\(\d+ errors?; \d+ lines of compiler output\)\. hint: DSMC_CODEGEN_COMPILER_OUTPUT=1 shows the "
+                     "compiler's full output", r.stderr), r.stderr
+    assert str(tmp_path / "cache") not in r.stderr  # the build folder's path is not the user's
+    r = _run(argv, env=_env(DSMC_CODEGEN_CACHE=str(tmp_path / "cache"), DSMC_CODEGEN_COMPILER_OUTPUT="1"))
+    lines = r.stderr.splitlines()
+    assert r.returncode == 1 and lines[0].startswith("dsmc-codegen: failed: build: dsmc.c") and len(lines) > 3
+    assert lines[1].startswith("$ ") and "-Werror" in lines[1] and "int oops = ;" in r.stderr, r.stderr
+
+
+def test_a_compiler_that_fails_the_module_build_is_one_line(tmp_path):
+    """A CC that passes the warning check (-fsyntax-only) but fails the module's build with a
+    long dump (which distutils lets the compiler print straight to stderr): one line, the dump
+    on request only."""
+    import shutil
+    real = shutil.which("gcc") or shutil.which("cc")
+    if real is None:
+        pytest.skip("no C compiler")
+    cc = tmp_path / "cc"
+    cc.write_text(f'#!/bin/sh\ncase "$*" in *-fsyntax-only*) exec {real} "$@";; esac\n'
+                  'i=0; while [ $i -lt 40 ]; do echo "x.c:$i:1: error: broken toolchain line $i" >&2; '
+                  'i=$((i+1)); done; exit 1\n')
+    cc.chmod(0o755)
+    env = _env(CC=str(cc), DSMC_CODEGEN_CACHE=str(tmp_path / "cache"))
+    r = _run(["-q", "--out", str(tmp_path / "out")], env=env)
+    assert r.returncode == 1 and r.stderr.count("\n") == 1 and "Traceback" not in r.stderr, r.stderr
+    assert "cffi could not compile dsmc.c" in r.stderr and "x.c:0:1: error: broken toolchain line 0" in r.stderr
+    assert "40 errors" in r.stderr and "DSMC_CODEGEN_COMPILER_OUTPUT=1" in r.stderr
+    assert not (tmp_path / "out").exists()
+    r = _run(["-q", "--out", str(tmp_path / "out")], env={**env, "DSMC_CODEGEN_COMPILER_OUTPUT": "1"})
+    assert r.returncode == 1 and "broken toolchain line 39" in r.stderr and r.stderr.count("\n") > 40, r.stderr
+
+
+# ---- a walk over hostile folders: verify DIR after random changes to a generated set -----------
+
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+SET = ("dsmc.h", "dsmc.c", "dsmc_report.md", "dsmc_report.json", "dsmc_fixed.h", "dsmc_runtime.h")
+CHANGES = st.lists(st.tuples(st.sampled_from(["remove", "fifo", "directory", "dangling link", "other generation",
+                                              "unrelated fifo", "unrelated directory", "unrelated link",
+                                              "empty temporary"]),
+                             st.sampled_from(SET)), max_size=3)
+
+
+@pytest.fixture(scope="module")
+def two_generations(tmp_path_factory):
+    root = tmp_path_factory.mktemp("two")
+    for name, extra in (("a", []), ("b", ["--u-max", "9"])):
+        assert _run(["-q", "--no-verify", "--out", str(root / name), *extra]).returncode == 0
+    return root
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(changes=CHANGES)
+def test_verify_walk_over_hostile_folders(two_generations, tmp_path_factory, changes):
+    """Whatever is removed, replaced by a FIFO, a directory or a dangling link, taken from
+    another generation or added beside the set: verify exits 0 where the set is still whole
+    and of one generation, else 2 in one line (incomplete, mixed or no regular file); no
+    hang (each run under a timeout), no traceback."""
+    import os
+    import shutil
+    d = tmp_path_factory.mktemp("walk") / "out"
+    shutil.copytree(two_generations / "a", d)
+    for change, name in changes:
+        target = d / name
+        if change in ("remove", "fifo", "directory", "dangling link", "other generation"):
+            if os.path.lexists(target):
+                shutil.rmtree(target) if target.is_dir() and not target.is_symlink() else target.unlink()
+            if change == "fifo":
+                os.mkfifo(target)
+            elif change == "directory":
+                target.mkdir()
+            elif change == "dangling link":
+                target.symlink_to(d / "nowhere")
+            elif change == "other generation":
+                shutil.copy(two_generations / "b" / name, target)
+        elif change == "empty temporary":
+            (d / f".{name}.abcd1234.dsmc-tmp").write_text("")
+        else:
+            other = d / f"other_{len(list(d.iterdir()))}.h"
+            if change == "unrelated fifo":
+                os.mkfifo(other)
+            elif change == "unrelated directory":
+                other.mkdir()
+            else:
+                other.symlink_to(d / "nowhere.h")
+    # whole: every file of the set a regular file, the controller's all of one generation
+    regular = all((d / n).is_file() and not (d / n).is_symlink() for n in SET)
+    whole = regular and any(all((d / n).read_bytes() == (two_generations / g / n).read_bytes() for n in SET)
+                            for g in ("a", "b"))
+    r = _run(["verify", str(d), "--vectors", "100"], timeout=120)
+    assert "Traceback" not in r.stderr, (changes, r.stderr)
+    if whole:
+        assert r.returncode == 0 and "bit-exact" in r.stdout, (changes, r.stderr)
+    else:
+        assert r.returncode == 2 and r.stderr.count("\n") == 1, (changes, r.stderr)
+        assert any(w in r.stderr for w in ("an incomplete file set", "a mixed file set", "not a regular file")), \
+            (changes, r.stderr)
+
+
+def test_a_verilog_module_that_does_not_compile_is_one_line(tmp_path):
+    import shutil
+    if shutil.which("iverilog") is None:
+        pytest.skip("iverilog not installed (CI installs it)")
+    out = tmp_path / "out"
+    assert _run(["--backend", "verilog", "-q", "--no-verify", "--out", str(out)]).returncode == 0
+    v = (out / "dsmc.v").read_text()
+    (out / "dsmc.v").write_text(v.replace("endmodule", "wire oops = ;\nendmodule", 1))
+    argv = ["verify", str(out), "--skip-render-check", "--vectors", "50"]
+    r = _run(argv, env=_env(DSMC_CODEGEN_CACHE=str(tmp_path / "cache")))
+    assert r.returncode == 1 and r.stderr.count("\n") == 1 and "Traceback" not in r.stderr, r.stderr
+    assert "iverilog cannot compile dsmc.v" in r.stderr and "DSMC_CODEGEN_COMPILER_OUTPUT=1" in r.stderr, r.stderr
+    r = _run(argv, env=_env(DSMC_CODEGEN_CACHE=str(tmp_path / "cache"), DSMC_CODEGEN_COMPILER_OUTPUT="1"))
+    assert r.returncode == 1 and r.stderr.count("\n") > 1, r.stderr

@@ -3,11 +3,15 @@
 A file set is written in two phases: every file to a temporary beside its target first
 (``.<name>.<random>.dsmc-tmp``, contract.TEMP_NAME), then the renames. A failure before
 the renames leaves the directory as it was (the temporaries are removed). The renames
-themselves are one per file, so a run killed between two of them leaves files of two
-generations side by side; that set cannot pass for one: every ``.c`` refuses to compile
-against a header of another inputs digest (render.c_text.abi_check) and ``verify DIR``
-refuses it. The next run removes the temporaries a killed run left (only files of our
-name pattern whose text is a generated file of that name) and writes the set whole.
+themselves are one per file (the header or module first, its other files, the runtime
+headers last; then the removal of the earlier generation's stale files), so a run killed
+between two of them leaves files of two generations side by side, or a set with files
+missing; that set cannot pass for one: every ``.c`` refuses to compile against a header of
+another inputs digest (render.c_text.abi_check), and ``verify DIR`` refuses a set that lacks
+a file its options write or holds a file of another digest (prove.verify.check_one_generation).
+The next run removes the temporaries a killed run left (only files of our name pattern whose
+text is a generated file of that name, or that are empty and named exactly as this writer
+names its temporaries) and writes the set whole.
 Two generations into one directory at the same time are not supported (each would take
 the other's temporaries for stale ones).
 
@@ -31,6 +35,13 @@ from ..errors import DsmcError
 # The temporaries of the writer before TEMP_SUFFIX (tempfile's default: 8 characters
 # after ".<name>."), which a run killed by then can have left too.
 _LEGACY_TEMP_NAME = re.compile(r"^\.(?P<name>.+\.(?:c|h|md|json))\.[a-z0-9_]{8}$")
+
+# An empty temporary (a run killed between creating it and writing it) has no text to tell
+# it by, so its name alone must be unmistakable: this writer's suffix, tempfile's eight
+# characters, and the name of a file the tool writes (a controller's .h, .c, .v or report,
+# or a runtime header).
+_EMPTY_TEMP_NAME = re.compile(r"^\.(?:[A-Za-z_][A-Za-z0-9_]*\.(?:c|h|v)|[A-Za-z_][A-Za-z0-9_]*_report\.(?:md|json))"
+                              r"\.[a-z0-9_]{8}" + re.escape(TEMP_SUFFIX) + "$")
 
 
 def _is_ours(path: Path) -> bool:
@@ -86,7 +97,7 @@ def stale_temporaries(out_dir: Path) -> list[Path]:
                     head = fh.read(400)
             except OSError:
                 continue
-            if is_generated(head, m.group("name")):
+            if is_generated(head, m.group("name")) or (head == "" and _EMPTY_TEMP_NAME.match(path.name)):
                 found.append(path)
     return found
 
@@ -113,10 +124,12 @@ def write_files(out_dir: str | Path, files: dict[str, str], force: bool = False)
         raise DsmcError(f"--out: cannot create {str(out)!r}; got {exc.strerror}; expected a writable path") from None
     for stale in stale_temporaries(out):
         stale.unlink(missing_ok=True)
-    # The controller's own files first, the runtime headers (the same for every design of a
-    # version) last: an interruption after the first rename leaves a set that is already
-    # visibly mixed, to the compiler and to verify, not one that looks old and is not.
-    names = sorted(files, key=lambda n: (n.endswith(".h") and n[:-2] in RUNTIME_HEADERS, n))
+    # The controller's header (or module) first, which carries the config line verify reads, then
+    # its other files, the runtime headers (the same for every design of a version) last: an
+    # interruption after the first rename leaves a set that is already visibly mixed (to the
+    # compiler, its .c against a header of another digest) or incomplete, and verify, reading
+    # the new header, names what is missing or of the other generation.
+    names = sorted(files, key=_rename_order)
     changed = [n for n in names if not _holds(out / n, files[n])]
     temps: dict[str, Path] = {}
     renamed = 0
@@ -144,6 +157,13 @@ def write_files(out_dir: str | Path, files: dict[str, str], force: bool = False)
         for tmp in temps.values():  # not renamed: ours, and of no use
             tmp.unlink(missing_ok=True)
     return [out / name for name in names]
+
+
+def _rename_order(name: str) -> tuple[int, str]:
+    stem, dot, ext = name.rpartition(".")
+    if ext == "h" and stem in RUNTIME_HEADERS:
+        return (2, name)
+    return (0 if ext in ("h", "v") else 1, name)
 
 
 def _holds(path: Path, text: str) -> bool:

@@ -10,6 +10,7 @@ arrays, so that a million steps are checked in a fraction of a second.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import importlib.util
 import os
@@ -30,8 +31,9 @@ except ImportError as _exc:  # pragma: no cover - depends on the installation
     cffi = None
     _CFFI_MISSING = f"{type(_exc).__name__}: {_exc}"
 
-from ..contract import FUNCTIONS, prototype
+from ..contract import FUNCTIONS, RUNTIME_FILES_FIXED, prototype
 from ..errors import BuildError, DsmcError
+from ..inputs import read_text_file
 
 STRICT_CFLAGS = ("-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Wconversion", "-Wsign-conversion",
                  "-Wdouble-promotion", "-Wshadow", "-Werror")
@@ -194,7 +196,33 @@ def check_strict(c_file: Path, include_dir: Path, cc: str | None = None, extra: 
                          "for the proof. hint: apt-get install gcc, or set CC=..., or pass --no-verify to write the "
                          "files without the proof") from None
     if proc.returncode != 0:
-        raise BuildError(f"{c_file.name}: does not compile warning-free with {' '.join(cmd)}:\n{proc.stderr}")
+        raise BuildError(f"build: {c_file.name} does not compile warning-free with {cmd[0]} and the contract's "
+                         f"flags: {compiler_summary(proc.stderr, include_dir)}",
+                         output=f"$ {' '.join(cmd)}\n{proc.stdout}{proc.stderr}")
+
+
+# What a user sets to see the compiler's whole output after the one line of a failed build.
+COMPILER_OUTPUT_ENV = "DSMC_CODEGEN_COMPILER_OUTPUT"
+_DIAGNOSTIC = re.compile(r"^(?P<where>[^\s:][^:]*:\d+(?::\d+)?): (?:fatal )?(?P<kind>error|warning): (?P<what>.*)$")
+
+
+def compiler_summary(output: str, build_dir: Path | None = None) -> str:
+    """One line for a compiler's output: its first error (else its first warning, else its
+    first line), without the build directory's path, the count of errors and warnings, and
+    how to see the rest (``DSMC_CODEGEN_COMPILER_OUTPUT=1``)."""
+    lines = [ln for ln in output.splitlines() if ln.strip()]
+    if build_dir is not None:
+        lines = [ln.replace(f"{build_dir}{os.sep}", "") for ln in lines]
+    found = [m for m in map(_DIAGNOSTIC.match, lines) if m]
+    first = next((m for m in found if m.group("kind") == "error"), found[0] if found else None)
+    head = (f"{first.group('where')}: {first.group('kind')}: {first.group('what')}" if first else
+            (lines[0] if lines else "no output, a non-zero exit status"))
+    errors = sum(m.group("kind") == "error" for m in found)
+    warnings = len(found) - errors
+    counts = ", ".join(f"{n} {w}{'s' if n != 1 else ''}" for n, w in ((errors, "error"), (warnings, "warning")) if n)
+    more = f"{counts}; " if counts else ""
+    return (f"{head[:200]} ({more}{len(lines)} line{'s' if len(lines) != 1 else ''} of compiler output). hint: "
+            f"{COMPILER_OUTPUT_ENV}=1 shows the compiler's full output")
 
 
 def _cache_root() -> Path:
@@ -229,7 +257,12 @@ def build(c_dir: str | Path, prefix: str = "dsmc", *, sanitize: bool = False,
         if not (c_dir / name).is_file():
             raise DsmcError(f"build: missing {name} in {str(c_dir)!r}; expected the files written by "
                             f"dsmc-codegen --prefix {prefix}")
-    files = {p.name: p.read_bytes() for p in sorted(c_dir.glob("*.[ch]"))}
+    # The set's own C files only: the .c includes its header and the runtime headers, nothing
+    # else of the folder (an unrelated notes.h, a FIFO, a directory or a dangling link named
+    # *.h is never opened); each read as a regular file of bounded size.
+    names = [f"{prefix}.h", f"{prefix}.c", *(n for n in RUNTIME_FILES_FIXED if os.path.lexists(c_dir / n))]
+    files = {n: read_text_file(c_dir / n, "build", f"the files written by dsmc-codegen --prefix {prefix}")
+             for n in names}
     return build_files(files, prefix, sanitize=sanitize, extra_cflags=extra_cflags)
 
 
@@ -283,10 +316,13 @@ def build_files(files: dict[str, str | bytes], prefix: str = "dsmc", *, sanitize
                        include_dirs=[str(tmp)], extra_compile_args=["-std=c99", *flags],
                        extra_link_args=["-Wl,-Bsymbolic", *(SANITIZE_CFLAGS if sanitize else ())])
         try:
-            built = Path(ffi.compile(tmpdir=str(tmp), verbose=False))
+            with _captured_stderr() as said:  # the compiler, run by distutils, prints to fd 2 itself
+                built = Path(ffi.compile(tmpdir=str(tmp), verbose=False))
         except Exception as exc:  # distutils/setuptools raise a zoo of types
             shutil.rmtree(tmp, ignore_errors=True)
-            raise BuildError(f"build: cffi could not compile {source_name}: {_first_line(exc)}") from exc
+            output = said.get("text", "")
+            raise BuildError(f"build: cffi could not compile {source_name}: {_first_line(exc)}; "
+                             f"{compiler_summary(output, tmp)}", output=output) from None
         if not (built.is_file() and built.stat().st_size > 0):  # a compiler that exits 0 and writes nothing
             shutil.rmtree(tmp, ignore_errors=True)
             raise BuildError(f"build: the compiler wrote no module for {source_name} (CC="
@@ -310,6 +346,43 @@ def build_files(files: dict[str, str | bytes], prefix: str = "dsmc", *, sanitize
             return build_files(files, prefix, sanitize=sanitize, extra_cflags=extra_cflags, _retry=True)
         sys.modules[modname] = module
     return Controller(prefix, x_ctype, u_ctype, module.ffi, module.lib, so, state_fields)
+
+
+@contextlib.contextmanager
+def _captured_stderr():
+    """File descriptor 2 into a temporary file for the block (what a child process such as
+    the compiler prints there too); yields a dict whose "text" is it, after the block. Where
+    there is no descriptor 2 or no temporary file to be had, nothing is captured."""
+    said: dict[str, str] = {}
+    try:
+        sys.stderr.flush()
+        tmp = tempfile.TemporaryFile(mode="w+b")
+    except (OSError, ValueError, AttributeError):
+        yield said
+        return
+    with tmp:
+        try:
+            saved = os.dup(2)
+        except OSError:
+            yield said
+            return
+        try:
+            os.dup2(tmp.fileno(), 2)
+        except OSError:
+            os.close(saved)
+            yield said
+            return
+        try:
+            yield said
+        finally:
+            try:
+                sys.stderr.flush()
+            except (OSError, ValueError, AttributeError):
+                pass
+            os.dup2(saved, 2)
+            os.close(saved)
+            tmp.seek(0)
+            said["text"] = tmp.read().decode("utf-8", "replace")
 
 
 def _load(modname: str, so: Path, work: Path):
