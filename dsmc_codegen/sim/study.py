@@ -526,21 +526,36 @@ def _pyplot():
     return plt
 
 
+# How each run is drawn: the DSMC solid, the PID dashed above it (where the two overlap the
+# PID's dashes stay visible on the DSMC's line), the reference dotted in dark grey.
+STYLES = {"reference": dict(color="0.2", ls=":", lw=1.4, zorder=4),
+          "DSMC": dict(color="C0", ls="-", lw=1.8, zorder=2),
+          "PID": dict(color="C1", ls=(0, (5, 2)), lw=1.4, zorder=3)}
+
+
+def _beside(ax, **kw) -> None:
+    """The axes' legend outside it, to the right (constrained layout makes room for it), so
+    that it hides no data."""
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, fontsize=8, **kw)
+
+
 def figure(r: ExperimentResult):
     """The matplotlib Figure of one experiment (see ``plot``); the caller saves and closes it."""
     plt = _pyplot()
     design = r.design or design_for(r.gains)
     band, pred, _ = predicted_band(design, r.fmt_name, r.io or HARDWARE_IO)
-    fig, ax = plt.subplots(5, 1, figsize=(8, 12), sharex=True)
+    fig, ax = plt.subplots(5, 1, figsize=(9, 12), sharex=True, layout="constrained")
     t = r.dsmc.t
-    ax[0].plot(t, r.reference.x, "k--", label="reference")
-    fade = {k: (0.4 if diverged(tr) else 1.0) for k, tr in (("PID", r.pid), ("DSMC", r.dsmc))}  # see the other
-    ax[0].plot(t, r.pid.x, label="PID", alpha=fade["PID"])
-    ax[0].plot(t, r.dsmc.x, label="DSMC", alpha=fade["DSMC"])
+    runs = (("PID", r.pid), ("DSMC", r.dsmc))
+    # a diverged run is faded and drawn beneath the other, so that it hides nothing
+    style = {k: {**STYLES[k], **(dict(alpha=0.4, zorder=1) if diverged(tr) else {})} for k, tr in runs}
+    ax[0].plot(t, r.reference.x, label="reference", **STYLES["reference"])
+    for k, tr in runs:
+        ax[0].plot(t, tr.x, label=k, **style[k])
+        ax[1].plot(t, tr.e, label=k, **style[k])
+        ax[2].plot(t, tr.u, label=k, **{**style[k], "alpha": 1.0})
     ax[0].set_ylabel("x (um)")
-    ax[0].legend(loc="upper right")
-    ax[1].plot(t, r.pid.e, label="PID", alpha=fade["PID"])
-    ax[1].plot(t, r.dsmc.e, label="DSMC", alpha=fade["DSMC"])
+    _beside(ax[0])
     ax[1].set_ylabel("e (um)")
     (lo, hi), e_half, notes = axis_limits(r.reference.x, {"PID": r.pid, "DSMC": r.dsmc}, design.scaling.x_fullscale)
     ax[0].set_ylim(lo, hi)
@@ -549,23 +564,23 @@ def figure(r: ExperimentResult):
         for a in ax[:2]:
             a.text(0.01, 0.97, "\n".join(notes) + " (axis clipped)", transform=a.transAxes, va="top", ha="left",
                    color="r", fontsize=8, bbox=dict(facecolor="white", edgecolor="r", alpha=0.8))
-    ax[2].plot(t, r.pid.u, label="PID")
-    ax[2].plot(t, r.dsmc.u, label="DSMC")
     ax[2].set_ylabel("u (V)")
     if r.dsmc.s is not None:
-        ax[3].plot(t, r.dsmc.s, label="s (DSMC)")
-    ax[3].axhline(band, color="r", ls=":", label="QSD eq. 26: +-lambda_a lambda_s/kbar")
+        ax[3].plot(t, r.dsmc.s, label="s (DSMC)", **STYLES["DSMC"])
+    ax[3].axhline(band, color="r", ls=":", label="QSD eq. 26:\n+-lambda_a lambda_s/kbar")
     ax[3].axhline(-band, color="r", ls=":")
     if math.isfinite(pred) and pred != band:
-        ax[3].axhline(pred, color="m", ls="--", label=f"QSD predicted with {r.fmt_name} and I/O quantisation")
+        ax[3].axhline(pred, color="m", ls="--", label=f"QSD predicted with\n{r.fmt_name} and I/O\nquantisation")
         ax[3].axhline(-pred, color="m", ls="--")
     ax[3].set_ylabel("s (um)")
-    ax[3].legend(fontsize=7)
+    _beside(ax[3])
     if r.dsmc.s is not None:
-        ax[4].plot(t[1:], np.diff(r.dsmc.s), label="s_k - s_k-1")
+        ax[4].plot(t[1:], np.diff(r.dsmc.s), label="s_k - s_k-1", **STYLES["DSMC"])
     ax[4].set_ylabel("ds (um)")
     ax[4].set_xlabel("t (s)")
-    ax[4].legend(fontsize=7)
+    _beside(ax[4])
+    for a in ax:
+        a.grid(True, alpha=0.35, lw=0.6)
     fig.suptitle(f"{r.name}: DSMC and PID as generated {r.fmt_name} C on plant "
                  f"{PLANT_NAMES.get(r.plant, r.plant)}", fontsize=10)
     return fig
