@@ -10,8 +10,9 @@
 #include <stdint.h>
 
 /* Bumped whenever the generated code and the runtime stop fitting each other.
- * Every generated .c checks it, so a stale runtime header fails at compile time. */
-#define DSMC_RUNTIME_ABI 1
+ * Every generated .c checks it, so a stale runtime header fails at compile time.
+ * 2: the fields of every generated state struct are ordered by size, largest first. */
+#define DSMC_RUNTIME_ABI 2
 
 /* C99 has no static_assert; a negative array size fails the build instead. */
 #define DSMC_STATIC_ASSERT(cond, name) typedef char dsmc_static_assert_##name[(cond) ? 1 : -1]

@@ -17,6 +17,7 @@ from conftest import REPO, have, write
 from dsmc_codegen.api import Design, Options, emit, plan
 from dsmc_codegen.errors import BuildError, VerificationError
 from dsmc_codegen.prove.formal import MACHDEPS, final_values, fixed_driver, overshoot_cuts, prove_formal
+from dsmc_codegen.prove.build import read_state_fields
 
 pytestmark = pytest.mark.slow  # Frama-C EVA
 
@@ -61,7 +62,8 @@ def test_header_states_the_kinds_invariant(cfg):
     assert pred, header
     got = {m.group(2): (int(m.group(1)), int(m.group(3)))
            for m in re.finditer(r"(-?\d+) <= st->(\w+) <= (-?\d+)", pred.group(1))}
-    assert list(got.items()) == list(bounds.items())
+    assert got == bounds
+    assert list(got) == [name for _, name in read_state_fields(header, P)]  # in struct order
     step = header[:header.index(f"{P}_u_t {P}_step(")]
     assert step.rstrip().endswith(f"/*@ requires \\valid(st);\n  @ requires {P}_valid(st);\n  @ assigns *st;\n"
                                   f"  @ ensures {P}_valid(st);\n  @*/")

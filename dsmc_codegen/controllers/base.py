@@ -212,8 +212,9 @@ class ControllerKind:
     # --- proof ------------------------------------------------------------------------
     def state_bounds(self, plan) -> dict[str, tuple[int, int]]:
         """The state invariant of a fixed-point plan: for every field of ``P_state_t``
-        (C names, in struct order) the closed integer range it stays in after ``init``
-        and after every ``step``, for every input. The range proof guarantees it."""
+        (C names, in the kind's order; the header holds them by size) the closed integer
+        range it stays in after ``init`` and after every ``step``, for every input. The
+        range proof guarantees it."""
         raise NotImplementedError
 
     def integer_reference(self, plan) -> IntegerReference:

@@ -154,9 +154,10 @@ def prove_formal(c_dir: str | Path, prefix: str | None = None, machdeps: tuple[s
     fields = [name for _, name in read_state_fields((c_dir / f"{prefix}.h").read_text(encoding="utf-8"), prefix)]
     if fmt.is_fixed:
         bounds = kind.state_bounds(plan(design, options))
-        if list(bounds) != fields:
+        if sorted(bounds) != sorted(fields):  # the header holds them by size (render.c_text.by_size)
             raise VerificationError(f"formal: {prefix}.h: the state has the fields {fields}, the plan of its config "
                                     f"line {list(bounds)}: the header was edited. hint: regenerate the files")
+        bounds = {f: bounds[f] for f in fields}  # in struct order, as the header's predicate
         proved = "no run-time error, the runtime's preconditions and the state invariant, for all inputs and states"
         not_proved = ""
 

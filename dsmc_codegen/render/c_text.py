@@ -56,6 +56,30 @@ class StateField:
     pad: int = 0
 
 
+# The nominal size in bytes of every type a state field may have (the prefix's x_t and u_t
+# are the format's ctype): what orders the fields of P_state_t, largest first.
+_FIELD_BYTES = {"int8_t": 1, "int16_t": 2, "uint16_t": 2, "int32_t": 4, "float": 4, "int64_t": 8, "double": 8}
+
+
+def by_size(fields: Sequence[StateField], prefix: str, fmt: FloatFormat | FixedFormat) -> list[StateField]:
+    """``fields`` in the order of ``P_state_t``: by decreasing size, the kind's own order kept
+    among fields of one size (a stable sort). The sizes are powers of two and no type aligns
+    to more than its size, so every field starts at a multiple of its alignment without
+    padding on any target, and the struct is the sum of its fields rounded up to its
+    alignment, the least a C compiler can give (what -Wpadded still reports, e.g. 2 bytes
+    after 2 int32 and 3 int16 on a 32-bit target, is that rounding, which no order avoids).
+    The order is part of the runtime ABI (``contract.RUNTIME_ABI``)."""
+    io = {f"{prefix}_x_t": fmt.ctype, f"{prefix}_u_t": fmt.ctype}
+
+    def size(f: StateField) -> int:
+        ctype = io.get(f.ctype, f.ctype)
+        if ctype not in _FIELD_BYTES:
+            raise AssertionError(f"state field {f.name}: no size for {f.ctype}")  # a bug of the kind
+        return _FIELD_BYTES[ctype]
+
+    return sorted(fields, key=size, reverse=True)
+
+
 @dataclass(frozen=True)
 class Description:
     """What a controller kind says of itself in every header comment."""
@@ -214,14 +238,16 @@ def controller_header(design: Design, fmt: FloatFormat | FixedFormat, prefix: st
     constants and the prototypes of :data:`~dsmc_codegen.contract.FUNCTIONS`, each with
     its ACSL contract (:func:`acsl_contract`).
 
-    ``state_bounds`` (fixed point: the kind's ``state_bounds(plan)``, ``{field: (lo, hi)}``
-    for every field in struct order) is written as the ACSL predicate ``P_valid``, the
-    state invariant that init establishes and step keeps."""
-    if state_bounds is not None and list(state_bounds) != [f.name for f in state_fields]:
+    ``state_fields``: the kind's fields in its own order; the struct holds them by size
+    (:func:`by_size`). ``state_bounds`` (fixed point: the kind's ``state_bounds(plan)``,
+    ``{field: (lo, hi)}`` for every field) is written, in struct order, as the ACSL predicate
+    ``P_valid``, the state invariant that init establishes and step keeps."""
+    if state_bounds is not None and sorted(state_bounds) != sorted(f.name for f in state_fields):
         raise AssertionError(f"state_bounds {list(state_bounds)} do not name the state's fields "
-                             f"{[f.name for f in state_fields]} in order")  # a bug of the kind
-    invariant = [{"name": name, "lo": str(int(lo)), "hi": str(int(hi))}
-                 for name, (lo, hi) in (state_bounds or {}).items()]
+                             f"{[f.name for f in state_fields]}")  # a bug of the kind
+    state_fields = by_size(state_fields, prefix, fmt)
+    invariant = [{"name": f.name, "lo": str(int(state_bounds[f.name][0])), "hi": str(int(state_bounds[f.name][1]))}
+                 for f in state_fields] if state_bounds else []
     width = max(len(f"{f.ctype} {f.name};") for f in state_fields)
     fields = [StateField(f.ctype, f.name, f.doc, width - len(f"{f.ctype} {f.name};") + 1) for f in state_fields]
     sc = design.scaling
@@ -247,7 +273,7 @@ def controller_header(design: Design, fmt: FloatFormat | FixedFormat, prefix: st
                              sc.u_fullscale)
     return environment().get_template("controller.h.j2").render(int_io=int_io,
         banner=banner_text, digest=carried_digest(banner_text), guard=f"{prefix.upper()}_H", P=prefix,
-        PU=prefix.upper(),
+        PU=prefix.upper(), abi=RUNTIME_ABI,
         x_ctype=fmt.ctype, u_ctype=fmt.ctype, state_fields=fields,
         T_lit=double_literal(design.T), xfs_lit=double_literal(sc.x_fullscale),
         ufs_lit=double_literal(sc.u_fullscale), umin_lit=double_literal(design.limits.u_min),

@@ -32,7 +32,8 @@ def constants(c: ZohCoefficients) -> dict[str, float]:
     return {k: every[k] for k in (_A if c.regime == "A" else _B)}
 
 
-# The C's state, in struct order, per regime (C field names)
+# The C's state, in struct order, per regime (C field names; all of the format's one type, so
+# the header's order by size, render.c_text.by_size, is this one)
 STATE_A = ("x2", "x3", "xd_prev", "dc_prev", "u_prev", "u_prev2", "psi", "iota")
 STATE_B = ("xd_prev", "dc_prev", "u_prev")
 

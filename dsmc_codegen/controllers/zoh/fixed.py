@@ -378,7 +378,7 @@ class ZohFixedReference:
 
 
 def state_bounds(plan: ZohFixedPlan) -> dict[str, tuple[int, int]]:
-    """The state invariant (C names, struct order): init establishes it, step keeps it."""
+    """The state invariant (C names; the header orders the fields by size): init establishes it, step keeps it."""
     x = (plan.fmt.min_int, plan.fmt.max_int)
     uw = limit_words(plan)
     dc = (-plan.dc_bound, plan.dc_bound)

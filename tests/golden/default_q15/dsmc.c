@@ -31,7 +31,7 @@
 #include "dsmc.h"
 #include "dsmc_fixed.h"
 
-#if DSMC_RUNTIME_ABI != 1
+#if DSMC_RUNTIME_ABI != 2
 #error "dsmc_runtime.h does not match this file: regenerate both with the same dsmc-codegen"
 #endif
 #if !defined(DSMC_INPUTS_DIGEST) || DSMC_INPUTS_DIGEST != 0xad22a422u

@@ -42,13 +42,15 @@ typedef int16_t dsmc_x_t;
 typedef int16_t dsmc_u_t;
 
 /** Controller state. A complete type so that firmware can allocate it statically;
- *  treat the fields as private and change them only through dsmc_init(). */
+ *  treat the fields as private and change them only through dsmc_init(). The fields
+ *  are ordered by size, largest first, so that no target pads between them; the order is
+ *  part of the runtime ABI (DSMC_RUNTIME_ABI 2). */
 typedef struct {
+    int32_t u_prev;   /* u_k-1 as clamped, Q.30 of u_fullscale */
+    int32_t eps_i;    /* K_SI eps (the integral part of the switching term), |eps_i| <= 94812160 */
     dsmc_x_t x2;      /* x_k-2, input LSB */
     dsmc_x_t x3;      /* x_k-3, input LSB */
     dsmc_x_t xd_prev; /* xd_k-1, input LSB */
-    int32_t u_prev;   /* u_k-1 as clamped, Q.30 of u_fullscale */
-    int32_t eps_i;    /* K_SI eps (the integral part of the switching term), |eps_i| <= 94812160 */
 } dsmc_state_t;
 
 /* The state invariant, in ACSL (the contract language of Frama-C; a comment to a C
@@ -57,11 +59,11 @@ typedef struct {
  * dsmc-codegen verify --formal proves both, and the absence of run-time errors, with
  * Frama-C EVA on these files. */
 /*@ predicate dsmc_valid(dsmc_state_t *st) =
-  @           -32768 <= st->x2 <= 32767
+  @      -1073741824 <= st->u_prev <= 1073741824
+  @   &&   -94812160 <= st->eps_i <= 94812160
+  @   &&      -32768 <= st->x2 <= 32767
   @   &&      -32768 <= st->x3 <= 32767
-  @   &&      -32768 <= st->xd_prev <= 32767
-  @   && -1073741824 <= st->u_prev <= 1073741824
-  @   &&   -94812160 <= st->eps_i <= 94812160;
+  @   &&      -32768 <= st->xd_prev <= 32767;
   @*/
 
 #define DSMC_T_S          0.004  /* sampling time, s */
