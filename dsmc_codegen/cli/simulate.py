@@ -10,13 +10,15 @@ from ..controllers.registry import LAWS
 from ..design.config import load_toml
 from ..design.model import Design
 from ..errors import DsmcError
-from ..sim.study import (DEFAULT_FORMATS, EXPERIMENTS, FORMAT_CSV_HEADER, PLANTS, Io, PlantOptions, diverged,
-                         format_csv_rows, format_markdown, format_text, oscillation, plot, run_study, table_markdown,
-                         table_text, write_csv)
+from ..sim.study import (CONTROLLERS, DEFAULT_FORMATS, EXPERIMENTS, FORMAT_CSV_HEADER, PLANTS, UNDER_STUDY, Io,
+                         PlantOptions, diverged, format_csv_rows, format_markdown, format_text, oscillation, plot,
+                         run_study, table_csv_header, table_markdown, table_text, write_csv)
 from ..sim.compiled import SPEC_GROUPINGS, parse_format_spec
 from ..sim.trajectories import load_csv
-from .flags import add_design_flags, design_and_output, flags_mapping
+from .flags import Once, add_design_flags, design_and_output, flags_mapping
 from .streams import add_quiet, note, result, warn
+
+CONTROLLER_VALUES = "dsmc, pid or dsmc,pid"
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -28,6 +30,10 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     add_design_flags(p)
     p.add_argument("--experiments", default=",".join(EXPERIMENTS),
                    help=f"comma-separated subset of {','.join(EXPERIMENTS)} (default all)")
+    p.add_argument("--controllers", metavar="dsmc|pid|dsmc,pid", default=None, action=Once,
+                   help="the controllers to run (default dsmc,pid): --controllers dsmc leaves the PID out (the ZOH "
+                        "law of --law zoh is a DSMC too), --controllers pid the DSMC and its format study; the "
+                        "table, its CSV and the plots hold only those")
     p.add_argument("--plant", default=None, choices=PLANTS,
                    help="discrete: eq. (5); zoh: exact ZOH of (30); hysteresis: ZOH + Bouc-Wen (default discrete; zoh "
                         "when a --law or --laws is zoh: that law is designed for the real sampled plant)")
@@ -54,12 +60,18 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def cmd_simulate(args) -> int:
+    which = parse_controllers(args.controllers)
     exps = [e.strip() for e in str(args.experiments).split(",") if e.strip()]
     for e in exps:
         if e not in EXPERIMENTS:
             raise DsmcError(f"--experiments: unknown experiment; got {e!r}; expected a subset of "
                             f"{','.join(EXPERIMENTS)}")
     laws = _laws(args, cfg_law=None)
+    if UNDER_STUDY not in which and (args.law is not None or args.laws is not None):
+        given = f"--law {args.law}" if args.law is not None else f"--laws {args.laws}"
+        raise DsmcError(f"--controllers: the PID alone runs no DSMC law; got --controllers pid with {given}; expected "
+                        f"--controllers dsmc or dsmc,pid with a law, or no {given.split()[0]}. hint: --plant zoh runs "
+                        "the PID on the exact ZOH plant")
     plant = args.plant or ("zoh" if "zoh" in laws else "discrete")
     if plant not in PLANTS:
         raise DsmcError(f"--plant: unknown plant; got {plant!r}; expected one of {', '.join(PLANTS)}")
@@ -78,6 +90,9 @@ def cmd_simulate(args) -> int:
         base = None
     formats = [f.strip() for f in str(args.formats or output.get("format", DEFAULT_FORMATS)).split(",") if f.strip()]
     _check_formats(formats, "--formats" if args.formats else "[output] format")
+    if UNDER_STUDY not in which and len(formats) > 1:
+        note(args, f"--formats: the format study is the DSMC's; with --controllers pid only the first format, "
+                   f"{formats[0]}, runs (the PID's)")
     csv_ref = load_csv(args.csv, (base or Design()).T) if getattr(args, "csv", None) else None
     if not exps and csv_ref is None:
         raise DsmcError("--experiments: empty; expected e.g. setpoint,sinusoid")
@@ -89,9 +104,27 @@ def cmd_simulate(args) -> int:
     for law in laws:
         out = out_root / law if len(laws) > 1 else out_root
         st = run_study(exps, plant, formats, io=io, csv_ref=csv_ref, base=base, own=own, plant_options=popts,
-                       law=law)
+                       law=law, which=which)
         _write_study(args, st, out, plant)
     return 0
+
+
+def parse_controllers(text: str | None) -> tuple[str, ...]:
+    """--controllers: dsmc, pid or both, comma-separated in any order, each once (None: both);
+    in :data:`CONTROLLERS`' order."""
+    if text is None:
+        return CONTROLLERS
+    hint = "hint: --controllers dsmc leaves the PID out"
+    items = [w.strip() for w in str(text).split(",")]
+    if not all(items):
+        raise DsmcError(f"--controllers: an empty item; got {text!r}; expected {CONTROLLER_VALUES}. {hint}")
+    for w in items:
+        if w not in CONTROLLERS:
+            where = f"{w!r} in {text!r}" if len(items) > 1 else repr(w)
+            raise DsmcError(f"--controllers: unknown controller; got {where}; expected {CONTROLLER_VALUES}. {hint}")
+    if len(set(items)) != len(items):
+        raise DsmcError(f"--controllers: each controller once; got {text!r}; expected {CONTROLLER_VALUES}. {hint}")
+    return tuple(c for c in CONTROLLERS if c in items)
 
 
 def _laws(args, cfg_law: str | None) -> list[str]:
@@ -114,16 +147,21 @@ def _write_study(args, st, out: Path, plant: str) -> None:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise DsmcError(f"--out: cannot create the directory; got {exc}; expected a writable path") from None
-    result(args, table_text(st.table, st.caption))
-    result(args)
-    result(args, st.format_caption)
-    result(args, format_text(st.format_rows))
-    (out / "table1.md").write_text(table_markdown(st.table, st.caption), encoding="utf-8")
-    write_csv(out / "table1.csv", ("metric", "pid", "dsmc", "improvement_pct"), st.table)
-    (out / "formats.md").write_text(format_markdown(st.format_rows, st.format_caption), encoding="utf-8")
-    write_csv(out / "formats.csv", FORMAT_CSV_HEADER, format_csv_rows(st.format_rows))
+    result(args, table_text(st.table, st.caption, st.columns))
+    (out / "table1.md").write_text(table_markdown(st.table, st.caption, st.columns), encoding="utf-8")
+    write_csv(out / "table1.csv", table_csv_header(st.columns), st.table)
+    written = [out / "table1.md", out / "table1.csv"]
+    if st.format_rows is not None:
+        result(args)
+        result(args, st.format_caption)
+        result(args, format_text(st.format_rows))
+        (out / "formats.md").write_text(format_markdown(st.format_rows, st.format_caption), encoding="utf-8")
+        write_csv(out / "formats.csv", FORMAT_CSV_HEADER, format_csv_rows(st.format_rows))
+        written += [out / "formats.md", out / "formats.csv"]
     for r in st.results:
-        for what, tr in (("PID", r.pid), ("DSMC" if r.law == "paper" else f"{r.law.upper()} law", r.dsmc)):
+        for what, tr in r.runs():
+            if what == "DSMC" and r.law != "paper":
+                what = f"{r.law.upper()} law"
             if diverged(tr):
                 warn(f"{r.name}: the {what} diverges on plant {plant} (|x| or u on the clamp)")
             elif (amp := oscillation(tr, (r.design or Design()).scaling.x_fullscale)) is not None:
@@ -137,8 +175,7 @@ def _write_study(args, st, out: Path, plant: str) -> None:
         else:
             for p in plot(st.results, out):
                 result(args, f"wrote {p}")
-    result(args, f"wrote {out / 'table1.md'}, {out / 'table1.csv'}, {out / 'formats.md'}, {out / 'formats.csv'} "
-          f"({st.seconds:.1f} s)")
+    result(args, f"wrote {', '.join(str(p) for p in written)} ({st.seconds:.1f} s)")
 
 
 def _check_formats(formats: list[str], where: str) -> None:

@@ -62,6 +62,12 @@ PLANTS = ("discrete", "zoh", "hysteresis")
 PLANT_NAMES = {"discrete": "discrete (model (5))", "zoh": "zoh (exact ZOH of (30))",
                "hysteresis": "hysteresis (exact ZOH of (30) + Bouc-Wen)"}
 PID_CAPTION = "PID: generated C (--controller pid; Ki*T, Kd per sample, aligned error); DSMC: generated C"
+# The study's two roles, as simulate --controllers names them: the sliding-mode controller
+# under study (its law from --law: the paper's or the ZOH law) and the PID baseline. Roles of
+# the study, not controller kinds (whose differences live in their plug-ins); the tables show
+# the baseline's column first, as the paper's Table 1 does.
+CONTROLLERS = ("dsmc", "pid")
+UNDER_STUDY, BASELINE = CONTROLLERS
 
 
 # ----------------------------------------------------------------------------------------
@@ -139,14 +145,23 @@ class ExperimentResult:
     name: str
     gains: str
     reference: Reference
-    pid: object  # Trace
-    dsmc: object  # Trace
+    pid: object  # Trace, or None where the study runs no PID
+    dsmc: object  # Trace, or None where it runs no DSMC
     rows: list = field(default_factory=list)  # (metric, unit, pid, dsmc)
     design: Design | None = None  # the experiment's design (gains included)
     fmt_name: str = DEFAULT_FORMAT
     io: object = None  # Io
     plant: str = "discrete"  # the --plant it ran on
     law: str = "paper"  # the DSMC's law
+    pid_gains: str = "pid1"  # pid1, pid2 (the paper's pairing) or own
+
+    @property
+    def t(self):
+        return (self.dsmc if self.dsmc is not None else self.pid).t
+
+    def runs(self) -> list[tuple[str, object]]:
+        """(label, Trace) of the controllers that ran: the PID's first, as the tables show them."""
+        return [(k, tr) for k, tr in (("PID", self.pid), ("DSMC", self.dsmc)) if tr is not None]
 
 
 def _tracking_rows(label: str, ref: Reference, tr, window) -> dict:
@@ -183,10 +198,15 @@ def _metrics(name: str, ref: Reference, tr) -> dict:
 def run_experiment(name: str, plant_kind: str = "discrete", fmt_name: str = DEFAULT_FORMAT, *, io: Io = HARDWARE_IO,
                    base: Design | None = None, csv_ref: Reference | None = None,
                    controllers: dict | None = None, own: tuple[bool, bool] = (False, False),
-                   plant_options: PlantOptions | None = None, law: str = "paper") -> ExperimentResult:
-    """One experiment of section 4.3: the C PID and the C DSMC (with ``law``), same format, on one plant."""
+                   plant_options: PlantOptions | None = None, law: str = "paper",
+                   which: tuple[str, ...] = CONTROLLERS) -> ExperimentResult:
+    """One experiment of section 4.3: the C PID and the C DSMC (with ``law``), same format, on one
+    plant; ``which``: the controllers to run (of :data:`CONTROLLERS`), the others' traces None."""
+    if not which or any(w not in CONTROLLERS for w in which):
+        raise DsmcError(f"--controllers: unknown controller; got {','.join(which)!r}; expected dsmc, pid or dsmc,pid")
     gains = "dsmc1" if name == "setpoint" else "dsmc2"
     design = design_for(gains, base, own)
+    pid_gains = "own" if own[1] else ("pid1" if gains == "dsmc1" else "pid2")
     if own[0]:
         gains = "own"
     T = design.T
@@ -206,29 +226,32 @@ def run_experiment(name: str, plant_kind: str = "discrete", fmt_name: str = DEFA
         ref = csv_ref
     else:
         raise DsmcError(f"--experiments: unknown experiment; got {name!r}; expected one of {', '.join(EXPERIMENTS)}")
-    key = (gains, fmt_name, id(base), law)
-    ctl = (controllers or {}).get(key)
-    if ctl is None:
-        ctl = CController(design, fmt_name, law=law)
-        if controllers is not None:
-            controllers[key] = ctl
-    pkey = ("pid", gains, fmt_name, id(base))
-    pid = (controllers or {}).get(pkey)
-    if pid is None:
-        pid = pid_controller(design, fmt_name)
-        if controllers is not None:
-            controllers[pkey] = pid
     sensor, dac = io.sensor(), io.dac()
-    tr_d = run_closed_loop(ctl, make_plant(plant_kind, design, perturbation, plant_options), ref, sensor=sensor,
-                           dac=dac)
-    tr_p = run_closed_loop(pid, make_plant(plant_kind, design, perturbation, plant_options), ref, sensor=sensor,
-                           dac=dac)
-    md, mp = _metrics(name if name != "csv" else ref.name, ref, tr_d), _metrics(name if name != "csv" else ref.name,
-                                                                               ref, tr_p)
+
+    def cached(key, make):
+        ctl = (controllers or {}).get(key)
+        if ctl is None:
+            ctl = make()
+            if controllers is not None:
+                controllers[key] = ctl
+        return ctl
+
+    def closed_loop(ctl):
+        return run_closed_loop(ctl, make_plant(plant_kind, design, perturbation, plant_options), ref, sensor=sensor,
+                               dac=dac)
+
+    # only what was asked is built: a PID whose C this format cannot carry stops no DSMC-only study
+    tr_d = (closed_loop(cached((gains, fmt_name, id(base), law), lambda: CController(design, fmt_name, law=law)))
+            if UNDER_STUDY in which else None)
+    tr_p = (closed_loop(cached(("pid", gains, fmt_name, id(base)), lambda: pid_controller(design, fmt_name)))
+            if BASELINE in which else None)
+    label = name if name != "csv" else ref.name
+    md = _metrics(label, ref, tr_d) if tr_d is not None else None
+    mp = _metrics(label, ref, tr_p) if tr_p is not None else None
     res = ExperimentResult(name, gains, ref, tr_p, tr_d, design=design, fmt_name=fmt_name, io=io,
-                           plant=plant_kind, law=law)
-    for k, (unit, vd) in md.items():
-        res.rows.append((k, unit, mp[k][1], vd))
+                           plant=plant_kind, law=law, pid_gains=pid_gains)
+    for k, (unit, _) in (md or mp).items():
+        res.rows.append((k, unit, mp[k][1] if mp else None, md[k][1] if md else None))
     return res
 
 
@@ -402,24 +425,43 @@ def _fmt(v: float) -> str:
     return f"{v:.4g}"
 
 
+def table_columns(results: list[ExperimentResult]) -> tuple[str, ...]:
+    """The controllers' columns of the table: PID and DSMC, or the one that ran."""
+    return tuple(k for k, _ in results[0].runs()) if results else ("PID", "DSMC")
+
+
+def _row_label(r: ExperimentResult) -> str:
+    """Who ran in this row: 'DSMC #1/PID #1', 'ZOH law/PID #2', 'given gains', or one of them alone."""
+    dsmc = (f"{r.law.upper()} law" if r.law != "paper" else
+            {"dsmc1": "DSMC #1", "dsmc2": "DSMC #2"}.get(r.gains, "given gains"))
+    pid = {"pid1": "PID #1", "pid2": "PID #2"}.get(r.pid_gains, "given PID")
+    if r.pid is None:
+        return dsmc
+    if r.dsmc is None:
+        return pid
+    if r.law == "paper":  # the pair as the paper's Table 1 names it
+        return {"dsmc1": "DSMC #1/PID #1", "dsmc2": "DSMC #2/PID #2"}.get(r.gains, "given gains")
+    return f"{dsmc}/" + {"dsmc1": "PID #1", "dsmc2": "PID #2"}.get(r.gains, "given PID")
+
+
 def table_rows(results: list[ExperimentResult]) -> list[tuple]:
-    """(metric, PID, DSMC, improvement %); a run that diverged or oscillates shows 'diverged' or
-    'oscillates' instead of numbers (an oscillating loop has no settling or recovery time)."""
+    """(metric, PID, DSMC, improvement %), or (metric, value) where one controller ran; a run
+    that diverged or oscillates shows 'diverged' or 'oscillates' instead of numbers (an
+    oscillating loop has no settling or recovery time)."""
     out = []
     for r in results:
-        pdiv, ddiv = status(r.pid, r.design), status(r.dsmc, r.design)
+        both = r.pid is not None and r.dsmc is not None
+        pdiv = status(r.pid, r.design) if r.pid is not None else None
+        ddiv = status(r.dsmc, r.design) if r.dsmc is not None else None
         T = (r.design or Design()).T
         for metric, unit, p, d in r.rows:
-            imp = M.improvement_pct(p, d) if (math.isfinite(d) and not (pdiv or ddiv)) else math.nan
+            imp = M.improvement_pct(p, d) if (both and math.isfinite(d) and not (pdiv or ddiv)) else math.nan
             if unit == "s":  # a time of 0: within the first sample, which the tables say in words
                 p, d = (WithinFirstSample(T) if v == 0.0 else v for v in (p, d))
             p = pdiv or p
             d = ddiv or d
-            pair = {"dsmc1": "DSMC #1/PID #1", "dsmc2": "DSMC #2/PID #2"}.get(r.gains, "given gains")
-            if r.law != "paper":
-                pair = f"{r.law.upper()} law/" + {"dsmc1": "PID #1", "dsmc2": "PID #2"}.get(r.gains, "given PID")
-            out.append((f"{metric} [{unit}] ({pair})",
-                        p, d, imp))
+            label = f"{metric} [{unit}] ({_row_label(r)})"
+            out.append((label, p, d, imp) if both else (label, p if r.dsmc is None else d))
     return out
 
 
@@ -427,21 +469,32 @@ def _first_sample_note(rows) -> list[str]:
     return [FIRST_SAMPLE_NOTE] if any(isinstance(v, WithinFirstSample) for r in rows for v in r[1:]) else []
 
 
-def table_text(rows, caption: str) -> str:
+def table_text(rows, caption: str, columns: tuple[str, ...] = ("PID", "DSMC")) -> str:
+    """``columns``: the controllers' (``table_columns``); with two, the improvement follows."""
+    n = len(columns)
     w = max([len(r[0]) for r in rows] + [6])
-    c = max([10] + [len(_fmt(v)) for r in rows for v in r[1:3]])
-    lines = [caption, f"{'metric':<{w}}  {'PID':>{c}}  {'DSMC':>{c}}  {'improv. %':>10}"]
-    for m, p, d, i in rows:
-        lines.append(f"{m:<{w}}  {_fmt(p):>{c}}  {_fmt(d):>{c}}  {_fmt(i):>10}")
+    c = max([10] + [len(_fmt(v)) for r in rows for v in r[1:1 + n]])
+    head = f"{'metric':<{w}}" + "".join(f"  {k:>{c}}" for k in columns) + (f"  {'improv. %':>10}" if n == 2 else "")
+    lines = [caption, head]
+    for r in rows:
+        lines.append(f"{r[0]:<{w}}" + "".join(f"  {_fmt(v):>{c}}" for v in r[1:1 + n])
+                     + (f"  {_fmt(r[3]):>10}" if n == 2 else ""))
     return "\n".join(lines + _first_sample_note(rows))
 
 
-def table_markdown(rows, caption: str) -> str:
-    lines = [md.caption(caption), "", "| metric | PID | DSMC | improvement % |", "|---|---:|---:|---:|"]
-    for m, p, d, i in rows:
-        lines.append(md.row((m, _fmt(p), _fmt(d), _fmt(i))))
+def table_markdown(rows, caption: str, columns: tuple[str, ...] = ("PID", "DSMC")) -> str:
+    n = len(columns)
+    head = ["metric", *columns] + (["improvement %"] if n == 2 else [])
+    lines = [md.caption(caption), "", "| " + " | ".join(head) + " |", "|---|" + "---:|" * (len(head) - 1)]
+    for r in rows:
+        lines.append(md.row(tuple(_fmt(v) if i else v for i, v in enumerate(r[:len(head)]))))
     note = _first_sample_note(rows)
     return "\n".join(lines + ([""] + note if note else [])) + "\n"
+
+
+def table_csv_header(columns: tuple[str, ...] = ("PID", "DSMC")) -> tuple[str, ...]:
+    """table1.csv's header: metric, then pid and/or dsmc, then improvement_pct with both."""
+    return ("metric", *(k.lower() for k in columns), *(("improvement_pct",) if len(columns) == 2 else ()))
 
 
 FORMAT_CSV_HEADER = ("format", "rmse_um", "rms_dx_vs_f64_um", "band_measured_um", "band_eq26_um",
@@ -543,10 +596,11 @@ def figure(r: ExperimentResult):
     """The matplotlib Figure of one experiment (see ``plot``); the caller saves and closes it."""
     plt = _pyplot()
     design = r.design or design_for(r.gains)
-    band, pred, _ = predicted_band(design, r.fmt_name, r.io or HARDWARE_IO)
-    fig, ax = plt.subplots(5, 1, figsize=(9, 12), sharex=True, layout="constrained")
-    t = r.dsmc.t
-    runs = (("PID", r.pid), ("DSMC", r.dsmc))
+    runs = r.runs()
+    n_axes = 5 if r.dsmc is not None else 3  # s and its change are the DSMC's
+    fig, ax = plt.subplots(n_axes, 1, figsize=(9, 12 * n_axes / 5 + 0.4 * (n_axes < 5)), sharex=True,
+                           layout="constrained")
+    t = r.t
     # a diverged run is faded and drawn beneath the other, so that it hides nothing
     style = {k: {**STYLES[k], **(dict(alpha=0.4, zorder=1) if diverged(tr) else {})} for k, tr in runs}
     ax[0].plot(t, r.reference.x, label="reference", **STYLES["reference"])
@@ -557,7 +611,7 @@ def figure(r: ExperimentResult):
     ax[0].set_ylabel("x (um)")
     _beside(ax[0])
     ax[1].set_ylabel("e (um)")
-    (lo, hi), e_half, notes = axis_limits(r.reference.x, {"PID": r.pid, "DSMC": r.dsmc}, design.scaling.x_fullscale)
+    (lo, hi), e_half, notes = axis_limits(r.reference.x, dict(runs), design.scaling.x_fullscale)
     ax[0].set_ylim(lo, hi)
     ax[1].set_ylim(-e_half, e_half)
     if notes:
@@ -565,25 +619,35 @@ def figure(r: ExperimentResult):
             a.text(0.01, 0.97, "\n".join(notes) + " (axis clipped)", transform=a.transAxes, va="top", ha="left",
                    color="r", fontsize=8, bbox=dict(facecolor="white", edgecolor="r", alpha=0.8))
     ax[2].set_ylabel("u (V)")
-    if r.dsmc.s is not None:
-        ax[3].plot(t, r.dsmc.s, label="s (DSMC)", **STYLES["DSMC"])
-    ax[3].axhline(band, color="r", ls=":", label="QSD eq. 26:\n+-lambda_a lambda_s/kbar")
-    ax[3].axhline(-band, color="r", ls=":")
-    if math.isfinite(pred) and pred != band:
-        ax[3].axhline(pred, color="m", ls="--", label=f"QSD predicted with\n{r.fmt_name} and I/O\nquantisation")
-        ax[3].axhline(-pred, color="m", ls="--")
-    ax[3].set_ylabel("s (um)")
-    _beside(ax[3])
-    if r.dsmc.s is not None:
-        ax[4].plot(t[1:], np.diff(r.dsmc.s), label="s_k - s_k-1", **STYLES["DSMC"])
-    ax[4].set_ylabel("ds (um)")
-    ax[4].set_xlabel("t (s)")
-    _beside(ax[4])
+    if r.dsmc is None:
+        ax[2].set_xlabel("t (s)")
+    else:
+        _s_axes(ax[3], ax[4], r, t)
     for a in ax:
         a.grid(True, alpha=0.35, lw=0.6)
-    fig.suptitle(f"{r.name}: DSMC and PID as generated {r.fmt_name} C on plant "
+    who = " and ".join(k for k, _ in reversed(runs))  # "DSMC and PID", as the titles always said
+    fig.suptitle(f"{r.name}: {who} as generated {r.fmt_name} C on plant "
                  f"{PLANT_NAMES.get(r.plant, r.plant)}", fontsize=10)
     return fig
+
+
+def _s_axes(ax_s, ax_ds, r: ExperimentResult, t) -> None:
+    """The DSMC's sliding variable with the predicted QSD bands, and its change per sample."""
+    band, pred, _ = predicted_band(r.design or design_for(r.gains), r.fmt_name, r.io or HARDWARE_IO)
+    if r.dsmc.s is not None:
+        ax_s.plot(t, r.dsmc.s, label="s (DSMC)", **STYLES["DSMC"])
+    ax_s.axhline(band, color="r", ls=":", label="QSD eq. 26:\n+-lambda_a lambda_s/kbar")
+    ax_s.axhline(-band, color="r", ls=":")
+    if math.isfinite(pred) and pred != band:
+        ax_s.axhline(pred, color="m", ls="--", label=f"QSD predicted with\n{r.fmt_name} and I/O\nquantisation")
+        ax_s.axhline(-pred, color="m", ls="--")
+    ax_s.set_ylabel("s (um)")
+    _beside(ax_s)
+    if r.dsmc.s is not None:
+        ax_ds.plot(t[1:], np.diff(r.dsmc.s), label="s_k - s_k-1", **STYLES["DSMC"])
+    ax_ds.set_ylabel("ds (um)")
+    ax_ds.set_xlabel("t (s)")
+    _beside(ax_ds)
 
 
 def plot(results: list[ExperimentResult], out: Path) -> list[Path]:
@@ -614,18 +678,21 @@ class Study:
     results: list
     table: list
     caption: str
-    format_rows: list
-    format_caption: str
+    format_rows: list | None  # None: no format study (it is the DSMC's; a PID-only study has none)
+    format_caption: str | None
     seconds: float
+    columns: tuple[str, ...] = ("PID", "DSMC")  # the table's controllers (table_columns)
 
 
 def run_study(experiments=EXPERIMENTS, plant_kind: str = "discrete", formats=(DEFAULT_FORMATS,), *, io: Io = HARDWARE_IO,
               csv_ref: Reference | None = None, format_io: Io | None = None, base: Design | None = None,
               own: tuple[bool, bool] = (False, False), plant_options: PlantOptions | None = None,
-              law: str = "paper") -> Study:
+              law: str = "paper", which: tuple[str, ...] = CONTROLLERS) -> Study:
     """``base``: plant, sampling, limits and scaling of every experiment (default the
     paper's); ``own``: keep base's DSMC / PID gains instead of the paper's pairing; ``law``:
-    the DSMC's (``--law zoh``: its gains come from its rule, the PID keeps the pairing)."""
+    the DSMC's (``--law zoh``: its gains come from its rule, the PID keeps the pairing);
+    ``which``: the controllers to run (simulate --controllers), the table, the plots and the
+    format study (the DSMC's) hold only those."""
     t0 = time.perf_counter()
     controllers: dict = {}
     formats = [parse_format_spec(f)[2] for f in formats]
@@ -633,17 +700,26 @@ def run_study(experiments=EXPERIMENTS, plant_kind: str = "discrete", formats=(DE
         raise DsmcError("--formats: empty; expected e.g. f32 or f64,f32,q31,q15")
     exps = list(experiments) + (["csv"] if csv_ref is not None else [])
     results = [run_experiment(e, plant_kind, formats[0], io=io, csv_ref=csv_ref, controllers=controllers,
-                              base=base, own=own, plant_options=plant_options, law=law) for e in exps]
+                              base=base, own=own, plant_options=plant_options, law=law, which=which) for e in exps]
     io_txt = (f"sensor {io.sensor_resolution * 1e3:g} nm" if io.sensor_resolution else "ideal sensor") + \
         (f" + noise {io.sensor_noise:g} um" if io.sensor_noise else "") + \
         (f", {io.dac_bits}-bit +-10 V DAC" if io.dac_bits else ", ideal DAC")
     dsmc_who = ("the ZOH law with its derived gains" if law == "zoh" else
                 "the given DSMC gains" if own[0] else "DSMC #1 (set-point) / #2 (tracking)")
-    who = ("gains: " + dsmc_who + ", "
-           + ("the given PID gains" if own[1] else "PID #1 / #2") + ("" if base is None else ", the given model"))
-    caption = (f"Table 1 (simulated): plant {PLANT_NAMES.get(plant_kind, plant_kind)}, {io_txt}, "
-               f"DSMC and PID in {formats[0]} C; {who}. "
-               f"{PID_CAPTION}. Improvement = 100 (PID - DSMC) / PID.")
+    pid_who = "the given PID gains" if own[1] else "PID #1 / #2"
+    model = "" if base is None else ", the given model"
+    head = f"Table 1 (simulated): plant {PLANT_NAMES.get(plant_kind, plant_kind)}, {io_txt}, "
+    if BASELINE not in which:
+        caption = f"{head}DSMC in {formats[0]} C (generated); gains: {dsmc_who}{model}."
+    elif UNDER_STUDY not in which:
+        caption = (f"{head}PID in {formats[0]} C; gains: {pid_who}{model}. "
+                   f"{PID_CAPTION.split('; DSMC')[0]}.")
+    else:
+        caption = (f"{head}DSMC and PID in {formats[0]} C; gains: {dsmc_who}, {pid_who}{model}. "
+                   f"{PID_CAPTION}. Improvement = 100 (PID - DSMC) / PID.")
+    columns = table_columns(results)
+    if UNDER_STUDY not in which:  # the format study runs the DSMC: none without it
+        return Study(results, table_rows(results), caption, None, None, time.perf_counter() - t0, columns)
     fio = format_io if format_io is not None else IDEAL_IO
     frows, _ = format_study(formats, plant_kind, fio, controllers=controllers,
                             base=base, own=own, plant_options=plant_options, law=law)
@@ -656,4 +732,4 @@ def run_study(experiments=EXPERIMENTS, plant_kind: str = "discrete", formats=(DE
             f"{fio_txt}; rms x-x_f64 = RMS over 1-4 s of the position's difference from the same run with the "
             "f64 C (what the format costs); 'inf' = |s| never inside the predicted band after the step"
             + ("" if plant_kind == "discrete" else "; the bands are predicted for model (5), not for this plant"))
-    return Study(results, table_rows(results), caption, frows, fcap, time.perf_counter() - t0)
+    return Study(results, table_rows(results), caption, frows, fcap, time.perf_counter() - t0, columns)
