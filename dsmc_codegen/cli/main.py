@@ -88,7 +88,9 @@ class _Parser(argparse.ArgumentParser):
         for tok in extra:
             if tok.startswith("--"):
                 flag = tok.split("=", 1)[0]
-                near = [o for o in known if o.startswith(flag)] or difflib.get_close_matches(flag, known, n=2, cutoff=0.75)
+                others = [o for o in known if o != flag]  # a flag of another subcommand is no hint for this one
+                near = [o for o in others if o.startswith(flag)] or difflib.get_close_matches(flag, others, n=2,
+                                                                                               cutoff=0.75)
                 if near:
                     return f"did you mean {' or '.join(near[:3])}? "
         return ""
