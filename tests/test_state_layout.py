@@ -186,7 +186,7 @@ def test_no_padding_where_the_sizes_allow(target, tmp_path):
 
 
 @pytest.mark.skipif(not have("gcc"), reason="gcc not installed")
-def test_default_q15_is_padding_free_on_i386(tmp_path):
+def test_default_q15_on_i386_pads_only_its_tail(tmp_path):
     """The default files as the issue measured them (gcc -Wpadded, a 32-bit target): no
     padding between fields; the 2 B at the end of 16 are the 32-bit alignment's."""
     files = files_of(4e-3, dict(format="q15"))
