@@ -30,7 +30,41 @@ class VerificationError(AssertionError):
 
 class DsmcWarning(UserWarning):
     """What the tool warns of (the loop unstable on the sampled plant, an inaccurate program
-    written because it was forced, ...): one line each, beginning with its topic, which is
-    its stable id ("stability:", "accuracy:", "plausibility:"). The Python API issues them
+    written because it was forced, ...): one line each, beginning with its topic
+    ("stability:", "accuracy:", "plausibility:", ...) and ending with its stable id in
+    brackets (``[stability-unstable]``, one of :data:`WARNING_IDS`). The Python API issues them
     with ``warnings.warn``; the CLI prints them on stderr, with or without --quiet, and
     ``--strict`` makes any of them an error."""
+
+
+# Every warning the tool can print, by its stable id: what it says. The id ends the line, so a
+# script can match on it whatever the numbers in the text; the troubleshooting page of the
+# documentation has an entry for each (a test holds the two to each other).
+WARNING_IDS = {
+    "sampling-period": "T is far from the plant's dynamics (a second or more, or many resonance periods per sample)",
+    "stability-unstable": "the loop is unstable on the exact zero-order-hold model of the plant",
+    "stability-limit-cycle": "a set-point step on the zero-order-hold model ends in a limit cycle between the limits",
+    "accuracy-above-bar": "the fixed-point program's per-step bound is above about one output LSB",
+    "quantisation-coefficient-lost": "a nonzero coefficient quantises to 0 or keeps fewer than 4 significant bits",
+    "quantisation-qsd-band": "the format's predicted quasi-sliding band is above 10 % of the position full scale",
+    "plausibility-accepted": "a design above the 2 % per-step bound was written because of --accept-inaccurate",
+    "target-toolchain-missing": "generate --target T could not prove on T's simulator: its toolchain is not installed",
+    "simulate-diverges": "simulate: a controller diverges on the simulated plant",
+    "simulate-oscillates": "simulate: a controller keeps swinging both ways in the last quarter of the run",
+    "simulate-no-plots": "simulate: matplotlib is not installed, so no plots were written",
+}
+
+
+def tag_warning(wid: str, line: str) -> str:
+    """``line`` with its stable id appended: ``<topic>: ... [<wid>]``."""
+    if wid not in WARNING_IDS:
+        raise KeyError(f"unknown warning id {wid!r}")
+    return f"{line} [{wid}]"
+
+
+def warning_id(line: str) -> str | None:
+    """The stable id a warning line ends with, or None."""
+    if line.endswith("]") and " [" in line:
+        wid = line[line.rindex(" [") + 2:-1]
+        return wid if wid in WARNING_IDS else None
+    return None

@@ -22,7 +22,7 @@ from ..controllers.generate import Generated, generate
 from ..controllers.options import DEFAULT_FORMAT, Options
 from ..controllers.registry import KINDS
 from ..design.profiles import PROFILES
-from ..errors import BuildError, DsmcError, VerificationError
+from ..errors import BuildError, DsmcError, VerificationError, tag_warning
 from ..fixed.formats import parse_fixed, parse_float
 from ..prove.formal import prove_formal
 from ..prove.on_target import verify_on_target
@@ -238,8 +238,8 @@ def _prove_on_target(a, gen: Generated, target: str, n: int) -> None:
     warning on stderr where it is not)."""
     missing = TARGETS[target].missing()
     if missing:
-        streams.warn(f"proof on {target}: skipped, toolchain not installed ({', '.join(missing)}; "
-                "bash .ci/install-pil-toolchains)")
+        streams.warn(tag_warning("target-toolchain-missing", f"proof on {target}: skipped, toolchain not installed "
+                                 f"({', '.join(missing)}; bash .ci/install-pil-toolchains)"))
         return
     with tempfile.TemporaryDirectory(prefix="dsmc-pil-") as tmp:  # the PIL runner builds from a directory
         for name, text in gen.files.items():

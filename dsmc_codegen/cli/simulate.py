@@ -9,7 +9,7 @@ from pathlib import Path
 from ..controllers.registry import LAWS
 from ..design.config import load_toml
 from ..design.model import Design
-from ..errors import DsmcError
+from ..errors import DsmcError, tag_warning
 from ..sim.study import (DEFAULT_FORMATS, EXPERIMENTS, FORMAT_CSV_HEADER, PLANTS, Io, PlantOptions, diverged,
                          format_csv_rows, format_markdown, format_text, oscillation, plot, run_study, table_markdown,
                          table_text, write_csv)
@@ -125,15 +125,17 @@ def _write_study(args, st, out: Path, plant: str) -> None:
     for r in st.results:
         for what, tr in (("PID", r.pid), ("DSMC" if r.law == "paper" else f"{r.law.upper()} law", r.dsmc)):
             if diverged(tr):
-                warn(f"{r.name}: the {what} diverges on plant {plant} (|x| or u on the clamp)")
+                warn(tag_warning("simulate-diverges", f"{r.name}: the {what} diverges on plant {plant} (|x| or u "
+                                 "on the clamp)"))
             elif (amp := oscillation(tr, (r.design or Design()).scaling.x_fullscale)) is not None:
-                warn(f"{r.name}: the {what} oscillates on plant {plant} (|e| up to {amp:.3g} um in the last quarter "
-                     "of the run; no settling or recovery time is given for it)")
+                warn(tag_warning("simulate-oscillates", f"{r.name}: the {what} oscillates on plant {plant} (|e| up "
+                                 f"to {amp:.3g} um in the last quarter of the run; no settling or recovery time is "
+                                 "given for it)"))
     if not args.no_plots:
         try:
             import matplotlib  # noqa: F401
         except ImportError:
-            warn("plots skipped: pip install matplotlib (or '.[plot]')")
+            warn(tag_warning("simulate-no-plots", "plots skipped: pip install matplotlib (or '.[plot]')"))
         else:
             for p in plot(st.results, out):
                 result(args, f"wrote {p}")

@@ -13,7 +13,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 from ..design.model import Design
-from ..errors import DsmcError
+from ..errors import DsmcError, tag_warning
 from .base import ControllerKind
 from .options import Options
 
@@ -69,7 +69,8 @@ class Generated(Mapping):
             return []
         if not self.options.accept_inaccurate:
             raise DsmcError(refusal)
-        return [refusal.split(" hint:")[0] + "; written because of --accept-inaccurate"]
+        return [tag_warning("plausibility-accepted", refusal.split(" hint:")[0] + "; written because of "
+                            "--accept-inaccurate")]
 
 
 # Beyond these a sampling period is questioned: a second or more per sample is no piezo loop,
@@ -87,8 +88,9 @@ def sampling_warning(design: Design) -> str | None:
         return None
     meant = f" did you mean {T * 1e-3:g} (ms given as s)?" if T >= SLOW_T_S else ""
     resonance = f", {periods:.3g} resonance periods of the plant per sample" if periods else ""
-    return (f"sampling: T = {T:g} s{resonance}; expected T below {SLOW_T_S:g} s and at most "
-            f"{MAX_PERIODS_PER_SAMPLE:g} resonance periods. hint: T is in seconds;{meant or ' sample faster'}")
+    return tag_warning("sampling-period", f"sampling: T = {T:g} s{resonance}; expected T below {SLOW_T_S:g} s and "
+                       f"at most {MAX_PERIODS_PER_SAMPLE:g} resonance periods. hint: T is in seconds;"
+                       f"{meant or ' sample faster'}")
 
 
 def plan(design: Design, options: Options):

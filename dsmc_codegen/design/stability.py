@@ -30,6 +30,7 @@ import itertools
 
 from .discretise import euler_loop_model, zoh_loop_model
 from .model import Design, Plant
+from ..errors import tag_warning
 
 # The controller as a linear map at xd = 0: (its state vector, x_meas) -> (u, next state vector),
 # evaluated with the output limits opened (a kind builds it from its float64 reference).
@@ -138,9 +139,10 @@ class LoopAnalysis:
                        + (f" +-{abs(p.imag):.3f}j" if abs(p.imag) > 1e-12 else "") + f", |z| = {abs(p):.3f})")
         if self.chatters:
             why.append(f"a {self.step.step_um:.3g} um step ends in a limit cycle between the output limits")
-        return (f"stability: {what} is {' and '.join(why)}; got |z|max {self.zoh.radius:.4f} on ZOH "
-                f"({self.be.radius:.4f} on the backward-Euler model (5)); expected a stable loop on the plant. "
-                "hint: " + ((hint() if callable(hint) else hint) or PAPER_LAW_HINT))
+        return tag_warning("stability-unstable" if self.unstable else "stability-limit-cycle",
+                           f"stability: {what} is {' and '.join(why)}; got |z|max {self.zoh.radius:.4f} on ZOH "
+                           f"({self.be.radius:.4f} on the backward-Euler model (5)); expected a stable loop on the "
+                           "plant. hint: " + ((hint() if callable(hint) else hint) or PAPER_LAW_HINT))
 
     def as_dict(self) -> dict:
         def poles(lp: LoopPoles) -> dict:

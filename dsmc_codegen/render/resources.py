@@ -33,10 +33,16 @@ def read_runtime(filename: str) -> str:
     return (_folder("c_runtime") / filename).read_text(encoding="utf-8")
 
 
+# The notes of docs/ that the generated files cite and the wheel carries; the rest of docs/ is the
+# documentation site's (mkdocs.yml), which is not package data.
+NOTES = ("architecture", "law")
+
+
 def docs() -> dict[str, str]:
-    """``{name: text}`` of the notes the generated files cite (``docs/*.md``; ``dsmc-codegen --doc NAME``)."""
+    """``{name: text}`` of the notes the generated files cite (``docs/NAME.md`` for NAME in
+    :data:`NOTES`; ``dsmc-codegen --doc NAME``)."""
     folder = _folder("docs")
-    return {p.name[:-3]: p.read_text(encoding="utf-8") for p in sorted(folder.iterdir()) if p.name.endswith(".md")}
+    return {name: (folder / f"{name}.md").read_text(encoding="utf-8") for name in NOTES}
 
 
 def example_config() -> str:

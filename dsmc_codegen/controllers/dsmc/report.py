@@ -27,7 +27,7 @@ from ...contract import DIGEST_TEXT, MARKER
 from ...design.discretise import discretise, law_coefficients, qsd_width
 from ...design.profiles import MEASURED, MEASURED_BY, advice
 from ...fixed.converters import plan_converters
-from ...errors import DsmcError
+from ...errors import DsmcError, tag_warning
 from ...render import markdown as md
 from ..base import implausible_line, plausible, stability_hint
 from .loop import closed_loop
@@ -192,8 +192,9 @@ def accuracy_warning(plan: FixedPlan) -> str | None:
         hint = (f"no program of {plan.fmt.name} is within the bar at this T (best {best.grouping}/acc"
                 f"{best.acc_bits}, {bound_lsb(best):.2f} LSB)" + (f"; a wider word ({wider})" if wider else "")
                 + "; a longer T shrinks the coefficients that grow as 1/T^2")
-    return (f"accuracy: {_program(plan)} has a per-step bound of {bound_lsb(plan):.3g} output LSB ({b:.3g} V); "
-            f"expected at most {bar_volts(plan) / plan.u_lsb:.3g} LSB ({bar_volts(plan):.3g} V). hint: {hint}")
+    return tag_warning("accuracy-above-bar", f"accuracy: {_program(plan)} has a per-step bound of "
+                       f"{bound_lsb(plan):.3g} output LSB ({b:.3g} V); expected at most "
+                       f"{bar_volts(plan) / plan.u_lsb:.3g} LSB ({bar_volts(plan):.3g} V). hint: {hint}")
 
 
 def io_lines(plan: FixedPlan) -> list[str]:
@@ -241,10 +242,11 @@ def coefficient_warning(plan: FixedPlan) -> str | None:
         return None
     names = ", ".join(f"{q.name} = {q.unit_real:.3g} {q.unit} ({'0' if q.mantissa == 0 else q.significant_bits} bits)"
                       for q in lost)
-    return (f"quantisation: {len(lost)} coefficient{'s' if len(lost) > 1 else ''} of {_program(plan)} "
-            f"{'quantise' if len(lost) > 1 else 'quantises'} to 0 or keep{'' if len(lost) > 1 else 's'} fewer than "
-            f"{COEFFICIENT_MIN_BITS} significant bits: {names}; expected every term of the law in the step. hint: "
-            "check T (in seconds) and the model, or a wider word")
+    return tag_warning("quantisation-coefficient-lost",
+                       f"quantisation: {len(lost)} coefficient{'s' if len(lost) > 1 else ''} of {_program(plan)} "
+                       f"{'quantise' if len(lost) > 1 else 'quantises'} to 0 or keep{'' if len(lost) > 1 else 's'} "
+                       f"fewer than {COEFFICIENT_MIN_BITS} significant bits: {names}; expected every term of the law "
+                       "in the step. hint: check T (in seconds) and the model, or a wider word")
 
 
 def qsd_warning(plan: FixedPlan, q: dict) -> str | None:
@@ -253,9 +255,10 @@ def qsd_warning(plan: FixedPlan, q: dict) -> str | None:
     if band <= QSD_WARN_FRACTION * fs:
         return None
     wider = _wider(plan.fmt.name, plan.fmt.word)
-    return (f"quantisation: {plan.fmt.name}'s predicted quasi-sliding band is {band:.3g} um, {band / fs:.0%} of the "
-            f"{fs:g} um full scale; expected at most {QSD_WARN_FRACTION:.0%}. hint: "
-            + (f"a wider word ({wider})" if wider else "a larger lambda_s / kbar share of the band (eq. 26)"))
+    return tag_warning("quantisation-qsd-band",
+                       f"quantisation: {plan.fmt.name}'s predicted quasi-sliding band is {band:.3g} um, "
+                       f"{band / fs:.0%} of the {fs:g} um full scale; expected at most {QSD_WARN_FRACTION:.0%}. hint: "
+                       + (f"a wider word ({wider})" if wider else "a larger lambda_s / kbar share of the band (eq. 26)"))
 
 
 def implausible(plan: FixedPlan) -> str | None:
