@@ -36,6 +36,10 @@ def _section(title: str, parser: argparse.ArgumentParser) -> list[str]:
     out = [f"## `{title}`", "", "```text", parser.format_usage().strip(), "```", ""]
     if parser.description:
         out += [_cell(parser.description), ""]
+    for sub in parser._actions:
+        if isinstance(sub, argparse._SubParsersAction):
+            out += ["**subcommands**", "", "| subcommand | what it does |", "|---|---|"]
+            out += [f"| `{c.dest}` | {_cell(c.help or '')} |" for c in sub._choices_actions] + [""]
     for group in parser._action_groups:
         actions = [a for a in group._group_actions if a.help != argparse.SUPPRESS
                    and not isinstance(a, argparse._SubParsersAction)]
