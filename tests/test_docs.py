@@ -220,8 +220,14 @@ def test_every_warning_id_has_its_entry_and_every_entry_an_id():
     assert in_code == set(WARNING_IDS), (in_code ^ set(WARNING_IDS))  # the table is what the code uses
     assert len(documented) == len(set(documented))
     assert set(documented) == set(WARNING_IDS), (set(documented) ^ set(WARNING_IDS))
-    for wid in WARNING_IDS:  # an id begins with its line's topic where the line has one
+    for wid in WARNING_IDS:
         assert re.fullmatch(r"[a-z0-9]+(-[a-z0-9]+)+", wid), wid
+    # each entry opens with the line as the tool prints it, ending with that entry's id
+    text = (REPO / "docs" / "troubleshooting.md").read_text(encoding="utf-8")
+    for wid in documented:
+        entry = text[text.index(f"### {wid}\n"):]
+        example = re.search(r"`([^`]+)`", entry).group(1)
+        assert " ".join(example.split()).endswith(f"[{wid}]"), (wid, example)
 
 
 def test_warning_lines_end_with_their_id():
