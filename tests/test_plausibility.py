@@ -77,7 +77,7 @@ def test_the_api_refuses_an_implausible_pid_as_the_cli_does(tmp_path, capsys):
         dc.generate(NARROW, format="Q3.4", controller="pid")
     gen = dc.generate(NARROW, format="Q3.4", controller="pid", accept_inaccurate=True)
     assert gen.options.accept_inaccurate and "pid.c" in gen
-    assert gen.plausibility()[0].endswith("written because of --accept-inaccurate")
+    assert gen.plausibility()[0].endswith("written because of --accept-inaccurate [plausibility-accepted]")
     # the lower-level generate does not decide; write does, for a Generated
     raw = plain_generate(NARROW, Options("Q3.4", "pid"))
     with pytest.raises(DsmcError, match=REFUSED):
