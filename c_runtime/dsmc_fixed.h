@@ -83,6 +83,19 @@
 #endif
 #endif
 
+/* sdcc 4.2 miscompiles two forms the 8-bit step takes under avr-gcc (wrong state on ucsim,
+ * found by the proof): xd_prev read once into a local whose place in the state x_ref takes at
+ * once (which frees a register pair across avr-gcc's multiplies), and dsmc_ob_mac_u8_i16's
+ * 8 x 16-bit product; there the step reads the state field throughout and keeps
+ * dsmc_ob_mac_i16. Both forms are proved on the host. Define it to 0 or 1 to choose. */
+#ifndef DSMC_OB_GCC_FORM
+#if defined(__SDCC)
+#define DSMC_OB_GCC_FORM 0
+#else
+#define DSMC_OB_GCC_FORM 1
+#endif
+#endif
+
 /* ---------------------------------------------------------------- saturation */
 
 /* Contract: x is any int32 value; returns x clamped into [INT8_MIN, INT8_MAX] = [-128, 127].
@@ -738,6 +751,30 @@ static inline uint32_t dsmc_ob_mac_i16(uint32_t acc, int16_t a, int16_t b, int16
     const uint16_t d = (uint16_t)((uint16_t)a - (uint16_t)b);
     const uint16_t m = (uint16_t)(k < 0 ? (uint16_t)(0u - (uint16_t)k) : (uint16_t)k);
     const uint32_t p = (uint32_t)m * (uint32_t)d;
+    if (k < 0) acc -= p;
+    else acc += p;
+    if (a < b) {
+        if (k < 0) acc += (uint32_t)m << 16;
+        else acc -= (uint32_t)m << 16;
+    }
+    return acc;
+}
+
+/* Contract: acc is any uint32 value and a, b any int16 values; precondition -255 <= k <= 255;
+ * returns (acc + k (a - b)) mod 2^32.
+ * Rounding: none (exact modulo 2^32).
+ * Scaling and overflow: dsmc_ob_mac_i16 for a mantissa of at most 8 bits: |k| times each
+ * byte of (a - b) mod 2^16, two 8 x 8 -> 16 products (in unsigned int, at least 16 bits,
+ * where 255 x 255 fits) that avr-gcc makes two MUL instructions in place of a call, and the
+ * same correction, a whole multiple of 2^16. Unsigned arithmetic only. */
+static inline uint32_t dsmc_ob_mac_u8_i16(uint32_t acc, int16_t a, int16_t b, int16_t k)
+{
+    const uint16_t d = (uint16_t)((uint16_t)a - (uint16_t)b);
+    const uint8_t m = (uint8_t)(k < 0 ? (uint16_t)(0u - (uint16_t)k) : (uint16_t)k);
+    const uint16_t lo = (uint16_t)((unsigned)(uint8_t)d * m);
+    const uint16_t hi = (uint16_t)((unsigned)(uint8_t)(d >> 8) * m);
+    const uint32_t p = (uint32_t)lo + ((uint32_t)hi << 8);
+    DSMC_FIXED_CHECK(k >= -255 && k <= 255);
     if (k < 0) acc -= p;
     else acc += p;
     if (a < b) {

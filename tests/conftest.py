@@ -77,3 +77,24 @@ def mutants(text: str, fmt) -> list[tuple[str, str]]:
             new = f"({lit})" if lit.startswith("-") else lit
         out.append((name, text[:m.start(2)] + new + text[m.end(2):]))
     return out
+
+
+def shape8_forms(c_text: str) -> list[tuple[tuple[str, ...], int, int]]:
+    """The 8-bit step's forms in a generated .c: (the flags that build that form, where its
+    text starts, where it ends), avr-gcc's (DSMC_OB_GCC_FORM) then sdcc's (built with the
+    primitives' avr-gcc forms, DSMC_OB_SAT_FIRST 1, so that a bound the sdcc build ignores is
+    still seen)."""
+    from dsmc_codegen.prove.build import SHAPE8_CFLAGS
+    a = c_text.index("#if DSMC_8BIT_SHAPE && DSMC_OB_GCC_FORM")
+    b = c_text.index("#elif DSMC_8BIT_SHAPE", a)
+    e = c_text.index("#else", b)
+    return [(SHAPE8_CFLAGS, a, b), ((*SHAPE8_CFLAGS, "-DDSMC_OB_GCC_FORM=0"), b, e)]
+
+
+def in_form(text: str, c_text: str, start: int, end: int) -> str | None:
+    """``text`` as it stands in that form of the 8-bit step (avr-gcc's reads xd_prev from a
+    local, not from the state), if it occurs there exactly once."""
+    for t in (text, text.replace("st->xd_prev", "xd_prev")):
+        if c_text.count(t, start, end) == 1:
+            return t
+    return None

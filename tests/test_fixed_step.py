@@ -21,7 +21,7 @@ from dsmc_codegen.controllers.dsmc.reference import DsmcReference
 from dsmc_codegen.prove.vectors import make_vectors
 from dsmc_codegen.verify import verify
 
-from conftest import have, write
+from conftest import have, in_form, shape8_forms, write
 
 FORMATS = [("q15", None, "nearest"), ("q15", 64, "nearest"), ("q15", None, "floor"), ("q31", None, "nearest"),
            ("Q0.7", None, "nearest"), ("Q1.14", None, "nearest"), ("Q3.28", None, "floor")]
@@ -137,10 +137,10 @@ def test_generate_proves_both_shapes(monkeypatch):
     real = pv.build_files
     monkeypatch.setattr(pv, "build_files", lambda *a, **kw: seen.append(kw.get("extra_cflags")) or real(*a, **kw))
     from dsmc_codegen.api import generate as api_generate, prove
-    from dsmc_codegen.prove.build import SHAPE8_CFLAGS
+    from dsmc_codegen.prove.build import SHAPE8_CFLAGS, SHAPE8_SDCC_CFLAGS
 
     assert prove(api_generate(Design(), format="q15")).exact
-    assert seen == [(), SHAPE8_CFLAGS]
+    assert seen == [(), SHAPE8_CFLAGS, SHAPE8_SDCC_CFLAGS]  # the 8-bit shape as avr-gcc and as sdcc take it
     seen.clear()
     assert prove(api_generate(Design(), format="q31")).exact
     assert seen == [()]
@@ -200,20 +200,36 @@ SHAPE8_MUTANTS = {  # a one-token change of the 8-bit shape -> the proof must fa
 }
 
 
+SDCC_BUILD_IGNORES = {SHAPE8_MUTANTS["the output told an input bound below the clamp's"][0]}
+
+
 @pytest.mark.parametrize("old, new", list(SHAPE8_MUTANTS.values()), ids=list(SHAPE8_MUTANTS))
 def test_8bit_shape_mutants_are_caught(generate, old, new):
-    """The 8-bit proof is not vacuous: each small change of that shape alone fails it at
-    generate's 20 000 vectors (the 32-bit shape, untouched, still passes), and verify,
-    which builds every shape the .c holds, fails too."""
+    """The 8-bit proof is not vacuous: each small change of one form of that shape (avr-gcc's
+    or sdcc's, each where it occurs) alone fails it at generate's 20 000 vectors (the 32-bit
+    shape, untouched, still passes), and verify, which builds every shape the .c holds, fails too."""
     d = generate(Design(), "q15")
     c = (d / "dsmc.c").read_text()
-    assert c.count(old) == 1, old
-    (d / "dsmc.c").write_text(c.replace(old, new))
-    assert verify(d, render_check=False, controller=build(d), n=20_000).exact
-    with pytest.raises(VerificationError):
-        verify(d, render_check=False, controller=build(d, extra_cflags=shape8_flags()), n=20_000)
-    with pytest.raises(VerificationError):
-        verify(d, render_check=False, n=20_000)
+    mutated = 0
+    forms = shape8_forms(c)
+    if all(in_form(old, c, a, b) is None for _, a, b in forms):  # a macro both forms use: mutated once, fails both
+        assert c.count(old) == 1, old
+        forms = [(flags, 0, len(c)) for flags, _, _ in forms]
+    for flags, a, b in forms:
+        t = in_form(old, c, a, b)
+        if t is None:
+            continue
+        mutated += 1
+        (d / "dsmc.c").write_text(c[:a] + c[a:b].replace(t, new if t == old else new.replace("st->xd_prev", "xd_prev"))
+                                  + c[b:])
+        assert verify(d, render_check=False, controller=build(d), n=20_000).exact
+        with pytest.raises(VerificationError):
+            verify(d, render_check=False, controller=build(d, extra_cflags=flags), n=20_000)
+        if "-DDSMC_OB_GCC_FORM=0" in flags and old in SDCC_BUILD_IGNORES:
+            continue  # sdcc's build rounds first (DSMC_OB_SAT_FIRST 0): the input bounds are not read there
+        with pytest.raises(VerificationError):
+            verify(d, render_check=False, n=20_000)
+    assert mutated, old
 
 
 @pytest.mark.parametrize("fmt, grouping", [("q15", None), ("q31", None), ("Q0.7", None), ("q15", "di"),

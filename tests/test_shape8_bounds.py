@@ -27,7 +27,7 @@ from dsmc_codegen.prove.pil.runner import TARGETS
 from dsmc_codegen.prove.verify import prove
 from dsmc_codegen.verify import verify
 
-from conftest import write
+from conftest import shape8_forms, write
 
 WEAK = Design().with_(gains=Gains(lambda_p=1.0, lambda_i=0.0, lambda_s=1e4, phi=20000.0))
 # the random-design sweep's find (SW_SHIFT 23, Q0.15, limits not containing 0)
@@ -71,11 +71,12 @@ def test_the_clamp_mutated_back_is_caught(tmp_path):
     d = write(generate(WEAK, _opts("q15")).files, tmp_path / "gen")
     c = (d / "dsmc.c").read_text()
     old = "dsmc_obn_from_i32(-DSMC_SW_REACH, DSMC_SW_SHIFT), dsmc_obn_from_i32(DSMC_SW_REACH, DSMC_SW_SHIFT)"
-    assert c.count(old) == 1
-    (d / "dsmc.c").write_text(c.replace(old, old.replace("SW_REACH", "SW_CLAMP")))
-    assert verify(d, render_check=False, controller=build(d), n=20_000).exact
-    with pytest.raises(VerificationError, match="differs from the integer reference"):
-        verify(d, render_check=False, controller=build(d, extra_cflags=SHAPE8_CFLAGS), n=20_000)
+    for flags, a, b in shape8_forms(c):  # avr-gcc's form of the 8-bit shape, then sdcc's, each alone
+        assert c.count(old, a, b) == 1
+        (d / "dsmc.c").write_text(c[:a] + c[a:b].replace(old, old.replace("SW_REACH", "SW_CLAMP")) + c[b:])
+        assert verify(d, render_check=False, controller=build(d), n=20_000).exact
+        with pytest.raises(VerificationError, match="differs from the integer reference"):
+            verify(d, render_check=False, controller=build(d, extra_cflags=flags), n=20_000)
 
 
 def test_the_static_assert_refuses_wrapping_bounds(tmp_path):

@@ -28,7 +28,7 @@ from dsmc_codegen.prove.pil import TARGETS
 from dsmc_codegen.prove.on_target import verify_on_target
 from dsmc_codegen.prove.verify import verify
 
-from conftest import have, write
+from conftest import have, shape8_forms, write
 from test_mutants import mutants
 
 Q15 = parse_format("q15")
@@ -342,12 +342,16 @@ def test_fraction_mutants_are_caught(tmp_path, shape, old, new):
     from the reference (the state u_frac is compared every step); the other shape is not
     touched and still proves."""
     src = gen(Design(T=MUTANT_T), Options(Q15, grouping="wide")).files
-    assert src["dsmc.c"].count(old) == 1, old
-    d = write(dict(src, **{"dsmc.c": src["dsmc.c"].replace(old, new)}), tmp_path / "m")
-    in_8bit = src["dsmc.c"].index(old) < src["dsmc.c"].index("#else")
-    ctrl = build(d, extra_cflags=SHAPE8_CFLAGS if shape == "8-bit" else ())
-    if in_8bit == (shape == "8-bit"):
-        with pytest.raises(VerificationError):
-            verify(d, "dsmc", controller=ctrl, n=20_000, render_check=False)
-    else:
-        assert verify(d, "dsmc", controller=ctrl, n=20_000, render_check=False).exact
+    c = src["dsmc.c"]
+    in_8bit = c.index(old) < c.index("#else")
+    # the 8-bit shape's statements stand in both of its forms (avr-gcc's and sdcc's): each mutated alone
+    spans = ([(a, b, flags) for flags, a, b in shape8_forms(c)] if in_8bit else [(c.index("#else"), len(c), SHAPE8_CFLAGS)])
+    for a, b, flags in spans:
+        assert c.count(old, a, b) == 1, old
+        d = write(dict(src, **{"dsmc.c": c[:a] + c[a:b].replace(old, new) + c[b:]}), tmp_path / f"m{a}")
+        ctrl = build(d, extra_cflags=flags if shape == "8-bit" else ())
+        if in_8bit == (shape == "8-bit"):
+            with pytest.raises(VerificationError):
+                verify(d, "dsmc", controller=ctrl, n=20_000, render_check=False)
+        else:
+            assert verify(d, "dsmc", controller=ctrl, n=20_000, render_check=False).exact

@@ -477,6 +477,13 @@ multiple of 2^16, since a - b = ((a - b) mod 2^16) - 2^16 [a < b]: the 17-bit di
 needs no 32-bit multiply. The corrections are statements, not conditional expressions
 (avr-gcc spills the state pointer on those), and k is a constant in generated code, so
 its sign tests vanish. Unsigned arithmetic only."""
+_OB_MAC_U8 = """Contract: acc is any uint32 value and a, b any int16 values; precondition -255 <= k <= 255;
+returns (acc + k (a - b)) mod 2^32.
+Rounding: none (exact modulo 2^32).
+Scaling and overflow: dsmc_ob_mac_i16 for a mantissa of at most 8 bits: |k| times each
+byte of (a - b) mod 2^16, two 8 x 8 -> 16 products (in unsigned int, at least 16 bits,
+where 255 x 255 fits) that avr-gcc makes two MUL instructions in place of a call, and the
+same correction, a whole multiple of 2^16. Unsigned arithmetic only."""
 _USHR_NEAREST = """Contract: x is any uint32 value; precondition 0 <= n <= 31; returns floor(x / 2^n + 1/2).
 Rounding: to nearest, ties toward plus infinity (round half up); n = 0 returns x.
 Scaling and overflow: removes n fraction bits; floor(x / 2^n) plus bit n - 1 of x, so
@@ -535,6 +542,11 @@ def _ob_mac(acc, a, b, k):
     return _ob_mac_value(acc, a, b, k)
 
 
+def _ob_mac_u8(acc, a, b, k):
+    assert _fits("u32", acc) and _fits(16, a) and _fits(16, b) and _fits(16, k) and -255 <= k <= 255, (acc, a, b, k)
+    return _ob_mac_value(acc, a, b, k)
+
+
 def _half(n: int) -> int:
     return 1 << n >> 1
 
@@ -544,6 +556,8 @@ _x("dsmc_ob_to_i32", 32, "u32", _OB_TO, lambda v: v - (1 << 31))
 _x_n("dsmc_obn_from_i32", "u32", 32, (0, 31), _OBN_FROM, lambda x, n: (x + (1 << (31 - n))) & UINT32_MAX)
 _define(_ob_mac, "dsmc_ob_mac_i16", "u32", [("u32", "acc"), (16, "a"), (16, "b"), (16, "k")], _OB_MAC,
         value=_ob_mac_value)
+_define(_ob_mac_u8, "dsmc_ob_mac_u8_i16", "u32", [("u32", "acc"), (16, "a"), (16, "b"), (16, "k")], _OB_MAC_U8,
+        value=_ob_mac_value, pre=lambda acc, a, b, k: (k >= -255) & (k <= 255))
 _x_n("dsmc_ushr_nearest_u32", "u32", "u32", (0, 31), _USHR_NEAREST, lambda v, n: (v + _half(n)) >> n)
 _a_b_n("dsmc_ob_add_obn_u32", "u32", "u32", "u32", (0, 31), _OB_ADD_OBN,
        lambda acc, v, n: (acc + v - (1 << (31 - n))) & UINT32_MAX)

@@ -43,13 +43,18 @@ NO_WRAPV = ("-fno-wrapv", "-ffp-contract=off")
 SANITIZE_CFLAGS = ("-fsanitize=undefined", "-fno-sanitize-recover=all")
 
 # The step's 8-bit shape (DSMC_8BIT_SHAPE in dsmc_fixed.h) as avr-gcc takes it: what the
-# default q15 files run on 8/16-bit cores, so the host proof builds it too.
+# default q15 files run on 8/16-bit cores, so the host proof builds it too; and as sdcc takes
+# it (DSMC_OB_GCC_FORM 0, DSMC_OB_SAT_FIRST 0), where the file has that form beside it.
 SHAPE8_CFLAGS = ("-DDSMC_8BIT_SHAPE=1", "-DDSMC_SHIFT_BY_WORDS=1")
+SHAPE8_SDCC_CFLAGS = (*SHAPE8_CFLAGS, "-DDSMC_OB_GCC_FORM=0", "-DDSMC_OB_SAT_FIRST=0")
 
 
 def shape_cflags(c_text: str) -> list[tuple[str, ...]]:
     """The extra flags of each build that proves every shape of the step in ``c_text``:
-    the host's own, and the 8-bit shape where the file has one."""
+    the host's own, and the 8-bit shape where the file has one (in both of its forms where
+    it has two)."""
+    if "#if DSMC_8BIT_SHAPE && DSMC_OB_GCC_FORM" in c_text:
+        return [(), SHAPE8_CFLAGS, SHAPE8_SDCC_CFLAGS]
     return [(), SHAPE8_CFLAGS] if "#if DSMC_8BIT_SHAPE" in c_text else [()]
 
 

@@ -292,6 +292,14 @@ def _check_shape8_bounds(plan: FixedPlan) -> None:
                                       "shape), and report this design")
 
 
+def _k_si_u8(plan: FixedPlan) -> bool:
+    """The 8-bit shape's first product, K_SI e, as two 8 x 8 products (dsmc_ob_mac_u8_i16)
+    where |K_SI| has at most 8 bits: 5 cycles fewer on the ATmega328P at the paper's point
+    than the library's 16 x 16 multiply (the later products are where avr-gcc has no
+    registers to spare for it: x3's 8-bit mantissa so cost 40 more)."""
+    return any(sig == "eps_i" and abs(q.mantissa) <= 255 for q, sig in plan.sw_terms)
+
+
 def _lin_base(plan: FixedPlan) -> str:
     """DSMC_LIN_BASE of sig's 8-bit shape: the offset of the linear sum less the offset that
     sw (offset binary at the sliding path's scale) brings when shifted onto the sum's, plus
@@ -304,7 +312,9 @@ def _lin_base(plan: FixedPlan) -> str:
 # avr-gcc's register allocation decides the 8-bit step's cost more than its instructions
 # do: of the 24 orders of the linear terms, these signals first gave 440 cycles on the
 # ATmega328P (the plan's order 442, x3 first 552; bench/pil_table.py), xd_prev's term,
-# which reuses e's difference, after x2's.
+# which reuses e's difference, after x2's. In avr-gcc's form (xd_prev read once, x_ref
+# stored in its place first: 431) the orders with x_ref first or e's term first stay best
+# (431; x2 first 439, x3 first 525-555).
 _SHAPE8_ORDER = ("x_ref", "x2", "xd_prev", "x3")
 # The same for wide's high words: x2's first gave 831 and 880 cycles at 50 and 20 us (842 and
 # 891 in the plan's order), 2 more at 10 ms .. 100 us (bench/design_space.py --cycles).
@@ -430,7 +440,7 @@ def render_fixed(design: Design, plan: FixedPlan, prefix: str, output: dict,
         rounding=rounding_doc(plan.rounding), law_doc=law, signals=signals, diff_ctype=plan.diff_ctype, acc_ctype=ct,
         sw_terms=term_list(plan.sw_terms), u_terms=term_list(plan.u_terms), shape8=shape8,
         shape8_terms=shape8_terms, lo_terms=lo_terms, lo_shift=plan.lo_shift, shape8_lo=shape8_lo,
-        lin_base=lin_base)
+        lin_base=lin_base, k_si_u8=_k_si_u8(plan))
     files = file_set(prefix, fmt, header, body)
     r["inputs_digest"] = carried_digest(text)  # the reports are of this generation too
     files[f"{prefix}_report.md"] = report_markdown(plan, prefix, r)
