@@ -770,16 +770,16 @@ static inline uint32_t dsmc_ob_mac_i16(uint32_t acc, int16_t a, int16_t b, int16
 static inline uint32_t dsmc_ob_mac_u8_i16(uint32_t acc, int16_t a, int16_t b, int16_t k)
 {
     const uint16_t d = (uint16_t)((uint16_t)a - (uint16_t)b);
-    const uint8_t m = (uint8_t)(k < 0 ? (uint16_t)(0u - (uint16_t)k) : (uint16_t)k);
-    const uint16_t lo = (uint16_t)((unsigned)(uint8_t)d * m);
-    const uint16_t hi = (uint16_t)((unsigned)(uint8_t)(d >> 8) * m);
+    const uint8_t km = (uint8_t)(k < 0 ? (uint16_t)(0u - (uint16_t)k) : (uint16_t)k);
+    const uint16_t lo = (uint16_t)((unsigned)(uint8_t)d * km);
+    const uint16_t hi = (uint16_t)((unsigned)(uint8_t)(d >> 8) * km);
     const uint32_t p = (uint32_t)lo + ((uint32_t)hi << 8);
     DSMC_FIXED_CHECK(k >= -255 && k <= 255);
     if (k < 0) acc -= p;
     else acc += p;
     if (a < b) {
-        if (k < 0) acc += (uint32_t)m << 16;
-        else acc -= (uint32_t)m << 16;
+        if (k < 0) acc += (uint32_t)km << 16;
+        else acc -= (uint32_t)km << 16;
     }
     return acc;
 }

@@ -570,6 +570,25 @@ def test_ob_mac_i16_dense(clib, k):
     twin_check(clib, "dsmc_ob_mac_i16", rows)
 
 
+MAC_U8_K = [-255, -230, -47, -1, 0, 1, 47, 128, 230, 255]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("k", MAC_U8_K)
+def test_ob_mac_u8_i16_dense(clib, k):
+    """dsmc_ob_mac_u8_i16 as dsmc_ob_mac_i16 is checked: every int16 a against a dense b set,
+    for 8-bit mantissas k and accumulators at the edges of the offset-binary range."""
+    a = np.arange(fp.INT16_MIN, fp.INT16_MAX + 1, dtype=np.int64)
+    for acc in (0, 1, (1 << 31) - 1, 1 << 31, fp.UINT32_MAX - 1, fp.UINT32_MAX, 0x12345678):
+        b = dense_b(40, seed=acc & 0xFFFF)
+        aa, bb = np.meshgrid(a, b)
+        got = clib.run("dsmc_ob_mac_u8_i16", acc, aa, bb, k).astype(np.int64)
+        want = (acc + k * (aa - bb)) % (1 << 32)
+        np.testing.assert_array_equal(got.reshape(want.shape), want)
+    rows = [(acc, int(x), int(y), k) for acc in (0, fp.UINT32_MAX) for x in a[::4099] for y in dense_b(12, 3)]
+    twin_check(clib, "dsmc_ob_mac_u8_i16", rows)
+
+
 def test_ob_shr_nearest_sat_i16_every_bound(clib):
     """Every shift count, x in offset binary on both sides of each value where the rounded
     result crosses INT16_MIN, INT16_MAX or a half (C vs numpy); the twin on a sample."""
@@ -684,6 +703,12 @@ OB_MUTANTS = {  # a one-token change of an offset-binary primitive -> (the test 
     "mac: the borrow's correction by 2^15": (
         "        else acc -= (uint32_t)m << 16;", "        else acc -= (uint32_t)m << 15;",
         lambda c: test_ob_mac_i16_dense(c, 806), "1", "1"),
+    "mac_u8: the high byte's product one bit short": (
+        "    const uint32_t p = (uint32_t)lo + ((uint32_t)hi << 8);", "    const uint32_t p = (uint32_t)lo + ((uint32_t)hi << 7);",
+        lambda c: test_ob_mac_u8_i16_dense(c, 230), "1", "1"),
+    "mac_u8: the borrow's correction by 2^15": (
+        "        else acc -= (uint32_t)km << 16;", "        else acc -= (uint32_t)km << 15;",
+        lambda c: test_ob_mac_u8_i16_dense(c, 47), "1", "1"),
     "clamp: the top byte of lo counted inside": (
         "        if (t > (uint8_t)(lo >> 24) && t < (uint8_t)(hi >> 24)) return x;",
         "        if (t >= (uint8_t)(lo >> 24) && t < (uint8_t)(hi >> 24)) return x;",
