@@ -228,8 +228,15 @@ def _shape8_asserts(plan: FixedPlan, prefix: str) -> list[dict]:
     term's clamp bounds do not wrap, re-derived by the compiler from the mantissas and the
     macros (wide clamps before the shift, on int32 bounds: nothing to assert)."""
     PU = prefix.upper()
-    if plan.wide:  # clamped before its shift, on int32 bounds: nothing can wrap
-        return []
+    if plan.wide:  # clamped before its shift, on int32 bounds: nothing can wrap; hi with sw's whole part
+        if not _wide_fold_fits(plan):
+            return []
+        hs = " + ".join(f"{abs(q.mantissa)}L" for q, _ in plan.u_terms)
+        ls = " + ".join(f"{abs(q.mantissa)}L" for q, _ in plan.lo_terms)
+        lo = f"({ls}) * {1 << (plan.fmt.word - 1)}L + 2L * {(1 << plan.wide_shift) - 1}L"
+        return [{"cond": f"({hs}) * {1 << (plan.fmt.word - 1)}L + (({lo}) >> {plan.lo_shift}) + 1 + "
+                         f"((({PU}_SW_CLAMP >> {PU}_SW_SHIFT) + 1) << {PU}_LIN_SHIFT) <= INT32_MAX",
+                 "name": "hi_sw_fits"}]
     reach = [{"cond": f"(unsigned long){PU}_{_shape8_sw_name(plan)} <= (1UL << (31u - {PU}_SW_SHIFT))",
               "name": "sw_bounds_ordered"}]
     mags = " + ".join(f"{abs(q.mantissa)}L" for q, _ in plan.u_terms)
@@ -290,6 +297,26 @@ def _check_shape8_bounds(plan: FixedPlan) -> None:
             raise RepresentationError(f"8-bit shape: the {what} clamp's offset-binary bounds are out of order; got "
                                       f"lo {lo:#x} > hi {hi:#x}; expected lo <= hi. hint: --grouping di (no 8-bit "
                                       "shape), and report this design")
+
+
+def _wide_hi_sw_bound(plan: FixedPlan) -> int:
+    """wide, avr-gcc's form of the 8-bit shape: |hi| with the switching term's whole part,
+    floor(C / 2^SW_SHIFT) within -(SW_CLAMP >> SW_SHIFT) - 1 .. SW_CLAMP >> SW_SHIFT, folded into
+    it at its scale (2^LIN_SHIFT of u_prev's LSB; a whole multiple of what hi's shift drops)."""
+    return plan.hi_bound + (((plan.sw_clamp_fine >> plan.sw_shift) + 1) << plan.lin_shift)
+
+
+def _wide_fold_fits(plan: FixedPlan) -> bool:
+    """wide: the switching term's whole part opens hi (and its low sum is formed first, so
+    that sw, hi and lo are never live at once: 4 and 9 cycles fewer on the ATmega328P at 50
+    and 20 us) where the sum with it still fits int32."""
+    return plan.sw_shift <= 31 and _wide_hi_sw_bound(plan) <= (1 << 31) - 1
+
+
+def _wide_fold_base(plan: FixedPlan) -> str:
+    """The constant that turns sw shifted by SW_SHIFT (floor(C / 2^SW_SHIFT) + 2^(31 - SW_SHIFT))
+    and then by LIN_SHIFT into hi's offset binary: 2^31 - 2^(31 - SW_SHIFT + LIN_SHIFT), mod 2^32."""
+    return f"UINT32_C(0x{((1 << 31) - ((1 << (31 - plan.sw_shift)) << plan.lin_shift)) % (1 << 32):08X})"
 
 
 def _k_si_u8(plan: FixedPlan) -> bool:
@@ -440,7 +467,8 @@ def render_fixed(design: Design, plan: FixedPlan, prefix: str, output: dict,
         rounding=rounding_doc(plan.rounding), law_doc=law, signals=signals, diff_ctype=plan.diff_ctype, acc_ctype=ct,
         sw_terms=term_list(plan.sw_terms), u_terms=term_list(plan.u_terms), shape8=shape8,
         shape8_terms=shape8_terms, lo_terms=lo_terms, lo_shift=plan.lo_shift, shape8_lo=shape8_lo,
-        lin_base=lin_base, k_si_u8=_k_si_u8(plan))
+        lin_base=lin_base, k_si_u8=_k_si_u8(plan), wide_fold=plan.wide and _wide_fold_fits(plan),
+        wide_fold_base=_wide_fold_base(plan) if plan.wide else "")
     files = file_set(prefix, fmt, header, body)
     r["inputs_digest"] = carried_digest(text)  # the reports are of this generation too
     files[f"{prefix}_report.md"] = report_markdown(plan, prefix, r)
