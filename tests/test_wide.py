@@ -355,3 +355,18 @@ def test_fraction_mutants_are_caught(tmp_path, shape, old, new):
                 verify(d, "dsmc", controller=ctrl, n=20_000, render_check=False)
         else:
             assert verify(d, "dsmc", controller=ctrl, n=20_000, render_check=False).exact
+
+
+def test_8bit_shape_without_the_fold_still_proves(tmp_path, monkeypatch):
+    """Where hi with the switching term's whole part would not fit int32, avr-gcc's form of the
+    8-bit shape keeps the old order (sw's whole part added last) and its static assert is not
+    written; both forms are bit-exact."""
+    import dsmc_codegen.controllers.dsmc.render as dsmc_render
+    monkeypatch.setattr(dsmc_render, "_wide_fold_fits", lambda plan: False)
+    src = gen(Design(T=MUTANT_T), Options(Q15, grouping="wide")).files
+    assert "dsmc_hi_sw_fits" not in src["dsmc.c"] and "opens hi" not in src["dsmc.c"]
+    assert "acc = dsmc_ob_add_shr_u32(acc, sw, DSMC_SW_SHIFT);" in src["dsmc.c"]
+    d = write(src, tmp_path / "nofold")
+    for _, a, b in shape8_forms(src["dsmc.c"]):
+        assert src["dsmc.c"].count("acc = dsmc_ob_add_shr_u32(acc, sw, DSMC_SW_SHIFT);", a, b) == 1
+    assert verify(d, "dsmc", n=20_000, render_check=False).exact  # the host's shape and both 8-bit forms
