@@ -308,8 +308,10 @@ def _wide_hi_sw_bound(plan: FixedPlan) -> int:
 
 def _wide_fold_fits(plan: FixedPlan) -> bool:
     """wide: the switching term's whole part opens hi (and its low sum is formed first, so
-    that sw, hi and lo are never live at once: 4 and 9 cycles fewer on the ATmega328P at 50
-    and 20 us) where the sum with it still fits int32."""
+    that sw, hi and lo are never live at once) where the sum with it still fits int32. On the
+    ATmega328P (600 proof vectors, the paper's plant): 50 us 850 -> 846 cycles, 20 us
+    900 -> 891, 100 us 829 -> 822, 10 ms 861 -> 851, but 1 ms 882 -> 887 and 200 us 878 -> 883
+    (avr-gcc's allocation of the same text moves with the constants)."""
     return plan.sw_shift <= 31 and _wide_hi_sw_bound(plan) <= (1 << 31) - 1
 
 
