@@ -228,8 +228,15 @@ def _shape8_asserts(plan: FixedPlan, prefix: str) -> list[dict]:
     term's clamp bounds do not wrap, re-derived by the compiler from the mantissas and the
     macros (wide clamps before the shift, on int32 bounds: nothing to assert)."""
     PU = prefix.upper()
-    if plan.wide:  # clamped before its shift, on int32 bounds: nothing can wrap
-        return []
+    if plan.wide:  # clamped before its shift, on int32 bounds: nothing can wrap; hi with sw's whole part
+        if not _wide_fold_fits(plan):
+            return []
+        hs = " + ".join(f"{abs(q.mantissa)}L" for q, _ in plan.u_terms)
+        ls = " + ".join(f"{abs(q.mantissa)}L" for q, _ in plan.lo_terms)
+        lo = f"({ls}) * {1 << (plan.fmt.word - 1)}L + 2L * {(1 << plan.wide_shift) - 1}L"
+        return [{"cond": f"({hs}) * {1 << (plan.fmt.word - 1)}L + (({lo}) >> {plan.lo_shift}) + 1 + "
+                         f"((({PU}_SW_CLAMP >> {PU}_SW_SHIFT) + 1) << {PU}_LIN_SHIFT) <= INT32_MAX",
+                 "name": "hi_sw_fits"}]
     reach = [{"cond": f"(unsigned long){PU}_{_shape8_sw_name(plan)} <= (1UL << (31u - {PU}_SW_SHIFT))",
               "name": "sw_bounds_ordered"}]
     mags = " + ".join(f"{abs(q.mantissa)}L" for q, _ in plan.u_terms)
@@ -292,6 +299,36 @@ def _check_shape8_bounds(plan: FixedPlan) -> None:
                                       "shape), and report this design")
 
 
+def _wide_hi_sw_bound(plan: FixedPlan) -> int:
+    """wide, avr-gcc's form of the 8-bit shape: |hi| with the switching term's whole part,
+    floor(C / 2^SW_SHIFT) within -(SW_CLAMP >> SW_SHIFT) - 1 .. SW_CLAMP >> SW_SHIFT, folded into
+    it at its scale (2^LIN_SHIFT of u_prev's LSB; a whole multiple of what hi's shift drops)."""
+    return plan.hi_bound + (((plan.sw_clamp_fine >> plan.sw_shift) + 1) << plan.lin_shift)
+
+
+def _wide_fold_fits(plan: FixedPlan) -> bool:
+    """wide: the switching term's whole part opens hi (and its low sum is formed first, so
+    that sw, hi and lo are never live at once) where the sum with it still fits int32. On the
+    ATmega328P (600 proof vectors, the paper's plant): 50 us 850 -> 846 cycles, 20 us
+    900 -> 891, 100 us 829 -> 822, 10 ms 861 -> 851, but 1 ms 882 -> 887 and 200 us 878 -> 883
+    (avr-gcc's allocation of the same text moves with the constants)."""
+    return plan.sw_shift <= 31 and _wide_hi_sw_bound(plan) <= (1 << 31) - 1
+
+
+def _wide_fold_base(plan: FixedPlan) -> str:
+    """The constant that turns sw shifted by SW_SHIFT (floor(C / 2^SW_SHIFT) + 2^(31 - SW_SHIFT))
+    and then by LIN_SHIFT into hi's offset binary: 2^31 - 2^(31 - SW_SHIFT + LIN_SHIFT), mod 2^32."""
+    return f"UINT32_C(0x{((1 << 31) - ((1 << (31 - plan.sw_shift)) << plan.lin_shift)) % (1 << 32):08X})"
+
+
+def _k_si_u8(plan: FixedPlan) -> bool:
+    """The 8-bit shape's first product, K_SI e, as two 8 x 8 products (dsmc_ob_mac_u8_i16)
+    where |K_SI| has at most 8 bits: 5 cycles fewer on the ATmega328P at the paper's point
+    than the library's 16 x 16 multiply (the later products are where avr-gcc has no
+    registers to spare for it: x3's 8-bit mantissa so cost 40 more)."""
+    return any(sig == "eps_i" and abs(q.mantissa) <= 255 for q, sig in plan.sw_terms)
+
+
 def _lin_base(plan: FixedPlan) -> str:
     """DSMC_LIN_BASE of sig's 8-bit shape: the offset of the linear sum less the offset that
     sw (offset binary at the sliding path's scale) brings when shifted onto the sum's, plus
@@ -304,7 +341,9 @@ def _lin_base(plan: FixedPlan) -> str:
 # avr-gcc's register allocation decides the 8-bit step's cost more than its instructions
 # do: of the 24 orders of the linear terms, these signals first gave 440 cycles on the
 # ATmega328P (the plan's order 442, x3 first 552; bench/pil_table.py), xd_prev's term,
-# which reuses e's difference, after x2's.
+# which reuses e's difference, after x2's. In avr-gcc's form (xd_prev read once, x_ref
+# stored in its place first: 431) the orders with x_ref first or e's term first stay best
+# (431; x2 first 439, x3 first 525-555).
 _SHAPE8_ORDER = ("x_ref", "x2", "xd_prev", "x3")
 # The same for wide's high words: x2's first gave 831 and 880 cycles at 50 and 20 us (842 and
 # 891 in the plan's order), 2 more at 10 ms .. 100 us (bench/design_space.py --cycles).
@@ -430,7 +469,8 @@ def render_fixed(design: Design, plan: FixedPlan, prefix: str, output: dict,
         rounding=rounding_doc(plan.rounding), law_doc=law, signals=signals, diff_ctype=plan.diff_ctype, acc_ctype=ct,
         sw_terms=term_list(plan.sw_terms), u_terms=term_list(plan.u_terms), shape8=shape8,
         shape8_terms=shape8_terms, lo_terms=lo_terms, lo_shift=plan.lo_shift, shape8_lo=shape8_lo,
-        lin_base=lin_base)
+        lin_base=lin_base, k_si_u8=_k_si_u8(plan), wide_fold=plan.wide and _wide_fold_fits(plan),
+        wide_fold_base=_wide_fold_base(plan) if plan.wide else "")
     files = file_set(prefix, fmt, header, body)
     r["inputs_digest"] = carried_digest(text)  # the reports are of this generation too
     files[f"{prefix}_report.md"] = report_markdown(plan, prefix, r)
