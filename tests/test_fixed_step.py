@@ -11,6 +11,7 @@ from hypothesis import given, settings, strategies as st
 
 from dsmc_codegen.prove.build import build, check_strict
 from dsmc_codegen.api import Options, emit
+from dsmc_codegen.api import generate as generate_set
 from dsmc_codegen.errors import DsmcError, RepresentationError, VerificationError
 from dsmc_codegen.controllers.dsmc.integer import FixedReference
 from dsmc_codegen.fixed.io import x_from_phys
@@ -169,12 +170,17 @@ def test_8bit_shape_random_designs(tmp_path_factory, design, seed):
     """Random plants, gains and scalings: wherever q15 plans the per-signal grouping, the
     8-bit shape is emitted and bit-exact."""
     try:
-        files = emit(design, Options(parse_fixed("q15")))
+        gen = generate_set(design, Options(parse_fixed("q15")))
     except RepresentationError:
         return
+    files, plan = gen.files, gen.plan
     d = write(files, tmp_path_factory.mktemp("fx8"))
     if "#if DSMC_8BIT_SHAPE" not in files["dsmc.c"]:
-        assert '"grouping":"sig"' not in files["dsmc.h"]  # only where the plan fell back
+        # only where the plan is one the shape does not take: another grouping, a 64-bit
+        # accumulator, a saturating sum, or a linear sum the shape's uint32 cannot hold
+        lin = (sum(abs(q.mantissa) for q, _ in plan.u_terms) << 15) + (plan.sw_clamp << plan.lin_shift)
+        assert (plan.grouping not in ("sig", "wide") or plan.acc_bits == 64 or plan.saturating
+                or (not plan.wide and lin + ((1 << plan.lin_shift) >> 1) > (1 << 31) - 1)), plan
         return
     verify(d, design=design, controller=build(d, extra_cflags=shape8_flags()), n=4000, seed=seed)
 
