@@ -1,5 +1,5 @@
 # An ATmega328P firmware that generates its controller at build time (the CMake package):
-#   cmake -S examples/avr-atmega328p -B build-avr -DCMAKE_TOOLCHAIN_FILE=examples/avr-atmega328p/avr-gcc.cmake \
+#   cmake -S examples/avr-atmega328p -B build-avr -DCMAKE_TOOLCHAIN_FILE=$PWD/examples/avr-atmega328p/avr-gcc.cmake \
 #         -DDsmcCodegen_DIR=$(dsmc-codegen --cmake-dir)
 #   cmake --build build-avr && avr-size build-avr/firmware.elf
 cmake_minimum_required(VERSION 3.16)

@@ -1,5 +1,5 @@
 # A Cortex-M0 firmware that generates its controller at build time (the CMake package):
-#   cmake -S examples/cortex-m0 -B build-m0 -DCMAKE_TOOLCHAIN_FILE=examples/cortex-m0/arm-none-eabi.cmake \
+#   cmake -S examples/cortex-m0 -B build-m0 -DCMAKE_TOOLCHAIN_FILE=$PWD/examples/cortex-m0/arm-none-eabi.cmake \
 #         -DDsmcCodegen_DIR=$(dsmc-codegen --cmake-dir)
 #   cmake --build build-m0
 #   qemu-system-arm -M microbit -display none -semihosting -kernel build-m0/firmware.elf   (prints 64 outputs)
