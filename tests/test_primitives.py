@@ -641,34 +641,31 @@ MAC_K = [fp.INT16_MIN, fp.INT16_MIN + 1, -21477, -1412, -230, -47, -1, 0, 1, 47,
 def test_ob_mac_i16_dense(clib, k):
     """Every int16 a against a dense b set, for edge and default-design mantissas k and
     accumulators at the edges of the offset-binary range (C vs numpy, mod 2^32)."""
+    _ob_mac_dense(clib, "dsmc_ob_mac_i16", k)
+
+
+def _ob_mac_dense(clib, name: str, k: int) -> None:
     a = np.arange(fp.INT16_MIN, fp.INT16_MAX + 1, dtype=np.int64)
     for acc in (0, 1, (1 << 31) - 1, 1 << 31, fp.UINT32_MAX - 1, fp.UINT32_MAX, 0x12345678):
         b = dense_b(40, seed=acc & 0xFFFF)
         aa, bb = np.meshgrid(a, b)
-        got = clib.run("dsmc_ob_mac_i16", acc, aa, bb, k).astype(np.int64)
+        got = clib.run(name, acc, aa, bb, k).astype(np.int64)
         want = (acc + k * (aa - bb)) % (1 << 32)
         np.testing.assert_array_equal(got.reshape(want.shape), want)
     rows = [(acc, int(x), int(y), k) for acc in (0, fp.UINT32_MAX) for x in a[::4099] for y in dense_b(12, 3)]
-    twin_check(clib, "dsmc_ob_mac_i16", rows)
+    twin_check(clib, name, rows)
 
 
 MAC_U8_K = [-255, -230, -47, -1, 0, 1, 47, 128, 230, 255]
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("clib", builds_for("dsmc_ob_mac_u8_i16"), indirect=True)
 @pytest.mark.parametrize("k", MAC_U8_K)
 def test_ob_mac_u8_i16_dense(clib, k):
     """dsmc_ob_mac_u8_i16 as dsmc_ob_mac_i16 is checked: every int16 a against a dense b set,
     for 8-bit mantissas k and accumulators at the edges of the offset-binary range."""
-    a = np.arange(fp.INT16_MIN, fp.INT16_MAX + 1, dtype=np.int64)
-    for acc in (0, 1, (1 << 31) - 1, 1 << 31, fp.UINT32_MAX - 1, fp.UINT32_MAX, 0x12345678):
-        b = dense_b(40, seed=acc & 0xFFFF)
-        aa, bb = np.meshgrid(a, b)
-        got = clib.run("dsmc_ob_mac_u8_i16", acc, aa, bb, k).astype(np.int64)
-        want = (acc + k * (aa - bb)) % (1 << 32)
-        np.testing.assert_array_equal(got.reshape(want.shape), want)
-    rows = [(acc, int(x), int(y), k) for acc in (0, fp.UINT32_MAX) for x in a[::4099] for y in dense_b(12, 3)]
-    twin_check(clib, "dsmc_ob_mac_u8_i16", rows)
+    _ob_mac_dense(clib, "dsmc_ob_mac_u8_i16", k)
 
 
 def test_ob_shr_nearest_sat_i16_every_bound(clib):
