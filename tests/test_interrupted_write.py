@@ -358,3 +358,17 @@ def test_an_empty_temporary_left_by_a_kill_is_removed_by_the_next_write(tmp_path
     assert all((out / n).read_text() == "" for n in users)
     capsys.readouterr()
     assert main(["verify", str(out), "--vectors", "50"]) == 0, capsys.readouterr().err
+
+
+@pytest.mark.parametrize("proof", ["formal", "on_target"])
+def test_the_api_proofs_refuse_an_incomplete_set(tmp_path, proof):
+    """prove_formal and verify_on_target, called from Python, check the set as verify does:
+    a report removed is named before any tool runs (so neither needs Frama-C nor a target)."""
+    from dsmc_codegen.errors import DsmcError
+    from dsmc_codegen.prove.formal import prove_formal
+    from dsmc_codegen.prove.on_target import verify_on_target
+    out = tmp_path / "gen"
+    assert main(gen(out, "dsmc", "q15")) == 0
+    (out / "dsmc_report.md").unlink()
+    with pytest.raises(DsmcError, match=r"an incomplete file set in .*: dsmc_report\.md is missing"):
+        prove_formal(out) if proof == "formal" else verify_on_target(out, "host")

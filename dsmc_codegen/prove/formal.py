@@ -56,7 +56,7 @@ from pathlib import Path
 from ..controllers.generate import plan
 from ..errors import BuildError, DsmcError, VerificationError
 from .build import COMPILER_OUTPUT_ENV, read_state_fields
-from .verify import find_prefix, read_config
+from .verify import check_one_generation, find_prefix, read_config
 
 MACHDEPS = ("x86_16", "x86_32")  # int of 16 bits (AVR, MSP430, STM8) and of 32 bits (Cortex-M, RISC-V)
 
@@ -145,6 +145,7 @@ def prove_formal(c_dir: str | Path, prefix: str | None = None, machdeps: tuple[s
     c_dir = Path(c_dir)
     prefix = prefix or find_prefix(c_dir)
     design, options = read_config(c_dir, prefix)
+    check_one_generation(c_dir, prefix)  # what is proved is one whole generation, as verify's vectors require
     fmt, kind = options.format, options.kind
     file = f"{prefix}.c"
     if not (c_dir / file).is_file():

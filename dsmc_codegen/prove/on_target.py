@@ -35,7 +35,7 @@ from ..errors import VerificationError
 from ..fixed.io import to_words
 from .build import read_io_types, read_state_fields
 from .pil.runner import TARGETS, PilResult, encode, resolve, run_on_target
-from .verify import as_seen, check_within_bound, find_prefix, plain, read_config
+from .verify import as_seen, check_one_generation, check_within_bound, find_prefix, plain, read_config
 from .vectors import TARGET_VECTORS, VectorSet, proof_vectors
 
 _FLOAT_DTYPES = {4: np.float32, 8: np.float64}
@@ -95,6 +95,7 @@ def verify_on_target(c_dir, target: str, prefix: str | None = None, *, n: int = 
     c_dir = Path(c_dir)
     prefix = prefix or find_prefix(c_dir)
     design, options = read_config(c_dir, prefix)
+    check_one_generation(c_dir, prefix)  # what runs on the target is one whole generation, as verify requires
     fmt, k = options.format, options.kind
     t = resolve(target, fpu)
     header = (c_dir / f"{prefix}.h").read_text(encoding="utf-8")
