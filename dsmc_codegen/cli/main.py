@@ -275,7 +275,9 @@ def cmd_verify(a) -> int:
             raise DsmcError(f"verify: {prefix}.v is a Verilog module; got {c_only[0]}; expected verify DIR without "
                             "--formal, --target or --sanitize (they prove C; the module is co-simulated with Icarus "
                             "Verilog)")
-    if a.formal or a.target != "host":  # a mixed set refused in one line (verify() checks it itself)
+    # a broken set is named before any option of --formal or --target is judged (prove_formal and
+    # verify_on_target check it again when called from Python; verify() checks it itself)
+    if a.formal or a.target != "host":
         check_one_generation(d, a.prefix or find_prefix(d))
     if a.formal:  # --- verify --formal: Frama-C EVA on the files (prove/formal.py)
         given = [f for f, v in (("--target", a.target != "host"), ("--vectors", a.vectors is not None),

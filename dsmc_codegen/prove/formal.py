@@ -53,7 +53,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..controllers.generate import plan
+from ..controllers.generate import generate, plan
 from ..errors import BuildError, DsmcError, VerificationError
 from .build import COMPILER_OUTPUT_ENV, read_state_fields
 from .verify import check_one_generation, find_prefix, read_config
@@ -145,7 +145,8 @@ def prove_formal(c_dir: str | Path, prefix: str | None = None, machdeps: tuple[s
     c_dir = Path(c_dir)
     prefix = prefix or find_prefix(c_dir)
     design, options = read_config(c_dir, prefix)
-    check_one_generation(c_dir, prefix)  # what is proved is one whole generation, as verify's vectors require
+    # what is proved is one whole generation, as verify requires (the set from the config just read)
+    check_one_generation(c_dir, prefix, names=generate(design, options).files)
     fmt, kind = options.format, options.kind
     file = f"{prefix}.c"
     if not (c_dir / file).is_file():

@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from ..controllers.base import run_traced_runs
-from ..controllers.generate import plan
+from ..controllers.generate import generate, plan
 from ..errors import VerificationError
 from ..fixed.io import to_words
 from .build import read_io_types, read_state_fields
@@ -95,7 +95,8 @@ def verify_on_target(c_dir, target: str, prefix: str | None = None, *, n: int = 
     c_dir = Path(c_dir)
     prefix = prefix or find_prefix(c_dir)
     design, options = read_config(c_dir, prefix)
-    check_one_generation(c_dir, prefix)  # what runs on the target is one whole generation, as verify requires
+    # what runs on the target is one whole generation, as verify requires (the set from the config just read)
+    check_one_generation(c_dir, prefix, names=generate(design, options).files)
     fmt, k = options.format, options.kind
     t = resolve(target, fpu)
     header = (c_dir / f"{prefix}.h").read_text(encoding="utf-8")
