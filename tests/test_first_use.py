@@ -69,18 +69,18 @@ def test_a_64_bit_program_names_its_32_bit_alternative():
 @pytest.mark.parametrize("kw", [{}, {"format": "q7"}, {"law": "zoh"}, {"controller": "pid"}, {"T": 1e-4}])
 def test_sdcc_compiles_every_fixed_point_file_without_a_warning(tmp_path, kw):
     """The files an STM8 runs (16-bit words, 32-bit accumulators; q31 and the ZOH law's regime A
-    compile clean too, by hand, but take sdcc a minute each: 64-bit arithmetic)."""
-    import subprocess
-
+    compile clean too, by hand, but take sdcc a minute each: 64-bit arithmetic). Compiled as
+    verify --target stm8 compiles them (sdcc -mstm8 --opt-code-size --std-c99), from its step
+    cache: the PIL tests compile some of the same files."""
     from conftest import have, write
+    from dsmc_codegen.prove.pil.runner import compile_code
     if not have("sdcc"):
         pytest.skip("sdcc not installed (CI installs it)")
     T = kw.pop("T", 4e-3)
     options = Options(kw.pop("format", "q15"), **kw)
     d = write(dict(generate(Design(T=T), options).files), tmp_path / "g")
-    r = subprocess.run(["sdcc", "-mstm8", "--std-c99", "-c", f"{options.prefix}.c"], cwd=d, capture_output=True,
-                       text=True)
-    assert r.returncode == 0 and "warning" not in r.stdout + r.stderr, r.stdout + r.stderr
+    said = compile_code("stm8", d, options.prefix)
+    assert "warning" not in said, said
 
 
 def test_oscillation_is_told_from_a_settled_run():

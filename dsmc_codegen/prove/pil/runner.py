@@ -33,6 +33,7 @@ from pathlib import Path
 from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
 from . import m0cycles
+from .stepcache import run_cached
 
 SUPPORT = Path(__file__).resolve().parent / "support"
 
@@ -338,6 +339,12 @@ def _lit(raw: int, nbytes: int) -> str:
 # --------------------------------------------------------------------------
 # build
 
+def _step(cmd, cwd, timeout, what, out):
+    """_run for a compile or link step writing ``out``: from the step cache where it was
+    run before (:mod:`.stepcache`)."""
+    return run_cached(lambda: _run(cmd, cwd, timeout, what), cmd, Path(cwd), Path(out))
+
+
 def _run(cmd, cwd, timeout, what):
     try:
         p = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True,
@@ -483,34 +490,25 @@ def build(target: str, c_dir, *, prefix: str = "dsmc", x_type: str,
         return _build_sdcc(t, bdir, c_dir, srcs, prefix, xb, ub,
                            extra_cflags, deadline)
     inc = ["-I", str(bdir), "-I", str(c_dir)]
-    warn = ["-Wall", "-Wextra"]
     objs = []
     t0 = time.monotonic()
-    # code under test: strict C99, stack usage
     diags = []
     for s in srcs:
-        o = bdir / (s.stem + ".o")
-        # no contraction: the float proof emulates the C's operations one
-        # by one (prove.build compiles the host side the same way)
-        p = _run([t.cc, *t.cflags, "-std=c99", "-pedantic", *warn,
-                  "-ffp-contract=off", *extra_cflags, "-fstack-usage", *inc,
-                  "-c", str(s), "-o",
-                  str(o)], bdir, max(1.0, deadline - time.monotonic()),
-                 f"compile {s.name}")
-        diags.append(p.stderr)
+        o, said = _compile_code(t, s, bdir, extra_cflags, deadline)
+        diags.append(said)
         objs.append(o)
     harness = [SUPPORT / "pil_main.c", SUPPORT / "pil_empty.c"] + [
         SUPPORT / e for e in t.extra_sources]
     for s in harness:
         o = bdir / ("pil_" + s.stem + ".o") if not s.stem.startswith("pil_") \
             else bdir / (s.stem + ".o")
-        _run([t.cc, *t.cflags, t.harness_std, *extra_cflags, *inc, "-c",
-              str(s), "-o", str(o)], bdir,
-             max(1.0, deadline - time.monotonic()), f"compile {s.name}")
+        _step([t.cc, *t.cflags, t.harness_std, *extra_cflags, *inc, "-c",
+               str(s), "-o", str(o)], bdir,
+              max(1.0, deadline - time.monotonic()), f"compile {s.name}", o)
         objs.append(o)
     elf = bdir / "pil.elf"
-    _run([t.cc, *t.ldflags, *map(str, objs), *t.link_libgcc(t), "-o",
-          str(elf)], bdir, max(1.0, deadline - time.monotonic()), "link")
+    _step([t.cc, *t.ldflags, *map(str, objs), *t.link_libgcc(t), "-o",
+           str(elf)], bdir, max(1.0, deadline - time.monotonic()), "link", elf)
     syms = _sym_sizes(t, elf, bdir)
     stack, qual = _stack_usage(bdir / (srcs[0].stem + ".su"), f"{prefix}_step")
     info = dict(
@@ -556,24 +554,54 @@ def _sdcc_frame(asm: Path, func: str) -> Tuple[Optional[int], Optional[str]]:
     return frame, "static (sdcc prologue)"
 
 
+def _compile_code(t: Target, src: Path, bdir: Path, extra_cflags: Sequence[str],
+                  deadline: float) -> Tuple[Path, str]:
+    """Compile one file of the code under test into ``bdir``: (the object, the compiler's
+    diagnostics). It includes only its own set's headers, beside it."""
+    if t.kind == "sdcc":
+        o = bdir / (src.stem + ".rel")
+        cmd = [t.cc, *t.cflags, "--std-c99", *extra_cflags, "-I", str(src.parent), "-c", str(src), "-o", str(o)]
+    else:
+        o = bdir / (src.stem + ".o")
+        # strict C99 and the stack usage; no contraction: the float proof emulates the C's
+        # operations one by one (prove.build compiles the host side the same way)
+        cmd = [t.cc, *t.cflags, "-std=c99", "-pedantic", "-Wall", "-Wextra", "-ffp-contract=off", *extra_cflags,
+               "-fstack-usage", "-I", str(src.parent), "-c", str(src), "-o", str(o)]
+    p = _step(cmd, bdir, max(1.0, deadline - time.monotonic()), f"compile {src.name}", o)
+    return o, p.stderr
+
+
+def compile_code(target: str, c_dir, prefix: str = "dsmc", *, extra_cflags: Sequence[str] = (),
+                 timeout: float = 300.0) -> str:
+    """Compile ``c_dir/<prefix>.c`` for ``target`` exactly as a PIL build does (and from the
+    same step cache) and return the compiler's diagnostics; PilError where it fails."""
+    t = TARGETS[_ALIASES.get(target, target)]
+    miss = t.missing()
+    if miss:
+        raise PilError(f"target {t.name}: missing tools {miss} (apt: {' '.join(t.apt)})")
+    with tempfile.TemporaryDirectory(prefix=f"pil-{t.name}-") as bdir:
+        return _compile_code(t, Path(c_dir).resolve() / f"{prefix}.c", Path(bdir), extra_cflags,
+                             time.monotonic() + timeout)[1]
+
+
 def _build_sdcc(t, bdir, c_dir, srcs, prefix, xb, ub, extra_cflags, deadline):
     t0 = time.monotonic()
     inc = ["-I", str(bdir), "-I", str(c_dir)]
     rels = []
     diags = []
-    harness = [SUPPORT / "pil_main.c", SUPPORT / "pil_empty.c"]
-    for s, std in [(h, t.harness_std) for h in harness] + [
-            (s, "--std-c99") for s in srcs]:
+    for s in [SUPPORT / "pil_main.c", SUPPORT / "pil_empty.c"]:
         o = bdir / (s.stem + ".rel")
-        p = _run([t.cc, *t.cflags, std, *extra_cflags, *inc, "-c", str(s),
-                  "-o", str(o)], bdir, max(1.0, deadline - time.monotonic()),
-                 f"compile {s.name}")
-        if s in srcs:
-            diags.append(p.stderr)
+        _step([t.cc, *t.cflags, t.harness_std, *extra_cflags, *inc, "-c", str(s),
+               "-o", str(o)], bdir, max(1.0, deadline - time.monotonic()),
+              f"compile {s.name}", o)
+        rels.append(o)
+    for s in srcs:
+        o, said = _compile_code(t, s, bdir, extra_cflags, deadline)
+        diags.append(said)
         rels.append(o)
     elf = bdir / "pil.ihx"
-    _run([t.cc, *t.ldflags, *map(str, rels), "-o", str(elf)], bdir,
-         max(1.0, deadline - time.monotonic()), "link")
+    _step([t.cc, *t.ldflags, *map(str, rels), "-o", str(elf)], bdir,
+          max(1.0, deadline - time.monotonic()), "link", elf)
     areas, syms = {}, []
     mp = bdir / "pil.map"
     cur = None
