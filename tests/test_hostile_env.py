@@ -261,9 +261,8 @@ def test_a_build_failure_is_one_line_and_the_full_output_on_request(tmp_path):
 
 
 def test_a_compiler_that_fails_the_module_build_is_one_line(tmp_path):
-    """A CC that passes the warning check (-fsyntax-only) but fails the module's build with a
-    long dump (which distutils lets the compiler print straight to stderr): one line, the dump
-    on request only."""
+    """A CC that passes the warning check (-fsyntax-only) but fails the library's build with a
+    long dump: one line, the dump on request only."""
     import shutil
     real = shutil.which("gcc") or shutil.which("cc")
     if real is None:
@@ -276,7 +275,7 @@ def test_a_compiler_that_fails_the_module_build_is_one_line(tmp_path):
     env = _env(CC=str(cc), DSMC_CODEGEN_CACHE=str(tmp_path / "cache"))
     r = _run(["-q", "--out", str(tmp_path / "out")], env=env)
     assert r.returncode == 1 and r.stderr.count("\n") == 1 and "Traceback" not in r.stderr, r.stderr
-    assert "cffi could not compile dsmc.c" in r.stderr and "x.c:0:1: error: broken toolchain line 0" in r.stderr
+    assert "could not build the proof's library of dsmc.c" in r.stderr and "x.c:0:1: error: broken toolchain line 0" in r.stderr
     assert "40 errors" in r.stderr and "DSMC_CODEGEN_COMPILER_OUTPUT=1" in r.stderr
     assert not (tmp_path / "out").exists()
     r = _run(["-q", "--out", str(tmp_path / "out")], env={**env, "DSMC_CODEGEN_COMPILER_OUTPUT": "1"})

@@ -1,18 +1,17 @@
-"""Compiling a directory of generated files into an importable module (cffi API mode).
+"""Compiling a directory of generated files into a loaded library (cffi ABI mode).
 
 Part of the prove stage, with ``verify``; with ``cli`` the only code that touches the disk. The generated ``.c`` is compiled with the
-strict flags of the project's contract (warnings are errors); the cffi glue around it
-is compiled without them, since cffi's own code is not ours to hold to -Wconversion.
-
-Besides ``P_init`` and ``P_step`` the module gets a batch entry point, a C loop over
-arrays, so that a million steps are checked in a fraction of a second.
+strict flags of the project's contract (warnings are errors) and linked into a shared library
+with a batch entry point beside it, a C loop over arrays, so that a million steps are checked
+in a fraction of a second. cffi loads it in ABI mode: no glue module against Python's headers
+to compile, which was two thirds of a build. What ABI mode cannot check at compile time, the
+batch file does: it is compiled against the set's header, so the prototypes are the C's own,
+and it reports the state struct's size and offsets, which must be cffi's (checked at load).
 """
 
 from __future__ import annotations
 
-import contextlib
 import hashlib
-import importlib.util
 import os
 import re
 import shutil
@@ -163,8 +162,12 @@ def _cdef(prefix: str, x_ctype: str, u_ctype: str, state_fields) -> str:
     protos = "\n".join(prototype(fn, prefix) + ";" for fn in FUNCTIONS)
     fields = " ".join(f"{t} {n};" for t, n in state_fields)
     return (f"typedef {x_ctype} {prefix}_x_t;\ntypedef {u_ctype} {prefix}_u_t;\n"
-            f"typedef struct {{ {fields} ...; }} {prefix}_state_t;\n{protos}\n{_batch_proto(prefix)};\n"
-            f"{_batch_proto(prefix, True)};\n")
+            f"typedef struct {{ {fields} }} {prefix}_state_t;\n{protos}\n{_batch_proto(prefix)};\n"
+            f"{_batch_proto(prefix, True)};\n{_layout_proto(prefix)};\n")
+
+
+def _layout_proto(prefix: str) -> str:
+    return f"size_t {prefix}_batch_layout(size_t *offsets)"
 
 
 def _batch_proto(prefix: str, states: bool = False) -> str:
@@ -173,8 +176,9 @@ def _batch_proto(prefix: str, states: bool = False) -> str:
             f"{prefix}_u_t u0)")
 
 
-def _batch_source(prefix: str) -> str:
+def _batch_source(prefix: str, state_fields) -> str:
     P = prefix
+    offsets = "".join(f"    offsets[{i}] = offsetof({P}_state_t, {n});\n" for i, (_, n) in enumerate(state_fields))
     return (f'#include "{P}.h"\n#include <float.h>\n#include <stddef.h>\n'
             "/* The float proof emulates every operation in its own type: no wider evaluation. */\n"
             "#if !defined(FLT_EVAL_METHOD) || FLT_EVAL_METHOD != 0\n#error \"FLT_EVAL_METHOD must be 0\"\n#endif\n"
@@ -184,7 +188,9 @@ def _batch_source(prefix: str) -> str:
             f"{_batch_proto(P, True)}\n{{\n    size_t i;\n"
             f"    {P}_init(&states[0], x0, u0);\n"
             f"    for (i = 0; i < n; ++i) {{\n        states[i + 1] = states[i];\n"
-            f"        u[i] = {P}_step(&states[i + 1], x_meas[i], x_ref[i]);\n    }}\n}}\n")
+            f"        u[i] = {P}_step(&states[i + 1], x_meas[i], x_ref[i]);\n    }}\n}}\n"
+            "/* The state struct as this compiler lays it out, for the loader to hold cffi's to. */\n"
+            f"{_layout_proto(P)}\n{{\n{offsets}    return sizeof({P}_state_t);\n}}\n")
 
 
 def compiler() -> str:
@@ -296,7 +302,7 @@ def build_files(files: dict[str, str | bytes], prefix: str = "dsmc", *, sanitize
     h = hashlib.sha256()
     for name, data in sources.items():
         h.update(name.encode() + b"\0" + data + b"\0")
-    h.update(repr((flags, sys.version, prefix)).encode())
+    h.update(repr(("cffi abi mode", flags, sys.version, prefix)).encode())
     digest = h.hexdigest()[:20]
     modname = f"_dsmc_{prefix}_{digest}"
     root = _cache_root()
@@ -315,19 +321,20 @@ def build_files(files: dict[str, str | bytes], prefix: str = "dsmc", *, sanitize
         except BuildError:
             shutil.rmtree(tmp, ignore_errors=True)
             raise
-        ffi = cffi.FFI()
-        ffi.cdef(_cdef(prefix, x_ctype, u_ctype, state_fields))
-        ffi.set_source(modname, _batch_source(prefix), sources=[str(tmp / source_name)],
-                       include_dirs=[str(tmp)], extra_compile_args=["-std=c99", *flags],
-                       extra_link_args=["-Wl,-Bsymbolic", *(SANITIZE_CFLAGS if sanitize else ())])
+        (tmp / "_batch.c").write_text(_batch_source(prefix, state_fields), encoding="utf-8")
+        built = tmp / f"{modname}.so"
+        cmd = [compiler(), "-shared", "-fPIC", "-O2", *flags, "-I", str(tmp), str(tmp / source_name),
+               str(tmp / "_batch.c"), "-o", str(built), "-Wl,-Bsymbolic"]
         try:
-            with _captured_stderr() as said:  # the compiler, run by distutils, prints to fd 2 itself
-                built = Path(ffi.compile(tmpdir=str(tmp), verbose=False))
-        except Exception as exc:  # distutils/setuptools raise a zoo of types
+            proc = subprocess.run(cmd, capture_output=True, text=True, cwd=tmp, stdin=subprocess.DEVNULL)
+        except OSError as exc:  # the compiler went away since the warning check
             shutil.rmtree(tmp, ignore_errors=True)
-            output = said.get("text", "")
-            raise BuildError(f"build: cffi could not compile {source_name}: {_first_line(exc)}; "
-                             f"{compiler_summary(output, tmp)}", output=output) from None
+            raise BuildError(f"build: cannot run the C compiler {cmd[0]!r} ({exc.strerror})") from None
+        if proc.returncode != 0:
+            shutil.rmtree(tmp, ignore_errors=True)
+            output = f"$ {' '.join(cmd)}\n{proc.stdout}{proc.stderr}"
+            raise BuildError(f"build: the C compiler could not build the proof's library of {source_name} (exit "
+                             f"{proc.returncode}); {compiler_summary(proc.stdout + proc.stderr, tmp)}", output=output)
         if not (built.is_file() and built.stat().st_size > 0):  # a compiler that exits 0 and writes nothing
             shutil.rmtree(tmp, ignore_errors=True)
             raise BuildError(f"build: the compiler wrote no module for {source_name} (CC="
@@ -341,70 +348,42 @@ def build_files(files: dict[str, str | bytes], prefix: str = "dsmc", *, sanitize
         if so is None:
             raise BuildError(f"build: the build cache entry {str(work)!r} could not be published; expected a "
                              "writable cache. hint: set DSMC_CODEGEN_CACHE to a writable directory")
-    module = sys.modules.get(modname)
-    if module is None:
+    loaded = _LOADED.get(modname)
+    if loaded is None:
         try:
-            module = _load(modname, so, work)
+            loaded = _load(so, work, _cdef(prefix, x_ctype, u_ctype, state_fields), prefix, state_fields)
         except _StaleModule:
             if _retry:
                 raise
             return build_files(files, prefix, sanitize=sanitize, extra_cflags=extra_cflags, _retry=True)
-        sys.modules[modname] = module
-    return Controller(prefix, x_ctype, u_ctype, module.ffi, module.lib, so, state_fields)
+        _LOADED[modname] = loaded
+    ffi, lib = loaded
+    return Controller(prefix, x_ctype, u_ctype, ffi, lib, so, state_fields)
 
 
-@contextlib.contextmanager
-def _captured_stderr():
-    """File descriptor 2 into a temporary file for the block (what a child process such as
-    the compiler prints there too); yields a dict whose "text" is it, after the block. Where
-    there is no descriptor 2 or no temporary file to be had, nothing is captured."""
-    said: dict[str, str] = {}
+_LOADED: dict[str, tuple[object, object]] = {}  # libraries of this process, by module name (each loaded once)
+
+
+def _load(so: Path, work: Path, cdef: str, prefix: str, state_fields) -> tuple[object, object]:
+    """Load the compiled library; a cached file that is not one (corrupt, truncated, another
+    library) is removed from the cache (``build_files`` then builds it once more). The state
+    struct's layout as compiled must be cffi's."""
+    ffi = cffi.FFI()
+    ffi.cdef(cdef)
     try:
-        sys.stderr.flush()
-        tmp = tempfile.TemporaryFile(mode="w+b")
-    except (OSError, ValueError, AttributeError):
-        yield said
-        return
-    with tmp:
-        try:
-            saved = os.dup(2)
-        except OSError:
-            yield said
-            return
-        try:
-            os.dup2(tmp.fileno(), 2)
-        except OSError:
-            os.close(saved)
-            yield said
-            return
-        try:
-            yield said
-        finally:
-            try:
-                sys.stderr.flush()
-            except (OSError, ValueError, AttributeError):
-                pass
-            os.dup2(saved, 2)
-            os.close(saved)
-            tmp.seek(0)
-            said["text"] = tmp.read().decode("utf-8", "replace")
-
-
-def _load(modname: str, so: Path, work: Path):
-    """Import the compiled module; a cached file that is not one (corrupt, truncated, another
-    module's) is removed from the cache (``build_files`` then builds it once more)."""
-    try:
-        spec = importlib.util.spec_from_file_location(modname, so)
-        if spec is None or spec.loader is None:
-            raise ImportError(f"no loader for {so}")
-        module = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(module)
-        module.ffi, module.lib  # noqa: B018 -- a foreign module has neither
-        return module
-    except (ImportError, OSError, AttributeError) as exc:
+        lib = ffi.dlopen(str(so))
+        offsets = ffi.new("size_t[]", max(1, len(state_fields)))
+        size = getattr(lib, f"{prefix}_batch_layout")(offsets)
+    except (OSError, AttributeError) as exc:
         shutil.rmtree(work, ignore_errors=True)
         raise _StaleModule(f"build: the cached module {so.name} does not load ({_first_line(exc)}), built anew, "
-                           "still does not; expected a module this Python can import") from None
+                           "still does not; expected a library this Python can load") from None
+    want = [ffi.offsetof(f"{prefix}_state_t", n) for _, n in state_fields]
+    if size != ffi.sizeof(f"{prefix}_state_t") or list(offsets)[:len(want)] != want:
+        raise BuildError(f"build: {prefix}_state_t as compiled (sizeof {size}, offsets {list(offsets)[:len(want)]}) "
+                         f"is not as cffi lays out its fields (sizeof {ffi.sizeof(f'{prefix}_state_t')}, offsets "
+                         f"{want}); expected the same layout. hint: a compiler flag that changes struct packing")
+    return ffi, lib
 
 
 class _StaleModule(BuildError):

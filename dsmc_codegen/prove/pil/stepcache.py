@@ -25,12 +25,13 @@ import tempfile
 from pathlib import Path
 from typing import Callable, Optional, Sequence
 
+from ..build import _cache_root as build_cache_root  # one place decides where the cache is
+
 _FORMAT = b"dsmc-codegen pil step cache 1\0"
 
 
 def _cache_root() -> Path:
-    from ..build import _cache_root as root  # one place decides where the cache is
-    return root() / "pil-steps"
+    return build_cache_root() / "pil-steps"
 
 
 def _compiler_id(name: str) -> Optional[bytes]:
