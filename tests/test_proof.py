@@ -121,3 +121,22 @@ def test_a_kept_reference_trace_still_catches_an_edit(tmp_path):
         verify(bad, n=3000, render_check=False)
     other = write(dict(generate(Design(T=1e-3), Options("q15")).files), tmp_path / "other")
     assert verify(other, n=3000).n_steps == 3000
+
+
+def test_the_library_s_state_layout_is_held_to_cffi_s(tmp_path, monkeypatch):
+    """cffi loads the proof's library in ABI mode, laying out P_state_t itself from the header's
+    fields; the library reports the compiler's sizeof and offsets, and a difference (here cffi
+    told the fields in another order) is a one-line build error, never a proof over misread state."""
+    from dsmc_codegen.errors import BuildError
+    from dsmc_codegen.prove import build as b
+    monkeypatch.setenv("DSMC_CODEGEN_CACHE", str(tmp_path / "cache"))
+    files = dict(generate(Design(T=3e-3), Options("q15")).files)
+    ok = b.build_files(files)
+    x = np.zeros(50, dtype=ok.x_dtype)
+    assert ok.run(x + 100, x).shape == (50,)
+    real = b._cdef
+    monkeypatch.setattr(b, "_cdef", lambda p, xt, ut, fields: real(p, xt, ut, tuple(reversed(fields))))
+    monkeypatch.setattr(b, "_LOADED", {})
+    with pytest.raises(BuildError, match=r"dsmc_state_t as compiled \(sizeof 16, offsets \[0, 4, 8, 10, 12, 14\]\) "
+                                         r"is not as cffi lays out its fields \(sizeof 16, offsets \[12, 8, 6, 4, 2, 0\]"):
+        b.build_files(files)
