@@ -16,14 +16,17 @@ Everything C-side is generated from fixed.primitives.PRIMITIVES, the one table.
 
 from __future__ import annotations
 
+import hashlib
 import importlib.util
 import inspect
 import itertools
+import os
 import random
 import re
 import shutil
 import subprocess
 import sys
+import tempfile
 import zlib
 from pathlib import Path
 
@@ -249,25 +252,46 @@ def compile_clib(include: Path, work: Path, tag: str, flags: list[str], opt: str
     """The batch wrappers of every primitive over the header in `include`, as a cffi module."""
     import cffi
 
-    modname = f"_dsmc_fixed_primitives_test_{tag}"
-    ffi = cffi.FFI()
-    ffi.cdef(cdef())
-    # cffi's own glue is not held to -Wconversion; test_header_strict checks this same source.
-    ffi.set_source(modname, batch_source(), include_dirs=[str(include)],
-                   extra_compile_args=["-std=c99", opt, "-fno-wrapv", *flags])
-    so = ffi.compile(tmpdir=str(work), verbose=False)
+    from dsmc_codegen.prove.build import _cache_root
+    source, args = batch_source(), ["-std=c99", opt, "-fno-wrapv", *flags]
+    h = hashlib.sha256(repr((source, args, cffi.__version__, sys.version)).encode())
+    for f in sorted(include.glob("*.h")):
+        h.update(f.name.encode() + b"\0" + f.read_bytes())
+    modname = f"_dsmc_fixed_primitives_test_{tag}_{h.hexdigest()[:16]}"
+    kept = _cache_root() / modname  # by content, in the build cache: a second run compiles nothing
+    so = next(kept.glob(f"{modname}*.so"), None) if kept.is_dir() else None
+    if so is None:
+        ffi = cffi.FFI()
+        ffi.cdef(cdef())
+        # cffi's own glue is not held to -Wconversion; test_header_strict checks this same source.
+        ffi.set_source(modname, source, include_dirs=[str(include)], extra_compile_args=args)
+        so = Path(ffi.compile(tmpdir=str(work), verbose=False))
+        try:
+            kept.parent.mkdir(parents=True, exist_ok=True)
+            tmp = Path(tempfile.mkdtemp(prefix=modname + ".", dir=kept.parent))
+            shutil.copy(so, tmp / so.name)
+            os.replace(tmp, kept)
+        except OSError:
+            pass
     spec = importlib.util.spec_from_file_location(modname, so)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return CLib(module.ffi, module.lib)
 
 
+_TWIN_RESULTS: dict[tuple[str, int], list] = {}  # the twin over the same rows, once per process
+
+
 def twin_check(clib: CLib, name: str, rows: list[tuple[int, ...]]) -> None:
-    """C batch over rows == the Python twin called on each row."""
+    """C batch over rows == the Python twin called on each row (its results kept for the other
+    builds of the header, which are checked against the same rows)."""
     py = PRIMITIVES[name].py
     cols = list(zip(*rows))
     got = clib.run(name, *cols).tolist()
-    want = [py(*r) for r in rows]
+    key = (name, hash(tuple(rows)))
+    want = _TWIN_RESULTS.get(key)
+    if want is None or len(want) != len(rows):
+        want = _TWIN_RESULTS[key] = [py(*r) for r in rows]
     if got != want:
         bad = [(r, g, w) for r, g, w in zip(rows, got, want) if g != w]
         pytest.fail(f"{name}: {len(bad)} of {len(rows)} differ; first (args, C, Python): {bad[:5]}")
@@ -850,6 +874,8 @@ def _hypothesis_test(name: str):
         args = [kw[f"v{i}"] for i in range(len(params))]
         if name.startswith("dsmc_clamp") and args[1] > args[2]:
             args[1], args[2] = args[2], args[1]
+        if name.startswith("dsmc_ob_shr_nearest_sat_in"):  # in_lo <= x <= in_hi, else five in six are filtered
+            args[:3] = [sorted(args[:3])[i] for i in (1, 0, 2)]
         assume(valid(name, tuple(args)))
         assert clib.call(name, *args) == PRIMITIVES[name].py(*args), (name, args)
 
