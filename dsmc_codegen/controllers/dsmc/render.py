@@ -307,11 +307,13 @@ def _wide_hi_sw_bound(plan: FixedPlan) -> int:
 
 
 def _wide_fold_fits(plan: FixedPlan) -> bool:
-    """wide: the switching term's whole part opens hi (and its low sum is formed first, so
-    that sw, hi and lo are never live at once) where the sum with it still fits int32. On the
-    ATmega328P (600 proof vectors, the paper's plant): 50 us 850 -> 846 cycles, 20 us
-    900 -> 891, 100 us 829 -> 822, 10 ms 861 -> 851, but 1 ms 882 -> 887 and 200 us 878 -> 883
-    (avr-gcc's allocation of the same text moves with the constants)."""
+    """wide: the switching term's whole part opens hi where the sum with it still fits int32.
+    With the low and high words summed side by side (_WIDE_PAIRS_ORDER), on the ATmega328P
+    (300 proof vectors, the paper's plant), with the fold / without it: 10 ms 716.5 / 706
+    cycles, 1 ms 744 / 837, 200 us 736 / 830, 100 us 694.5 / 680, 50 us 722 / 715, 20 us
+    766 / 755 (avr-gcc's allocation of the same text moves with the constants; the fold holds
+    at every T). First made for the words summed one after the other: 50 us 850 -> 846, 20 us
+    900 -> 891, 100 us 829 -> 822, 10 ms 861 -> 851, 1 ms 882 -> 887, 200 us 878 -> 883."""
     return plan.sw_shift <= 31 and _wide_hi_sw_bound(plan) <= (1 << 31) - 1
 
 
@@ -348,6 +350,15 @@ _SHAPE8_ORDER = ("x_ref", "x2", "xd_prev", "x3")
 # The same for wide's high words: x2's first gave 831 and 880 cycles at 50 and 20 us (842 and
 # 891 in the plan's order), 2 more at 10 ms .. 100 us (bench/design_space.py --cycles).
 _WIDE_SHAPE8_ORDER = ("x2", "x_ref", "xd_prev", "x3")
+# avr-gcc's form of wide's 8-bit shape takes each signal's difference once, for its low and
+# then its high word, the two sums side by side: with the words summed one after the other,
+# avr-gcc kept every difference for the second sum and spilled them, and the state pointer,
+# to a stack frame. ATmega328P, 300 proof vectors, paper's plant, fold (sw's whole part opens
+# hi) / no fold: 10 ms 842.5 -> 716.5 / 854 -> 706, 1 ms 879 -> 744 / 872 -> 837, 200 us
+# 873 -> 736 / 868 -> 830, 100 us 814 -> 694.5 / 823.5 -> 680, 50 us 847.5 -> 722 / 852 -> 715,
+# 20 us 890.5 -> 766 / 894.5 -> 755. Of the orders tried, those with x2's or x3's pair last
+# held at every T (x2's first, or the high word first, lost most of the gain at some T).
+_WIDE_PAIRS_ORDER = ("x_ref", "st->xd_prev", "st->x3", "st->x2")
 
 
 def render_fixed(design: Design, plan: FixedPlan, prefix: str, output: dict,
@@ -410,6 +421,7 @@ def render_fixed(design: Design, plan: FixedPlan, prefix: str, output: dict,
         if plan.wide:  # the low words, padded with the high ones
             lo_terms, sig_terms = sig_terms[len(plan.u_terms):], sig_terms[:len(plan.u_terms)]
     shape8, shape8_terms, shape8_lo, lin_base = eight_bit_shape(plan), [], [], ""
+    shape8_pairs = []
     if shape8:
         _check_shape8_bounds(plan)
 
@@ -426,6 +438,10 @@ def render_fixed(design: Design, plan: FixedPlan, prefix: str, output: dict,
     if shape8 and plan.wide:  # the mantissas sum to zero, x_k-1's term drops out (each word's do)
         shape8_terms = shape8_rows(sig_terms, plan.u_terms, _WIDE_SHAPE8_ORDER)
         shape8_lo = shape8_rows(lo_terms, plan.lo_terms)
+        lo_of, hi_of = {t["signal"]: t for t in shape8_lo}, {t["signal"]: t for t in shape8_terms}
+        order = [s for s in _WIDE_PAIRS_ORDER if s in hi_of or s in lo_of]
+        order += [s for s in {**lo_of, **hi_of} if s not in order]
+        shape8_pairs = [(w, rows[s]) for s in order for w, rows in (("lo", lo_of), ("hi", hi_of)) if s in rows]
     elif shape8:  # sum K_i x_i = sum K_i (x_i - x_k-1): the mantissas sum to zero, x_k-1's term drops out
         for q, sig in sorted(((q, sig) for q, sig in plan.u_terms if sig != "x_meas"),
                              key=lambda t: _SHAPE8_ORDER.index(t[1]) if t[1] in _SHAPE8_ORDER else len(_SHAPE8_ORDER)):
@@ -468,7 +484,7 @@ def render_fixed(design: Design, plan: FixedPlan, prefix: str, output: dict,
         sum_doc=("the increment sum saturates (its range could not be proved);" if plan.saturating else ""),
         rounding=rounding_doc(plan.rounding), law_doc=law, signals=signals, diff_ctype=plan.diff_ctype, acc_ctype=ct,
         sw_terms=term_list(plan.sw_terms), u_terms=term_list(plan.u_terms), shape8=shape8,
-        shape8_terms=shape8_terms, lo_terms=lo_terms, lo_shift=plan.lo_shift, shape8_lo=shape8_lo,
+        shape8_terms=shape8_terms, lo_terms=lo_terms, lo_shift=plan.lo_shift, shape8_lo=shape8_lo, shape8_pairs=shape8_pairs,
         lin_base=lin_base, k_si_u8=_k_si_u8(plan), wide_fold=plan.wide and _wide_fold_fits(plan),
         wide_fold_base=_wide_fold_base(plan) if plan.wide else "")
     files = file_set(prefix, fmt, header, body)
