@@ -463,7 +463,7 @@ def test_twin_asserts_preconditions(name):
                 py(*args)
     if name.startswith("dsmc_clamp"):
         with pytest.raises(AssertionError):
-            py(0, 1, 0)
+            py(0, 1, 0, *([rng[0]] if rng else []))
 
 
 # --------------------------------------------------------------- exhaustive and dense
@@ -738,6 +738,38 @@ def test_clamp_u32_top_byte_paths(clib):
     twin_check(clib, "dsmc_clamp_u32", rows)
 
 
+def test_clamp_ushr_nearest_u32_paths(clib):
+    """Every shift count, bounds as the 8-bit step makes them (2^(31 - n) -+ C, C up to
+    2^(31 - n)) and at random (equal, adjacent, far apart, from 0, up to 2^(32 - n) and past
+    2^(32 - n) - 1), x on both sides of the least and greatest x that round into [lo, hi], on
+    their top bytes' boundaries and near 2^32: the byte test and the added rounding constant
+    never decide wrong (C vs twin, and the twin vs the clamp of the rounded shift)."""
+    r = random.Random(17)
+    rows = []
+    for n in range(32):
+        half, top = (1 << n) >> 1, 1 << (32 - n)
+        pairs = [(((1 << (31 - n)) - c) % (1 << 32), (1 << (31 - n)) + c)
+                 for c in {0, 1, 9411 % top, top // 4, top // 2 - 1, top // 2}]
+        for _ in range(12):
+            lo = r.randrange(0, min(top, fp.UINT32_MAX) + 1)
+            hi = min(fp.UINT32_MAX, lo + r.choice([0, 1, 2, 255, 1 << 16, top // 3, top]))
+            pairs.append((lo, hi))
+        pairs += [(0, 0), (0, top - 1), (1, top - 1), (top - 1, top - 1), (0, min(top, fp.UINT32_MAX)),
+                  (min(top, fp.UINT32_MAX), fp.UINT32_MAX)]
+        for lo, hi in pairs:
+            if not (lo <= hi <= fp.UINT32_MAX and (n == 0 or lo <= top)):
+                continue
+            xl = 0 if lo == 0 else (lo << n) - half
+            xh = min(fp.UINT32_MAX, ((hi + 1) << n) - half - 1) if n else hi
+            xs = {xl - 1, xl, xl + 1, xh - 1, xh, xh + 1, xl & 0xFF000000, (xl | 0xFFFFFF) + 1, xh & 0xFF000000,
+                  xh | 0xFFFFFF, ((xh >> 24) + 1) << 24, 0, 1, fp.UINT32_MAX, fp.UINT32_MAX - half,
+                  fp.UINT32_MAX - half + 1, 0xFF000000, 0xFEFFFFFF, r.randrange(0, 1 << 32)}
+            rows += [(x, lo, hi, n) for x in xs if 0 <= x <= fp.UINT32_MAX]
+    for x, lo, hi, n in rows:
+        assert fp.dsmc_clamp_ushr_nearest_u32(x, lo, hi, n) == fp.dsmc_clamp_u32(fp.dsmc_ushr_nearest_u32(x, n), lo, hi)
+    twin_check(clib, "dsmc_clamp_ushr_nearest_u32", rows)
+
+
 def test_frac_within_u16_top_byte_paths(clib):
     """As dsmc_clamp_u32's: bounds whose top bytes (halves) are equal, adjacent or far apart,
     x on every byte boundary near them, both ends of f: the fast paths never decide wrong."""
@@ -788,6 +820,17 @@ OB_MUTANTS = {  # a one-token change of an offset-binary primitive -> (the test 
     "mac_u8: the borrow's correction by 2^15": (
         "        else acc -= (uint32_t)km << 16;", "        else acc -= (uint32_t)km << 15;",
         lambda c: test_ob_mac_u8_i16_dense(c, 47), "1", "1"),
+    "clamp_ushr: the top byte of xl taken as below it": (
+        "    if (t < (uint8_t)(xl >> 24)) return lo;", "    if (t <= (uint8_t)(xl >> 24)) return lo;",
+        test_clamp_ushr_nearest_u32_paths, "1", "1"),
+    "clamp_ushr: xh one too high": (
+        "((hi + 1u) << n) - half - 1u;", "((hi + 1u) << n) - half;", test_clamp_ushr_nearest_u32_paths, "1", "1"),
+    "clamp_ushr: lo = 0 not taken apart": (
+        "const uint32_t xl = lo == 0u ? 0u : (lo << n) - half;", "const uint32_t xl = (lo << n) - half;",
+        test_clamp_ushr_nearest_u32_paths, "1", "1"),
+    "clamp_ushr: the rounding constant added where x + 2^(n - 1) can wrap": (
+        "(uint8_t)(xh >> 24) != 0xFFu) ? half : 0u;", "(uint8_t)(xh >> 24) != 0x00u) ? half : 0u;",
+        test_clamp_ushr_nearest_u32_paths, "1", "1"),
     "clamp: the top byte of lo counted inside": (
         "        if (t > (uint8_t)(lo >> 24) && t < (uint8_t)(hi >> 24)) return x;",
         "        if (t >= (uint8_t)(lo >> 24) && t < (uint8_t)(hi >> 24)) return x;",

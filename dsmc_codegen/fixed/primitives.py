@@ -515,6 +515,19 @@ Rounding: floor (b / 2^n); a b that carries half of 2^n rounds to nearest, ties 
 Scaling and overflow: adds x to the offset-binary accumulator a = y + 2^31 where
 b = x 2^n + 2^31 (plus the rounding constant), as dsmc_ob_add_obn_u32 does with b
 shifted right by n first; the generator proves x + y in range; unsigned arithmetic only."""
+_CLAMP_USHR = """Contract: precondition lo <= hi, 0 <= n <= 31 and lo <= 2^(32 - n); returns
+floor(x / 2^n + 1/2) clamped into [lo, hi].
+Rounding: to nearest, ties toward plus infinity (round half up), then the clamp.
+Scaling and overflow: dsmc_clamp_u32 of dsmc_ushr_nearest_u32, decided on x before its
+shift: xl = lo 2^n - 2^(n - 1) is the least x that rounds to lo or above (0 for lo = 0)
+and xh = (hi + 1) 2^n - 2^(n - 1) - 1 the greatest that rounds to hi or below (2^32 - 1
+where hi > 2^(32 - n) - 1, which no x exceeds), both formed modulo 2^32 from values in
+range. An x whose top byte lies below xl's (above xh's) gives lo (hi) at once, one 8-bit
+compare on 8-bit cores; any other is clamped to [xl, xh] and shifted, and where x +
+2^(n - 1) cannot wrap (n <= 24 and xh's top byte below 0xFF, so x < 2^32 - 2^24) the
+rounding constant is added first and the shift is a floor (byte moves on 8-bit cores).
+Unsigned arithmetic only; lo, hi and n are constants in generated code, so the choices
+vanish."""
 _OB_SHR_SAT_IN = """Contract: precondition in_lo <= x <= in_hi and 0 <= n <= 31; returns
 floor((x - 2^31) / 2^n + 1/2) clamped into [INT16_MIN, INT16_MAX].
 Rounding: to nearest, ties toward plus infinity (round half up), then saturation.
@@ -565,6 +578,24 @@ _clamp_i("u32", _CLAMP_U32)
 _a_b_n("dsmc_ob_add_shl_u32", "u32", "u32", "u32", (0, 31), _OB_ADD_SHL, lambda a, b, n: (a + (b << n)) & UINT32_MAX)
 _a_b_n("dsmc_ob_add_shr_u32", "u32", "u32", "u32", (0, 31), _OB_ADD_SHR,
        lambda a, b, n: (a + (b >> n) - (1 << (31 - n))) & UINT32_MAX)
+
+
+def _clamp_ushr_value(x, lo, hi, n):
+    return _clamp((x + _half(n)) >> n, lo, hi)
+
+
+def _clamp_ushr_pre(x, lo, hi, n):
+    return (lo <= hi) & (lo <= (1 << (32 - n)))
+
+
+def _clamp_ushr(x, lo, hi, n):
+    assert all(_fits("u32", v) for v in (x, lo, hi)) and _count(n, (0, 31)) and _clamp_ushr_pre(x, lo, hi, n), \
+        (x, lo, hi, n)
+    return _clamp_ushr_value(x, lo, hi, n)
+
+
+_define(_clamp_ushr, "dsmc_clamp_ushr_nearest_u32", "u32", [("u32", "x"), ("u32", "lo"), ("u32", "hi")], _CLAMP_USHR,
+        (0, 31), value=_clamp_ushr_value, pre=_clamp_ushr_pre)
 
 
 def _ob_shr_sat_in_value(x, in_lo, in_hi, n):

@@ -361,6 +361,12 @@ _WIDE_SHAPE8_ORDER = ("x2", "x_ref", "xd_prev", "x3")
 _WIDE_PAIRS_ORDER = ("x_ref", "st->xd_prev", "st->x3", "st->x2")
 
 
+def _shape8_sorted(plan: FixedPlan) -> list:
+    """sig's 8-bit shape: the linear terms but x_k-1's (the mantissas sum to zero), in _SHAPE8_ORDER."""
+    return sorted(((q, sig) for q, sig in plan.u_terms if sig != "x_meas"),
+                  key=lambda t: _SHAPE8_ORDER.index(t[1]) if t[1] in _SHAPE8_ORDER else len(_SHAPE8_ORDER))
+
+
 def render_fixed(design: Design, plan: FixedPlan, prefix: str, output: dict,
                  prof: TargetProfile | None,
                  state_bounds: dict[str, tuple[int, int]] | None = None) -> dict[str, str]:
@@ -421,7 +427,7 @@ def render_fixed(design: Design, plan: FixedPlan, prefix: str, output: dict,
         if plan.wide:  # the low words, padded with the high ones
             lo_terms, sig_terms = sig_terms[len(plan.u_terms):], sig_terms[:len(plan.u_terms)]
     shape8, shape8_terms, shape8_lo, lin_base = eight_bit_shape(plan), [], [], ""
-    shape8_pairs = []
+    shape8_pairs, shape8_terms_gcc = [], []
     if shape8:
         _check_shape8_bounds(plan)
 
@@ -443,8 +449,7 @@ def render_fixed(design: Design, plan: FixedPlan, prefix: str, output: dict,
         order += [s for s in {**lo_of, **hi_of} if s not in order]
         shape8_pairs = [(w, rows[s]) for s in order for w, rows in (("lo", lo_of), ("hi", hi_of)) if s in rows]
     elif shape8:  # sum K_i x_i = sum K_i (x_i - x_k-1): the mantissas sum to zero, x_k-1's term drops out
-        for q, sig in sorted(((q, sig) for q, sig in plan.u_terms if sig != "x_meas"),
-                             key=lambda t: _SHAPE8_ORDER.index(t[1]) if t[1] in _SHAPE8_ORDER else len(_SHAPE8_ORDER)):
+        for q, sig in _shape8_sorted(plan):
             what = q.doc.split(":")[0]
             if sig == "xd_prev" and q.mantissa != -(1 << 15):  # K (xd_k-1 - x_k-1) = -K e
                 shape8_terms.append({"a": "x_meas", "b": "st->xd_prev", "k": c_int_literal(-q.mantissa, "int16_t"),
@@ -452,9 +457,15 @@ def render_fixed(design: Design, plan: FixedPlan, prefix: str, output: dict,
             else:
                 a = {"x_ref": "x_ref", "xd_prev": "st->xd_prev", "x2": "st->x2", "x3": "st->x3"}[sig]
                 shape8_terms.append({"a": a, "b": "x_meas", "k": f"{PU}_{q.name}", "doc": f"{what}: {sig} - x_meas"})
-        w = max(len(t["a"]) + len(t["b"]) + len(t["k"]) for t in shape8_terms)
-        for t in shape8_terms:
-            t["pad"] = w + 1 - len(t["a"]) - len(t["b"]) - len(t["k"])
+        # avr-gcc's form takes xd_prev's term on its own difference, K (xd_k-1 - x_k-1): e is not
+        # kept across the multiplies for it (a register pair fewer to save; 426 -> 420 cycles)
+        shape8_terms_gcc = [dict(t, a="st->xd_prev", b="x_meas", k=f"{PU}_{q.name}", doc=f"{q.doc.split(':')[0]}: xd_prev - x_meas")
+                            if t["b"] == "st->xd_prev" else dict(t)
+                            for t, q in zip(shape8_terms, [q for q, _ in _shape8_sorted(plan)])]
+        for rows in (shape8_terms, shape8_terms_gcc):
+            w = max(len(t["a"]) + len(t["b"]) + len(t["k"]) for t in rows)
+            for t in rows:
+                t["pad"] = w + 1 - len(t["a"]) - len(t["b"]) - len(t["k"])
         lin_base = _lin_base(plan)
     law = {"di": "u = u_prev + c_d (xd - xd_prev) - c_i e - c_b (x2 - x1) - c_m (x3 - x2) - c_s sat(s)",
            "ed": "u = u_prev + c_e e + c_d (xd - x1) - c_b (x2 - x1) - c_m (x3 - x2) - c_s sat(s)",
@@ -485,6 +496,7 @@ def render_fixed(design: Design, plan: FixedPlan, prefix: str, output: dict,
         rounding=rounding_doc(plan.rounding), law_doc=law, signals=signals, diff_ctype=plan.diff_ctype, acc_ctype=ct,
         sw_terms=term_list(plan.sw_terms), u_terms=term_list(plan.u_terms), shape8=shape8,
         shape8_terms=shape8_terms, lo_terms=lo_terms, lo_shift=plan.lo_shift, shape8_lo=shape8_lo, shape8_pairs=shape8_pairs,
+        shape8_terms_gcc=shape8_terms_gcc,
         lin_base=lin_base, k_si_u8=_k_si_u8(plan), wide_fold=plan.wide and _wide_fold_fits(plan),
         wide_fold_base=_wide_fold_base(plan) if plan.wide else "")
     files = file_set(prefix, fmt, header, body)

@@ -105,8 +105,10 @@ void dsmc_init(dsmc_state_t *st, dsmc_x_t x0, dsmc_u_t u0)
  * It returns exactly what the other shape returns and leaves the same state; the 32-bit
  * shape is shorter on 32-bit cores. Under avr-gcc (DSMC_OB_GCC_FORM, in dsmc_fixed.h) it reads
  * xd_prev once and stores x_ref in its place first, which frees a register pair across the
- * multiplies, and K_SI, of 8 bits, multiplies as two 8 x 8 products; sdcc takes the
- * form that reads the state field throughout.
+ * multiplies, K_SI, of 8 bits, multiplies as two 8 x 8 products, xd_prev's term is
+ * K (xd_k-1 - x_k-1), on its own difference (e is not kept across the multiplies), and the
+ * switching term's clamp is decided on the sum before its shift, mostly by its top byte
+ * (dsmc_clamp_ushr_nearest_u32); sdcc takes the form that reads the state field throughout.
  */
 dsmc_u_t dsmc_step(dsmc_state_t *st, dsmc_x_t x_meas, dsmc_x_t x_ref)
 {
@@ -121,12 +123,12 @@ dsmc_u_t dsmc_step(dsmc_state_t *st, dsmc_x_t x_meas, dsmc_x_t x_ref)
     acc = dsmc_clamp_u32(acc, dsmc_ob_from_i32(-DSMC_EPS_I_MAX), dsmc_ob_from_i32(DSMC_EPS_I_MAX));
     st->eps_i = dsmc_ob_to_i32(acc);  /* eps_i, clamped */
     acc = dsmc_ob_mac_i16(acc, x_meas, xd_prev, DSMC_K_SP);  /* -(c_s / phi) s_k-1, scaled */
-    sw = dsmc_clamp_u32(dsmc_ushr_nearest_u32(acc, DSMC_SW_SHIFT), dsmc_obn_from_i32(-DSMC_SW_CLAMP, DSMC_SW_SHIFT), dsmc_obn_from_i32(DSMC_SW_CLAMP, DSMC_SW_SHIFT));  /* -c_s sat(s_k-1 / phi) */
+    sw = dsmc_clamp_ushr_nearest_u32(acc, dsmc_obn_from_i32(-DSMC_SW_CLAMP, DSMC_SW_SHIFT), dsmc_obn_from_i32(DSMC_SW_CLAMP, DSMC_SW_SHIFT), DSMC_SW_SHIFT);  /* -c_s sat(s_k-1 / phi) */
     lin = dsmc_ob_add_shl_u32(DSMC_LIN_BASE, sw, DSMC_LIN_SHIFT);  /* the switching term opens the linear sum */
-    lin = dsmc_ob_mac_i16(lin, x_ref, x_meas, DSMC_K_XR);              /* c_d: x_ref - x_meas */
-    lin = dsmc_ob_mac_i16(lin, st->x2, x_meas, DSMC_K_X2);             /* c_m - c_b: x2 - x_meas */
-    lin = dsmc_ob_mac_i16(lin, x_meas, xd_prev, ((int16_t)21477));     /* c_i - c_d: -DSMC_K_XP (x_meas - xd_prev), e's difference */
-    lin = dsmc_ob_mac_i16(lin, st->x3, x_meas, DSMC_K_X3);             /* -c_m: x3 - x_meas */
+    lin = dsmc_ob_mac_i16(lin, x_ref, x_meas, DSMC_K_XR);       /* c_d: x_ref - x_meas */
+    lin = dsmc_ob_mac_i16(lin, st->x2, x_meas, DSMC_K_X2);      /* c_m - c_b: x2 - x_meas */
+    lin = dsmc_ob_mac_i16(lin, xd_prev, x_meas, DSMC_K_XP);     /* c_i - c_d: xd_prev - x_meas */
+    lin = dsmc_ob_mac_i16(lin, st->x3, x_meas, DSMC_K_X3);      /* -c_m: x3 - x_meas */
     acc = dsmc_ob_add_shr_u32(dsmc_ob_from_i32(st->u_prev), lin, DSMC_LIN_SHIFT);  /* u_k, eq. (20) */
     acc = dsmc_clamp_u32(acc, dsmc_ob_from_i32(DSMC_U_MIN_ACC), dsmc_ob_from_i32(DSMC_U_MAX_ACC));
     st->u_prev = dsmc_ob_to_i32(acc);
