@@ -858,6 +858,9 @@ static inline uint32_t dsmc_clamp_u32(uint32_t x, uint32_t lo, uint32_t hi)
     return x;
 }
 
+/* Used by avr-gcc's form of the step only (DSMC_OB_GCC_FORM): sdcc, whose form does not call it,
+ * would emit it all the same (800 B of flash on the STM8). */
+#if DSMC_OB_GCC_FORM || !defined(__SDCC)
 /* Contract: precondition lo <= hi, 0 <= n <= 31 and lo <= 2^(32 - n); returns
  * floor(x / 2^n + 1/2) clamped into [lo, hi].
  * Rounding: to nearest, ties toward plus infinity (round half up), then the clamp.
@@ -884,6 +887,7 @@ static inline uint32_t dsmc_clamp_ushr_nearest_u32(uint32_t x, uint32_t lo, uint
     x = dsmc_clamp_u32(x + c, xl + c, xh + c);  /* x + c < 2^32 and [xl, xh] + c within [0, 2^32) */
     return c != 0u ? dsmc_impl_ushr_u32(x, n) : dsmc_ushr_nearest_u32(x, n);
 }
+#endif
 
 /* Contract: precondition in_lo <= x <= in_hi and 0 <= n <= 31; returns
  * floor((x - 2^31) / 2^n + 1/2) clamped into [INT16_MIN, INT16_MAX].
