@@ -50,10 +50,11 @@ PROFILES = {
 
 # Medians per step of the default design (paper model, DSMC #1, 64 um / 10 V), measured by
 # bench/pil_table.py with dsmc-codegen 0.1.0 on 2026-12-20 (one run, 1000 proof vectors; 100
-# for STM8's 64-bit steps): (format, accumulator bits or None) -> median count. A slow test
-# measures the q15/acc32 rows again and holds them to 5 %.
+# for STM8's 64-bit steps; the AVR's q15/acc32 again on 2026-12-21, after its step changed):
+# (format, accumulator bits or None) -> median count. A slow test measures the q15/acc32 rows
+# again and holds them to 5 %.
 MEASURED = {
-    "avr": {("q15", 32): 426, ("q15", 64): 4163, ("q31", 64): 5413, ("f32", None): 2741},
+    "avr": {("q15", 32): 415, ("q15", 64): 4163, ("q31", 64): 5413, ("f32", None): 2741},
     "stm8": {("q15", 32): 1111, ("q15", 64): 265984, ("q31", 64): 268288, ("f32", None): 9194},
     "cortex-m0": {("q15", 32): 86, ("q15", 64): 541, ("q31", 64): 592, ("f32", None): 1698.5},
     "cortex-m4": {("q15", 32): 71, ("q15", 64): 136, ("q31", 64): 180, ("f32", None): 943},
