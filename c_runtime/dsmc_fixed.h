@@ -867,8 +867,8 @@ static inline uint32_t dsmc_clamp_u32(uint32_t x, uint32_t lo, uint32_t hi)
  * Scaling and overflow: dsmc_clamp_u32 of dsmc_ushr_nearest_u32, decided on x before its
  * shift: xl = lo 2^n - 2^(n - 1) is the least x that rounds to lo or above (0 for lo = 0)
  * and xh = (hi + 1) 2^n - 2^(n - 1) - 1 the greatest that rounds to hi or below (2^32 - 1
- * where hi > 2^(32 - n) - 1, which no x exceeds), both formed modulo 2^32 from values in
- * range. An x whose top byte lies below xl's (above xh's) gives lo (hi) at once, one 8-bit
+ * where hi > 2^(32 - n) - 1, which no x exceeds), formed as (lo - 1) 2^n + 2^n - 2^(n - 1)
+ * and hi 2^n + 2^(n - 1) - 1 so that nothing wraps or is shifted out. An x whose top byte lies below xl's (above xh's) gives lo (hi) at once, one 8-bit
  * compare on 8-bit cores; any other is clamped to [xl, xh] and shifted, and where x +
  * 2^(n - 1) cannot wrap (n <= 24 and xh's top byte below 0xFF, so x < 2^32 - 2^24) the
  * rounding constant is added first and the shift is a floor (byte moves on 8-bit cores).
@@ -877,8 +877,8 @@ static inline uint32_t dsmc_clamp_u32(uint32_t x, uint32_t lo, uint32_t hi)
 static inline uint32_t dsmc_clamp_ushr_nearest_u32(uint32_t x, uint32_t lo, uint32_t hi, unsigned n)
 {
     const uint32_t half = (UINT32_C(1) << n) >> 1;
-    const uint32_t xl = lo == 0u ? 0u : (lo << n) - half;
-    const uint32_t xh = n == 0u ? hi : hi > (UINT32_MAX >> n) ? UINT32_MAX : ((hi + 1u) << n) - half - 1u;
+    const uint32_t xl = lo == 0u ? 0u : ((lo - 1u) << n) + ((UINT32_C(1) << n) - half);
+    const uint32_t xh = n == 0u ? hi : hi > (UINT32_MAX >> n) ? UINT32_MAX : (hi << n) + (half - 1u);
     const uint32_t c = (n != 0u && n <= 24u && (uint8_t)(xh >> 24) != 0xFFu) ? half : 0u;
     const uint8_t t = (uint8_t)(x >> 24);
     DSMC_FIXED_CHECK(lo <= hi && n <= 31u && (n == 0u || lo <= (UINT32_C(1) << (32u - n))));

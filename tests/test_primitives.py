@@ -824,9 +824,9 @@ OB_MUTANTS = {  # a one-token change of an offset-binary primitive -> (the test 
         "    if (t < (uint8_t)(xl >> 24)) return lo;", "    if (t <= (uint8_t)(xl >> 24)) return lo;",
         test_clamp_ushr_nearest_u32_paths, "1", "1"),
     "clamp_ushr: xh one too high": (
-        "((hi + 1u) << n) - half - 1u;", "((hi + 1u) << n) - half;", test_clamp_ushr_nearest_u32_paths, "1", "1"),
-    "clamp_ushr: lo = 0 not taken apart": (
-        "const uint32_t xl = lo == 0u ? 0u : (lo << n) - half;", "const uint32_t xl = (lo << n) - half;",
+        "(hi << n) + (half - 1u);", "(hi << n) + half;", test_clamp_ushr_nearest_u32_paths, "1", "1"),
+    "clamp_ushr: lo = 1 taken apart in place of lo = 0": (
+        "const uint32_t xl = lo == 0u ? 0u : ((lo - 1u) << n)", "const uint32_t xl = lo == 1u ? 0u : ((lo - 1u) << n)",
         test_clamp_ushr_nearest_u32_paths, "1", "1"),
     "clamp_ushr: the rounding constant added where x + 2^(n - 1) can wrap": (
         "(uint8_t)(xh >> 24) != 0xFFu) ? half : 0u;", "(uint8_t)(xh >> 24) != 0x00u) ? half : 0u;",

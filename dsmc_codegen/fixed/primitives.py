@@ -521,8 +521,8 @@ Rounding: to nearest, ties toward plus infinity (round half up), then the clamp.
 Scaling and overflow: dsmc_clamp_u32 of dsmc_ushr_nearest_u32, decided on x before its
 shift: xl = lo 2^n - 2^(n - 1) is the least x that rounds to lo or above (0 for lo = 0)
 and xh = (hi + 1) 2^n - 2^(n - 1) - 1 the greatest that rounds to hi or below (2^32 - 1
-where hi > 2^(32 - n) - 1, which no x exceeds), both formed modulo 2^32 from values in
-range. An x whose top byte lies below xl's (above xh's) gives lo (hi) at once, one 8-bit
+where hi > 2^(32 - n) - 1, which no x exceeds), formed as (lo - 1) 2^n + 2^n - 2^(n - 1)
+and hi 2^n + 2^(n - 1) - 1 so that nothing wraps or is shifted out. An x whose top byte lies below xl's (above xh's) gives lo (hi) at once, one 8-bit
 compare on 8-bit cores; any other is clamped to [xl, xh] and shifted, and where x +
 2^(n - 1) cannot wrap (n <= 24 and xh's top byte below 0xFF, so x < 2^32 - 2^24) the
 rounding constant is added first and the shift is a floor (byte moves on 8-bit cores).
