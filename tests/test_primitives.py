@@ -36,6 +36,7 @@ from hypothesis import assume, example, given, settings
 from hypothesis import strategies as st
 
 from dsmc_codegen.fixed import primitives as fp
+from dsmc_codegen.prove.pil.stepcache import run_cached
 from dsmc_codegen.fixed.primitives import C_INT_RANGE, PRIMITIVES, parse_signature
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -110,15 +111,22 @@ def valid(name: str, args: tuple[int, ...]) -> bool:
     return True
 
 
+_CASES: dict[tuple, list[tuple[int, ...]]] = {}
+
+
 def cases(name: str, seed: int = 1, k_random: int = 0, limit: int | None = None) -> list[tuple[int, ...]]:
-    """Cross product of the argument value sets (and every shift count), valid ones only."""
-    sets = arg_values(name, seed, k_random)
-    if PRIMITIVES[name].shift_range:
-        sets.append(shift_counts(name))
-    out = [c for c in itertools.product(*sets) if valid(name, c)]
-    if limit is not None and len(out) > limit:
-        out = random.Random(seed).sample(out, limit)
-    return out
+    """Cross product of the argument value sets (and every shift count), valid ones only; formed
+    once per process for each build of the header that checks them (a new list each call)."""
+    key = (name, seed, k_random, limit)
+    if key not in _CASES:
+        sets = arg_values(name, seed, k_random)
+        if PRIMITIVES[name].shift_range:
+            sets.append(shift_counts(name))
+        out = [c for c in itertools.product(*sets) if valid(name, c)]
+        if limit is not None and len(out) > limit:
+            out = random.Random(seed).sample(out, limit)
+        _CASES[key] = out
+    return list(_CASES[key])
 
 
 # ------------------------------------------------------------------ the C side
@@ -282,16 +290,22 @@ def compile_clib(include: Path, work: Path, tag: str, flags: list[str], opt: str
 _TWIN_RESULTS: dict[tuple[str, int], list] = {}  # the twin over the same rows, once per process
 
 
-def twin_check(clib: CLib, name: str, rows: list[tuple[int, ...]]) -> None:
-    """C batch over rows == the Python twin called on each row (its results kept for the other
-    builds of the header, which are checked against the same rows)."""
-    py = PRIMITIVES[name].py
-    cols = list(zip(*rows))
-    got = clib.run(name, *cols).tolist()
+def twin_values(name: str, rows: list[tuple[int, ...]]) -> list:
+    """The Python twin called on each row; kept for the other builds of the header (and
+    compilers), which are checked against the same rows."""
     key = (name, hash(tuple(rows)))
     want = _TWIN_RESULTS.get(key)
     if want is None or len(want) != len(rows):
+        py = PRIMITIVES[name].py
         want = _TWIN_RESULTS[key] = [py(*r) for r in rows]
+    return want
+
+
+def twin_check(clib: CLib, name: str, rows: list[tuple[int, ...]]) -> None:
+    """C batch over rows == the Python twin called on each row."""
+    cols = list(zip(*rows))
+    got = clib.run(name, *cols).tolist()
+    want = twin_values(name, rows)
     if got != want:
         bad = [(r, g, w) for r, g, w in zip(rows, got, want) if g != w]
         pytest.fail(f"{name}: {len(bad)} of {len(rows)} differ; first (args, C, Python): {bad[:5]}")
@@ -1021,21 +1035,37 @@ def _ubsan_compilers():
     return out
 
 
+_UBSAN_INPUTS: dict = {}
+
+
+def _ubsan_inputs(modular):
+    """(rows by primitive, program text, operands) for one selection of primitives: made once
+    per process for the three builds of the header and both compilers (the edge cases and the
+    program take seconds to form)."""
+    if modular not in _UBSAN_INPUTS:
+        rows = {name: cases(name, seed=51, k_random=0) for name in PRIMITIVES
+                if modular is None or (name in MODULAR) == modular}
+        _UBSAN_INPUTS[modular] = (rows, *ubsan_program(rows))
+    return _UBSAN_INPUTS[modular]
+
+
 @pytest.fixture(scope="session", params=_ubsan_compilers())
 def ubsan_exe(request, tmp_path_factory):
     cc, extra, modular = request.param
-    rows = {name: cases(name, seed=51, k_random=0) for name in PRIMITIVES
-            if modular is None or (name in MODULAR) == modular}
+    rows, text, operands = _ubsan_inputs(modular)
     work = tmp_path_factory.mktemp(f"ubsan_{cc}_{len(extra)}_{modular}")
     src = work / "ub.c"
-    text, operands = ubsan_program(rows)
     src.write_text(text)
     (work / "operands.bin").write_bytes(operands)
     exe = work / "ub"
     cmd = [cc, "-std=c99", "-O1", "-g", *UBSAN, *extra, "-I", str(RUNTIME), str(src), "-o", str(exe),
            "-fsanitize=undefined", *extra]
-    proc = subprocess.run(cmd, capture_output=True, text=True)
-    assert proc.returncode == 0, f"{' '.join(cmd)}\n{proc.stderr}"
+    def compile_it():
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+        assert proc.returncode == 0, f"{' '.join(cmd)}\n{proc.stderr}"
+        return proc
+
+    run_cached(compile_it, cmd, work, exe)  # by the contents of the program and the headers, as PIL steps
     return exe, rows
 
 
@@ -1051,10 +1081,10 @@ def test_ubsan_edges(ubsan_exe):
     assert len(got) == total
     pos = 0
     for name, rs in rows.items():
-        py = PRIMITIVES[name].py
-        for r in rs:
-            assert int(got[pos]) == py(*r), (name, r, got[pos])
-            pos += 1
+        want = twin_values(name, rs)
+        bad = [(r, g, w) for r, g, w in zip(rs, got[pos:pos + len(rs)], want) if int(g) != w]
+        assert not bad, (name, bad[:5])
+        pos += len(rs)
 
 
 @pytest.mark.slow

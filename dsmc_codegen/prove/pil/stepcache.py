@@ -11,7 +11,7 @@ The key of a step: the compiler (its resolved path, size and modification time),
 with the build folder's path written as a placeholder, and the name and contents of every file
 the step can read: the command's arguments that name files, and every header in each ``-I``
 folder and in each source's own folder. Its outputs: the files the step wrote in its output's
-folder whose names begin with the output's stem and a dot (``dsmc.rel``, ``dsmc.asm``,
+folder named as the output or beginning with its stem and a dot (``dsmc.rel``, ``dsmc.asm``,
 ``dsmc.su``, ``pil.map`` ...). Where the cache cannot be read or written, the step simply runs.
 """
 
@@ -107,11 +107,14 @@ def run_cached(run: Callable[[], subprocess.CompletedProcess], cmd: Sequence[str
                                                (entry / "_stderr").read_text())
     except OSError:
         pass
-    before = {p.name: p.stat().st_mtime_ns for p in out.parent.iterdir() if p.name.startswith(stem)}
+    def ours(p: Path) -> bool:
+        return p.name == out.name or p.name.startswith(stem)
+
+    before = {p.name: p.stat().st_mtime_ns for p in out.parent.iterdir() if ours(p)}
     proc = run()
     try:
         wrote = [p for p in out.parent.iterdir()
-                 if p.name.startswith(stem) and p.is_file() and before.get(p.name) != p.stat().st_mtime_ns]
+                 if ours(p) and p.is_file() and before.get(p.name) != p.stat().st_mtime_ns]
         entry.parent.mkdir(parents=True, exist_ok=True)
         tmp = Path(tempfile.mkdtemp(prefix=key + ".", dir=entry.parent))
         for p in wrote:
