@@ -204,11 +204,13 @@ def test_every_constant_nudged_is_caught(tmp_path, name):
     missed = []
     for mname, mtext in muts:
         d = write({**gen.files, f"{prefix}.v": mtext}, tmp_path / mname)
-        try:
-            verify(d, prefix, n=2_000, render_check=False)
-        except VerificationError:
-            continue
-        missed.append(mname)
+        for n in (300, 2_000):  # most differ within a few hundred steps; the rest get the whole set
+            try:
+                verify(d, prefix, n=n, render_check=False)
+            except VerificationError:
+                break
+        else:
+            missed.append(mname)
     assert not missed, f"mutants not caught: {missed}"
 
 

@@ -282,11 +282,13 @@ def test_verilog_lint_clean_and_every_constant_caught(tmp_path, T):
     missed = []
     for name, text in verilog_mutants(gen.files["dsmc.v"]):
         m = write({**gen.files, "dsmc.v": text}, tmp_path / name)
-        try:
-            verify(m, n=4000, render_check=False)
-        except VerificationError:
-            continue
-        missed.append(name)
+        for n in (500, 4000):  # most differ within a few hundred steps; the rest get the whole set
+            try:
+                verify(m, n=n, render_check=False)
+            except VerificationError:
+                break
+        else:
+            missed.append(name)
     assert not missed, f"mutants not caught: {missed}"
 
 
