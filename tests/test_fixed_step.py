@@ -209,6 +209,7 @@ SHAPE8_MUTANTS = {  # a one-token change of the 8-bit shape -> the proof must fa
 SDCC_BUILD_IGNORES = {SHAPE8_MUTANTS["the output told an input bound below the clamp's"][0]}
 
 
+@pytest.mark.slow  # a nudged-constant sweep: the whole suite runs it
 @pytest.mark.parametrize("old, new", list(SHAPE8_MUTANTS.values()), ids=list(SHAPE8_MUTANTS))
 def test_8bit_shape_mutants_are_caught(generate, old, new):
     """The 8-bit proof is not vacuous: each small change of one form of that shape (avr-gcc's

@@ -49,6 +49,7 @@ def test_every_constant_is_a_mutant():
     assert len(CASES) >= 60
 
 
+@pytest.mark.slow  # a nudged-constant sweep: the whole suite runs it
 @pytest.mark.parametrize("label, macro, text", CASES)
 def test_mutant_is_caught_by_the_vectors_alone(tmp_path, label, macro, text):
     options = CONFIGS[label]

@@ -238,6 +238,7 @@ def test_every_wide_constant_is_a_mutant():
     assert words | {"DSMC_LO_SHIFT", "DSMC_LIN_SHIFT", "DSMC_SW_SHIFT", "DSMC_K_SP", "DSMC_K_SI"} <= names
 
 
+@pytest.mark.slow  # a nudged-constant sweep: the whole suite runs it
 @pytest.mark.parametrize("macro, text", [pytest.param(m, t, id=m) for m, t in MUTANTS])
 def test_mutant_is_caught(tmp_path, macro, text):
     files = dict(gen(Design(T=MUTANT_T), Options(Q15, grouping="wide")).files)
@@ -325,6 +326,7 @@ def test_per_step_error_prediction_holds_with_the_fraction(T):
 
 
 @pytest.mark.parametrize("shape", ["32-bit", "8-bit"])
+@pytest.mark.slow  # a nudged-constant sweep: the whole suite runs it
 @pytest.mark.parametrize("old, new", [
     ("    lo = (int32_t)st->u_frac + ", "    lo = "),  # 32-bit shape: the fraction dropped
     ("(int32_t)dsmc_lowbits_u16((uint32_t)dsmc_shr_floor_i32(sws, DSMC_SW_SHIFT - (DSMC_LIN_SHIFT + DSMC_LO_SHIFT)), "
