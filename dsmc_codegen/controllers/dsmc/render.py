@@ -361,12 +361,6 @@ _WIDE_SHAPE8_ORDER = ("x2", "x_ref", "xd_prev", "x3")
 _WIDE_PAIRS_ORDER = ("x_ref", "st->xd_prev", "st->x3", "st->x2")
 
 
-def _shape8_sorted(plan: FixedPlan) -> list:
-    """sig's 8-bit shape: the linear terms but x_k-1's (the mantissas sum to zero), in _SHAPE8_ORDER."""
-    return sorted(((q, sig) for q, sig in plan.u_terms if sig != "x_meas"),
-                  key=lambda t: _SHAPE8_ORDER.index(t[1]) if t[1] in _SHAPE8_ORDER else len(_SHAPE8_ORDER))
-
-
 def render_fixed(design: Design, plan: FixedPlan, prefix: str, output: dict,
                  prof: TargetProfile | None,
                  state_bounds: dict[str, tuple[int, int]] | None = None) -> dict[str, str]:
@@ -449,19 +443,19 @@ def render_fixed(design: Design, plan: FixedPlan, prefix: str, output: dict,
         order += [s for s in {**lo_of, **hi_of} if s not in order]
         shape8_pairs = [(w, rows[s]) for s in order for w, rows in (("lo", lo_of), ("hi", hi_of)) if s in rows]
     elif shape8:  # sum K_i x_i = sum K_i (x_i - x_k-1): the mantissas sum to zero, x_k-1's term drops out
-        for q, sig in _shape8_sorted(plan):
+        for q, sig in sorted(((q, sig) for q, sig in plan.u_terms if sig != "x_meas"),
+                             key=lambda t: _SHAPE8_ORDER.index(t[1]) if t[1] in _SHAPE8_ORDER else len(_SHAPE8_ORDER)):
             what = q.doc.split(":")[0]
+            a = {"x_ref": "x_ref", "xd_prev": "st->xd_prev", "x2": "st->x2", "x3": "st->x3"}[sig]
+            own = {"a": a, "b": "x_meas", "k": f"{PU}_{q.name}", "doc": f"{what}: {sig} - x_meas"}
+            # avr-gcc's form takes xd_prev's term on its own difference too, K (xd_k-1 - x_k-1): e is
+            # not kept across the multiplies for it (a register pair fewer to save; 426 -> 420 cycles)
+            shape8_terms_gcc.append(own)
             if sig == "xd_prev" and q.mantissa != -(1 << 15):  # K (xd_k-1 - x_k-1) = -K e
                 shape8_terms.append({"a": "x_meas", "b": "st->xd_prev", "k": c_int_literal(-q.mantissa, "int16_t"),
                                      "doc": f"{what}: -{PU}_{q.name} (x_meas - xd_prev), e's difference"})
             else:
-                a = {"x_ref": "x_ref", "xd_prev": "st->xd_prev", "x2": "st->x2", "x3": "st->x3"}[sig]
-                shape8_terms.append({"a": a, "b": "x_meas", "k": f"{PU}_{q.name}", "doc": f"{what}: {sig} - x_meas"})
-        # avr-gcc's form takes xd_prev's term on its own difference, K (xd_k-1 - x_k-1): e is not
-        # kept across the multiplies for it (a register pair fewer to save; 426 -> 420 cycles)
-        shape8_terms_gcc = [dict(t, a="st->xd_prev", b="x_meas", k=f"{PU}_{q.name}", doc=f"{q.doc.split(':')[0]}: xd_prev - x_meas")
-                            if t["b"] == "st->xd_prev" else dict(t)
-                            for t, q in zip(shape8_terms, [q for q, _ in _shape8_sorted(plan)])]
+                shape8_terms.append(dict(own))
         for rows in (shape8_terms, shape8_terms_gcc):
             w = max(len(t["a"]) + len(t["b"]) + len(t["k"]) for t in rows)
             for t in rows:
