@@ -16,6 +16,7 @@ Everything C-side is generated from fixed.primitives.PRIMITIVES, the one table.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import importlib.util
 import inspect
@@ -260,13 +261,13 @@ def compile_clib(include: Path, work: Path, tag: str, flags: list[str], opt: str
     """The batch wrappers of every primitive over the header in `include`, as a cffi module."""
     import cffi
 
-    from dsmc_codegen.prove.build import _cache_root
+    from dsmc_codegen.prove.build import cache_root
     source, args = batch_source(), ["-std=c99", opt, "-fno-wrapv", *flags]
     h = hashlib.sha256(repr((source, args, cffi.__version__, sys.version)).encode())
     for f in sorted(include.glob("*.h")):
         h.update(f.name.encode() + b"\0" + f.read_bytes())
     modname = f"_dsmc_fixed_primitives_test_{tag}_{h.hexdigest()[:16]}"
-    kept = _cache_root() / modname  # by content, in the build cache: a second run compiles nothing
+    kept = cache_root() / modname  # by content, in the build cache: a second run compiles nothing
     so = next(kept.glob(f"{modname}*.so"), None) if kept.is_dir() else None
     if so is None:
         ffi = cffi.FFI()
@@ -1035,18 +1036,14 @@ def _ubsan_compilers():
     return out
 
 
-_UBSAN_INPUTS: dict = {}
-
-
+@functools.cache
 def _ubsan_inputs(modular):
     """(rows by primitive, program text, operands) for one selection of primitives: made once
     per process for the three builds of the header and both compilers (the edge cases and the
     program take seconds to form)."""
-    if modular not in _UBSAN_INPUTS:
-        rows = {name: cases(name, seed=51, k_random=0) for name in PRIMITIVES
-                if modular is None or (name in MODULAR) == modular}
-        _UBSAN_INPUTS[modular] = (rows, *ubsan_program(rows))
-    return _UBSAN_INPUTS[modular]
+    rows = {name: cases(name, seed=51, k_random=0) for name in PRIMITIVES
+            if modular is None or (name in MODULAR) == modular}
+    return (rows, *ubsan_program(rows))
 
 
 @pytest.fixture(scope="session", params=_ubsan_compilers())

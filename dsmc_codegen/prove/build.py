@@ -236,7 +236,7 @@ def compiler_summary(output: str, build_dir: Path | None = None) -> str:
             f"{COMPILER_OUTPUT_ENV}=1 shows the compiler's full output")
 
 
-def _cache_root() -> Path:
+def cache_root() -> Path:
     """The build cache, absolute (the compiler runs in another directory); whether it can be
     written shows where an entry is made (``_cache_error``)."""
     root = os.environ.get("DSMC_CODEGEN_CACHE")
@@ -305,7 +305,7 @@ def build_files(files: dict[str, str | bytes], prefix: str = "dsmc", *, sanitize
     h.update(repr(("cffi abi mode", flags, sys.version, prefix)).encode())
     digest = h.hexdigest()[:20]
     modname = f"_dsmc_{prefix}_{digest}"
-    root = _cache_root()
+    root = cache_root()
     work = root / modname
     so = _published_module(work, modname)
     if so is None:
@@ -379,8 +379,9 @@ def _load(so: Path, work: Path, cdef: str, prefix: str, state_fields) -> tuple[o
         raise _StaleModule(f"build: the cached module {so.name} does not load ({_first_line(exc)}), built anew, "
                            "still does not; expected a library this Python can load") from None
     want = [ffi.offsetof(f"{prefix}_state_t", n) for _, n in state_fields]
-    if size != ffi.sizeof(f"{prefix}_state_t") or list(offsets)[:len(want)] != want:
-        raise BuildError(f"build: {prefix}_state_t as compiled (sizeof {size}, offsets {list(offsets)[:len(want)]}) "
+    got = list(offsets)[:len(want)]
+    if size != ffi.sizeof(f"{prefix}_state_t") or got != want:
+        raise BuildError(f"build: {prefix}_state_t as compiled (sizeof {size}, offsets {got}) "
                          f"is not as cffi lays out its fields (sizeof {ffi.sizeof(f'{prefix}_state_t')}, offsets "
                          f"{want}); expected the same layout. hint: a compiler flag that changes struct packing")
     return ffi, lib

@@ -28,7 +28,7 @@ import numpy as np
 
 from ..errors import BuildError, DsmcError, VerificationError
 from ..render.verilog import HdlModule, render_testbench
-from .build import _cache_root as build_cache_root
+from .build import cache_root as build_cache_root
 from .build import compiler_summary
 
 TOOLS = ("iverilog", "vvp")

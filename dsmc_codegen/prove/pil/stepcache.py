@@ -25,7 +25,7 @@ import tempfile
 from pathlib import Path
 from typing import Callable, Optional, Sequence
 
-from ..build import _cache_root as build_cache_root  # one place decides where the cache is
+from ..build import cache_root as build_cache_root  # one place decides where the cache is
 
 _FORMAT = b"dsmc-codegen pil step cache 1\0"
 
@@ -39,7 +39,10 @@ def _compiler_id(name: str) -> Optional[bytes]:
     if path is None:
         return None
     real = os.path.realpath(path)
-    st = os.stat(real)
+    try:
+        st = os.stat(real)
+    except OSError:  # gone since which() found it: no key, the step just runs (and says why)
+        return None
     return f"{real}\0{st.st_size}\0{st.st_mtime_ns}".encode()
 
 
