@@ -21,7 +21,6 @@ import hashlib
 import importlib.util
 import inspect
 import itertools
-import os
 import random
 import re
 import shutil
@@ -261,7 +260,7 @@ def compile_clib(include: Path, work: Path, tag: str, flags: list[str], opt: str
     """The batch wrappers of every primitive over the header in `include`, as a cffi module."""
     import cffi
 
-    from dsmc_codegen.prove.build import cache_root
+    from dsmc_codegen.prove.build import cache_root, publish
     source, args = batch_source(), ["-std=c99", opt, "-fno-wrapv", *flags]
     h = hashlib.sha256(repr((source, args, cffi.__version__, sys.version)).encode())
     for f in sorted(include.glob("*.h")):
@@ -279,9 +278,10 @@ def compile_clib(include: Path, work: Path, tag: str, flags: list[str], opt: str
             kept.parent.mkdir(parents=True, exist_ok=True)
             tmp = Path(tempfile.mkdtemp(prefix=modname + ".", dir=kept.parent))
             shutil.copy(so, tmp / so.name)
-            os.replace(tmp, kept)
         except OSError:
             pass
+        else:
+            publish(tmp, kept)
     spec = importlib.util.spec_from_file_location(modname, so)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)

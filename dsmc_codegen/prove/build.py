@@ -244,6 +244,16 @@ def cache_root() -> Path:
         Path(tempfile.gettempdir()) / f"dsmc-codegen-{os.getuid() if hasattr(os, 'getuid') else 'user'}")
 
 
+def publish(tmp: Path, entry: Path) -> None:
+    """Move a finished cache entry, built in ``tmp`` beside it, into place as ``entry``: whole
+    or not at all, so that concurrent builders of the same key agree; where another got there
+    first (or the move fails), ``tmp`` is removed and theirs stands."""
+    try:
+        os.replace(tmp, entry)
+    except OSError:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
 def _cache_error(path: Path, exc: OSError) -> BuildError:
     return BuildError(f"build: the build cache {str(path)!r} is not a writable directory; got {exc.strerror or exc}; "
                       "expected one. hint: set DSMC_CODEGEN_CACHE to a writable directory")
@@ -340,10 +350,7 @@ def build_files(files: dict[str, str | bytes], prefix: str = "dsmc", *, sanitize
             raise BuildError(f"build: the compiler wrote no module for {source_name} (CC="
                              f"{os.environ.get('CC', 'cc')!r}); expected {built.name}. hint: set CC to a working C "
                              "compiler")
-        try:
-            os.replace(tmp, work)  # atomic publish, whole: concurrent builders of the same digest agree
-        except OSError:
-            shutil.rmtree(tmp, ignore_errors=True)
+        publish(tmp, work)
         so = _published_module(work, modname)
         if so is None:
             raise BuildError(f"build: the build cache entry {str(work)!r} could not be published; expected a "

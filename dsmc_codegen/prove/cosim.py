@@ -28,7 +28,7 @@ import numpy as np
 
 from ..errors import BuildError, DsmcError, VerificationError
 from ..render.verilog import HdlModule, render_testbench
-from .build import cache_root as build_cache_root
+from .build import cache_root as build_cache_root, publish
 from .build import compiler_summary
 
 TOOLS = ("iverilog", "vvp")
@@ -90,10 +90,7 @@ class VerilogController:
             said = proc.stderr + proc.stdout
             raise BuildError(f"cosim: iverilog cannot compile {self.prefix}.v (exit status {proc.returncode}): "
                              f"{compiler_summary(said, tmp)}", output=said)
-        try:
-            tmp.rename(work)  # atomic: a concurrent build of the same text wins or loses whole
-        except OSError:
-            shutil.rmtree(tmp, ignore_errors=True)
+        publish(tmp, work)
         return exe
 
     def run_traced(self, x_meas, x_ref, x0, u0) -> tuple[np.ndarray, dict[str, np.ndarray]]:

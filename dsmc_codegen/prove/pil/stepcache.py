@@ -25,7 +25,7 @@ import tempfile
 from pathlib import Path
 from typing import Callable, Optional, Sequence
 
-from ..build import cache_root as build_cache_root  # one place decides where the cache is
+from ..build import cache_root as build_cache_root, publish  # one place decides where the cache is
 
 _FORMAT = b"dsmc-codegen pil step cache 1\0"
 
@@ -124,10 +124,7 @@ def run_cached(run: Callable[[], subprocess.CompletedProcess], cmd: Sequence[str
             shutil.copy(p, tmp / p.name)
         (tmp / "_stdout").write_text(proc.stdout or "")
         (tmp / "_stderr").write_text(proc.stderr or "")
-        try:
-            os.replace(tmp, entry)  # whole or not at all; a concurrent builder of the same key agrees
-        except OSError:
-            shutil.rmtree(tmp, ignore_errors=True)
+        publish(tmp, entry)
     except OSError:
         pass
     return proc
