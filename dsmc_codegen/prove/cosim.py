@@ -18,9 +18,11 @@ cached by content under the build cache like the C (``DSMC_CODEGEN_CACHE`` or
 from __future__ import annotations
 
 import hashlib
+import os
 import shutil
 import subprocess
 import tempfile
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -92,6 +94,20 @@ class VerilogController:
                              f"{compiler_summary(said, tmp)}", output=said)
         publish(tmp, work)
         return exe
+
+    def run_traced_runs(self, runs) -> list[tuple[np.ndarray, dict[str, np.ndarray]]]:
+        """:meth:`run_traced` of each of ``runs`` (``(x_meas, x_ref, x0, u0)``), in order, one
+        simulator process per core at a time: a vector set's runs are independent, and Icarus
+        steps one process on one core (the default set's 17 runs: 11 s in a row on this 2-core
+        machine). The simulators are compiled first, one per memory depth, so that no two
+        threads build the same one."""
+        runs = list(runs)
+        for depth in sorted({_depth(len(xm) + 1) for xm, _, _, _ in runs}):
+            self._simulator(depth)
+        if len(runs) < 2:
+            return [self.run_traced(*r) for r in runs]
+        with ThreadPoolExecutor(max_workers=min(len(runs), os.cpu_count() or 1)) as pool:
+            return list(pool.map(lambda r: self.run_traced(*r), runs))
 
     def run_traced(self, x_meas, x_ref, x0, u0) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         """init(x0, u0), then one step per pair: the outputs, and every state register after
