@@ -129,3 +129,22 @@ def test_markdown_the_tool_writes_parses_as_intended(tmp_path):
     from markdown_it import MarkdownIt
     html = MarkdownIt("commonmark").render(md.caption("PID (Ki*T sum(e), e = xd - x)"))
     assert html.count("<em>") == 1 and "Ki*T" in html
+
+
+def test_a_template_changed_on_disk_is_compiled_again(monkeypatch):
+    """The process keeps one Jinja environment, so each template is compiled once; a template
+    whose text changed since is compiled again, not served stale."""
+    from dsmc_codegen.render import c_text
+
+    env = c_text.environment()
+    assert c_text.environment() is env
+    before = env.get_template("pid_float.c.j2")
+    assert env.get_template("pid_float.c.j2") is before
+    original = c_text.read_template
+    monkeypatch.setattr(c_text, "read_template", lambda name: "changed {{ 1 + 1 }}" if name == "pid_float.c.j2"
+                        else original(name))
+    assert env.get_template("pid_float.c.j2").render() == "changed 2"
+    monkeypatch.undo()
+    again = env.get_template("pid_float.c.j2")
+    assert again is not before and env.get_template("pid_float.c.j2") is again
+    assert env.loader.get_source(env, "pid_float.c.j2")[0] == original("pid_float.c.j2")

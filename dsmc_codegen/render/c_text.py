@@ -8,6 +8,7 @@ ordering): identical inputs give byte-identical text. A controller kind renders 
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import Mapping, Sequence
 
@@ -90,9 +91,19 @@ class Description:
     source: tuple[str, str]  # two lines: the law and where it comes from
 
 
+def _template_source(name: str):
+    """(text, name, up to date?) of a template: jinja keeps a template compiled while its text
+    is unchanged (read again at each use: microseconds, against a compile's tens of ms)."""
+    text = read_template(name)
+    return text, name, lambda: read_template(name) == text
+
+
+@functools.cache
 def environment() -> jinja2.Environment:
+    """The one environment of the process, so that each template is compiled once (a new one
+    per file compiled the template again: 40 ms of the 64 ms generate of the default set)."""
     return jinja2.Environment(
-        loader=jinja2.FunctionLoader(read_template),
+        loader=jinja2.FunctionLoader(_template_source),
         undefined=jinja2.StrictUndefined,
         keep_trailing_newline=True,
         autoescape=False,
