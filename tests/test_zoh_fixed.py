@@ -44,6 +44,18 @@ def test_bit_exact_everywhere(T, fmt):
     prove(zoh(T, fmt))
 
 
+def test_one_plan_serves_the_same_inputs_and_the_files_are_the_same():
+    """plan_zoh_fixed is memoised (verify plans twice): the same inputs get the same plan, and
+    the files are byte-identical to those of a plan made afresh."""
+    from dsmc_codegen.controllers.zoh import fixed
+    d, q15 = Design(T=REGIME_A), parse_format("q15")
+    assert plan_zoh_fixed(d, q15) is plan_zoh_fixed(Design(T=REGIME_A), q15)
+    assert plan_zoh_fixed(d, q15) is not plan_zoh_fixed(d, q15, rounding="floor")
+    cached = zoh(REGIME_A).files
+    fixed._plan_zoh_fixed.cache_clear()
+    assert zoh(REGIME_A).files == cached
+
+
 @pytest.mark.parametrize("T", [REGIME_A, REGIME_B])
 def test_lanes_are_the_reference(T):
     """Over lanes (every run side by side, preconditions checked on the whole trace) the

@@ -33,6 +33,7 @@ asserts, and on every recorded trace by the lanes' precondition check.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from fractions import Fraction
@@ -164,7 +165,18 @@ def _term_bound(q: QCoef) -> int:
 
 def plan_zoh_fixed(design: Design, fmt: FixedFormat, *, rounding: str = "nearest",
                    acc_bits: int | None = None) -> ZohFixedPlan:
-    """Scale, quantise and prove the fixed-point ZOH-law step for ``design`` in ``fmt``."""
+    """Scale, quantise and prove the fixed-point ZOH-law step for ``design`` in ``fmt``.
+
+    The plan is frozen, so one serves every call with the same inputs: the search takes ~0.1 s
+    (21 scales in exact fractions) and verify plans twice. Keyed by ``repr`` too, since designs
+    that compare equal may still print differently (0.0 and -0.0, 1 and 1.0), and the plan
+    carries its design into the files' header comment."""
+    return _plan_zoh_fixed(repr(design), design, fmt, rounding, acc_bits)
+
+
+@functools.lru_cache(maxsize=64)
+def _plan_zoh_fixed(_shown: str, design: Design, fmt: FixedFormat, rounding: str,
+                    acc_bits: int | None) -> ZohFixedPlan:
     c = coefficients(design)
     acc_bits = accumulator(fmt, c.regime, acc_bits)
     fixed_options(fmt, acc_bits, rounding)
