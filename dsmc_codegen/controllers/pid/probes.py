@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import functools
 
+import numpy as np
+
 from .fixed import PidFixedPlan, PidFixedReference
 
 
@@ -41,7 +43,9 @@ def threshold_probes(plan: PidFixedPlan, span: int = 320) -> tuple[tuple[int, in
     if plan.ki is None or plan.ki.shift != 0 or plan.ki.mantissa <= 0:
         return ()
     ref = PidFixedReference(plan)
+    lanes = ref.over_lanes()  # every e1 of one e2 at once (a scalar search took 0.2 s a plan)
     f, fmt, m_i = ref._f, plan.fmt, plan.ki.mantissa
+    mags = np.arange(1, span, dtype=np.int64)
 
     def preset(u0: int) -> int:
         return f["clamp"](ref._term(f["mul_s"], u0, plan.kinv), -plan.s_max, plan.s_max)
@@ -54,11 +58,15 @@ def threshold_probes(plan: PidFixedPlan, span: int = 320) -> tuple[tuple[int, in
         found = None
         for mag2 in range(1, span):
             e2 = sign * mag2
-            for mag1 in range(1, span):
-                e1 = -sign * mag1  # away from the limit: the first step is never held
-                rest = target - term(e2, plan.kp) - term(e2 - e1, plan.kd) - m_i * e1
-                if rest % m_i:
-                    continue
+            e1s = -sign * mags  # away from the limit: the first step is never held
+            head = target - term(e2, plan.kp)
+            d_terms = np.asarray(lanes._term(lanes._f["mul_e"], e2 - e1s, plan.kd), dtype=np.int64) + 0 * e1s
+            lanes.ops.check()
+            if abs(head) + int(np.abs(d_terms).max()) + abs(m_i) * span >= 2**63:  # beyond int64: exact ints
+                d_terms, e1s = d_terms.astype(object), e1s.astype(object)
+            rests = head - d_terms - m_i * e1s
+            for j in np.flatnonzero(rests % m_i == 0):  # in the order of |e1|, as one at a time
+                e1, rest = int(e1s[j]), int(rests[j])
                 s0 = rest // m_i
                 u0 = _bisect_exact(preset, s0, fmt.min_int, fmt.max_int)
                 if u0 is not None and fmt.min_int <= -e1 <= fmt.max_int and fmt.min_int <= -e2 <= fmt.max_int:
