@@ -9,6 +9,7 @@ midpoint, which matters where ``double`` has 32 bits, as on AVR and STM8).
 
 from __future__ import annotations
 
+import math
 from fractions import Fraction
 
 import numpy as np
@@ -75,9 +76,10 @@ def bound_at_least(value: float, bits: int):
 
 def c_finite(v) -> bool:
     """The float C's test ``(v - v) == 0``: false exactly for NaN and +-inf (the emulations'
-    rule for the non-finite inputs the templates hold on)."""
-    with np.errstate(invalid="ignore"):
-        return bool(v - v == 0)
+    rule for the non-finite inputs the templates hold on). ``math.isfinite`` answers the same
+    for every float (a binary32 converts to a double exactly, inf and NaN as themselves) without
+    the errstate context ``v - v`` of an inf needs, which cost 2 us a call in the emulations."""
+    return math.isfinite(v)
 
 
 def init_inputs(t, x0, u0, u_min, u_max):
