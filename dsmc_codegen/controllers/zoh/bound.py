@@ -46,18 +46,16 @@ def law_check(design: Design, unit_roundoff: float, x_meas, x_ref, before: dict)
     names = ("xd_prev", "dc_prev", "u_prev") + (("x2", "x3", "u_prev2", "psi", "iota") if c.regime == "A" else ())
     st = {k: np.asarray(before[k][:n], float) for k in names}
     held = ~(np.isfinite(xm) & np.isfinite(xr))
-    u_law = np.empty(n)
-    for j in range(n):
-        if held[j]:
-            u_law[j] = st["u_prev"][j]
-            continue
-        ref.xd_prev, ref.dc_prev, ref.u1 = st["xd_prev"][j], st["dc_prev"][j], st["u_prev"][j]
-        if c.regime == "A":
-            ref.x2, ref.x3, ref.u2 = st["x2"][j], st["x3"][j], st["u_prev2"][j]
-            ref.f_hat, ref.iota = st["x2"][j] * c.inv_g0 - st["psi"][j], st["iota"][j]
-        u_law[j] = ref.step(xm[j], xr[j])
+    u_held = st["u_prev"]
     xm, xr = np.where(held, 0.0, xm), np.where(held, 0.0, xr)
     st = {k: np.where(held, 0.0, v) for k, v in st.items()}
+    # the law from every state at once: each element of the arrays one step
+    law = ref.over_steps()
+    law.xd_prev, law.dc_prev, law.u1 = st["xd_prev"], st["dc_prev"], st["u_prev"]
+    if c.regime == "A":
+        law.x2, law.x3, law.u2 = st["x2"], st["x3"], st["u_prev2"]
+        law.f_hat, law.iota = st["x2"] * c.inv_g0 - st["psi"], st["iota"]
+    u_law = np.where(held, u_held, law.step(xm, xr))
     a = np.abs
     e, jump, dcp = xm - st["xd_prev"], xr - st["xd_prev"], st["dc_prev"]
     dc = np.clip(jump, dcp - c.kappa, dcp + c.kappa)

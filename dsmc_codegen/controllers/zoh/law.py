@@ -25,6 +25,7 @@ period.
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass
 
@@ -172,8 +173,13 @@ def gain_rule(design: Design, bandwidth_hz: float | None = None) -> ZohGains:
     return ZohGains(regime, f1, lambda_v, float(lambda_p), lambda_i, sigma, gamma_f, g, eta, phi, kappa)
 
 
-def _sat(v: float) -> float:
-    return -1.0 if v < -1.0 else 1.0 if v > 1.0 else v
+def _clip(v: float, lo: float, hi: float) -> float:
+    """v within [lo, hi] (sat is _clip(v, -1, 1)); NaN stays NaN."""
+    return min(max(v, lo), hi)
+
+
+def _clip_arrays(v, lo, hi):
+    return np.minimum(np.maximum(v, lo), hi)
 
 
 def reconstruction(m: ZohModel) -> np.ndarray:
@@ -275,7 +281,16 @@ class ZohLawReference:
         # Nyquist, omega_d T = pi, which only regime B's T reach)
         self.R = reconstruction(self.model) if self.gains.regime == "A" else np.zeros((2, 5))
         self.iota_max, self.psi_max = iota_max(design), psi_max(design)
+        self._num, self._clip = float, _clip
         self.init(0.0, 0.0)
+
+    def over_steps(self) -> "ZohLawReference":
+        """The same law on arrays, each element one independent step: set the state fields to
+        arrays of n states and :meth:`step` takes n inputs and gives n outputs (the law from
+        every state of a trace at once, for ``bound.law_check``)."""
+        other = copy.copy(self)
+        other._num, other._clip = (lambda v: np.asarray(v, float)), _clip_arrays
+        return other
 
     def init(self, x0: float, u0: float) -> None:
         lim = self.design.limits
@@ -291,34 +306,35 @@ class ZohLawReference:
     def step(self, x_meas: float, x_ref: float) -> float:
         g, m, T = self.gains, self.model, self.design.T
         lim = self.design.limits
-        x_meas, x_ref = float(x_meas), float(x_ref)
+        num, clip = self._num, self._clip
+        x_meas, x_ref = num(x_meas), num(x_ref)
         e = x_meas - self.xd_prev
         jump = x_ref - self.xd_prev
-        dc = min(max(jump, self.dc_prev - g.kappa), self.dc_prev + g.kappa)
+        dc = clip(jump, self.dc_prev - g.kappa, self.dc_prev + g.kappa)
         vd_prev, vd = self.dc_prev / T, dc / T
         iota = self.iota
         if g.regime == "B":
             s = e - (jump - dc)
-            u_un = self.u1 + (dc - g.eta * _sat(s / g.phi)) / m.G0
+            u_un = self.u1 + (dc - g.eta * clip(s / g.phi, -1.0, 1.0)) / m.G0
         else:
             z = np.array([x_meas, self.x2, self.x3, self.u1, self.u2])
-            v1, f = (float(r) for r in self.R @ z)
+            v1, f = (num(r) for r in self.R @ z)
             self.f_hat += g.gamma_f * (f - self.f_hat)
             # psi = x/G0 - f_hat held within +-psi_max
-            self.f_hat = min(max(self.f_hat, x_meas / m.G0 - self.psi_max), x_meas / m.G0 + self.psi_max)
+            self.f_hat = clip(self.f_hat, x_meas / m.G0 - self.psi_max, x_meas / m.G0 + self.psi_max)
             iota += g.lambda_i * e
             s = g.lambda_v * (v1 - vd_prev) + g.lambda_p * e + iota
             iota += g.lambda_a * (jump - dc)  # the unfed jump: the loop stays on the surface
-            s_star = s - g.eta * _sat(s / g.phi)
+            s_star = s - g.eta * clip(s / g.phi, -1.0, 1.0)
             (p11, p12), (p21, p22) = m.Phi
             xh = p11 * x_meas + p12 * v1 + m.Gamma[0] * self.f_hat
             vh = p21 * x_meas + p22 * v1 + m.Gamma[1] * self.f_hat
             s0 = g.lambda_v * (vh - vd) + g.lambda_a * (xh - x_ref) + iota
             u_un = (s_star - s0) / g.g
-        u = min(max(u_un, lim.u_min), lim.u_max)
+        u = clip(u_un, lim.u_min, lim.u_max)
         if g.regime == "A":
             iota += g.g * (u_un - u)  # bumpless: what the clamp removed
-            self.iota = min(max(iota, -self.iota_max), self.iota_max)
+            self.iota = clip(iota, -self.iota_max, self.iota_max)
         self.s = s
         self.x3, self.x2 = self.x2, x_meas
         self.u2, self.u1 = self.u1, u
