@@ -125,6 +125,21 @@ def test_lane_check_catches_a_precondition():
             lanes.check()
 
 
+def test_a_64_bit_precondition_is_seen_though_int64_wraps():
+    """The 64-bit sum, product and clamp compute in int64 over lanes (exact wherever the
+    contract holds); where it does not, the wrapped value must not hide it: the check
+    evaluates their preconditions in Python ints."""
+    big = np.array([0, fp.INT64_MAX, 5], np.int64)
+    for call in (lambda L: L.dsmc_add_i64(big, np.array([1, 1, 1], np.int64)),
+                 lambda L: L.dsmc_mul_fit_i64_i32(np.array([1, 1 << 40, 3], np.int64), 1 << 30),
+                 lambda L: L.dsmc_clamp_i64(big, 5, np.array([6, 4, 6], np.int64))):
+        lanes = Lanes()
+        with np.errstate(over="ignore"):
+            call(lanes)
+        with pytest.raises(PreconditionError, match="precondition"):
+            lanes.check()
+
+
 def test_lanes_refuse_float_inputs():
     with pytest.raises(TypeError):
         Lanes.ints(np.array([0.5]))

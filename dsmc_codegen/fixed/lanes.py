@@ -12,9 +12,12 @@ Exactness. Every operand is checked to lie in its C type, and the widest is int6
 fits an int64 element; every result is in its C type by the contract. What remains is the
 value's intermediates: for operands of at most 32 bits they stay below 2^63 (the largest
 are int32 x int32 products, 2^62, and a uint32 shifted left, which is done in Python ints,
-below), so int64 arithmetic is exact; a primitive with a 64-bit operand, and the left
-shift of a uint32 by up to 31, compute in Python ints (numpy ``object``), element by
-element. ``tests/test_lanes.py`` compares every primitive over lanes with its twin, and
+below), so int64 arithmetic is exact. Of the primitives with a 64-bit operand, those whose
+value is a sum, product or selection of the operands, or a right shift of one, are exact in
+int64 too wherever the contract holds (wrapping arithmetic is exact modulo 2^64, and the
+result lies in int64; where the contract fails, :meth:`Lanes.check` fails); the others, and
+the left shift of a uint32 by up to 31, compute in Python ints (numpy ``object``), element by
+element, and every 64-bit precondition is evaluated in Python ints. ``tests/test_lanes.py`` compares every primitive over lanes with its twin, and
 shows that an operand outside its contract is caught.
 """
 
@@ -26,10 +29,20 @@ import numpy as np
 
 from . import primitives as fp
 
-# the twins whose intermediates can pass 2^63 for operands in their contract: they compute
-# in Python ints (the module docstring)
-_IN_PYTHON_INTS = frozenset({name for name, spec in fp.LANE_SPECS.items() if 64 in spec.widths}
-                            | {"dsmc_ob_add_shl_u32"})
+# the twins with a 64-bit operand, and the left shift of a uint32: their preconditions are
+# evaluated in Python ints (a sum or product that passes int64 must be seen, not wrapped)
+_PRE_IN_PYTHON_INTS = frozenset({name for name, spec in fp.LANE_SPECS.items() if 64 in spec.widths}
+                                | {"dsmc_ob_add_shl_u32"})
+# ... and of those, the twins whose value is exact in int64 arithmetic whenever the contract
+# holds: sums, products and selections of the operands (int64 arithmetic wraps modulo 2^64,
+# and a result inside int64 is the same modulo 2^64, so the wrapped intermediates of a clamp
+# cancel), and right shifts of an operand (the nearest rounding adds the bit below, never the
+# half). Where the contract does not hold the value may be wrong, and check() says so.
+_EXACT_IN_INT64 = frozenset({"dsmc_add_i64", "dsmc_mul_fit_i64_i32", "dsmc_clamp_i64", "dsmc_sat_i32"}
+                            | {f"dsmc_shr_{r}_{tail}" for r in ("floor", "nearest")
+                               for tail in ("i64", "sat_i32", "sat_i16_i64", "sat_i8_i64")})
+# the rest compute their values in Python ints (the module docstring)
+_IN_PYTHON_INTS = _PRE_IN_PYTHON_INTS - _EXACT_IN_INT64
 
 
 class PreconditionError(AssertionError):
@@ -101,7 +114,8 @@ class Lanes:
                 self._fail_unless(ok, name, f"operand {i} outside int{w}" if isinstance(w, int) else
                                   f"operand {i} outside uint{w[1:]}", args)
             if spec.pre is not None:
-                objs = [a.astype(object) if isinstance(a, np.ndarray) and name in _IN_PYTHON_INTS else a for a in args]
+                objs = [a.astype(object) if isinstance(a, np.ndarray) and name in _PRE_IN_PYTHON_INTS else a
+                        for a in args]
                 self._fail_unless(spec.pre(*objs), name, "precondition", args)
         self._calls.clear()
         return self._checked

@@ -119,10 +119,15 @@ class _Rounding(NamedTuple):
     text: str  # the contracts' name of the mode
 
 
+def _shr_nearest(v, n: int):
+    """floor(v / 2^n + 1/2): floor(v / 2^n) plus the bit below it, never forming v + 2^(n-1),
+    so that over int64 lanes a v near the top of int64 cannot wrap (``fixed.lanes``)."""
+    return v if n == 0 else (v >> n) + ((v >> (n - 1)) & 1)
+
+
 _ROUNDING = {
     "floor": _Rounding(lambda v, n: v >> n, "floor({v} / 2^n)", "floor (toward minus infinity)"),
-    "nearest": _Rounding(lambda v, n: (v + (1 << n >> 1)) >> n, "floor({v} / 2^n + 1/2)",
-                         "to nearest, ties toward plus infinity (round half up)"),
+    "nearest": _Rounding(_shr_nearest, "floor({v} / 2^n + 1/2)", "to nearest, ties toward plus infinity (round half up)"),
 }
 
 
