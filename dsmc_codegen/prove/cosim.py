@@ -106,7 +106,8 @@ class VerilogController:
             self._simulator(depth)
         if len(runs) < 2:
             return [self.run_traced(*r) for r in runs]
-        with ThreadPoolExecutor(max_workers=min(len(runs), os.cpu_count() or 1)) as pool:
+        cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+        with ThreadPoolExecutor(max_workers=min(len(runs), cores)) as pool:
             return list(pool.map(lambda r: self.run_traced(*r), runs))
 
     def run_traced(self, x_meas, x_ref, x0, u0) -> tuple[np.ndarray, dict[str, np.ndarray]]:
