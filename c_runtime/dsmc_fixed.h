@@ -862,30 +862,61 @@ static inline uint32_t dsmc_clamp_u32(uint32_t x, uint32_t lo, uint32_t hi)
  * would emit it all the same (800 B of flash on the STM8). */
 #if DSMC_OB_GCC_FORM || !defined(__SDCC)
 /* Contract: precondition lo <= hi, 0 <= n <= 31 and lo <= 2^(32 - n); returns
- * floor(x / 2^n + 1/2) clamped into [lo, hi].
+ * (a + s clamp(floor(x / 2^n + 1/2), lo, hi)) mod 2^32.
  * Rounding: to nearest, ties toward plus infinity (round half up), then the clamp.
- * Scaling and overflow: dsmc_clamp_u32 of dsmc_ushr_nearest_u32, decided on x before its
- * shift: xl = lo 2^n - 2^(n - 1) is the least x that rounds to lo or above (0 for lo = 0)
- * and xh = (hi + 1) 2^n - 2^(n - 1) - 1 the greatest that rounds to hi or below (2^32 - 1
- * where hi > 2^(32 - n) - 1, which no x exceeds), formed as (lo - 1) 2^n + 2^n - 2^(n - 1)
- * and hi 2^n + 2^(n - 1) - 1 so that nothing wraps or is shifted out. An x whose top byte lies below xl's (above xh's) gives lo (hi) at once, one 8-bit
- * compare on 8-bit cores; any other is clamped to [xl, xh] and shifted, and where x +
- * 2^(n - 1) cannot wrap (n <= 24 and xh's top byte below 0xFF, so x < 2^32 - 2^24) the
- * rounding constant is added first and the shift is a floor (byte moves on 8-bit cores).
- * Unsigned arithmetic only; lo, hi and n are constants in generated code, so the choices
+ * Scaling and overflow: the clamp of the rounded shift, scaled by s and added to a (in
+ * generated code s = 2^LIN_SHIFT and a the sum's offset: the switching term opening the
+ * linear sum), done on each path, so that a clamped x costs two constants. The clamp is
+ * decided on x before its shift: xl = lo 2^n - 2^(n - 1) is the least x that rounds to lo
+ * or above (0 for lo = 0) and xh = (hi + 1) 2^n - 2^(n - 1) - 1 the greatest that rounds
+ * to hi or below (2^32 - 1 where hi > 2^(32 - n) - 1, which no x exceeds), formed as
+ * (lo - 1) 2^n + 2^n - 2^(n - 1) and hi 2^n + 2^(n - 1) - 1 so that nothing wraps or is
+ * shifted out. Where the top bytes of xl and xh differ by two or more (else the top
+ * halves), u = (x's top byte (half) - xl's - 1), wrapped, places x with one subtraction and
+ * one 8-bit (16-bit) compare on 8-bit cores: below w = xh's - xl's - 1 it lies strictly
+ * between, from 2^8 - 1 - xl's (2^16 - 1 - xl's) on at or below xl's, else at or above
+ * xh's; only an x whose top byte (half) is xl's or xh's is compared whole. An x in [xl, xh]
+ * is shifted, and where x + 2^(n - 1) cannot wrap (n <= 24 and xh's top byte below 0xFF,
+ * so x < 2^32 - 2^24) the rounding constant is added first and the shift is a floor (byte
+ * moves on 8-bit cores); where s is a power of two (or 0) the product's low bits are clear
+ * and a's join them by OR, the rest of a by an add whose low bits are zero. Unsigned
+ * arithmetic only; lo, hi, s, a and n are constants in generated code, so the choices
  * vanish. */
-static inline uint32_t dsmc_clamp_ushr_nearest_u32(uint32_t x, uint32_t lo, uint32_t hi, unsigned n)
+static inline uint32_t dsmc_clamp_ushr_nearest_scale_add_u32(uint32_t x, uint32_t lo, uint32_t hi, uint32_t s, uint32_t a, unsigned n)
 {
     const uint32_t half = (UINT32_C(1) << n) >> 1;
     const uint32_t xl = lo == 0u ? 0u : ((lo - 1u) << n) + ((UINT32_C(1) << n) - half);
     const uint32_t xh = n == 0u ? hi : hi > (UINT32_MAX >> n) ? UINT32_MAX : (hi << n) + (half - 1u);
     const uint32_t c = (n != 0u && n <= 24u && (uint8_t)(xh >> 24) != 0xFFu) ? half : 0u;
-    const uint8_t t = (uint8_t)(x >> 24);
+    uint32_t r;
     DSMC_FIXED_CHECK(lo <= hi && n <= 31u && (n == 0u || lo <= (UINT32_C(1) << (32u - n))));
-    if (t < (uint8_t)(xl >> 24)) return lo;
-    if (t > (uint8_t)(xh >> 24)) return hi;
-    x = dsmc_clamp_u32(x + c, xl + c, xh + c);  /* x + c < 2^32 and [xl, xh] + c within [0, 2^32) */
-    return c != 0u ? dsmc_impl_ushr_u32(x, n) : dsmc_ushr_nearest_u32(x, n);
+    if ((uint8_t)(xh >> 24) - (uint8_t)(xl >> 24) >= 2) {
+        const uint8_t u = (uint8_t)((uint8_t)(x >> 24) - (uint8_t)((uint8_t)(xl >> 24) + 1u));
+        const uint8_t w = (uint8_t)((uint8_t)(xh >> 24) - (uint8_t)((uint8_t)(xl >> 24) + 1u));
+        if (u >= w) {
+            if (u >= (uint8_t)(0xFFu - (uint8_t)(xl >> 24))) {
+                if (u != 0xFFu || x < xl) return a + lo * s;
+            } else if (u != w || x > xh) {
+                return a + hi * s;
+            }
+        }
+    } else if ((uint16_t)((uint16_t)(xh >> 16) - (uint16_t)(xl >> 16)) >= 2u) {
+        const uint16_t u = (uint16_t)((uint16_t)(x >> 16) - (uint16_t)((uint16_t)(xl >> 16) + 1u));
+        const uint16_t w = (uint16_t)((uint16_t)(xh >> 16) - (uint16_t)((uint16_t)(xl >> 16) + 1u));
+        if (u >= w) {
+            if (u >= (uint16_t)(0xFFFFu - (uint16_t)(xl >> 16))) {
+                if (u != 0xFFFFu || x < xl) return a + lo * s;
+            } else if (u != w || x > xh) {
+                return a + hi * s;
+            }
+        }
+    } else {
+        if (x < xl) return a + lo * s;
+        if (x > xh) return a + hi * s;
+    }
+    r = (c != 0u ? dsmc_impl_ushr_u32(x + c, n) : dsmc_ushr_nearest_u32(x, n)) * s;  /* x + c < 2^32 */
+    if ((s & (s - 1u)) == 0u) return (r | (a & (s - 1u))) + (a & ~(s - 1u));
+    return a + r;
 }
 #endif
 

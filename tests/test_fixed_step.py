@@ -192,6 +192,11 @@ SHAPE8_MUTANTS = {  # a one-token change of the 8-bit shape -> the proof must fa
                                          "dsmc_ob_mac_i16(lin, st->x2, x_ref, DSMC_K_X2)"),
     "the switching clamp one unit wide": ("dsmc_obn_from_i32(DSMC_SW_CLAMP, DSMC_SW_SHIFT))",
                                           "dsmc_obn_from_i32(DSMC_SW_CLAMP + 1, DSMC_SW_SHIFT))"),
+    "the switching clamp one unit wide where it opens the sum": (
+        "dsmc_obn_from_i32(DSMC_SW_CLAMP, DSMC_SW_SHIFT), UINT32_C(1)",
+        "dsmc_obn_from_i32(DSMC_SW_CLAMP + 1, DSMC_SW_SHIFT), UINT32_C(1)"),
+    "the switching term at twice its scale where it opens the sum": (
+        "UINT32_C(1) << DSMC_LIN_SHIFT, DSMC_LIN_BASE", "UINT32_C(2) << DSMC_LIN_SHIFT, DSMC_LIN_BASE"),
     "u's lower bound off by one": ("dsmc_clamp_u32(acc, dsmc_ob_from_i32(DSMC_U_MIN_ACC)",
                                    "dsmc_clamp_u32(acc, dsmc_ob_from_i32(DSMC_U_MIN_ACC + 1)"),
     "the linear sum's rounding constant": ("#define DSMC_LIN_BASE UINT32_C(0x7F000001)",

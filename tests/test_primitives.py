@@ -21,6 +21,7 @@ import hashlib
 import importlib.util
 import inspect
 import itertools
+import math
 import random
 import re
 import shutil
@@ -114,15 +115,26 @@ def valid(name: str, args: tuple[int, ...]) -> bool:
 _CASES: dict[tuple, list[tuple[int, ...]]] = {}
 
 
+# The most tuples a cross product is formed of; a larger one (five uint32 operands and a
+# shift count: 25^5 x 32 of edges alone) is drawn from instead, PRODUCT_CAP / 8 tuples.
+PRODUCT_CAP = 2_000_000
+
+
 def cases(name: str, seed: int = 1, k_random: int = 0, limit: int | None = None) -> list[tuple[int, ...]]:
-    """Cross product of the argument value sets (and every shift count), valid ones only; formed
-    once per process for each build of the header that checks them (a new list each call)."""
+    """Cross product of the argument value sets (and every shift count), valid ones only, or
+    where it has more than PRODUCT_CAP tuples seeded draws from it (each operand from its set);
+    formed once per process for each build of the header that checks them (a new list each call)."""
     key = (name, seed, k_random, limit)
     if key not in _CASES:
         sets = arg_values(name, seed, k_random)
         if PRIMITIVES[name].shift_range:
             sets.append(shift_counts(name))
-        out = [c for c in itertools.product(*sets) if valid(name, c)]
+        if math.prod(map(len, sets)) <= PRODUCT_CAP:
+            rows = itertools.product(*sets)
+        else:
+            r = random.Random(seed)
+            rows = sorted({tuple(r.choice(s) for s in sets) for _ in range(PRODUCT_CAP // 8)})
+        out = [c for c in rows if valid(name, c)]
         if limit is not None and len(out) > limit:
             out = random.Random(seed).sample(out, limit)
         _CASES[key] = out
@@ -500,9 +512,9 @@ def test_twin_asserts_preconditions(name):
             args[i] = bad
             with pytest.raises(AssertionError):
                 py(*args)
-    if name.startswith("dsmc_clamp"):
+    if name.startswith("dsmc_clamp"):  # lo > hi (x, lo, hi first; any other data argument 0)
         with pytest.raises(AssertionError):
-            py(0, 1, 0, *([rng[0]] if rng else []))
+            py(0, 1, 0, *[0] * (len(params) - 3 - bool(rng)), *([rng[0]] if rng else []))
 
 
 # --------------------------------------------------------------- exhaustive and dense
@@ -777,13 +789,18 @@ def test_clamp_u32_top_byte_paths(clib):
     twin_check(clib, "dsmc_clamp_u32", rows)
 
 
-def test_clamp_ushr_nearest_u32_paths(clib):
+def test_clamp_ushr_nearest_scale_add_u32_paths(clib):
     """Every shift count, bounds as the 8-bit step makes them (2^(31 - n) -+ C, C up to
     2^(31 - n)) and at random (equal, adjacent, far apart, from 0, up to 2^(32 - n) and past
     2^(32 - n) - 1), x on both sides of the least and greatest x that round into [lo, hi], on
-    their top bytes' boundaries and near 2^32: the byte test and the added rounding constant
-    never decide wrong (C vs twin, and the twin vs the clamp of the rounded shift)."""
+    their top bytes' and top halves' boundaries and near 2^32, scales 0, 1, powers of two,
+    others (3, 5, at random) and offsets with and without low bits: the byte and half tests,
+    the whole-word compare where they tie, the added rounding constant and the OR of the
+    offset's low bits never decide wrong (C vs twin, and the twin vs the scaled clamp of the
+    rounded shift plus the offset)."""
     r = random.Random(17)
+    scales = [0, 1, 2, 3, 5, 1 << 8, 1 << 31, 0xFFFFFFFF]
+    offsets = [0, 0x7F000001, 0xFFFFFFFF, 0x12345678]
     rows = []
     for n in range(32):
         half, top = (1 << n) >> 1, 1 << (32 - n)
@@ -791,7 +808,7 @@ def test_clamp_ushr_nearest_u32_paths(clib):
                  for c in {0, 1, 9411 % top, top // 4, top // 2 - 1, top // 2}]
         for _ in range(12):
             lo = r.randrange(0, min(top, fp.UINT32_MAX) + 1)
-            hi = min(fp.UINT32_MAX, lo + r.choice([0, 1, 2, 255, 1 << 16, top // 3, top]))
+            hi = min(fp.UINT32_MAX, lo + r.choice([0, 1, 2, 255, 1 << 16, 3 << 16, top // 3, top]))
             pairs.append((lo, hi))
         pairs += [(0, 0), (0, top - 1), (1, top - 1), (top - 1, top - 1), (0, min(top, fp.UINT32_MAX)),
                   (min(top, fp.UINT32_MAX), fp.UINT32_MAX)]
@@ -800,13 +817,18 @@ def test_clamp_ushr_nearest_u32_paths(clib):
                 continue
             xl = 0 if lo == 0 else (lo << n) - half
             xh = min(fp.UINT32_MAX, ((hi + 1) << n) - half - 1) if n else hi
-            xs = {xl - 1, xl, xl + 1, xh - 1, xh, xh + 1, xl & 0xFF000000, (xl | 0xFFFFFF) + 1, xh & 0xFF000000,
-                  xh | 0xFFFFFF, ((xh >> 24) + 1) << 24, 0, 1, fp.UINT32_MAX, fp.UINT32_MAX - half,
-                  fp.UINT32_MAX - half + 1, 0xFF000000, 0xFEFFFFFF, r.randrange(0, 1 << 32)}
-            rows += [(x, lo, hi, n) for x in xs if 0 <= x <= fp.UINT32_MAX]
-    for x, lo, hi, n in rows:
-        assert fp.dsmc_clamp_ushr_nearest_u32(x, lo, hi, n) == fp.dsmc_clamp_u32(fp.dsmc_ushr_nearest_u32(x, n), lo, hi)
-    twin_check(clib, "dsmc_clamp_ushr_nearest_u32", rows)
+            xs = {xl - 1, xl, xl + 1, xh - 1, xh, xh + 1, 0, 1, fp.UINT32_MAX, fp.UINT32_MAX - half,
+                  fp.UINT32_MAX - half + 1, 0xFF000000, 0xFEFFFFFF, 0xFFFF0000, r.randrange(0, 1 << 32)}
+            for b in (xl, xh):  # the boundaries of their top bytes and halves, and the next ones out
+                for k in (24, 16):
+                    xs |= {b >> k << k, (b >> k << k) - 1, ((b >> k) + 1) << k, (((b >> k) + 1) << k) - 1}
+            for x in sorted(xs):
+                if 0 <= x <= fp.UINT32_MAX:
+                    rows.append((x, lo, hi, r.choice(scales + [r.randrange(0, 1 << 32)]), r.choice(offsets), n))
+    for x, lo, hi, sc, a, n in rows:
+        want = (a + sc * fp.dsmc_clamp_u32(fp.dsmc_ushr_nearest_u32(x, n), lo, hi)) % (1 << 32)
+        assert fp.dsmc_clamp_ushr_nearest_scale_add_u32(x, lo, hi, sc, a, n) == want
+    twin_check(clib, "dsmc_clamp_ushr_nearest_scale_add_u32", rows)
 
 
 def test_frac_within_u16_top_byte_paths(clib):
@@ -859,17 +881,32 @@ OB_MUTANTS = {  # a one-token change of an offset-binary primitive -> (the test 
     "mac_u8: the borrow's correction by 2^15": (
         "        else acc -= (uint32_t)km << 16;", "        else acc -= (uint32_t)km << 15;",
         lambda c: test_ob_mac_u8_i16_dense(c, 47), "1", "1"),
-    "clamp_ushr: the top byte of xl taken as below it": (
-        "    if (t < (uint8_t)(xl >> 24)) return lo;", "    if (t <= (uint8_t)(xl >> 24)) return lo;",
-        test_clamp_ushr_nearest_u32_paths, "1", "1"),
+    "clamp_ushr: x under xl with xl's top half taken as inside": (
+        "            if (u >= (uint16_t)(0xFFFFu - (uint16_t)(xl >> 16))) {\n                if (u != 0xFFFFu || x < xl)",
+        "            if (u >= (uint16_t)(0xFFFFu - (uint16_t)(xl >> 16))) {\n                if (u != 0xFFFFu)",
+        test_clamp_ushr_nearest_scale_add_u32_paths, "1", "1"),
+    "clamp_ushr: x over xh with xh's top byte taken as inside": (
+        "            } else if (u != w || x > xh) {\n                return a + hi * s;\n            }\n        }\n    } else if",
+        "            } else if (u != w) {\n                return a + hi * s;\n            }\n        }\n    } else if",
+        test_clamp_ushr_nearest_scale_add_u32_paths, "1", "1"),
+    "clamp_ushr: the top half wrapped past 2^16 taken as below xl's": (
+        "if (u >= (uint16_t)(0xFFFFu - (uint16_t)(xl >> 16)))", "if (u >= (uint16_t)(0xFFFEu - (uint16_t)(xl >> 16)))",
+        test_clamp_ushr_nearest_scale_add_u32_paths, "1", "1"),
+    "clamp_ushr: xh's top half counted inside": (
+        "const uint16_t w = (uint16_t)((uint16_t)(xh >> 16) - (uint16_t)((uint16_t)(xl >> 16) + 1u));",
+        "const uint16_t w = (uint16_t)((uint16_t)(xh >> 16) - (uint16_t)((uint16_t)(xl >> 16) + 0u));",
+        test_clamp_ushr_nearest_scale_add_u32_paths, "1", "1"),
     "clamp_ushr: xh one too high": (
-        "(hi << n) + (half - 1u);", "(hi << n) + half;", test_clamp_ushr_nearest_u32_paths, "1", "1"),
+        "(hi << n) + (half - 1u);", "(hi << n) + half;", test_clamp_ushr_nearest_scale_add_u32_paths, "1", "1"),
     "clamp_ushr: lo = 1 taken apart in place of lo = 0": (
         "const uint32_t xl = lo == 0u ? 0u : ((lo - 1u) << n)", "const uint32_t xl = lo == 1u ? 0u : ((lo - 1u) << n)",
-        test_clamp_ushr_nearest_u32_paths, "1", "1"),
+        test_clamp_ushr_nearest_scale_add_u32_paths, "1", "1"),
     "clamp_ushr: the rounding constant added where x + 2^(n - 1) can wrap": (
         "(uint8_t)(xh >> 24) != 0xFFu) ? half : 0u;", "(uint8_t)(xh >> 24) != 0x00u) ? half : 0u;",
-        test_clamp_ushr_nearest_u32_paths, "1", "1"),
+        test_clamp_ushr_nearest_scale_add_u32_paths, "1", "1"),
+    "clamp_ushr: the offset's low bits joined by OR where s is not a power of two": (
+        "if ((s & (s - 1u)) == 0u) return", "if ((s & (s >> 1u)) == 0u) return",
+        test_clamp_ushr_nearest_scale_add_u32_paths, "1", "1"),
     "clamp: the top byte of lo counted inside": (
         "        if (t > (uint8_t)(lo >> 24) && t < (uint8_t)(hi >> 24)) return x;",
         "        if (t >= (uint8_t)(lo >> 24) && t < (uint8_t)(hi >> 24)) return x;",

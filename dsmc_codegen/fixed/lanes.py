@@ -27,9 +27,9 @@ import numpy as np
 from . import primitives as fp
 
 # the twins whose intermediates can pass 2^63 for operands in their contract: they compute
-# in Python ints (the module docstring)
+# in Python ints (the module docstring; a uint32 times a uint32 is the other case)
 _IN_PYTHON_INTS = frozenset({name for name, spec in fp.LANE_SPECS.items() if 64 in spec.widths}
-                            | {"dsmc_ob_add_shl_u32"})
+                            | {"dsmc_ob_add_shl_u32", "dsmc_clamp_ushr_nearest_scale_add_u32"})
 
 
 class PreconditionError(AssertionError):

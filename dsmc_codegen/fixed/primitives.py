@@ -515,18 +515,26 @@ Rounding: floor (b / 2^n); a b that carries half of 2^n rounds to nearest, ties 
 Scaling and overflow: adds x to the offset-binary accumulator a = y + 2^31 where
 b = x 2^n + 2^31 (plus the rounding constant), as dsmc_ob_add_obn_u32 does with b
 shifted right by n first; the generator proves x + y in range; unsigned arithmetic only."""
-_CLAMP_USHR = """Contract: precondition lo <= hi, 0 <= n <= 31 and lo <= 2^(32 - n); returns
-floor(x / 2^n + 1/2) clamped into [lo, hi].
+_CLAMP_USHR_SCALE_ADD = """Contract: precondition lo <= hi, 0 <= n <= 31 and lo <= 2^(32 - n); returns
+(a + s clamp(floor(x / 2^n + 1/2), lo, hi)) mod 2^32.
 Rounding: to nearest, ties toward plus infinity (round half up), then the clamp.
-Scaling and overflow: dsmc_clamp_u32 of dsmc_ushr_nearest_u32, decided on x before its
-shift: xl = lo 2^n - 2^(n - 1) is the least x that rounds to lo or above (0 for lo = 0)
-and xh = (hi + 1) 2^n - 2^(n - 1) - 1 the greatest that rounds to hi or below (2^32 - 1
-where hi > 2^(32 - n) - 1, which no x exceeds), formed as (lo - 1) 2^n + 2^n - 2^(n - 1)
-and hi 2^n + 2^(n - 1) - 1 so that nothing wraps or is shifted out. An x whose top byte lies below xl's (above xh's) gives lo (hi) at once, one 8-bit
-compare on 8-bit cores; any other is clamped to [xl, xh] and shifted, and where x +
-2^(n - 1) cannot wrap (n <= 24 and xh's top byte below 0xFF, so x < 2^32 - 2^24) the
-rounding constant is added first and the shift is a floor (byte moves on 8-bit cores).
-Unsigned arithmetic only; lo, hi and n are constants in generated code, so the choices
+Scaling and overflow: the clamp of the rounded shift, scaled by s and added to a (in
+generated code s = 2^LIN_SHIFT and a the sum's offset: the switching term opening the
+linear sum), done on each path, so that a clamped x costs two constants. The clamp is
+decided on x before its shift: xl = lo 2^n - 2^(n - 1) is the least x that rounds to lo
+or above (0 for lo = 0) and xh = (hi + 1) 2^n - 2^(n - 1) - 1 the greatest that rounds
+to hi or below (2^32 - 1 where hi > 2^(32 - n) - 1, which no x exceeds), formed as
+(lo - 1) 2^n + 2^n - 2^(n - 1) and hi 2^n + 2^(n - 1) - 1 so that nothing wraps or is
+shifted out. Where the top bytes of xl and xh differ by two or more (else the top
+halves), u = (x's top byte (half) - xl's - 1), wrapped, places x with one subtraction and
+one 8-bit (16-bit) compare on 8-bit cores: below w = xh's - xl's - 1 it lies strictly
+between, from 2^8 - 1 - xl's (2^16 - 1 - xl's) on at or below xl's, else at or above
+xh's; only an x whose top byte (half) is xl's or xh's is compared whole. An x in [xl, xh]
+is shifted, and where x + 2^(n - 1) cannot wrap (n <= 24 and xh's top byte below 0xFF,
+so x < 2^32 - 2^24) the rounding constant is added first and the shift is a floor (byte
+moves on 8-bit cores); where s is a power of two (or 0) the product's low bits are clear
+and a's join them by OR, the rest of a by an add whose low bits are zero. Unsigned
+arithmetic only; lo, hi, s, a and n are constants in generated code, so the choices
 vanish."""
 _OB_SHR_SAT_IN = """Contract: precondition in_lo <= x <= in_hi and 0 <= n <= 31; returns
 floor((x - 2^31) / 2^n + 1/2) clamped into [INT16_MIN, INT16_MAX].
@@ -580,22 +588,23 @@ _a_b_n("dsmc_ob_add_shr_u32", "u32", "u32", "u32", (0, 31), _OB_ADD_SHR,
        lambda a, b, n: (a + (b >> n) - (1 << (31 - n))) & UINT32_MAX)
 
 
-def _clamp_ushr_value(x, lo, hi, n):
-    return _clamp((x + _half(n)) >> n, lo, hi)
+def _clamp_ushr_scale_add_value(x, lo, hi, s, a, n):
+    return (a + s * _clamp((x + _half(n)) >> n, lo, hi)) & UINT32_MAX
 
 
-def _clamp_ushr_pre(x, lo, hi, n):
+def _clamp_ushr_scale_add_pre(x, lo, hi, s, a, n):
     return (lo <= hi) & (lo <= (1 << (32 - n)))
 
 
-def _clamp_ushr(x, lo, hi, n):
-    assert all(_fits("u32", v) for v in (x, lo, hi)) and _count(n, (0, 31)) and _clamp_ushr_pre(x, lo, hi, n), \
-        (x, lo, hi, n)
-    return _clamp_ushr_value(x, lo, hi, n)
+def _clamp_ushr_scale_add(x, lo, hi, s, a, n):
+    assert all(_fits("u32", v) for v in (x, lo, hi, s, a)) and _count(n, (0, 31)) \
+        and _clamp_ushr_scale_add_pre(x, lo, hi, s, a, n), (x, lo, hi, s, a, n)
+    return _clamp_ushr_scale_add_value(x, lo, hi, s, a, n)
 
 
-_define(_clamp_ushr, "dsmc_clamp_ushr_nearest_u32", "u32", [("u32", "x"), ("u32", "lo"), ("u32", "hi")], _CLAMP_USHR,
-        (0, 31), value=_clamp_ushr_value, pre=_clamp_ushr_pre)
+_define(_clamp_ushr_scale_add, "dsmc_clamp_ushr_nearest_scale_add_u32", "u32",
+        [("u32", "x"), ("u32", "lo"), ("u32", "hi"), ("u32", "s"), ("u32", "a")], _CLAMP_USHR_SCALE_ADD, (0, 31),
+        value=_clamp_ushr_scale_add_value, pre=_clamp_ushr_scale_add_pre)
 
 
 def _ob_shr_sat_in_value(x, in_lo, in_hi, n):

@@ -107,14 +107,14 @@ void dsmc_init(dsmc_state_t *st, dsmc_x_t x0, dsmc_u_t u0)
  * xd_prev once and stores x_ref in its place first, which frees a register pair across the
  * multiplies, K_SI, of 8 bits, multiplies as two 8 x 8 products, xd_prev's term is
  * K (xd_k-1 - x_k-1), on its own difference (e is not kept across the multiplies), and the
- * switching term's clamp is decided on the sum before its shift, mostly by its top byte
- * (dsmc_clamp_ushr_nearest_u32); sdcc takes the form that reads the state field throughout.
+ * switching term's clamp is decided on the sum before its shift, mostly by its top half,
+ * and joins the linear sum on each of its paths (dsmc_clamp_ushr_nearest_scale_add_u32: a
+ * clamped term is one constant); sdcc takes the form that reads the state field throughout.
  */
 dsmc_u_t dsmc_step(dsmc_state_t *st, dsmc_x_t x_meas, dsmc_x_t x_ref)
 {
 #if DSMC_8BIT_SHAPE && DSMC_OB_GCC_FORM
     uint32_t acc;
-    uint32_t sw;
     uint32_t lin;
     const int16_t xd_prev = st->xd_prev;  /* xd_k-1; x_ref takes its place in the state at once */
 
@@ -123,8 +123,7 @@ dsmc_u_t dsmc_step(dsmc_state_t *st, dsmc_x_t x_meas, dsmc_x_t x_ref)
     acc = dsmc_clamp_u32(acc, dsmc_ob_from_i32(-DSMC_EPS_I_MAX), dsmc_ob_from_i32(DSMC_EPS_I_MAX));
     st->eps_i = dsmc_ob_to_i32(acc);  /* eps_i, clamped */
     acc = dsmc_ob_mac_i16(acc, x_meas, xd_prev, DSMC_K_SP);  /* -(c_s / phi) s_k-1, scaled */
-    sw = dsmc_clamp_ushr_nearest_u32(acc, dsmc_obn_from_i32(-DSMC_SW_CLAMP, DSMC_SW_SHIFT), dsmc_obn_from_i32(DSMC_SW_CLAMP, DSMC_SW_SHIFT), DSMC_SW_SHIFT);  /* -c_s sat(s_k-1 / phi) */
-    lin = dsmc_ob_add_shl_u32(DSMC_LIN_BASE, sw, DSMC_LIN_SHIFT);  /* the switching term opens the linear sum */
+    lin = dsmc_clamp_ushr_nearest_scale_add_u32(acc, dsmc_obn_from_i32(-DSMC_SW_CLAMP, DSMC_SW_SHIFT), dsmc_obn_from_i32(DSMC_SW_CLAMP, DSMC_SW_SHIFT), UINT32_C(1) << DSMC_LIN_SHIFT, DSMC_LIN_BASE, DSMC_SW_SHIFT);  /* -c_s sat(s_k-1 / phi), opening the linear sum */
     lin = dsmc_ob_mac_i16(lin, x_ref, x_meas, DSMC_K_XR);       /* c_d: x_ref - x_meas */
     lin = dsmc_ob_mac_i16(lin, st->x2, x_meas, DSMC_K_X2);      /* c_m - c_b: x2 - x_meas */
     lin = dsmc_ob_mac_i16(lin, xd_prev, x_meas, DSMC_K_XP);     /* c_i - c_d: xd_prev - x_meas */
