@@ -45,13 +45,13 @@ def test_generated_step_bit_exact_on_target(generate, target, fmt, gains):
     assert res.count_median > 0 and res.step_code_bytes and res.state_ram_bytes > 0
 
 
-@pytest.mark.parametrize("target, bar", [("avr", 420), ("stm8", 1300)])
+@pytest.mark.parametrize("target, bar", [("avr", 412), ("stm8", 1300)])
 def test_default_q15_takes_the_8bit_shape_on_8bit_cores(generate, target, bar):
     """The default q15 files, no --target: avr-gcc and sdcc select the 8-bit shape
     (DSMC_8BIT_SHAPE) by themselves; bit-exact in outputs and state, and within the
     issue's bar: on the AVR the expert's step, 440 cycles measured like for like on the
     bench's 1000 vectors (median with the call; the signed shape takes 657 and 1484), which
-    avr-gcc's form of the shape beats (415), held to 420."""
+    avr-gcc's form of the shape beats (407), held to 412."""
     _need(target)
     res = verify_on_target(generate(Design(), "q15"), target, n=1000)  # bench/pil_table.py's vectors
     assert res.exact and res.n_inits == N_INITS and res.n_fields == 5
