@@ -15,10 +15,11 @@ are int32 x int32 products, 2^62, and a uint32 shifted left, which is done in Py
 below), so int64 arithmetic is exact. Of the primitives with a 64-bit operand, those whose
 value is a sum, product or selection of the operands, or a right shift of one, are exact in
 int64 too wherever the contract holds (wrapping arithmetic is exact modulo 2^64, and the
-result lies in int64; where the contract fails, :meth:`Lanes.check` fails); the others, and
-the left shift of a uint32 by up to 31, compute in Python ints (numpy ``object``), element by
-element, and every 64-bit precondition is evaluated in Python ints. ``tests/test_lanes.py`` compares every primitive over lanes with its twin, and
-shows that an operand outside its contract is caught.
+result lies in int64; where the contract fails, :meth:`Lanes.check` fails); the others, the
+left shift of a uint32 by up to 31 and the uint32-by-uint32 scale compute in Python ints
+(numpy ``object``), element by element, and so are their preconditions evaluated.
+``tests/test_lanes.py`` compares every primitive over lanes with its twin, and shows that an
+operand outside its contract is caught.
 """
 
 from __future__ import annotations
@@ -29,10 +30,11 @@ import numpy as np
 
 from . import primitives as fp
 
-# the twins with a 64-bit operand, and the left shift of a uint32: their preconditions are
-# evaluated in Python ints (a sum or product that passes int64 must be seen, not wrapped)
+# the twins with a 64-bit operand, the left shift of a uint32 and the uint32 by uint32 scale:
+# their preconditions are evaluated in Python ints (a sum or product that passes int64 must be
+# seen, not wrapped)
 _PRE_IN_PYTHON_INTS = frozenset({name for name, spec in fp.LANE_SPECS.items() if 64 in spec.widths}
-                                | {"dsmc_ob_add_shl_u32"})
+                                | {"dsmc_ob_add_shl_u32", "dsmc_clamp_ushr_nearest_scale_add_u32"})
 # ... and of those, the twins whose value is exact in int64 arithmetic whenever the contract
 # holds: sums, products and selections of the operands (int64 arithmetic wraps modulo 2^64,
 # and a result inside int64 is the same modulo 2^64, so the wrapped intermediates of a clamp
