@@ -22,6 +22,8 @@ import os
 import shutil
 import subprocess
 import tempfile
+from collections import deque
+from collections.abc import Iterator
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -95,20 +97,28 @@ class VerilogController:
         publish(tmp, work)
         return exe
 
-    def run_traced_runs(self, runs) -> list[tuple[np.ndarray, dict[str, np.ndarray]]]:
-        """:meth:`run_traced` of each of ``runs`` (``(x_meas, x_ref, x0, u0)``), in order, one
-        simulator process per core at a time: a vector set's runs are independent, and Icarus
-        steps one process on one core (the default set's 17 runs: 11 s in a row on this 2-core
-        machine). The simulators are compiled first, one per memory depth, so that no two
-        threads build the same one."""
-        runs = list(runs)
-        for depth in sorted({_depth(len(xm) + 1) for xm, _, _, _ in runs}):
-            self._simulator(depth)
-        if len(runs) < 2:
-            return [self.run_traced(*r) for r in runs]
+    def run_traced_runs(self, runs) -> Iterator[tuple[np.ndarray, dict[str, np.ndarray]]]:
+        """:meth:`run_traced` of each of ``runs`` (``(x_meas, x_ref, x0, u0)``), yielded in
+        order, one simulator process per core at a time: a vector set's runs are independent,
+        and Icarus steps one process on one core (the default set's 17 runs: 11 s in a row on a
+        2-core machine). Only as many runs as cores go ahead of the one yielded, so a consumer
+        that stops at the first difference (``verify.check_traced``: a mutant) does not pay for
+        the rest. Each run's simulator is compiled here, in order, before its run is started, so
+        that no two threads build the same one."""
         cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
-        with ThreadPoolExecutor(max_workers=min(len(runs), cores)) as pool:
-            return list(pool.map(lambda r: self.run_traced(*r), runs))
+        with ThreadPoolExecutor(max_workers=max(1, cores)) as pool:
+            ahead: deque = deque()
+            try:
+                for run in runs:
+                    self._simulator(_depth(len(run[0]) + 1))
+                    ahead.append(pool.submit(self.run_traced, *run))
+                    if len(ahead) >= cores:
+                        yield ahead.popleft().result()
+                while ahead:
+                    yield ahead.popleft().result()
+            finally:  # the consumer stopped early: the runs not started never start
+                for future in ahead:
+                    future.cancel()
 
     def run_traced(self, x_meas, x_ref, x0, u0) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         """init(x0, u0), then one step per pair: the outputs, and every state register after

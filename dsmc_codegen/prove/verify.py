@@ -354,16 +354,26 @@ def check_traced(what: str, against: str, ctrl: Controller, ref, vs: VectorSet, 
     :func:`reference_trace` of ``vs``, if made already. Returns the outputs (as floats; the
     reference's too, since they are equal) and the C's state before each step
     (``{field: n values}``)."""
-    outputs: list = []
-    before: dict[str, list] = {n: [] for _, n in ctrl.state_fields}
     trace = reference_trace(ref, vs) if trace is None else trace
     segments = list(vs.segments())
-    # a controller that can run the segments side by side (the Verilog's simulator) runs them all first
-    ran = (ctrl.run_traced_runs([(vs.x_meas[a:b], vs.x_ref[a:b], x0, u0) for a, b, x0, u0 in segments])
+    # a controller that can run the segments side by side (the Verilog's simulator) runs a few ahead
+    ran = (ctrl.run_traced_runs((vs.x_meas[a:b], vs.x_ref[a:b], x0, u0) for a, b, x0, u0 in segments)
            if hasattr(ctrl, "run_traced_runs") else None)
-    for i, ((a, b, x0, u0), (want_u, want_s)) in enumerate(zip(segments, trace)):
+    try:
+        return _check_segments(what, against, ctrl, vs, segments, trace, ran)
+    finally:
+        if ran is not None:
+            ran.close()  # a difference stops it: the runs not started never start
+
+
+def _check_segments(what, against, ctrl, vs, segments, trace, ran):
+    """check_traced's loop over the segments (``ran``: the controller's runs, in order, or None
+    to run each here)."""
+    outputs: list = []
+    before: dict[str, list] = {n: [] for _, n in ctrl.state_fields}
+    for (a, b, x0, u0), (want_u, want_s) in zip(segments, trace):
         xm, xr = vs.x_meas[a:b], vs.x_ref[a:b]
-        got_u, got_s = ran[i] if ran is not None else ctrl.run_traced(xm, xr, x0, u0)
+        got_u, got_s = next(ran) if ran is not None else ctrl.run_traced(xm, xr, x0, u0)
         want_u = np.asarray(want_u, dtype=got_u.dtype)
         rows = [("output", _bits(got_u), _bits(want_u), 0)]
         rows += [(f"state {n}", _bits(got_s[n]), _bits(np.asarray(want_s[n], dtype=got_s[n].dtype)), -1)
