@@ -109,9 +109,9 @@ def test_a_bound_only_the_state_reveals_is_caught_on_avr(generate):
 def test_stm8_sdcc_bit_exact_and_slow_steps_still_timed(generate):
     """A second compiler with 16-bit int and a big-endian core; a 64-bit step beyond TIM1's
     65535 cycles is timed again with the timer divided by 256 instead of reported as an
-    overflow."""
+    overflow. (The default files, as the shape test's: sdcc takes 8 s to compile them once.)"""
     _need("stm8")
-    res = verify_on_target(generate(Design(), "q15", target="stm8"), "stm8", n=300)
+    res = verify_on_target(generate(Design(), "q15"), "stm8", n=300)
     assert res.exact and res.n_fields == 5 and res.n_inits == N_INITS and res.count_median < 65535
     slow = verify_on_target(generate(Design(), "q15", acc_bits=64), "stm8", n=6, timeout=300)
     assert slow.exact and slow.count_median is not None and slow.count_median > 65535

@@ -457,10 +457,12 @@ def build(target: str, c_dir, *, prefix: str = "dsmc", x_type: str,
           u_type: str, x0=0, u0=0, vectors: Sequence = (),
           build_dir=None, sources: Optional[Sequence[str]] = None,
           extra_cflags: Sequence[str] = (), timeout: float = 120.0,
-          inits: Sequence = (), state_fields=None):
+          inits: Sequence = (), state_fields=None, harness_cflags: Sequence[str] = ()):
     """Compile + link the harness; returns (Target, build_dir, elf, info).
     ``inits``: further ``(step, x0, u0)`` calls of init (ascending);
-    ``state_fields``: (C type, name) of the state's fields, to dump."""
+    ``state_fields``: (C type, name) of the state's fields, to dump;
+    ``harness_cflags``: flags for the harness's own sources only (the timer's prescaler), so
+    that the code under test is the same compile step whatever they are."""
     t = TARGETS[_ALIASES.get(target, target)]
     miss = t.missing()
     if miss:
@@ -488,7 +490,7 @@ def build(target: str, c_dir, *, prefix: str = "dsmc", x_type: str,
     deadline = time.monotonic() + timeout
     if t.kind == "sdcc":
         return _build_sdcc(t, bdir, c_dir, srcs, prefix, xb, ub,
-                           extra_cflags, deadline)
+                           extra_cflags, deadline, harness_cflags)
     inc = ["-I", str(bdir), "-I", str(c_dir)]
     objs = []
     t0 = time.monotonic()
@@ -502,7 +504,7 @@ def build(target: str, c_dir, *, prefix: str = "dsmc", x_type: str,
     for s in harness:
         o = bdir / ("pil_" + s.stem + ".o") if not s.stem.startswith("pil_") \
             else bdir / (s.stem + ".o")
-        _step([t.cc, *t.cflags, t.harness_std, *extra_cflags, *inc, "-c",
+        _step([t.cc, *t.cflags, t.harness_std, *extra_cflags, *harness_cflags, *inc, "-c",
                str(s), "-o", str(o)], bdir,
               max(1.0, deadline - time.monotonic()), f"compile {s.name}", o)
         objs.append(o)
@@ -584,14 +586,14 @@ def compile_code(target: str, c_dir, prefix: str = "dsmc", *, extra_cflags: Sequ
                              time.monotonic() + timeout)[1]
 
 
-def _build_sdcc(t, bdir, c_dir, srcs, prefix, xb, ub, extra_cflags, deadline):
+def _build_sdcc(t, bdir, c_dir, srcs, prefix, xb, ub, extra_cflags, deadline, harness_cflags=()):
     t0 = time.monotonic()
     inc = ["-I", str(bdir), "-I", str(c_dir)]
     rels = []
     diags = []
     for s in [SUPPORT / "pil_main.c", SUPPORT / "pil_empty.c"]:
         o = bdir / (s.stem + ".rel")
-        _step([t.cc, *t.cflags, t.harness_std, *extra_cflags, *inc, "-c", str(s),
+        _step([t.cc, *t.cflags, t.harness_std, *extra_cflags, *harness_cflags, *inc, "-c", str(s),
                "-o", str(o)], bdir, max(1.0, deadline - time.monotonic()),
               f"compile {s.name}", o)
         rels.append(o)
@@ -781,7 +783,8 @@ def run_on_target(target: str, c_dir, *, prefix: str = "dsmc",
                   keep: Optional[bool] = None,
                   cycle_model: bool = False,
                   inits: Sequence[Tuple[int, object, object]] = (),
-                  state_fields: Optional[Sequence[Tuple[str, str]]] = None
+                  state_fields: Optional[Sequence[Tuple[str, str]]] = None,
+                  harness_cflags: Sequence[str] = ()
                   ) -> PilResult:
     """Build ``c_dir`` (``<prefix>.h``/``<prefix>.c``) for ``target`` and run
     ``<prefix>_step`` once per ``(x_meas, x_ref)`` in ``vectors`` after
@@ -799,17 +802,18 @@ def run_on_target(target: str, c_dir, *, prefix: str = "dsmc",
     otherwise a temporary directory is used and removed unless ``keep``."""
     name = _ALIASES.get(target, target)
     slow = TARGETS[name].slow_timer if name in TARGETS else None
-    if slow and not any(f.startswith("-D" + slow[0].split("=")[0] + "=") for f in extra_cflags):
+    if slow and not any(f.startswith("-D" + slow[0].split("=")[0] + "=") for f in (*extra_cflags, *harness_cflags)):
         # The step timer is 16 bits at one tick per cycle; a step beyond 65535 cycles (64-bit
-        # arithmetic under sdcc) is timed again with the timer divided.
+        # arithmetic under sdcc) is timed again with the timer divided. The prescaler is the
+        # harness's alone: the code under test is the same compile step both times.
         define, div = slow
         zero = "-D" + define.split("=")[0] + "=0u"
         again = dict(prefix=prefix, x_type=x_type, u_type=u_type, x0=x0, u0=u0, vectors=vectors, timeout=timeout,
                      build_dir=build_dir, sources=sources, fpu=fpu, keep=keep, cycle_model=cycle_model,
-                     inits=inits, state_fields=state_fields)
-        res = run_on_target(target, c_dir, extra_cflags=(*extra_cflags, zero), **again)
+                     inits=inits, state_fields=state_fields, extra_cflags=extra_cflags)
+        res = run_on_target(target, c_dir, harness_cflags=(*harness_cflags, zero), **again)
         if res.cycles and all(c is None for c in res.cycles):
-            res2 = run_on_target(target, c_dir, extra_cflags=(*extra_cflags, "-D" + define), **again)
+            res2 = run_on_target(target, c_dir, harness_cflags=(*harness_cflags, "-D" + define), **again)
             if res2.raw_outputs != res.raw_outputs or res2.raw_states != res.raw_states:
                 raise PilError(f"{name}: outputs changed with the timer prescaler")
             res.cycles = [None if c is None else c * div for c in res2.cycles]
@@ -833,7 +837,7 @@ def run_on_target(target: str, c_dir, *, prefix: str = "dsmc",
                                    vectors=vectors, build_dir=build_dir,
                                    sources=sources, extra_cflags=extra_cflags,
                                    timeout=timeout, inits=table[1:],
-                                   state_fields=fields)
+                                   state_fields=fields, harness_cflags=harness_cflags)
         s0 = time.monotonic()
         out = _simulate(t, elf, bdir, max(1.0, deadline - time.monotonic()))
         model = None
