@@ -110,7 +110,7 @@ def test_the_config_line_rebuilds_it(tmp_path):
 
 
 @pytest.mark.parametrize("kw, match", [
-    ({"format": "q15", "acc_bits": 32}, "--acc: the ZOH law.s fixed-point step here has a 64-bit accumulator"),
+    ({"format": "q31", "acc_bits": 32}, "--acc: a 32-bit accumulator cannot hold the 33-bit differences of q31 inputs"),
     ({"format": "f32", "controller": "pid"}, "--law: the zoh law is a law of the sliding-mode controller"),
     ({"format": "f32", "acc_bits": 32}, "--acc: a fixed-point option"),
     ({"format": "f32", "backend": "verilog"}, "--backend verilog: the HDL is the fixed-point step; got --float f32"),
@@ -141,7 +141,7 @@ def test_cli_and_toml(tmp_path):
     r = _cli("--config", "z.toml", "--out", "b", "--vectors", "2000", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     assert (tmp_path / "a" / "dsmc.c").read_text() == (tmp_path / "b" / "dsmc.c").read_text()
-    r = _cli("--law", "zoh", "--T", "1e-4", "--acc", "32", "--out", "c", cwd=tmp_path)  # refused in one line
+    r = _cli("--law", "zoh", "--T", "1e-4", "--fixed", "q31", "--acc", "32", "--out", "c", cwd=tmp_path)  # refused in one line
     assert r.returncode == 2 and r.stderr.count("\n") == 1 and "--acc 64" in r.stderr
     assert not (tmp_path / "c").exists()
     r = _cli("--law", "zoh", "--T", "1e-4", "--out", "d", "--vectors", "2000", cwd=tmp_path)  # q15, the default

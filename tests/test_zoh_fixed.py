@@ -153,12 +153,13 @@ def test_q15_tracks_as_f64_does(T):
 
 
 @pytest.mark.parametrize("kw, match", [
-    ({"acc_bits": 32}, "--acc: the ZOH law.s fixed-point step here has a 64-bit accumulator: regime A"),
+    ({"format": "q31", "acc_bits": 32}, "--acc: a 32-bit accumulator cannot hold the 33-bit differences of q31 inputs"),
+    ({"acc_bits": 32, "backend": "verilog"}, "--acc: the Verilog backend builds regime A of the ZOH law with a 64-bit"),
     ({"grouping": "sig"}, "--grouping: a DSMC option; got 'sig' with --law zoh"),
 ])
 def test_refusals(kw, match):
     with pytest.raises(DsmcError, match=match):
-        zoh(REGIME_A, **kw)
+        zoh(REGIME_A, kw.pop("format", "q15"), **kw)
 
 
 @pytest.mark.parametrize("cc", ["gcc", "clang"])
@@ -183,8 +184,9 @@ CASES = [pytest.param(T, name, text, id=f"{'A' if T == REGIME_A else 'B'}-{name}
 
 def test_every_constant_is_a_mutant():
     names = {v.values[1] for v in CASES if v.values[0] == REGIME_A}
-    assert {"DSMC_K_G", "DSMC_K_A1", "DSMC_K_S", "DSMC_K_GI", "DSMC_PHI", "DSMC_KAPPA", "DSMC_P_MAX", "DSMC_I_MAX",
-            "DSMC_U_MAX_ACC", "DSMC_OUT_SHIFT", "DSMC_FX", "DSMC_PHI_SH"} <= names
+    assert {"DSMC_K_G_H", "DSMC_K_G_L", "DSMC_K_A1_H", "DSMC_K_A1_L", "DSMC_K_S_H", "DSMC_K_GI_L",
+            "DSMC_K_SV_SH", "DSMC_PHI", "DSMC_KAPPA", "DSMC_P_MAX", "DSMC_I_MAX", "DSMC_U_MAX_ACC", "DSMC_OUT_SHIFT",
+            "DSMC_FX", "DSMC_PHI_SH"} <= names
 
 
 @pytest.mark.slow
@@ -220,8 +222,8 @@ def test_formal_proof_sees_a_missing_clamp(tmp_path, clamp):
         pytest.skip("frama-c not installed (CI installs it)")
     files = dict(zoh(REGIME_A).files)
     text = files["dsmc.c"]
-    old = {"iota": "st->iota = dsmc_clamp_i64(iota, -DSMC_I_MAX, DSMC_I_MAX);",
-           "psi": "psi = dsmc_clamp_i64(psi, -DSMC_P_MAX, DSMC_P_MAX);"}[clamp]
+    old = {"iota": "st->iota = dsmc_clamp_i32(iota, -DSMC_I_MAX, DSMC_I_MAX);",
+           "psi": "psi = dsmc_clamp_i32(psi, -DSMC_P_MAX, DSMC_P_MAX);"}[clamp]
     assert old in text
     files["dsmc.c"] = text.replace(old, "st->iota = iota;" if clamp == "iota" else "")
     d = write(files, tmp_path / "z")
@@ -242,15 +244,23 @@ def test_bit_exact_on_target(tmp_path, target, T):
     assert res.exact and res.against == "the integer reference" and res.n_fields == (9 if T == REGIME_A else 3)
 
 
-def test_regime_b_takes_a_32_bit_accumulator_on_16_bit_words():
-    """On 8/16-bit words regime B needs no 64-bit arithmetic (two terms of modest range): the
-    default there is a 32-bit accumulator, within 4.1 output LSB of the float64 law per step; a
-    64-bit one may still be asked for; regime A and 32-bit words keep 64."""
+def test_a_32_bit_accumulator_on_16_bit_words():
+    """On 8/16-bit words neither regime takes a 64-bit type: regime B's two terms fit 32 bits
+    (within 4.1 output LSB of the float64 law per step), regime A's terms are formed from 32-bit
+    partial products, within 2.7 output LSB (the 64-bit program: 1.8). A 64-bit accumulator may
+    still be asked for; 32-bit words and the Verilog backend's regime A keep 64."""
     assert zoh(REGIME_B).plan.acc_bits == 32 and zoh(REGIME_B, acc_bits=64).plan.acc_bits == 64
-    assert zoh(REGIME_A).plan.acc_bits == 64 and zoh(REGIME_B, "q31").plan.acc_bits == 64
+    assert zoh(REGIME_A).plan.acc_bits == 32 and zoh(REGIME_A, acc_bits=64).plan.acc_bits == 64
+    assert zoh(REGIME_B, "q31").plan.acc_bits == 64 and zoh(REGIME_A, "q31").plan.acc_bits == 64
+    assert zoh(REGIME_A, backend="verilog").plan.acc_bits == 64
     for T in (4e-3, 1e-3):
         plan = zoh(T).plan
         assert step_error_bound(plan) / plan.u_lsb <= 4.1
+    for T in (2e-4, 1e-4, 5e-5, 2e-5):
+        plan, wide = zoh(T).plan, zoh(T, acc_bits=64).plan
+        assert plan.two_word and step_error_bound(plan) / plan.u_lsb <= 2.7
+        assert step_error_bound(wide) / wide.u_lsb <= 1.8
+        assert "int64_t" not in zoh(T).files["dsmc.c"] + zoh(T).files["dsmc.h"]
 
 
 @pytest.mark.slow

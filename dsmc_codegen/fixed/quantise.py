@@ -78,12 +78,14 @@ class AccumulatorScale:
 def quantise_coef(name: str, doc: str, K: float | Fraction, input_bound: int, mant_bits: int, acc_bits: int,
                   rounding: str, unit_real: float, unit: str, where: str,
                   hint: str = "use a wider word (--fixed q31), --acc 64, or a smaller --u-fullscale",
-                  what: str = "coefficient") -> QCoef:
+                  what: str = "coefficient", mant_max: int | None = None, shift_max: int | None = None) -> QCoef:
     """Largest shift such that |M| fits the mantissa type and |M| * input_bound fits the
     accumulator: the most significant bits within the accumulator's headroom. ``K`` is
     taken exactly (a float is its exact binary value; a Fraction stays exact); the DSMC
-    and the PID (``what="PID coefficient"``) share this one rule."""
-    m_max = (1 << (mant_bits - 1)) - 1
+    and the PID (``what="PID coefficient"``) share this one rule. ``mant_max``: a tighter bound
+    on |M| than its C type's (the ZOH law's two-word mantissas, whose high word is an int16);
+    ``shift_max``: the most shift worth having (below it M's last bits could not move a term)."""
+    m_max = (1 << (mant_bits - 1)) - 1 if mant_max is None else mant_max
     m_lim = min(m_max, ((1 << (acc_bits - 1)) - 1) // max(input_bound, 1))
     exact = Fraction(K)
     if exact == 0:
@@ -94,7 +96,8 @@ def quantise_coef(name: str, doc: str, K: float | Fraction, input_bound: int, ma
             f"{float(abs(exact)):.6g} output units per input unit, expected at most {m_lim}. hint: raise "
             "--u-fullscale, lower --x-fullscale, or use --acc 64")
     shift = 0
-    while shift < acc_bits - 2 and abs(round_rule(exact * 2 ** (shift + 1), rounding)) <= m_lim:
+    top = acc_bits - 2 if shift_max is None else min(acc_bits - 2, shift_max)
+    while shift < top and abs(round_rule(exact * 2 ** (shift + 1), rounding)) <= m_lim:
         shift += 1
     mantissa = round_rule(exact * 2**shift, rounding)
     q = QCoef(name, doc, float(exact), mantissa, shift, c_int_type(mant_bits), input_bound, unit_real, unit)

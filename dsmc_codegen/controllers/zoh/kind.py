@@ -33,7 +33,8 @@ class Zoh(ControllerKind):
         return super().plan(design, req)
 
     def plan_fixed(self, design: Design, req: Request) -> ZohFixedPlan:
-        return plan_zoh_fixed(design, req.fmt, rounding=req.rounding, acc_bits=req.acc_bits)
+        return plan_zoh_fixed(design, req.fmt, rounding=req.rounding, acc_bits=req.acc_bits,
+                              hdl=req.backend == "verilog")
 
     def plan_keys(self, plan: ZohFixedPlan) -> dict:
         return {"acc": plan.acc_bits, "rounding": plan.rounding}

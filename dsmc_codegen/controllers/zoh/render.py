@@ -22,7 +22,7 @@ from ...render.c_text import (Description, StateField, abi_check, banner, c_floa
                               rounding_doc)
 from .emulate import constants
 from .report import report_dict, report_json, report_markdown
-from .fixed import MANT_BITS, TERM_BITS, limit_words, plan_summary_lines, zoh_ops
+from .fixed import MANT_BITS, TERM_BITS, WORD, TermProgram, limit_words, plan_summary_lines, zoh_ops
 from .law import IOTA_FULLSCALES, PSI_LIMITS, REGIME_BOUNDARY, ZohModel, coefficients, gain_rule
 
 DESCRIPTION = Description("ZOH-aware sliding-mode step", (
@@ -128,21 +128,72 @@ def render_float(design: Design, fmt: FloatFormat, prefix: str, output: dict,
 
 def fixed_asserts(plan, prefix: str) -> list[dict]:
     """The range proof as C constant expressions that cannot themselves overflow: each
-    product within its 59-bit term, and the proved bounds of the sums and the state within
-    the accumulator."""
-    top = (1 << (TERM_BITS[plan.acc_bits] - 1)) - 1
+    product within its term (the two-word program: each partial product within int32), and
+    the proved bounds of the sums and the state within the accumulator."""
     C = f"INT{plan.acc_bits}_C"
-    out = [{"cond": f"{C}({abs(q.mantissa)}) <= {C}({top}) / {C}({q.input_bound})",
-            "name": f"{q.name.lower()}_fits"} for q in plan.coefficients() if q.mantissa]
+    if plan.two_word:
+        top, out = "INT32_MAX", []
+        for pr in plan.programs.values():
+            q = plan.coefs[pr.name]
+            vb, vhb, vlb = q.input_bound, (q.input_bound >> WORD) + 1, (1 << WORD) - 1
+            factors = {"v M": (pr.hi, vb), "v H": (pr.hi, vb), "v L": (pr.lo, vb), "vh M": (pr.hi, vhb),
+                       "vl M": (pr.lo, vlb), "vh L": (pr.lo, vhb), "vl L": (pr.lo, vlb)}
+            for what, bound in pr.bounds.items():
+                if what in factors:
+                    w, b = factors[what]
+                    cond = f"INT32_C({abs(w)}) <= INT32_MAX / INT32_C({b})"
+                else:
+                    cond = f"INT32_C({bound}) <= INT32_MAX"
+                out.append({"cond": cond, "name": f"{q.name.lower()}_{_c_name(what)}_fits"})
+    else:
+        top = f"{C}({(1 << (TERM_BITS[plan.acc_bits] - 1)) - 1})"
+        out = [{"cond": f"{C}({abs(q.mantissa)}) <= {top} / {C}({q.input_bound})",
+                "name": f"{q.name.lower()}_fits"} for q in plan.coefficients() if q.mantissa]
     sums = {"un_fits": plan.un_bound, "dc_fits": 2 * plan.dc_bound + plan.kappa}
     if plan.regime == "A":
         sums.update({"psi_fits": plan.psi_sum_bound, "s_fits": plan.s_bound, "iota_fits": plan.iota_sum_bound})
-    out += [{"cond": f"{C}({v}) <= {C}({top})", "name": name} for name, v in sums.items()]
+    out += [{"cond": f"{C}({v}) <= {top}", "name": name} for name, v in sums.items()]
     # the fed-forward step's hold never acts (|dc| <= max(|dc_prev|, |jump << FX|) by induction); it is
     # there so that an interval analysis proves the bound too: its value is the proof's, pinned here
     out.append({"cond": f"{prefix.upper()}_DC_MAX == {C}({plan.dbound}) * {C}({1 << plan.fx})",
                 "name": "dc_max_is_the_bound"})
     return out
+
+
+def _c_name(what: str) -> str:
+    """A partial product's name in an assert's name: "v H + vh L" -> "vh_plus_vhl"."""
+    words = {"v M": "vm", "v H": "vh", "v L": "vl", "vh M": "vhm", "vl M": "vlm", "vh L": "vhl", "vl L": "vll",
+             "v H + vh L": "x", "X + floor(Y / 2^15)": "xy", "X + shr(Y, 15)": "xy", "X << (15 - SH)": "xs",
+             "(X << (15 - SH)) + shr(Y, SH)": "xy"}
+    return words[what]
+
+
+# The two-word program's term macros, by (form, comb): X and Y of TermProgram, then the combination.
+_X = {"m2": "{mul}((v), K##_H)", "v2": "{mul}({PU}_VH(v), K)",
+      "mv2": "{add}({mul}((v), K##_H), {mul}({PU}_VH(v), K##_L))"}
+_Y = {"m2": "{mul}((v), K##_L)", "v2": "{mul}({PU}_VL(v), K)", "mv2": "{mul}({PU}_VL(v), K##_L)"}
+_COMB = {"hi": "{shr}({add}({x}, {shr_floor}({y}, {w}u)), K##_SH - {w}u)",
+         "mid": "{add}({x}, {shr}({y}, K##_SH))",  # SH = WORD: the shift named, so that it is the constant's
+         "lo": "{add}({shl}({x}, {w}u - K##_SH), {shr}({y}, K##_SH))"}
+_FORM_DOC = {"m2": "M in two words", "v2": "v in two words", "mv2": "M and v in two words"}
+_COMB_DOC = {"hi": f"SH > {WORD}", "mid": f"SH = {WORD}", "lo": f"SH < {WORD}"}
+
+
+def _term_macro(PU: str, ops, form: str, comb: str) -> dict:
+    names = {"mul": ops.mul, "add": ops.add, "shr": ops.shr, "shl": ops.shl, "shr_floor": ops.shr_floor, "PU": PU}
+    x, y = _X[form].format(**names), _Y[form].format(**names)
+    return {"name": f"{PU}_T_{form.upper()}_{comb.upper()}", "body": _COMB[comb].format(x=x, y=y, w=WORD, **names),
+            "doc": f"{_FORM_DOC[form]}, {_COMB_DOC[comb]}"}
+
+
+def term_text(plan, PU: str):
+    """``T(name, v)``: the C of T_K(v) (a macro call; none for a zero mantissa is never asked)."""
+    def T(name: str, v: str) -> str:
+        pr: TermProgram | None = plan.programs.get(name)
+        if pr is None or pr.form == "one":
+            return f"{PU}_T({v}, {PU}_{name})"
+        return f"{PU}_T_{pr.form.upper()}_{pr.comb.upper()}({v}, {PU}_{name})"
+    return T
 
 
 def render_fixed(design: Design, plan, prefix: str, output: dict, prof: TargetProfile | None,
@@ -166,7 +217,14 @@ def render_fixed(design: Design, plan, prefix: str, output: dict, prof: TargetPr
                              "boundary layer)")}
     fields = [StateField(docs[name][0], name, docs[name][1]) for name in state_bounds]
     header = controller_header(design, fmt, prefix, fields, text, FUNCTIONS_ZOH, state_bounds=state_bounds)
-    coefs = [fixed_coefficient(prefix, q, f"int{MANT_BITS[plan.acc_bits]}_t") for q in plan.coefficients()]
+    coefs = []
+    for q in plan.coefficients():
+        pr = plan.programs.get(q.name)
+        two = pr is not None and pr.form in ("m2", "mv2")
+        row = fixed_coefficient(prefix, q, "int16_t" if plan.two_word else f"int{MANT_BITS[plan.acc_bits]}_t")
+        row["words"] = (c_int_literal(pr.hi, "int16_t"), c_int_literal(pr.lo, "int16_t")) if two else None
+        coefs.append(row)
+    used = sorted({(p.form, p.comb) for p in plan.programs.values() if p.form != "one"})
     c64 = a
     ut = c_int_type(fmt.word)
     lo, hi = limit_words(plan)
@@ -182,7 +240,8 @@ def render_fixed(design: Design, plan, prefix: str, output: dict, prof: TargetPr
         u_min_word=c_int_literal(lo, ut), u_max_word=c_int_literal(hi, ut),
         clamp_lo=lo > fmt.min_int, clamp_hi=hi < fmt.max_int,
         asserts=fixed_asserts(plan, prefix), xfs=f"{design.scaling.x_fullscale:g}", x_lsb=f"{plan.x_lsb:.6g}",
-        ufs=f"{design.scaling.u_fullscale:g}", rounding=rounding_doc(plan.rounding), acc_t=a, acc_bits=plan.acc_bits)
+        ufs=f"{design.scaling.u_fullscale:g}", rounding=rounding_doc(plan.rounding), acc_t=a, acc_bits=plan.acc_bits,
+        two_word=plan.two_word, word=WORD, T=term_text(plan, PU), term_macros=[_term_macro(PU, ops, f, c) for f, c in used])
     files = file_set(prefix, fmt, header, body)
     r = report_dict(plan, prefix, warnings)
     r["inputs_digest"] = carried_digest(text)  # the report is of this generation too
