@@ -54,7 +54,7 @@ def test_example_builds_runs_and_proves(tmp_path, generator):
     assert "generating" not in again  # nothing changed: nothing generated or rebuilt
     c_file = build / "piezo" / "piezo.c"
     good = c_file.read_text()
-    c_file.write_text(good.replace("#define PIEZO_K_G ", "#define PIEZO_K_G 1 + ", 1))  # a constant corrupted
+    c_file.write_text(good.replace("#define PIEZO_K_G_H ", "#define PIEZO_K_G_H 1 + ", 1))  # a constant corrupted
     assert c_file.read_text() != good
     failed = _run(["ctest", "--output-on-failure"], cwd=build, check=False)
     assert failed.returncode != 0 and "piezo_verify" in failed.stdout, failed.stdout

@@ -11,4 +11,4 @@ dsmc_codegen_add(piezo CONFIG ../cmake/piezo.toml PREFIX piezo)
 
 add_executable(firmware.elf main.c startup.c)
 target_compile_options(firmware.elf PRIVATE -std=c99 -Wall -Wextra -Wpedantic -Wconversion -Werror)
-target_link_libraries(firmware.elf PRIVATE piezo gcc)  # libgcc: the 64-bit helpers (no C library needed)
+target_link_libraries(firmware.elf PRIVATE piezo gcc)  # libgcc: the compiler's helpers, where the code needs one (no C library)
