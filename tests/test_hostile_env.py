@@ -137,7 +137,8 @@ def test_a_corrupt_cached_module_is_built_anew(tmp_path):
     assert r.returncode == 0 and "bit-exact" in r.stdout, r.stderr
 
 
-@pytest.mark.parametrize("cache", ["file", "relative", "/proc/dsmc-cache"])
+# /proc: a folder that is there but takes no new file, not even the lock beside an entry
+@pytest.mark.parametrize("cache", ["file", "relative", "/proc/dsmc-cache", "/proc"])
 def test_unusable_or_relative_cache_paths(tmp_path, cache):
     out = tmp_path / "out"
     assert _run(["-q", "--no-verify", "--out", str(out)]).returncode == 0

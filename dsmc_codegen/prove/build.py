@@ -19,10 +19,18 @@ import subprocess
 import sys
 import sysconfig
 import tempfile
+import time
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Iterator
 
 import numpy as np
+
+try:  # POSIX: where there is no flock, concurrent builders of one entry each build it (``building``)
+    import fcntl
+except ImportError:  # pragma: no cover - Windows
+    fcntl = None
 
 try:  # the proof needs cffi's compiled backend; rendering does not
     import cffi
@@ -254,6 +262,45 @@ def publish(tmp: Path, entry: Path) -> None:
         shutil.rmtree(tmp, ignore_errors=True)
 
 
+# How long a builder waits for another's build of the same entry before it builds the entry
+# itself: longer than any one compile (sdcc: up to a minute for a 64-bit file), so that only a
+# holder that is stopped, not one that is slow, is passed by.
+BUILDING_WAIT_S = 600.0
+
+
+@contextmanager
+def building(entry: Path, wait: float = BUILDING_WAIT_S) -> Iterator[None]:
+    """Held while ``entry`` is built, so that a second builder of the same entry (the suite's
+    other xdist worker, a second verify) waits for the first's and then finds it published,
+    instead of compiling it too (two workers that reach the same STM8 file together would each
+    run sdcc on it: 4-21 s). The caller looks again once it has the lock. The lock is an flock on
+    ``<entry>.lock``, beside the entry: one per entry, so unrelated builds never wait on each
+    other, and the kernel drops it when its holder exits, however it exits. Where it cannot be
+    had (a read-only or missing folder, a file system without flock) or not within ``wait``
+    seconds (a holder that is stopped), the build goes ahead without it, as before there was a
+    lock: ``publish`` still keeps one entry whole."""
+    try:
+        fd = os.open(f"{entry}.lock", os.O_RDWR | os.O_CREAT, 0o666) if fcntl else None
+    except OSError:
+        fd = None
+    try:
+        end = time.monotonic() + wait
+        while fd is not None:
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                break
+            except BlockingIOError:
+                if time.monotonic() >= end:
+                    break
+                time.sleep(0.05)
+            except OSError:  # no flock here
+                break
+        yield
+    finally:
+        if fd is not None:
+            os.close(fd)  # and with it the lock
+
+
 def _cache_error(path: Path, exc: OSError) -> BuildError:
     return BuildError(f"build: the build cache {str(path)!r} is not a writable directory; got {exc.strerror or exc}; "
                       "expected one. hint: set DSMC_CODEGEN_CACHE to a writable directory")
@@ -321,40 +368,10 @@ def build_files(files: dict[str, str | bytes], prefix: str = "dsmc", *, sanitize
     if so is None:
         try:
             root.mkdir(parents=True, exist_ok=True)
-            tmp = Path(tempfile.mkdtemp(prefix=modname + ".", dir=root))
         except OSError as exc:
             raise _cache_error(root, exc) from None
-        for name, data in sources.items():
-            (tmp / name).write_bytes(data)
-        try:
-            check_strict(tmp / source_name, tmp, extra=flags)
-        except BuildError:
-            shutil.rmtree(tmp, ignore_errors=True)
-            raise
-        (tmp / "_batch.c").write_text(_batch_source(prefix, state_fields), encoding="utf-8")
-        built = tmp / f"{modname}.so"
-        cmd = [compiler(), "-shared", "-fPIC", "-O2", *flags, "-I", str(tmp), str(tmp / source_name),
-               str(tmp / "_batch.c"), "-o", str(built), "-Wl,-Bsymbolic"]
-        try:
-            proc = subprocess.run(cmd, capture_output=True, text=True, cwd=tmp, stdin=subprocess.DEVNULL)
-        except OSError as exc:  # the compiler went away since the warning check
-            shutil.rmtree(tmp, ignore_errors=True)
-            raise BuildError(f"build: cannot run the C compiler {cmd[0]!r} ({exc.strerror})") from None
-        if proc.returncode != 0:
-            shutil.rmtree(tmp, ignore_errors=True)
-            output = f"$ {' '.join(cmd)}\n{proc.stdout}{proc.stderr}"
-            raise BuildError(f"build: the C compiler could not build the proof's library of {source_name} (exit "
-                             f"{proc.returncode}); {compiler_summary(proc.stdout + proc.stderr, tmp)}", output=output)
-        if not (built.is_file() and built.stat().st_size > 0):  # a compiler that exits 0 and writes nothing
-            shutil.rmtree(tmp, ignore_errors=True)
-            raise BuildError(f"build: the compiler wrote no module for {source_name} (CC="
-                             f"{os.environ.get('CC', 'cc')!r}); expected {built.name}. hint: set CC to a working C "
-                             "compiler")
-        publish(tmp, work)
-        so = _published_module(work, modname)
-        if so is None:
-            raise BuildError(f"build: the build cache entry {str(work)!r} could not be published; expected a "
-                             "writable cache. hint: set DSMC_CODEGEN_CACHE to a writable directory")
+        with building(work):  # another builder may have published it while this one waited
+            so = _published_module(work, modname) or _compile_entry(sources, prefix, state_fields, flags, work)
     loaded = _LOADED.get(modname)
     if loaded is None:
         try:
@@ -366,6 +383,49 @@ def build_files(files: dict[str, str | bytes], prefix: str = "dsmc", *, sanitize
         _LOADED[modname] = loaded
     ffi, lib = loaded
     return Controller(prefix, x_ctype, u_ctype, ffi, lib, so, state_fields)
+
+
+def _compile_entry(sources: dict[str, bytes], prefix: str, state_fields, flags: tuple[str, ...],
+                   work: Path) -> Path:
+    """Compile the module of the cache entry ``work`` in a folder beside it and publish it;
+    returns the published module."""
+    root, modname, source_name = work.parent, work.name, f"{prefix}.c"
+    try:
+        tmp = Path(tempfile.mkdtemp(prefix=modname + ".", dir=root))
+    except OSError as exc:
+        raise _cache_error(root, exc) from None
+    for name, data in sources.items():
+        (tmp / name).write_bytes(data)
+    try:
+        check_strict(tmp / source_name, tmp, extra=flags)
+    except BuildError:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    (tmp / "_batch.c").write_text(_batch_source(prefix, state_fields), encoding="utf-8")
+    built = tmp / f"{modname}.so"
+    cmd = [compiler(), "-shared", "-fPIC", "-O2", *flags, "-I", str(tmp), str(tmp / source_name),
+           str(tmp / "_batch.c"), "-o", str(built), "-Wl,-Bsymbolic"]
+    try:
+        proc = subprocess.run(cmd, capture_output=True, text=True, cwd=tmp, stdin=subprocess.DEVNULL)
+    except OSError as exc:  # the compiler went away since the warning check
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise BuildError(f"build: cannot run the C compiler {cmd[0]!r} ({exc.strerror})") from None
+    if proc.returncode != 0:
+        shutil.rmtree(tmp, ignore_errors=True)
+        output = f"$ {' '.join(cmd)}\n{proc.stdout}{proc.stderr}"
+        raise BuildError(f"build: the C compiler could not build the proof's library of {source_name} (exit "
+                         f"{proc.returncode}); {compiler_summary(proc.stdout + proc.stderr, tmp)}", output=output)
+    if not (built.is_file() and built.stat().st_size > 0):  # a compiler that exits 0 and writes nothing
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise BuildError(f"build: the compiler wrote no module for {source_name} (CC="
+                         f"{os.environ.get('CC', 'cc')!r}); expected {built.name}. hint: set CC to a working C "
+                         "compiler")
+    publish(tmp, work)
+    so = _published_module(work, modname)
+    if so is None:
+        raise BuildError(f"build: the build cache entry {str(work)!r} could not be published; expected a "
+                         "writable cache. hint: set DSMC_CODEGEN_CACHE to a writable directory")
+    return so
 
 
 _LOADED: dict[str, tuple[object, object]] = {}  # libraries of this process, by module name (each loaded once)

@@ -341,8 +341,11 @@ def _lit(raw: int, nbytes: int) -> str:
 
 def _step(cmd, cwd, timeout, what, out):
     """_run for a compile or link step writing ``out``: from the step cache where it was
-    run before (:mod:`.stepcache`)."""
-    return run_cached(lambda: _run(cmd, cwd, timeout, what), cmd, Path(cwd), Path(out))
+    run before (:mod:`.stepcache`). A wait for another process's run of the same step is
+    part of the ``timeout``: the step gets what is left of it."""
+    end = time.monotonic() + timeout
+    return run_cached(lambda: _run(cmd, cwd, max(1.0, end - time.monotonic()), what), cmd, Path(cwd), Path(out),
+                      wait=timeout)
 
 
 def _run(cmd, cwd, timeout, what):

@@ -13,6 +13,8 @@ the step can read: the command's arguments that name files, and every header in 
 folder and in each source's own folder. Its outputs: the files the step wrote in its output's
 folder named as the output or beginning with its stem and a dot (``dsmc.rel``, ``dsmc.asm``,
 ``dsmc.su``, ``pil.map`` ...). Where the cache cannot be read or written, the step simply runs.
+Two processes that need the same step at once run it once: the second waits for the first's
+(``build.building``) and copies it.
 """
 
 from __future__ import annotations
@@ -25,7 +27,8 @@ import tempfile
 from pathlib import Path
 from typing import Callable, Optional, Sequence
 
-from ..build import cache_root as build_cache_root, publish  # one place decides where the cache is
+# one place decides where the cache is and how an entry is made
+from ..build import BUILDING_WAIT_S, building, cache_root as build_cache_root, publish
 
 _FORMAT = b"dsmc-codegen pil step cache 1\0"
 
@@ -93,14 +96,28 @@ def step_key(cmd: Sequence[str], cwd: Path) -> Optional[str]:
 
 
 def run_cached(run: Callable[[], subprocess.CompletedProcess], cmd: Sequence[str], cwd: Path,
-               out: Path) -> subprocess.CompletedProcess:
+               out: Path, wait: float = BUILDING_WAIT_S) -> subprocess.CompletedProcess:
     """``run()`` (which runs ``cmd`` in ``cwd`` and raises if it fails), or what it wrote
-    and printed the last time, copied from the cache."""
+    and printed the last time, copied from the cache. Where another process is running the
+    same step, this one waits for it (up to ``wait`` seconds) and copies what it wrote."""
     key = step_key(cmd, cwd)
     if key is None:
         return run()
     entry = _cache_root() / key
-    stem = out.name.split(".")[0] + "."
+    found = _copied(entry, cmd, out)
+    if found is not None:
+        return found
+    try:
+        entry.parent.mkdir(parents=True, exist_ok=True)
+    except OSError:
+        pass
+    with building(entry, wait):
+        return _copied(entry, cmd, out) or _run_and_keep(run, entry, out)
+
+
+def _copied(entry: Path, cmd: Sequence[str], out: Path) -> Optional[subprocess.CompletedProcess]:
+    """What the step wrote and printed when it was run before, copied beside ``out``; None
+    where the cache has no such step (or it cannot be read)."""
     try:
         if (entry / "_stderr").is_file():
             for f in entry.iterdir():
@@ -110,6 +127,14 @@ def run_cached(run: Callable[[], subprocess.CompletedProcess], cmd: Sequence[str
                                                (entry / "_stderr").read_text())
     except OSError:
         pass
+    return None
+
+
+def _run_and_keep(run: Callable[[], subprocess.CompletedProcess], entry: Path,
+                  out: Path) -> subprocess.CompletedProcess:
+    """``run()``, and what it wrote beside ``out`` and printed kept as ``entry``."""
+    stem = out.name.split(".")[0] + "."
+
     def ours(p: Path) -> bool:
         return p.name == out.name or p.name.startswith(stem)
 
@@ -118,8 +143,7 @@ def run_cached(run: Callable[[], subprocess.CompletedProcess], cmd: Sequence[str
     try:
         wrote = [p for p in out.parent.iterdir()
                  if ours(p) and p.is_file() and before.get(p.name) != p.stat().st_mtime_ns]
-        entry.parent.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(prefix=key + ".", dir=entry.parent))
+        tmp = Path(tempfile.mkdtemp(prefix=entry.name + ".", dir=entry.parent))
         for p in wrote:
             shutil.copy(p, tmp / p.name)
         (tmp / "_stdout").write_text(proc.stdout or "")
