@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import functools
 import hashlib
-import importlib.util
 import inspect
 import itertools
 import math
@@ -149,18 +148,27 @@ def _batch_proto(name: str) -> str:
     return f"void batch_{name}(size_t len, {args}, {ret} *out)"
 
 
+def _call_proto(name: str) -> str:
+    ret, _, params = SIGS[name]
+    return f"{ret} call_{name}({', '.join(f'{t} {p}' for t, p in params)})"
+
+
 def batch_source() -> str:
+    """Per primitive, a batch loop and a function of its own that calls it once: the header's
+    are static inline, and the library is loaded by its exported symbols (cffi's ABI mode)."""
     parts = ["#include <stddef.h>\n#include \"dsmc_fixed.h\"\n"]
     for name in PRIMITIVES:
         _, _, params = SIGS[name]
         call = ", ".join(f"{p}[i]" for _, p in params)
         parts.append(f"{_batch_proto(name)};\n{_batch_proto(name)}\n{{\n    size_t i;\n"
-                     f"    for (i = 0; i < len; ++i) out[i] = {name}({call});\n}}\n")
+                     f"    for (i = 0; i < len; ++i) out[i] = {name}({call});\n}}\n"
+                     f"{_call_proto(name)};\n{_call_proto(name)}\n{{\n"
+                     f"    return {name}({', '.join(p for _, p in params)});\n}}\n")
     return "\n".join(parts)
 
 
 def cdef() -> str:
-    return "\n".join(f"{p.c_signature};\n{_batch_proto(name)};" for name, p in PRIMITIVES.items())
+    return "\n".join(f"{_call_proto(name)};\n{_batch_proto(name)};" for name in PRIMITIVES)
 
 
 class CLib:
@@ -180,7 +188,7 @@ class CLib:
         return out
 
     def call(self, name: str, *args: int) -> int:
-        return int(getattr(self.lib, name)(*args))
+        return int(getattr(self.lib, f"call_{name}")(*args))
 
 
 BUILDS = [("0", "1"), ("1", "1"), ("1", "0")]
@@ -269,35 +277,43 @@ def test_build_dependence_is_seen():
 
 
 def compile_clib(include: Path, work: Path, tag: str, flags: list[str], opt: str = "-O2") -> CLib:
-    """The batch wrappers of every primitive over the header in `include`, as a cffi module."""
+    """The batch wrappers of every primitive over the header in `include`, as a shared library
+    loaded by cffi in ABI mode, as the proof loads its own (prove.build): no glue against
+    Python's headers to compile, which was 0.65 s of a 0.75 s build at -O0 and 2.2 s of 2.6 s
+    at -O2 (with an empty build cache the offset-binary mutants build 25 of these, the sweeps 3)."""
     import cffi
 
-    from dsmc_codegen.prove.build import cache_root, publish
+    from dsmc_codegen.prove.build import building, cache_root, compiler, publish
     source, args = batch_source(), ["-std=c99", opt, "-fno-wrapv", *flags]
-    h = hashlib.sha256(repr((source, args, cffi.__version__, sys.version)).encode())
+    h = hashlib.sha256(repr((source, args, compiler(), "cffi abi mode")).encode())
     for f in sorted(include.glob("*.h")):
         h.update(f.name.encode() + b"\0" + f.read_bytes())
     modname = f"_dsmc_fixed_primitives_test_{tag}_{h.hexdigest()[:16]}"
     kept = cache_root() / modname  # by content, in the build cache: a second run compiles nothing
-    so = next(kept.glob(f"{modname}*.so"), None) if kept.is_dir() else None
-    if so is None:
-        ffi = cffi.FFI()
-        ffi.cdef(cdef())
-        # cffi's own glue is not held to -Wconversion; test_header_strict checks this same source.
-        ffi.set_source(modname, source, include_dirs=[str(include)], extra_compile_args=args)
-        so = Path(ffi.compile(tmpdir=str(work), verbose=False))
+    so = kept / f"{modname}.so"
+    if not so.is_file():
         try:
             kept.parent.mkdir(parents=True, exist_ok=True)
-            tmp = Path(tempfile.mkdtemp(prefix=modname + ".", dir=kept.parent))
-            shutil.copy(so, tmp / so.name)
         except OSError:
             pass
-        else:
-            publish(tmp, kept)
-    spec = importlib.util.spec_from_file_location(modname, so)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return CLib(module.ffi, module.lib)
+        with building(kept):  # the other xdist worker needs the same three builds
+            if not so.is_file():
+                so = work / so.name
+                src = work / f"{modname}.c"
+                src.write_text(source)
+                cmd = [compiler(), *args, "-shared", "-fPIC", "-I", str(include), str(src), "-o", str(so)]
+                proc = subprocess.run(cmd, capture_output=True, text=True)
+                assert proc.returncode == 0, f"{' '.join(cmd)}\n{proc.stderr}"
+                try:
+                    tmp = Path(tempfile.mkdtemp(prefix=modname + ".", dir=kept.parent))
+                    shutil.copy(so, tmp / so.name)
+                except OSError:
+                    pass
+                else:
+                    publish(tmp, kept)
+    ffi = cffi.FFI()
+    ffi.cdef(cdef())
+    return CLib(ffi, ffi.dlopen(str(so)))
 
 
 _TWIN_RESULTS: dict[tuple[str, int], list] = {}  # the twin over the same rows, once per process
