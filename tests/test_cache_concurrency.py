@@ -18,6 +18,8 @@ import pytest
 from conftest import REPO
 from dsmc_codegen.prove.build import building
 
+pytestmark = pytest.mark.slow  # processes started together, and builds that take a second on purpose
+
 # Each process gets ready (imports, generation), says so, and looks into the cache only when
 # all are ready: the looks fall within milliseconds of each other, well inside one build's time,
 # so that without the wait every one of them misses and builds.
