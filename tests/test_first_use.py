@@ -66,22 +66,22 @@ def test_a_64_bit_program_names_its_32_bit_alternative():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("kw", [{}, {"format": "q7"}, {"law": "zoh"}, {"controller": "pid"},
-                                {"gains": "dsmc2", "target": "stm8"}])
+@pytest.mark.parametrize("kw", [{}, {"format": "q7"}, {"law": "zoh"}, {"law": "zoh", "T": 1e-4},
+                                {"controller": "pid"}, {"gains": "dsmc2", "target": "stm8"}])
 def test_sdcc_compiles_every_fixed_point_file_without_a_warning(tmp_path, kw):
-    """The files an STM8 runs (16-bit words, 32-bit accumulators; q31 and the ZOH law's regime A
-    compile clean too, by hand, but take sdcc a minute each: 64-bit arithmetic): the sig step,
-    q7, the ZOH law's regime B, the PID and grouping wide (DSMC #2's default; the default at
-    fast T). Compiled as verify --target stm8 compiles them (sdcc -mstm8 --opt-code-size
-    --std-c99), from its step cache: the PIL tests compile the same files (sdcc takes 4-21 s
-    for each), so the designs are theirs."""
+    """The files an STM8 runs (16-bit words, 32-bit accumulators; q31 compiles clean too, by
+    hand, but takes sdcc a minute: 64-bit arithmetic): the sig step, q7, the ZOH law's regimes B
+    and A, the PID and grouping wide (DSMC #2's default; the default at fast T). Compiled as
+    verify --target stm8 compiles them (sdcc -mstm8 --opt-code-size --std-c99), from its step
+    cache: the PIL tests compile the same files (sdcc takes 4-21 s for each), so the designs
+    are theirs."""
     from conftest import have, write
     from dsmc_codegen.api import GAIN_PRESETS
     from dsmc_codegen.prove.pil.runner import compile_code
     if not have("sdcc"):
         pytest.skip("sdcc not installed (CI installs it)")
-    gains = kw.pop("gains", None)
-    design = Design(gains=GAIN_PRESETS[gains]) if gains else Design()
+    gains, T = kw.pop("gains", None), kw.pop("T", None)
+    design = Design(gains=GAIN_PRESETS[gains]) if gains else Design(T=T) if T else Design()
     options = Options(kw.pop("format", "q15"), **kw)
     files = generate(design, options).files
     if gains == "dsmc2":

@@ -223,9 +223,9 @@ def test_formal_proof_sees_a_missing_clamp(tmp_path, clamp):
     files = dict(zoh(REGIME_A).files)
     text = files["dsmc.c"]
     old = {"iota": "st->iota = dsmc_clamp_i32(iota, -DSMC_I_MAX, DSMC_I_MAX);",
-           "psi": "psi = dsmc_clamp_i32(psi, -DSMC_P_MAX, DSMC_P_MAX);"}[clamp]
+           "psi": "return dsmc_clamp_i32(psi, -DSMC_P_MAX, DSMC_P_MAX);"}[clamp]
     assert old in text
-    files["dsmc.c"] = text.replace(old, "st->iota = iota;" if clamp == "iota" else "")
+    files["dsmc.c"] = text.replace(old, "st->iota = iota;" if clamp == "iota" else "return psi;")
     d = write(files, tmp_path / "z")
     with pytest.raises(VerificationError):
         prove_formal(d)
@@ -277,6 +277,21 @@ def test_regime_b_on_8_bit_cores(tmp_path, target, bar):
     res = verify_on_target(d, target, n=600)
     assert res.exact and res.count_kind == "cycles" and res.count_median <= bar, res.count_median
 
+
+
+@pytest.mark.slow
+def test_regime_a_on_stm8(tmp_path):
+    """sdcc compiles regime A's 32-bit program (15 s: the step's long sums are functions of
+    their own, since sdcc's common-subexpression pass takes 3 min over the step as one) and
+    it is bit-exact on the STM8; 12 979 cycles at 100 us (bench/law_table.py --cycles)."""
+    from dsmc_codegen.prove.on_target import verify_on_target
+    from dsmc_codegen.prove.pil import TARGETS
+    if not TARGETS["stm8"].available():
+        pytest.skip("stm8 toolchain missing (CI installs it)")
+    d = write(dict(zoh(REGIME_A).files), tmp_path / "z")
+    res = verify_on_target(d, "stm8", n=600)
+    assert res.exact and res.n_fields == 9 and res.count_kind == "cycles" and res.count_median <= 13500, \
+        res.count_median
 
 @pytest.mark.parametrize("T", [REGIME_A, REGIME_B])
 def test_verilog_cosimulation_is_bit_exact(T):
