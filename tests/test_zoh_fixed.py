@@ -283,7 +283,7 @@ def test_regime_b_on_8_bit_cores(tmp_path, target, bar):
 def test_regime_a_on_stm8(tmp_path):
     """sdcc compiles regime A's 32-bit program (15 s: the step's long sums are functions of
     their own, since sdcc's common-subexpression pass takes 3 min over the step as one) and
-    it is bit-exact on the STM8; 12 979 cycles at 100 us (bench/law_table.py --cycles)."""
+    it is bit-exact on the STM8; 12 979 cycles at 100 us (verify --target stm8)."""
     from dsmc_codegen.prove.on_target import verify_on_target
     from dsmc_codegen.prove.pil import TARGETS
     if not TARGETS["stm8"].available():
