@@ -96,6 +96,25 @@
 #endif
 #endif
 
+/* avr-gcc makes the unsigned 16 x 16 -> 32 product of the 8-bit shape's multiply-accumulate
+ * (dsmc_ob_mac_i16) a call of libgcc's __umulhisi3, with fixed argument and result
+ * registers, and an 8 x 16 product a 16 x 16 one; with DSMC_AVR_ASM 1 the two
+ * multiply-accumulates are the core's MUL instructions in GNU extended asm, added into the
+ * accumulator where it lies (the same integers: 407 -> 335 cycles a step on an ATmega328P).
+ * The default is 1 under avr-gcc for a core with MUL, else 0: every other compiler (sdcc,
+ * Frama-C, the host's) compiles the portable C, which is the reference semantics. Define it
+ * to 0 for the portable C under avr-gcc too. */
+#ifndef DSMC_AVR_ASM
+#if defined(__AVR__) && defined(__GNUC__) && !defined(__clang__) && defined(__AVR_HAVE_MUL__)
+#define DSMC_AVR_ASM 1
+#else
+#define DSMC_AVR_ASM 0
+#endif
+#endif
+#if DSMC_AVR_ASM && !(defined(__AVR__) && defined(__GNUC__) && defined(__AVR_HAVE_MUL__))
+#error "DSMC_AVR_ASM 1 needs GNU C for an AVR core with MUL (avr-gcc); define it to 0 for the portable C"
+#endif
+
 /* ---------------------------------------------------------------- saturation */
 
 /* Contract: x is any int32 value; returns x clamped into [INT8_MIN, INT8_MAX] = [-128, 127].
@@ -737,6 +756,54 @@ static inline uint32_t dsmc_obn_from_i32(int32_t x, unsigned n)
     return (uint32_t)x + (UINT32_C(0x80000000) >> n);
 }
 
+#if DSMC_AVR_ASM
+/* The AVR's multiply-accumulates (DSMC_AVR_ASM). The products of the bytes, from MUL in
+ * r1:r0, are added (ADD, ADC) or subtracted (SUB, SBC) into the accumulator byte by byte,
+ * each carry or borrow taken up to its top byte through z, a zero of our own while r1 is
+ * taken; r0 is the compiler's scratch register and r1 its zero register, cleared again at
+ * the end (clr __zero_reg__). z is written before the inputs are last read, hence "=&r". */
+#define DSMC_IMPL_AVR_MAC_U16(ADD, ADC) \
+    "clr %[z]\n\t" \
+    "mul %A[m], %A[d]\n\t" ADD " %A[acc], r0\n\t" ADC " %B[acc], r1\n\t" ADC " %C[acc], %[z]\n\t" ADC " %D[acc], %[z]\n\t" \
+    "mul %B[m], %B[d]\n\t" ADD " %C[acc], r0\n\t" ADC " %D[acc], r1\n\t" \
+    "mul %A[m], %B[d]\n\t" ADD " %B[acc], r0\n\t" ADC " %C[acc], r1\n\t" ADC " %D[acc], %[z]\n\t" \
+    "mul %B[m], %A[d]\n\t" ADD " %B[acc], r0\n\t" ADC " %C[acc], r1\n\t" ADC " %D[acc], %[z]\n\t" \
+    "clr __zero_reg__"
+#define DSMC_IMPL_AVR_MAC_U8(ADD, ADC) \
+    "clr %[z]\n\t" \
+    "mul %[m], %A[d]\n\t" ADD " %A[acc], r0\n\t" ADC " %B[acc], r1\n\t" ADC " %C[acc], %[z]\n\t" ADC " %D[acc], %[z]\n\t" \
+    "mul %[m], %B[d]\n\t" ADD " %B[acc], r0\n\t" ADC " %C[acc], r1\n\t" ADC " %D[acc], %[z]\n\t" \
+    "clr __zero_reg__"
+
+/* GCC counts an asm statement as one instruction per line, so at -Os it would call these
+ * helpers and the two primitives that use them out of line (406 cycles a step, measured);
+ * inlined, the constant mantissa keeps one path. */
+__attribute__((__always_inline__)) static inline uint32_t dsmc_ob_mac_i16(uint32_t acc, int16_t a, int16_t b, int16_t k);
+__attribute__((__always_inline__)) static inline uint32_t dsmc_ob_mac_u8_i16(uint32_t acc, int16_t a, int16_t b, int16_t k);
+
+/* Implementation helper, not a primitive (proved on the simulated AVR, through the
+ * primitives that use it): m and d are any uint16 values; returns (acc - m d) mod 2^32 if
+ * sub, else (acc + m d) mod 2^32: four MUL, 23 cycles. */
+__attribute__((__always_inline__)) static inline uint32_t dsmc_impl_avr_mac_u16(uint32_t acc, uint16_t m, uint16_t d, int sub)
+{
+    uint8_t z;
+    if (sub) __asm__ (DSMC_IMPL_AVR_MAC_U16("sub", "sbc") : [acc] "+r" (acc), [z] "=&r" (z) : [m] "r" (m), [d] "r" (d));
+    else __asm__ (DSMC_IMPL_AVR_MAC_U16("add", "adc") : [acc] "+r" (acc), [z] "=&r" (z) : [m] "r" (m), [d] "r" (d));
+    return acc;
+}
+
+/* Implementation helper, not a primitive (proved on the simulated AVR, through the
+ * primitives that use it): m is any uint8 value and d any uint16 value; returns
+ * (acc - m d) mod 2^32 if sub, else (acc + m d) mod 2^32: two MUL, 13 cycles. */
+__attribute__((__always_inline__)) static inline uint32_t dsmc_impl_avr_mac_u8(uint32_t acc, uint8_t m, uint16_t d, int sub)
+{
+    uint8_t z;
+    if (sub) __asm__ (DSMC_IMPL_AVR_MAC_U8("sub", "sbc") : [acc] "+r" (acc), [z] "=&r" (z) : [m] "r" (m), [d] "r" (d));
+    else __asm__ (DSMC_IMPL_AVR_MAC_U8("add", "adc") : [acc] "+r" (acc), [z] "=&r" (z) : [m] "r" (m), [d] "r" (d));
+    return acc;
+}
+#endif
+
 /* Contract: acc is any uint32 value and a, b, k any int16 values; returns (acc + k (a - b)) mod 2^32.
  * Rounding: none (exact modulo 2^32).
  * Scaling and overflow: a and b share one format and k is a mantissa; in an offset-binary
@@ -750,9 +817,14 @@ static inline uint32_t dsmc_ob_mac_i16(uint32_t acc, int16_t a, int16_t b, int16
 {
     const uint16_t d = (uint16_t)((uint16_t)a - (uint16_t)b);
     const uint16_t m = (uint16_t)(k < 0 ? (uint16_t)(0u - (uint16_t)k) : (uint16_t)k);
+#if DSMC_AVR_ASM
+    if (m <= 255u) acc = dsmc_impl_avr_mac_u8(acc, (uint8_t)m, d, k < 0);  /* 230 of the default design */
+    else acc = dsmc_impl_avr_mac_u16(acc, m, d, k < 0);
+#else
     const uint32_t p = (uint32_t)m * (uint32_t)d;
     if (k < 0) acc -= p;
     else acc += p;
+#endif
     if (a < b) {
         if (k < 0) acc += (uint32_t)m << 16;
         else acc -= (uint32_t)m << 16;
@@ -771,12 +843,17 @@ static inline uint32_t dsmc_ob_mac_u8_i16(uint32_t acc, int16_t a, int16_t b, in
 {
     const uint16_t d = (uint16_t)((uint16_t)a - (uint16_t)b);
     const uint8_t km = (uint8_t)(k < 0 ? (uint16_t)(0u - (uint16_t)k) : (uint16_t)k);
+#if DSMC_AVR_ASM
+    DSMC_FIXED_CHECK(k >= -255 && k <= 255);
+    acc = dsmc_impl_avr_mac_u8(acc, km, d, k < 0);
+#else
     const uint16_t lo = (uint16_t)((unsigned)(uint8_t)d * km);
     const uint16_t hi = (uint16_t)((unsigned)(uint8_t)(d >> 8) * km);
     const uint32_t p = (uint32_t)lo + ((uint32_t)hi << 8);
     DSMC_FIXED_CHECK(k >= -255 && k <= 255);
     if (k < 0) acc -= p;
     else acc += p;
+#endif
     if (a < b) {
         if (k < 0) acc += (uint32_t)km << 16;
         else acc -= (uint32_t)km << 16;

@@ -45,17 +45,29 @@ def test_generated_step_bit_exact_on_target(generate, target, fmt, gains):
     assert res.count_median > 0 and res.step_code_bytes and res.state_ram_bytes > 0
 
 
-@pytest.mark.parametrize("target, bar", [("avr", 412), ("stm8", 1300)])
+@pytest.mark.parametrize("target, bar", [("avr", 340), ("stm8", 1300)])
 def test_default_q15_takes_the_8bit_shape_on_8bit_cores(generate, target, bar):
     """The default q15 files, no --target: avr-gcc and sdcc select the 8-bit shape
     (DSMC_8BIT_SHAPE) by themselves; bit-exact in outputs and state, and within the
     issue's bar: on the AVR the expert's step, 440 cycles measured like for like on the
     bench's 1000 vectors (median with the call; the signed shape takes 657 and 1484), which
-    avr-gcc's form of the shape beats (407), held to 412."""
+    avr-gcc's form of the shape beats (335, its multiply-accumulates in MUL asm:
+    DSMC_AVR_ASM), held to 340."""
     _need(target)
     res = verify_on_target(generate(Design(), "q15"), target, n=1000)  # bench/pil_table.py's vectors
     assert res.exact and res.n_inits == N_INITS and res.n_fields == 5
     assert res.count_kind == "cycles" and res.count_median <= bar, res.count_median
+
+
+def test_default_q15_in_portable_c_on_avr(generate):
+    """DSMC_AVR_ASM 0: avr-gcc compiles the portable C of the multiply-accumulates (libgcc's
+    __umulhisi3), the same integers bit for bit in outputs and state; 407 cycles, held to
+    412, and the MUL asm's step is faster."""
+    _need("avr")
+    d = generate(Design(), "q15")
+    res = verify_on_target(d, "avr", n=1000, extra_cflags=["-DDSMC_AVR_ASM=0"])
+    assert res.exact and res.n_inits == N_INITS and res.n_fields == 5
+    assert res.count_median <= 412 and verify_on_target(d, "avr", n=1000).count_median < res.count_median
 
 
 @pytest.mark.parametrize("target", ["avr", "stm8"])

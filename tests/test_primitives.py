@@ -969,6 +969,177 @@ def test_offset_binary_checks_catch_mutants(tmp_path, old, new, check, words, sa
         check(lib)
 
 
+# ------------------------------------ the AVR's MUL path (DSMC_AVR_ASM), on the simulated AVR
+# avr-gcc compiles dsmc_ob_mac_i16 and dsmc_ob_mac_u8_i16 as GNU asm of MUL instructions, which
+# no host build sees: they are run on the ATmega328P in simavr through the PIL harness, a
+# controller-shaped program whose state is an accumulator per mantissa, printed after every
+# init and every step and compared with the twins.
+
+# both sides of dsmc_ob_mac_i16's 8-bit path (|k| <= 255) too
+AVR_MAC_K = sorted(set(MAC_K) | {-256, -255, 255, 256})
+AVR_INITS = [(0, 0), (-1, -1), (-32768, 0), (32767, -1), (0, 1), (-1, -2), (-32768, -1), (0x1234, 0x5678)]
+AVR_HEADER = """#ifndef DSMC_H
+#define DSMC_H
+#include <stdint.h>
+typedef int16_t dsmc_x_t;
+typedef int16_t dsmc_u_t;
+typedef struct {{ {fields} }} dsmc_state_t;
+void dsmc_init(dsmc_state_t *st, dsmc_x_t x0, dsmc_u_t u0);
+dsmc_u_t dsmc_step(dsmc_state_t *st, dsmc_x_t x_meas, dsmc_x_t x_ref);
+#endif
+"""
+
+
+def _avr_c_int16(k: int) -> str:
+    return "INT16_MIN" if k == fp.INT16_MIN else f"((int16_t)({k}))"
+
+
+def _avr_mac_program(d: Path, header: str) -> list[tuple[str, str]]:
+    """Write the program into d (with `header` as dsmc_fixed.h): each step runs
+    dsmc_ob_mac_i16 for every mantissa of AVR_MAC_K and dsmc_ob_mac_u8_i16 for every one of
+    MAC_U8_K on (x_meas, x_ref), each into its own accumulator, and both once more with the
+    mantissa in a register (the previous x_meas; the previous x_ref % 256); init sets every
+    accumulator to (x0 mod 2^16) 2^16 + (u0 mod 2^16). Returns the state's fields."""
+    calls = [("dsmc_ob_mac_i16", f"m{i}", _avr_c_int16(k)) for i, k in enumerate(AVR_MAC_K)]
+    calls += [("dsmc_ob_mac_u8_i16", f"u{i}", _avr_c_int16(k)) for i, k in enumerate(MAC_U8_K)]
+    calls += [("dsmc_ob_mac_i16", "v16", "st->ka"), ("dsmc_ob_mac_u8_i16", "v8", "st->kb")]
+    fields = [("uint32_t", f) for _, f, _ in calls] + [("int16_t", "ka"), ("int16_t", "kb")]
+    (d / "dsmc.h").write_text(AVR_HEADER.format(fields=" ".join(f"{c} {n};" for c, n in fields)))
+    body = ["#include \"dsmc.h\"", "#include \"dsmc_fixed.h\"",
+            "void dsmc_init(dsmc_state_t *st, dsmc_x_t x0, dsmc_u_t u0)", "{",
+            "    const uint32_t acc = ((uint32_t)(uint16_t)x0 << 16) | (uint16_t)u0;"]
+    body += [f"    st->{f} = acc;" for _, f, _ in calls]
+    body += ["    st->ka = x0;", "    st->kb = (int16_t)(u0 % 256);", "}",
+             "dsmc_u_t dsmc_step(dsmc_state_t *st, dsmc_x_t x_meas, dsmc_x_t x_ref)", "{"]
+    body += [f"    st->{f} = {fn}(st->{f}, x_meas, x_ref, {k});" for fn, f, k in calls]
+    body += ["    st->ka = x_meas;", "    st->kb = (int16_t)(x_ref % 256);", "    return x_meas;", "}", ""]
+    (d / "dsmc.c").write_text("\n".join(body))
+    (d / "dsmc_fixed.h").write_text(header)
+    (d / "dsmc_runtime.h").write_text((RUNTIME / "dsmc_runtime.h").read_text(encoding="utf-8"))
+    return fields
+
+
+def _avr_mac_vectors() -> tuple[list[tuple[int, int]], list[tuple[int, int, int]]]:
+    """(x_meas, x_ref) with every pair of int16 edges, then a differing by a dense stride of
+    differences from a random b; init again every 61 steps with the accumulators at an
+    edge of the offset-binary range, where a carry or borrow runs through every byte."""
+    r = random.Random(24)
+    e = sorted(set(edges("int16_t")) | {-257, -256, -255, 255, 256, 257})
+    vec = [(a, b) for a in e for b in e]
+    for i in range(5000 - len(vec)):
+        b = r.randint(fp.INT16_MIN, fp.INT16_MAX)
+        a = (b + i * 40503 + 0x8000) % (1 << 16) - 0x8000  # a - b = 40503 i mod 2^16: every high byte
+        vec.append((a, b))
+    inits = [(k, *AVR_INITS[(k // 61) % len(AVR_INITS)]) for k in range(61, len(vec), 61)]
+    return vec, inits
+
+
+def _avr_mac_model(vec, inits, fields) -> dict[str, list[int]]:
+    """The state after every step, from the twins."""
+    mac, mac8 = PRIMITIVES["dsmc_ob_mac_i16"].py, PRIMITIVES["dsmc_ob_mac_u8_i16"].py
+    ks = {f"m{i}": k for i, k in enumerate(AVR_MAC_K)}
+    ks8 = {f"u{i}": k for i, k in enumerate(MAC_U8_K)}
+    starts = dict((k, (x0, u0)) for k, x0, u0 in [(0, *AVR_INITS[0]), *inits])
+    st: dict[str, int] = {}
+    out: dict[str, list[int]] = {n: [] for _, n in fields}
+    for i, (a, b) in enumerate(vec):
+        if i in starts:
+            x0, u0 = starts[i]
+            st = {n: ((x0 % (1 << 16)) << 16) | (u0 % (1 << 16)) for _, n in fields}
+            st["ka"], st["kb"] = x0, int(math.fmod(u0, 256))
+        for n in st:
+            if n in ks:
+                st[n] = mac(st[n], a, b, ks[n])
+            elif n in ks8:
+                st[n] = mac8(st[n], a, b, ks8[n])
+        st["v16"], st["v8"] = mac(st["v16"], a, b, st["ka"]), mac8(st["v8"], a, b, st["kb"])
+        st["ka"], st["kb"] = a, int(math.fmod(b, 256))
+        for n in out:
+            out[n].append(st[n])
+    return out
+
+
+def _avr_mac_run(tmp_path: Path, header: str, flags: list[str], timeout: float = 120.0):
+    from dsmc_codegen.prove.pil import run_on_target
+    d = tmp_path / "src"
+    d.mkdir()
+    fields = _avr_mac_program(d, header)
+    vec, inits = _avr_mac_vectors()
+    x0, u0 = AVR_INITS[0]
+    res = run_on_target("avr", d, x_type="int16_t", u_type="int16_t", x0=x0, u0=u0, vectors=vec, inits=inits,
+                        state_fields=fields, extra_cflags=flags, build_dir=tmp_path / "b", timeout=timeout)
+    want = _avr_mac_model(vec, inits, fields)
+    bad = {n: next(i for i, (g, w) in enumerate(zip(res.states[n], want[n])) if g != w)
+           for n in want if res.states[n] != want[n]}
+    assert not bad, f"first step that differs, per accumulator: {bad}"
+    assert res.outputs == [a for a, _ in vec]
+    return res
+
+
+def _need_avr():
+    from dsmc_codegen.prove.pil import TARGETS
+    if not TARGETS["avr"].available():
+        pytest.skip(f"avr: {TARGETS['avr'].missing()} absent")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("asm", ["1", "0"])
+def test_ob_mac_on_the_simulated_avr(tmp_path, asm):
+    """Every mantissa of the host's dense tests, and one in a register, over every pair of
+    int16 edges and a dense stride of differences, from accumulators at every byte edge:
+    the accumulators after every step equal the twins', with the MUL asm (DSMC_AVR_ASM 1, the
+    default: no call of libgcc's __umulhisi3 is left) and with the portable C (0: there is)."""
+    _need_avr()
+    res = _avr_mac_run(tmp_path, HEADER.read_text(encoding="utf-8"), [f"-DDSMC_AVR_ASM={asm}"])
+    syms = subprocess.run(["avr-nm", res.elf], capture_output=True, text=True, check=True).stdout
+    assert ("__umulhisi3" in syms) == (asm == "0"), syms
+
+
+AVR_ASM_MUTANTS = {  # a one-token change of the MUL asm or of how it is chosen
+    "u16: byte 0's carry stops at byte 2": (
+        '"mul %A[m], %A[d]\\n\\t" ADD " %A[acc], r0\\n\\t" ADC " %B[acc], r1\\n\\t" ADC " %C[acc], %[z]\\n\\t" '
+        'ADC " %D[acc], %[z]\\n\\t" \\\n    "mul %B[m], %B[d]',
+        '"mul %A[m], %A[d]\\n\\t" ADD " %A[acc], r0\\n\\t" ADC " %B[acc], r1\\n\\t" ADC " %C[acc], %[z]\\n\\t" '
+        '\\\n    "mul %B[m], %B[d]'),
+    "u16: the last cross product's carry dropped": (
+        '"mul %B[m], %A[d]\\n\\t" ADD " %B[acc], r0\\n\\t" ADC " %C[acc], r1\\n\\t" ADC " %D[acc], %[z]\\n\\t" \\',
+        '"mul %B[m], %A[d]\\n\\t" ADD " %B[acc], r0\\n\\t" ADC " %C[acc], r1\\n\\t" \\'),
+    "u16: a cross product of the wrong bytes": ('"mul %B[m], %A[d]\\n\\t"', '"mul %B[m], %B[d]\\n\\t"'),
+    "u16: the high product one byte low": (
+        '"mul %B[m], %B[d]\\n\\t" ADD " %C[acc], r0\\n\\t" ADC " %D[acc], r1\\n\\t"',
+        '"mul %B[m], %B[d]\\n\\t" ADD " %B[acc], r0\\n\\t" ADC " %C[acc], r1\\n\\t"'),
+    "u8: the high byte's carry dropped": (
+        '"mul %[m], %B[d]\\n\\t" ADD " %B[acc], r0\\n\\t" ADC " %C[acc], r1\\n\\t" ADC " %D[acc], %[z]\\n\\t" \\',
+        '"mul %[m], %B[d]\\n\\t" ADD " %B[acc], r0\\n\\t" ADC " %C[acc], r1\\n\\t" \\'),
+    "u8: the low byte's carry stops at byte 1": (
+        '"mul %[m], %A[d]\\n\\t" ADD " %A[acc], r0\\n\\t" ADC " %B[acc], r1\\n\\t" ADC " %C[acc], %[z]\\n\\t" '
+        'ADC " %D[acc], %[z]\\n\\t" \\\n    "mul %[m], %B[d]',
+        '"mul %[m], %A[d]\\n\\t" ADD " %A[acc], r0\\n\\t" ADD " %B[acc], r1\\n\\t" ADC " %C[acc], %[z]\\n\\t" '
+        'ADC " %D[acc], %[z]\\n\\t" \\\n    "mul %[m], %B[d]'),
+    "u16: a borrow taken as a carry": ('DSMC_IMPL_AVR_MAC_U16("sub", "sbc")', 'DSMC_IMPL_AVR_MAC_U16("sub", "adc")'),
+    "u8: the sum where the difference is meant": ('DSMC_IMPL_AVR_MAC_U8("sub", "sbc")', 'DSMC_IMPL_AVR_MAC_U8("add", "adc")'),
+    "the zero register left dirty": ('    "clr __zero_reg__"\n#define DSMC_IMPL_AVR_MAC_U8', '    ""\n#define DSMC_IMPL_AVR_MAC_U8'),
+    "u16: z without its early clobber, in an input's register": (
+        'DSMC_IMPL_AVR_MAC_U16("sub", "sbc") : [acc] "+r" (acc), [z] "=&r" (z)',
+        'DSMC_IMPL_AVR_MAC_U16("sub", "sbc") : [acc] "+r" (acc), [z] "=r" (z)'),
+    "the 8-bit path taken for 256": ("if (m <= 255u) acc = dsmc_impl_avr_mac_u8(", "if (m <= 256u) acc = dsmc_impl_avr_mac_u8("),
+}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("old, new", list(AVR_ASM_MUTANTS.values()), ids=list(AVR_ASM_MUTANTS))
+def test_avr_asm_checks_catch_mutants(tmp_path, old, new):
+    """The simulated AVR's checks are not vacuous: the asm with one token changed fails them
+    (or the program no longer runs to its end: with r1 left dirty it hangs, so the run is
+    given 20 s, ten times what the real header's takes)."""
+    _need_avr()
+    from dsmc_codegen.prove.pil import PilError
+    text = HEADER.read_text(encoding="utf-8")
+    assert text.count(old) == 1, old
+    with pytest.raises((AssertionError, PilError)):
+        _avr_mac_run(tmp_path, text.replace(old, new), [], timeout=20.0)
+
+
 # ------------------------------------------------------------------ hypothesis
 
 def _strategy(ctype: str):

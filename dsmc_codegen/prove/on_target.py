@@ -26,6 +26,7 @@ import json
 import statistics
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import Sequence
 
 import numpy as np
 
@@ -88,10 +89,11 @@ class TargetResult:
 
 
 def verify_on_target(c_dir, target: str, prefix: str | None = None, *, n: int = TARGET_VECTORS, seed: int = 0,
-                     timeout: float = 120.0, fpu: bool = False) -> TargetResult:
+                     timeout: float = 120.0, fpu: bool = False, extra_cflags: Sequence[str] = ()) -> TargetResult:
     """Run the files in ``c_dir`` on ``target`` over the proof vectors and compare every
     output and every state field after every init and step (see the module); raise
-    :class:`VerificationError` at the first difference."""
+    :class:`VerificationError` at the first difference. ``extra_cflags`` are added to the
+    target's compile of the files (e.g. ``-DDSMC_AVR_ASM=0``: avr-gcc's portable C)."""
     c_dir = Path(c_dir)
     prefix = prefix or find_prefix(c_dir)
     design, options = read_config(c_dir, prefix)
@@ -111,7 +113,7 @@ def verify_on_target(c_dir, target: str, prefix: str | None = None, *, n: int = 
         seen = as_seen(vs, _FLOAT_DTYPES[t.sizeof(x_type)], _FLOAT_DTYPES[t.sizeof(u_type)])
     res = run_on_target(target, c_dir, prefix=prefix, x_type=x_type, u_type=u_type, x0=seen.x0, u0=seen.u0,
                         inits=seen.inits, vectors=list(zip(seen.x_meas.tolist(), seen.x_ref.tolist())),
-                        state_fields=fields, timeout=timeout, fpu=fpu)
+                        state_fields=fields, timeout=timeout, fpu=fpu, extra_cflags=extra_cflags)
     what = f"{t.name}: {prefix}_step ({fmt.name})"
     alias = {f"{prefix}_x_t": x_type, f"{prefix}_u_t": u_type}
     types = {"output": u_type, **{name: alias.get(c, c) for c, name in fields}}
