@@ -59,7 +59,7 @@ def test_a_64_bit_program_names_its_32_bit_alternative():
     program's bound and what each costs on the AVR; a 32-bit program says nothing of it."""
     gen = generate(Design(), Options("q15", acc_bits=64))
     line = next(s for s in gen.summary() if s.startswith("64-bit accumulator:"))
-    assert "--acc 32 --grouping sig, has 1.06 LSB" in line and "407 cycles a step against 4163" in line
+    assert "--acc 32 --grouping sig, has 1.06 LSB" in line and "335 cycles a step against 4163" in line
     import json
     assert json.loads(gen.files["dsmc_report.json"])["acc32_alternative"]["grouping"] == "sig"
     assert not any(s.startswith("64-bit accumulator:") for s in generate(Design(), Options("q15")).summary())

@@ -267,7 +267,8 @@ def test_a_32_bit_accumulator_on_16_bit_words():
 @pytest.mark.parametrize("target, bar", [("avr", 460), ("stm8", 1500)])
 def test_regime_b_on_8_bit_cores(tmp_path, target, bar):
     """Bit-exact on the 8-bit cores, and no dearer there than the paper's q15 step was (AVR 439
-    cycles, 407 in avr-gcc's form of its 8-bit shape; STM8 1111, bench/pil_table.py): the 32-bit
+    cycles, 407 in avr-gcc's form of its 8-bit shape in portable C, 335 with its MUL asm; STM8 1111,
+    bench/pil_table.py): the 32-bit
     accumulator."""
     from dsmc_codegen.prove.on_target import verify_on_target
     from dsmc_codegen.prove.pil import TARGETS

@@ -54,7 +54,7 @@ PROFILES = {
 # (format, accumulator bits or None) -> median count. A slow test measures the q15/acc32 rows
 # again and holds them to 5 %.
 MEASURED = {
-    "avr": {("q15", 32): 407, ("q15", 64): 4163, ("q31", 64): 5413, ("f32", None): 2741},
+    "avr": {("q15", 32): 335, ("q15", 64): 4163, ("q31", 64): 5413, ("f32", None): 2741},
     "stm8": {("q15", 32): 1111, ("q15", 64): 265984, ("q31", 64): 268288, ("f32", None): 9194},
     "cortex-m0": {("q15", 32): 86, ("q15", 64): 541, ("q31", 64): 592, ("f32", None): 1698.5},
     "cortex-m4": {("q15", 32): 71, ("q15", 64): 136, ("q31", 64): 180, ("f32", None): 943},
