@@ -286,6 +286,19 @@ static inline int64_t dsmc_mul_i32_i16(int32_t a, int16_t b)
 
 /* ------------------------------------------------------------------ shifts */
 
+/* The shifts take their count from a constant at every call in generated code. Inlined, the
+ * compiler shifts by that constant: byte moves and a few passes on a core without a barrel
+ * shifter. Out of line, where avr-gcc -Os leaves dsmc_shr_nearest_i32 in a step that calls
+ * it often, it shifts by a run-time count, one bit per pass (the ZOH law's regime-A step at
+ * 100 us: 10 191 AVR cycles with 17 such calls, 4 028 inlined). So GNU compilers are told
+ * to inline them where DSMC_SHIFT_BY_WORDS says the core has no barrel shifter. */
+#if defined(__GNUC__) && DSMC_SHIFT_BY_WORDS
+__attribute__((__always_inline__)) static inline uint32_t dsmc_impl_ushr_u32(uint32_t v, unsigned n);
+__attribute__((__always_inline__)) static inline int32_t dsmc_shr_floor_i32(int32_t x, unsigned n);
+__attribute__((__always_inline__)) static inline int32_t dsmc_shr_nearest_i32(int32_t x, unsigned n);
+__attribute__((__always_inline__)) static inline int32_t dsmc_shl_sat_i32(int32_t x, unsigned n);
+#endif
+
 /* Implementation helper, not a primitive (proved through the shifts that use it):
  * v is any uint32 value, 0 <= n <= 31; returns floor(v / 2^n), unsigned. With
  * DSMC_SHIFT_BY_WORDS, n >= 16 shifts only the high half, and 9 <= n <= 15 shifts the high

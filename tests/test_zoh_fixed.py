@@ -242,6 +242,8 @@ def test_bit_exact_on_target(tmp_path, target, T):
     d = write(dict(zoh(T).files), tmp_path / "z")
     res = verify_on_target(d, target, n=600)
     assert res.exact and res.against == "the integer reference" and res.n_fields == (9 if T == REGIME_A else 3)
+    if target == "avr" and T == REGIME_A:  # the runtime's shifts inlined by their constants (10 191 out of line)
+        assert res.count_median <= 4400, res.count_median
 
 
 def test_a_32_bit_accumulator_on_16_bit_words():
