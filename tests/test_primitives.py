@@ -1059,12 +1059,13 @@ def _avr_mac_model(vec, inits, fields) -> dict[str, list[int]]:
     return out
 
 
-def _avr_mac_run(tmp_path: Path, header: str, flags: list[str], timeout: float = 120.0):
+def _avr_mac_run(tmp_path: Path, header: str, flags: list[str], timeout: float = 120.0, n: int = 5000):
     from dsmc_codegen.prove.pil import run_on_target
     d = tmp_path / "src"
     d.mkdir()
     fields = _avr_mac_program(d, header)
     vec, inits = _avr_mac_vectors()
+    vec, inits = vec[:n], [i for i in inits if i[0] < n]
     x0, u0 = AVR_INITS[0]
     res = run_on_target("avr", d, x_type="int16_t", u_type="int16_t", x0=x0, u0=u0, vectors=vec, inits=inits,
                         state_fields=fields, extra_cflags=flags, build_dir=tmp_path / "b", timeout=timeout)
@@ -1130,14 +1131,15 @@ AVR_ASM_MUTANTS = {  # a one-token change of the MUL asm or of how it is chosen
 @pytest.mark.parametrize("old, new", list(AVR_ASM_MUTANTS.values()), ids=list(AVR_ASM_MUTANTS))
 def test_avr_asm_checks_catch_mutants(tmp_path, old, new):
     """The simulated AVR's checks are not vacuous: the asm with one token changed fails them
-    (or the program no longer runs to its end: with r1 left dirty it hangs, so the run is
-    given 20 s, ten times what the real header's takes)."""
+    on the first 1000 vectors (every pair of edges, then 10 inits with the accumulators at byte
+    edges), or the program no longer runs to its end: with r1 left dirty it hangs, so the run
+    is given 10 s, ten times what the real header's takes on these vectors."""
     _need_avr()
     from dsmc_codegen.prove.pil import PilError
     text = HEADER.read_text(encoding="utf-8")
     assert text.count(old) == 1, old
     with pytest.raises((AssertionError, PilError)):
-        _avr_mac_run(tmp_path, text.replace(old, new), [], timeout=20.0)
+        _avr_mac_run(tmp_path, text.replace(old, new), [], timeout=10.0, n=1000)
 
 
 # ------------------------------------------------------------------ hypothesis
