@@ -41,7 +41,10 @@ def test_bit_exact_to_the_integer_reference(T, fmt):
 @pytest.mark.parametrize("T", [4e-3, 1e-3, 2e-4, 5e-5, 2e-5])
 @pytest.mark.parametrize("fmt", ["q15", "q31", "q7", "Q3.12"])
 def test_bit_exact_everywhere(T, fmt):
-    prove(zoh(T, fmt))
+    """Every regime and format across T, each on 5000 vectors and the kind's probes (the three
+    files above are proved on generate's 20 000)."""
+    res = prove(zoh(T, fmt), n=5000)
+    assert res.worst_ratio == 0.0
 
 
 def test_one_plan_serves_the_same_inputs_and_the_files_are_the_same():
