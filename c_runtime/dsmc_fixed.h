@@ -49,6 +49,12 @@
 #define DSMC_FIXED_CHECK(cond) ((void)0)
 #endif
 
+/* sdcc compiles every static function it sees, used or not, and its linker keeps them: all of
+ * this header's primitives cost an STM8 about 8 KB of flash in each controller's .c. So a .c
+ * may define DSMC_SELECT and, for each primitive it calls directly or through another,
+ * DSMC_USE_<name> before it includes this header; the generated ones do so under sdcc. Then
+ * only those are defined. Without DSMC_SELECT every primitive is. */
+
 /* Cores without a barrel shifter (AVR, STM8, MSP430) shift a 32-bit value one bit per
  * pass over its four bytes, so a shift that crosses the 16-bit boundary is done on the
  * halves instead (see dsmc_impl_ushr_u32). Define DSMC_SHIFT_BY_WORDS to 0 or 1 to choose. */
@@ -117,6 +123,7 @@
 
 /* ---------------------------------------------------------------- saturation */
 
+#if !defined(DSMC_SELECT) || defined(DSMC_USE_dsmc_sat_i8)
 /* Contract: x is any int32 value; returns x clamped into [INT8_MIN, INT8_MAX] = [-128, 127].
  * Rounding: none; exact when x is in range.
  * Scaling and overflow: the scaling of x is kept; a value outside the int8 range
@@ -127,7 +134,9 @@ static inline int8_t dsmc_sat_i8(int32_t x)
     if (x > INT8_MAX) return INT8_MAX;
     return (int8_t)x;
 }
+#endif
 
+#if !defined(DSMC_SELECT) || defined(DSMC_USE_dsmc_sat_i16)
 /* Contract: x is any int32 value; returns x clamped into [INT16_MIN, INT16_MAX] = [-32768, 32767].
  * Rounding: none; exact when x is in range.
  * Scaling and overflow: the scaling of x is kept; a value outside the int16 range
@@ -138,7 +147,9 @@ static inline int16_t dsmc_sat_i16(int32_t x)
     if (x > INT16_MAX) return INT16_MAX;
     return (int16_t)x;
 }
+#endif
 
+#if !defined(DSMC_SELECT) || defined(DSMC_USE_dsmc_sat_i32)
 /* Contract: x is any int64 value; returns x clamped into [INT32_MIN, INT32_MAX].
  * Rounding: none; exact when x is in range.
  * Scaling and overflow: the scaling of x is kept; a value outside the int32 range
@@ -149,7 +160,9 @@ static inline int32_t dsmc_sat_i32(int64_t x)
     if (x > INT32_MAX) return INT32_MAX;
     return (int32_t)x;
 }
+#endif
 
+#if !defined(DSMC_SELECT) || defined(DSMC_USE_dsmc_clamp_i32)
 /* Contract: precondition lo <= hi; returns lo if x < lo, hi if x > hi, else x.
  * Rounding: none.
  * Scaling and overflow: x, lo and hi share one scaling, which the result keeps;
@@ -161,7 +174,9 @@ static inline int32_t dsmc_clamp_i32(int32_t x, int32_t lo, int32_t hi)
     if (x > hi) return hi;
     return x;
 }
+#endif
 
+#if !defined(DSMC_SELECT) || defined(DSMC_USE_dsmc_clamp_i64)
 /* Contract: precondition lo <= hi; returns lo if x < lo, hi if x > hi, else x.
  * Rounding: none.
  * Scaling and overflow: x, lo and hi share one scaling, which the result keeps;
@@ -173,9 +188,11 @@ static inline int64_t dsmc_clamp_i64(int64_t x, int64_t lo, int64_t hi)
     if (x > hi) return hi;
     return x;
 }
+#endif
 
 /* ------------------------------------------------------ saturating add/sub */
 
+#if !defined(DSMC_SELECT) || defined(DSMC_USE_dsmc_add_sat_i16)
 /* Contract: a and b are any int16 values; returns a + b clamped into [INT16_MIN, INT16_MAX].
  * Rounding: none; exact when the sum is in range.
  * Scaling and overflow: a and b must share one scaling, which the result keeps; the
@@ -184,7 +201,9 @@ static inline int16_t dsmc_add_sat_i16(int16_t a, int16_t b)
 {
     return dsmc_sat_i16((int32_t)a + (int32_t)b);
 }
+#endif
 
+#if !defined(DSMC_SELECT) || defined(DSMC_USE_dsmc_sub_sat_i16)
 /* Contract: a and b are any int16 values; returns a - b clamped into [INT16_MIN, INT16_MAX].
  * Rounding: none; exact when the difference is in range.
  * Scaling and overflow: a and b must share one scaling, which the result keeps; the
@@ -193,7 +212,9 @@ static inline int16_t dsmc_sub_sat_i16(int16_t a, int16_t b)
 {
     return dsmc_sat_i16((int32_t)a - (int32_t)b);
 }
+#endif
 
+#if !defined(DSMC_SELECT) || defined(DSMC_USE_dsmc_add_sat_i32)
 /* Contract: a and b are any int32 values; returns a + b clamped into [INT32_MIN, INT32_MAX].
  * Rounding: none; exact when the sum is in range.
  * Scaling and overflow: a and b must share one scaling, which the result keeps;
@@ -205,7 +226,9 @@ static inline int32_t dsmc_add_sat_i32(int32_t a, int32_t b)
     if (b < 0 && a < INT32_MIN - b) return INT32_MIN;
     return a + b;
 }
+#endif
 
+#if !defined(DSMC_SELECT) || defined(DSMC_USE_dsmc_sub_sat_i32)
 /* Contract: a and b are any int32 values; returns a - b clamped into [INT32_MIN, INT32_MAX].
  * Rounding: none; exact when the difference is in range.
  * Scaling and overflow: a and b must share one scaling, which the result keeps;
@@ -217,7 +240,9 @@ static inline int32_t dsmc_sub_sat_i32(int32_t a, int32_t b)
     if (b > 0 && a < INT32_MIN + b) return INT32_MIN;
     return a - b;
 }
+#endif
 
+#if !defined(DSMC_SELECT) || defined(DSMC_USE_dsmc_add_sat_i64)
 /* Contract: a and b are any int64 values; returns a + b clamped into [INT64_MIN, INT64_MAX].
  * Rounding: none; exact when the sum is in range.
  * Scaling and overflow: a and b must share one scaling, which the result keeps;
@@ -229,7 +254,9 @@ static inline int64_t dsmc_add_sat_i64(int64_t a, int64_t b)
     if (b < 0 && a < INT64_MIN - b) return INT64_MIN;
     return a + b;
 }
+#endif
 
+#if !defined(DSMC_SELECT) || defined(DSMC_USE_dsmc_sub_sat_i64)
 /* Contract: a and b are any int64 values; returns a - b clamped into [INT64_MIN, INT64_MAX].
  * Rounding: none; exact when the difference is in range.
  * Scaling and overflow: a and b must share one scaling, which the result keeps;
@@ -241,9 +268,11 @@ static inline int64_t dsmc_sub_sat_i64(int64_t a, int64_t b)
     if (b > 0 && a < INT64_MIN + b) return INT64_MIN;
     return a - b;
 }
+#endif
 
 /* ---------------------------------------------------- widening exact products */
 
+#if !defined(DSMC_SELECT) || defined(DSMC_USE_dsmc_mul_i8_i8)
 /* Contract: a and b are any int8 values; returns the exact product a * b, in [-16256, 16384].
  * Rounding: none (exact).
  * Scaling and overflow: a Qm.x operand times a Qk.y operand gives x + y fraction bits;
@@ -253,7 +282,9 @@ static inline int16_t dsmc_mul_i8_i8(int8_t a, int8_t b)
 {
     return (int16_t)((int16_t)a * (int16_t)b);
 }
+#endif
 
+#if !defined(DSMC_SELECT) || defined(DSMC_USE_dsmc_mul_i16_i16)
 /* Contract: a and b are any int16 values; returns the exact product a * b, in [-2^30 + 2^15, 2^30].
  * Rounding: none (exact).
  * Scaling and overflow: a Qm.x operand times a Qk.y operand gives x + y fraction bits;
@@ -263,7 +294,9 @@ static inline int32_t dsmc_mul_i16_i16(int16_t a, int16_t b)
 {
     return (int32_t)a * (int32_t)b;
 }
+#endif
 
+#if !defined(DSMC_SELECT) || defined(DSMC_USE_dsmc_mul_i32_i32)
 /* Contract: a and b are any int32 values; returns the exact product a * b, in [-2^62 + 2^31, 2^62].
  * Rounding: none (exact).
  * Scaling and overflow: a Qm.x operand times a Qk.y operand gives x + y fraction bits;
@@ -272,7 +305,9 @@ static inline int64_t dsmc_mul_i32_i32(int32_t a, int32_t b)
 {
     return (int64_t)a * (int64_t)b;
 }
+#endif
 
+#if !defined(DSMC_SELECT) || defined(DSMC_USE_dsmc_mul_i32_i16)
 /* Contract: a is any int32 value and b any int16 value; returns the exact product a * b,
  * in [-2^46 + 2^15, 2^46] (48 bits).
  * Rounding: none (exact).
@@ -283,6 +318,7 @@ static inline int64_t dsmc_mul_i32_i16(int32_t a, int16_t b)
 {
     return (int64_t)a * (int64_t)b;
 }
+#endif
 
 /* ------------------------------------------------------------------ shifts */
 
@@ -299,6 +335,7 @@ __attribute__((__always_inline__)) static inline int32_t dsmc_shr_nearest_i32(in
 __attribute__((__always_inline__)) static inline int32_t dsmc_shl_sat_i32(int32_t x, unsigned n);
 #endif
 
+#if !defined(DSMC_SELECT) || defined(DSMC_USE_dsmc_impl_ushr_u32)
 /* Implementation helper, not a primitive (proved through the shifts that use it):
  * v is any uint32 value, 0 <= n <= 31; returns floor(v / 2^n), unsigned. With
  * DSMC_SHIFT_BY_WORDS, n >= 16 shifts only the high half, and 9 <= n <= 15 shifts the high
@@ -316,7 +353,9 @@ static inline uint32_t dsmc_impl_ushr_u32(uint32_t v, unsigned n)
 #endif
     return v >> n;
 }
+#endif
 
+#if !defined(DSMC_SELECT) || defined(DSMC_USE_dsmc_shr_floor_i32)
 /* Contract: x is any int32 value; precondition 0 <= n <= 31; returns floor(x / 2^n).
  * Rounding: floor (toward minus infinity); n = 0 returns x.
  * Scaling and overflow: removes n fraction bits; the magnitude only shrinks, so it
@@ -334,7 +373,9 @@ static inline int32_t dsmc_shr_floor_i32(int32_t x, unsigned n)
     return x < 0 ? ~(~x >> n) : x >> n;
 #endif
 }
+#endif
 
+#if !defined(DSMC_SELECT) || defined(DSMC_USE_dsmc_shr_nearest_i32)
 /* Contract: x is any int32 value; precondition 0 <= n <= 31; returns floor(x / 2^n + 1/2).
  * Rounding: to nearest, ties toward plus infinity (round half up); n = 0 returns x.
  * Scaling and overflow: removes n fraction bits; cannot overflow, since for n >= 1 the
@@ -357,7 +398,9 @@ static inline int32_t dsmc_shr_nearest_i32(int32_t x, unsigned n)
     return (x < 0 ? ~(~x >> n) : x >> n) + (int32_t)(((uint32_t)x >> (n - 1u)) & 1u);
 #endif
 }
+#endif
 
+#if !defined(DSMC_SELECT) || defined(DSMC_USE_dsmc_shr_floor_i64)
 /* Contract: x is any int64 value; precondition 0 <= n <= 63; returns floor(x / 2^n).
  * Rounding: floor (toward minus infinity); n = 0 returns x.
  * Scaling and overflow: removes n fraction bits; the magnitude only shrinks, so it
@@ -367,7 +410,9 @@ static inline int64_t dsmc_shr_floor_i64(int64_t x, unsigned n)
     DSMC_FIXED_CHECK(n <= 63u);
     return x < 0 ? ~(~x >> n) : x >> n;
 }
+#endif
 
+#if !defined(DSMC_SELECT) || defined(DSMC_USE_dsmc_shr_nearest_i64)
 /* Contract: x is any int64 value; precondition 0 <= n <= 63; returns floor(x / 2^n + 1/2).
  * Rounding: to nearest, ties toward plus infinity (round half up); n = 0 returns x.
  * Scaling and overflow: removes n fraction bits; cannot overflow, since for n >= 1 the
@@ -379,7 +424,9 @@ static inline int64_t dsmc_shr_nearest_i64(int64_t x, unsigned n)
     if (n == 0u) return x;
     return (x < 0 ? ~(~x >> n) : x >> n) + (int64_t)(((uint64_t)x >> (n - 1u)) & 1u);
 }
+#endif
 
+#if !defined(DSMC_SELECT) || defined(DSMC_USE_dsmc_shr_nearest_sat_i8)
 /* Contract: x is any int32 value; precondition 0 <= n <= 31; returns
  * floor(x / 2^n + 1/2) clamped into [INT8_MIN, INT8_MAX].
  * Rounding: to nearest, ties toward plus infinity (round half up), then saturation.
@@ -389,7 +436,9 @@ static inline int8_t dsmc_shr_nearest_sat_i8(int32_t x, unsigned n)
 {
     return dsmc_sat_i8(dsmc_shr_nearest_i32(x, n));
 }
+#endif
 
+#if !defined(DSMC_SELECT) || defined(DSMC_USE_dsmc_shr_floor_sat_i8)
 /* Contract: x is any int32 value; precondition 0 <= n <= 31; returns
  * floor(x / 2^n) clamped into [INT8_MIN, INT8_MAX].
  * Rounding: floor (toward minus infinity), then saturation.
@@ -399,7 +448,9 @@ static inline int8_t dsmc_shr_floor_sat_i8(int32_t x, unsigned n)
 {
     return dsmc_sat_i8(dsmc_shr_floor_i32(x, n));
 }
+#endif
 
+#if !defined(DSMC_SELECT) || defined(DSMC_USE_dsmc_shr_nearest_sat_i16)
 /* Contract: x is any int32 value; precondition 0 <= n <= 31; returns
  * floor(x / 2^n + 1/2) clamped into [INT16_MIN, INT16_MAX].
  * Rounding: to nearest, ties toward plus infinity (round half up), then saturation.
@@ -410,7 +461,9 @@ static inline int16_t dsmc_shr_nearest_sat_i16(int32_t x, unsigned n)
 {
     return dsmc_sat_i16(dsmc_shr_nearest_i32(x, n));
 }
+#endif
 
+#if !defined(DSMC_SELECT) || defined(DSMC_USE_dsmc_shr_floor_sat_i16)
 /* Contract: x is any int32 value; precondition 0 <= n <= 31; returns
  * floor(x / 2^n) clamped into [INT16_MIN, INT16_MAX].
  * Rounding: floor (toward minus infinity), then saturation.
@@ -420,7 +473,9 @@ static inline int16_t dsmc_shr_floor_sat_i16(int32_t x, unsigned n)
 {
     return dsmc_sat_i16(dsmc_shr_floor_i32(x, n));
 }
+#endif
 
+#if !defined(DSMC_SELECT) || defined(DSMC_USE_dsmc_shr_nearest_sat_i32)
 /* Contract: x is any int64 value; precondition 0 <= n <= 63; returns
  * floor(x / 2^n + 1/2) clamped into [INT32_MIN, INT32_MAX].
  * Rounding: to nearest, ties toward plus infinity (round half up), then saturation.
@@ -430,7 +485,9 @@ static inline int32_t dsmc_shr_nearest_sat_i32(int64_t x, unsigned n)
 {
     return dsmc_sat_i32(dsmc_shr_nearest_i64(x, n));
 }
+#endif
 
+#if !defined(DSMC_SELECT) || defined(DSMC_USE_dsmc_shr_floor_sat_i32)
 /* Contract: x is any int64 value; precondition 0 <= n <= 63; returns
  * floor(x / 2^n) clamped into [INT32_MIN, INT32_MAX].
  * Rounding: floor (toward minus infinity), then saturation.
@@ -440,7 +497,9 @@ static inline int32_t dsmc_shr_floor_sat_i32(int64_t x, unsigned n)
 {
     return dsmc_sat_i32(dsmc_shr_floor_i64(x, n));
 }
+#endif
 
+#if !defined(DSMC_SELECT) || defined(DSMC_USE_dsmc_shl_sat_i32)
 /* Contract: x is any int32 value; precondition 0 <= n <= 31; returns x * 2^n clamped
  * into [INT32_MIN, INT32_MAX].
  * Rounding: none; exact when the result is in range.
@@ -457,9 +516,11 @@ static inline int32_t dsmc_shl_sat_i32(int32_t x, unsigned n)
     if (n == 31u) return x < 0 ? INT32_MIN : 0;  /* x is -1 or 0 here; 2^31 is no int32 */
     return x * ((int32_t)1 << n);
 }
+#endif
 
 /* ------------------------------------------------------ multiply-shift-round */
 
+#if !defined(DSMC_SELECT) || defined(DSMC_USE_dsmc_mulsr_nearest_i16)
 /* Contract: a and b are any int16 values; precondition 0 <= n <= 31; returns
  * floor(a * b / 2^n + 1/2), i.e. dsmc_shr_nearest_i32(dsmc_mul_i16_i16(a, b), n).
  * Rounding: to nearest, ties toward plus infinity (round half up).
@@ -471,7 +532,9 @@ static inline int32_t dsmc_mulsr_nearest_i16(int16_t a, int16_t b, unsigned n)
 {
     return dsmc_shr_nearest_i32(dsmc_mul_i16_i16(a, b), n);
 }
+#endif
 
+#if !defined(DSMC_SELECT) || defined(DSMC_USE_dsmc_mulsr_floor_i16)
 /* Contract: a and b are any int16 values; precondition 0 <= n <= 31; returns
  * floor(a * b / 2^n), i.e. dsmc_shr_floor_i32(dsmc_mul_i16_i16(a, b), n).
  * Rounding: floor (toward minus infinity).
@@ -482,7 +545,9 @@ static inline int32_t dsmc_mulsr_floor_i16(int16_t a, int16_t b, unsigned n)
 {
     return dsmc_shr_floor_i32(dsmc_mul_i16_i16(a, b), n);
 }
+#endif
 
+#if !defined(DSMC_SELECT) || defined(DSMC_USE_dsmc_mulsr_nearest_i32)
 /* Contract: a and b are any int32 values; precondition 0 <= n <= 63; returns
  * floor(a * b / 2^n + 1/2), i.e. dsmc_shr_nearest_i64(dsmc_mul_i32_i32(a, b), n).
  * Rounding: to nearest, ties toward plus infinity (round half up).
@@ -494,7 +559,9 @@ static inline int64_t dsmc_mulsr_nearest_i32(int32_t a, int32_t b, unsigned n)
 {
     return dsmc_shr_nearest_i64(dsmc_mul_i32_i32(a, b), n);
 }
+#endif
 
+#if !defined(DSMC_SELECT) || defined(DSMC_USE_dsmc_mulsr_floor_i32)
 /* Contract: a and b are any int32 values; precondition 0 <= n <= 63; returns
  * floor(a * b / 2^n), i.e. dsmc_shr_floor_i64(dsmc_mul_i32_i32(a, b), n).
  * Rounding: floor (toward minus infinity).
@@ -505,7 +572,9 @@ static inline int64_t dsmc_mulsr_floor_i32(int32_t a, int32_t b, unsigned n)
 {
     return dsmc_shr_floor_i64(dsmc_mul_i32_i32(a, b), n);
 }
+#endif
 
+#if !defined(DSMC_SELECT) || defined(DSMC_USE_dsmc_mul_i32_i16_shr_floor)
 /* Contract: a is any int32 value and b any int16 value; precondition 16 <= n <= 47;
  * returns floor(a * b / 2^n), the exact 48-bit product shifted right by n. The result
  * always fits in int32 (its magnitude is at most 2^30), so there is no saturation.
@@ -530,7 +599,9 @@ static inline int32_t dsmc_mul_i32_i16_shr_floor(int32_t a, int16_t b, unsigned 
     s = dsmc_mul_i16_i16(ah, b) + dsmc_shr_floor_i32(lo, 16u);  /* floor(a * b / 2^16) */
     return dsmc_shr_floor_i32(s, n - 16u);
 }
+#endif
 
+#if !defined(DSMC_SELECT) || defined(DSMC_USE_dsmc_mul_i32_i16_shr_nearest)
 /* Contract: a is any int32 value and b any int16 value; precondition 16 <= n <= 47;
  * returns floor(a * b / 2^n + 1/2), the exact 48-bit product shifted right by n. The
  * result always fits in int32 (its magnitude is at most 2^30), so there is no saturation.
@@ -559,12 +630,14 @@ static inline int32_t dsmc_mul_i32_i16_shr_nearest(int32_t a, int16_t b, unsigne
     }
     return dsmc_shr_nearest_i32(s, n - 16u);
 }
+#endif
 
 /* ---------------------------------------------- step operations (proved ranges) */
 /* The generator proves, by interval arithmetic over the whole input range, that the
  * operands of these never leave the stated preconditions (static asserts in the
  * generated .c repeat the proof); DSMC_FIXED_CHECK makes a test build verify it. */
 
+#if !defined(DSMC_SELECT) || defined(DSMC_USE_dsmc_wsub_i8)
 /* Contract: a and b are any int8 values; returns a - b exactly, as int32.
  * Rounding: none.
  * Scaling and overflow: the difference of two values of one format keeps the format;
@@ -573,7 +646,9 @@ static inline int32_t dsmc_wsub_i8(int8_t a, int8_t b)
 {
     return (int32_t)a - (int32_t)b;
 }
+#endif
 
+#if !defined(DSMC_SELECT) || defined(DSMC_USE_dsmc_wsub_i16)
 /* Contract: a and b are any int16 values; returns a - b exactly, as int32.
  * Rounding: none.
  * Scaling and overflow: the difference of two values of one format keeps the format;
@@ -582,7 +657,9 @@ static inline int32_t dsmc_wsub_i16(int16_t a, int16_t b)
 {
     return (int32_t)a - (int32_t)b;
 }
+#endif
 
+#if !defined(DSMC_SELECT) || defined(DSMC_USE_dsmc_wsub_i32)
 /* Contract: a and b are any int32 values; returns a - b exactly, as int64.
  * Rounding: none.
  * Scaling and overflow: the difference of two values of one format keeps the format;
@@ -591,7 +668,9 @@ static inline int64_t dsmc_wsub_i32(int32_t a, int32_t b)
 {
     return (int64_t)a - (int64_t)b;
 }
+#endif
 
+#if !defined(DSMC_SELECT) || defined(DSMC_USE_dsmc_add_i32)
 /* Contract: a and b are int32 values whose sum fits in int32 (precondition); returns a + b.
  * Rounding: none.
  * Scaling and overflow: both operands must share one format; the generator proves the
@@ -601,7 +680,9 @@ static inline int32_t dsmc_add_i32(int32_t a, int32_t b)
     DSMC_FIXED_CHECK(b >= 0 ? a <= INT32_MAX - b : a >= INT32_MIN - b);
     return a + b;
 }
+#endif
 
+#if !defined(DSMC_SELECT) || defined(DSMC_USE_dsmc_add_i64)
 /* Contract: a and b are int64 values whose sum fits in int64 (precondition); returns a + b.
  * Rounding: none.
  * Scaling and overflow: both operands must share one format; the generator proves the
@@ -611,7 +692,9 @@ static inline int64_t dsmc_add_i64(int64_t a, int64_t b)
     DSMC_FIXED_CHECK(b >= 0 ? a <= INT64_MAX - b : a >= INT64_MIN - b);
     return a + b;
 }
+#endif
 
+#if !defined(DSMC_SELECT) || defined(DSMC_USE_dsmc_mul_fit_i32_i16)
 /* Contract: a is an int32 value and b an int16 value whose product fits in int32
  * (precondition); returns a * b exactly.
  * Rounding: none.
@@ -625,7 +708,9 @@ static inline int32_t dsmc_mul_fit_i32_i16(int32_t a, int16_t b)
                                 && a >= -(INT32_MAX / (b < 0 ? -(int32_t)b : (int32_t)b))));
     return a * (int32_t)b;
 }
+#endif
 
+#if !defined(DSMC_SELECT) || defined(DSMC_USE_dsmc_mul_fit_i64_i32)
 /* Contract: a is an int64 value and b an int32 value whose product fits in int64
  * (precondition); returns a * b exactly.
  * Rounding: none.
@@ -638,7 +723,9 @@ static inline int64_t dsmc_mul_fit_i64_i32(int64_t a, int32_t b)
                                 && a >= -(INT64_MAX / (b < 0 ? -(int64_t)b : (int64_t)b))));
     return a * (int64_t)b;
 }
+#endif
 
+#if !defined(DSMC_SELECT) || defined(DSMC_USE_dsmc_shr_nearest_sat_i16_i64)
 /* Contract: x is any int64 value; precondition 0 <= n <= 63; returns
  * floor(x / 2^n + 1/2) clamped into [INT16_MIN, INT16_MAX].
  * Rounding: to nearest, ties toward plus infinity (round half up), then saturation.
@@ -649,7 +736,9 @@ static inline int16_t dsmc_shr_nearest_sat_i16_i64(int64_t x, unsigned n)
 {
     return dsmc_sat_i16(dsmc_sat_i32(dsmc_shr_nearest_i64(x, n)));
 }
+#endif
 
+#if !defined(DSMC_SELECT) || defined(DSMC_USE_dsmc_shr_floor_sat_i16_i64)
 /* Contract: x is any int64 value; precondition 0 <= n <= 63; returns
  * floor(x / 2^n) clamped into [INT16_MIN, INT16_MAX].
  * Rounding: floor (toward minus infinity), then saturation.
@@ -659,7 +748,9 @@ static inline int16_t dsmc_shr_floor_sat_i16_i64(int64_t x, unsigned n)
 {
     return dsmc_sat_i16(dsmc_sat_i32(dsmc_shr_floor_i64(x, n)));
 }
+#endif
 
+#if !defined(DSMC_SELECT) || defined(DSMC_USE_dsmc_shr_nearest_sat_i8_i64)
 /* Contract: x is any int64 value; precondition 0 <= n <= 63; returns
  * floor(x / 2^n + 1/2) clamped into [INT8_MIN, INT8_MAX].
  * Rounding: to nearest, ties toward plus infinity (round half up), then saturation.
@@ -670,7 +761,9 @@ static inline int8_t dsmc_shr_nearest_sat_i8_i64(int64_t x, unsigned n)
 {
     return dsmc_sat_i8(dsmc_sat_i32(dsmc_shr_nearest_i64(x, n)));
 }
+#endif
 
+#if !defined(DSMC_SELECT) || defined(DSMC_USE_dsmc_shr_floor_sat_i8_i64)
 /* Contract: x is any int64 value; precondition 0 <= n <= 63; returns
  * floor(x / 2^n) clamped into [INT8_MIN, INT8_MAX].
  * Rounding: floor (toward minus infinity), then saturation.
@@ -680,7 +773,9 @@ static inline int8_t dsmc_shr_floor_sat_i8_i64(int64_t x, unsigned n)
 {
     return dsmc_sat_i8(dsmc_sat_i32(dsmc_shr_floor_i64(x, n)));
 }
+#endif
 
+#if !defined(DSMC_SELECT) || defined(DSMC_USE_dsmc_shl_sat_i64)
 /* Contract: x is any int64 value; precondition 0 <= n <= 63; returns x * 2^n clamped
  * into [INT64_MIN, INT64_MAX].
  * Rounding: none; exact when the result is in range.
@@ -697,9 +792,11 @@ static inline int64_t dsmc_shl_sat_i64(int64_t x, unsigned n)
     if (n == 63u) return x < 0 ? INT64_MIN : 0;  /* x is -1 or 0 here; 2^63 is no int64 */
     return x * ((int64_t)1 << n);
 }
+#endif
 
 /* ------------------------------------------------ fractions (grouping wide's u_frac) */
 
+#if !defined(DSMC_SELECT) || defined(DSMC_USE_dsmc_lowbits_u16)
 /* Contract: x is any uint32 value; precondition 1 <= n <= 16; returns x mod 2^n.
  * Rounding: none.
  * Scaling and overflow: the low n bits of x, which a shift right by n drops; a signed word
@@ -710,7 +807,9 @@ static inline uint16_t dsmc_lowbits_u16(uint32_t x, unsigned n)
     DSMC_FIXED_CHECK(n >= 1u && n <= 16u);
     return (uint16_t)((uint16_t)x & (uint16_t)(0xFFFFu >> (16u - n)));
 }
+#endif
 
+#if !defined(DSMC_SELECT) || defined(DSMC_USE_dsmc_frac_within_u16)
 /* Contract: precondition lo <= hi; returns f if lo <= x < hi, else 0.
  * Rounding: none.
  * Scaling and overflow: f is the fraction below x's LSB (u_frac) and [lo, hi] the clamp x
@@ -731,6 +830,7 @@ static inline uint16_t dsmc_frac_within_u16(uint16_t f, uint32_t x, uint32_t lo,
     if (x < lo || x >= hi) return 0u;
     return f;
 }
+#endif
 
 /* ------------------------------------------------ offset binary (the 8-bit shape) */
 /* An offset-binary word is v = x + 2^31 for a signed value x, in uint32_t: sums are then
@@ -738,6 +838,7 @@ static inline uint16_t dsmc_frac_within_u16(uint16_t f, uint32_t x, uint32_t lo,
  * the top byte mostly decides, and nothing is converted to a signed type out of range.
  * The generator proves the true value of every stored or compared word in range. */
 
+#if !defined(DSMC_SELECT) || defined(DSMC_USE_dsmc_ob_from_i32)
 /* Contract: x is any int32 value; returns x + 2^31, in [0, 2^32 - 1] (offset binary).
  * Rounding: none.
  * Scaling and overflow: the scaling of x is kept; the conversion to uint32_t is defined
@@ -746,7 +847,9 @@ static inline uint32_t dsmc_ob_from_i32(int32_t x)
 {
     return (uint32_t)x ^ UINT32_C(0x80000000);
 }
+#endif
 
+#if !defined(DSMC_SELECT) || defined(DSMC_USE_dsmc_ob_to_i32)
 /* Contract: x is any uint32 value; returns x - 2^31, in [INT32_MIN, INT32_MAX].
  * Rounding: none.
  * Scaling and overflow: the inverse of dsmc_ob_from_i32; no value above INT32_MAX is
@@ -757,7 +860,9 @@ static inline int32_t dsmc_ob_to_i32(uint32_t x)
     if (x >= UINT32_C(0x80000000)) return (int32_t)(x - UINT32_C(0x80000000));
     return (int32_t)x - INT32_MAX - 1;
 }
+#endif
 
+#if !defined(DSMC_SELECT) || defined(DSMC_USE_dsmc_obn_from_i32)
 /* Contract: x is any int32 value; precondition 0 <= n <= 31; returns (x + 2^(31 - n)) mod 2^32.
  * Rounding: none.
  * Scaling and overflow: x in the offset binary of a word shifted right by n (what
@@ -768,6 +873,7 @@ static inline uint32_t dsmc_obn_from_i32(int32_t x, unsigned n)
     DSMC_FIXED_CHECK(n <= 31u);
     return (uint32_t)x + (UINT32_C(0x80000000) >> n);
 }
+#endif
 
 #if DSMC_AVR_ASM
 /* The AVR's multiply-accumulates (DSMC_AVR_ASM). The products of the bytes, from MUL in
@@ -817,6 +923,7 @@ __attribute__((__always_inline__)) static inline uint32_t dsmc_impl_avr_mac_u8(u
 }
 #endif
 
+#if !defined(DSMC_SELECT) || defined(DSMC_USE_dsmc_ob_mac_i16)
 /* Contract: acc is any uint32 value and a, b, k any int16 values; returns (acc + k (a - b)) mod 2^32.
  * Rounding: none (exact modulo 2^32).
  * Scaling and overflow: a and b share one format and k is a mantissa; in an offset-binary
@@ -844,7 +951,9 @@ static inline uint32_t dsmc_ob_mac_i16(uint32_t acc, int16_t a, int16_t b, int16
     }
     return acc;
 }
+#endif
 
+#if !defined(DSMC_SELECT) || defined(DSMC_USE_dsmc_ob_mac_u8_i16)
 /* Contract: acc is any uint32 value and a, b any int16 values; precondition -255 <= k <= 255;
  * returns (acc + k (a - b)) mod 2^32.
  * Rounding: none (exact modulo 2^32).
@@ -873,7 +982,9 @@ static inline uint32_t dsmc_ob_mac_u8_i16(uint32_t acc, int16_t a, int16_t b, in
     }
     return acc;
 }
+#endif
 
+#if !defined(DSMC_SELECT) || defined(DSMC_USE_dsmc_ushr_nearest_u32)
 /* Contract: x is any uint32 value; precondition 0 <= n <= 31; returns floor(x / 2^n + 1/2).
  * Rounding: to nearest, ties toward plus infinity (round half up); n = 0 returns x.
  * Scaling and overflow: removes n fraction bits; floor(x / 2^n) plus bit n - 1 of x, so
@@ -889,7 +1000,9 @@ static inline uint32_t dsmc_ushr_nearest_u32(uint32_t x, unsigned n)
     if ((uint8_t)(x >> ((n - 1u) & 24u)) & (uint8_t)(1u << ((n - 1u) & 7u))) r += 1u;
     return r;
 }
+#endif
 
+#if !defined(DSMC_SELECT) || defined(DSMC_USE_dsmc_ob_add_obn_u32)
 /* Contract: a and b are any uint32 values; precondition 0 <= n <= 31; returns
  * (a + b - 2^(31 - n)) mod 2^32.
  * Rounding: none (exact modulo 2^32).
@@ -901,7 +1014,9 @@ static inline uint32_t dsmc_ob_add_obn_u32(uint32_t a, uint32_t b, unsigned n)
     DSMC_FIXED_CHECK(n <= 31u);
     return a + b - (UINT32_C(0x80000000) >> n);
 }
+#endif
 
+#if !defined(DSMC_SELECT) || defined(DSMC_USE_dsmc_ob_add_shl_u32)
 /* Contract: a and b are any uint32 values; precondition 0 <= n <= 31; returns (a + b 2^n) mod 2^32.
  * Rounding: none (exact modulo 2^32).
  * Scaling and overflow: b = x + 2^(31 - m) (an offset-binary word shifted right by m)
@@ -913,7 +1028,9 @@ static inline uint32_t dsmc_ob_add_shl_u32(uint32_t a, uint32_t b, unsigned n)
     DSMC_FIXED_CHECK(n <= 31u);
     return a + ((b & (UINT32_MAX >> n)) << n);  /* the bits b << n would shift out, masked off first */
 }
+#endif
 
+#if !defined(DSMC_SELECT) || defined(DSMC_USE_dsmc_ob_add_shr_u32)
 /* Contract: a and b are any uint32 values; precondition 0 <= n <= 31; returns
  * (a + floor(b / 2^n) - 2^(31 - n)) mod 2^32.
  * Rounding: floor (b / 2^n); a b that carries half of 2^n rounds to nearest, ties up.
@@ -925,7 +1042,9 @@ static inline uint32_t dsmc_ob_add_shr_u32(uint32_t a, uint32_t b, unsigned n)
     DSMC_FIXED_CHECK(n <= 31u);
     return a + dsmc_impl_ushr_u32(b, n) - (UINT32_C(0x80000000) >> n);
 }
+#endif
 
+#if !defined(DSMC_SELECT) || defined(DSMC_USE_dsmc_clamp_u32)
 /* Contract: precondition lo <= hi; returns lo if x < lo, hi if x > hi, else x.
  * Rounding: none.
  * Scaling and overflow: x, lo and hi share one scaling, which the result keeps; only
@@ -947,10 +1066,12 @@ static inline uint32_t dsmc_clamp_u32(uint32_t x, uint32_t lo, uint32_t hi)
     if (x > hi) return hi;
     return x;
 }
+#endif
 
 /* Used by avr-gcc's form of the step only (DSMC_OB_GCC_FORM): sdcc, whose form does not call it,
  * would emit it all the same (800 B of flash on the STM8). */
 #if DSMC_OB_GCC_FORM || !defined(__SDCC)
+#if !defined(DSMC_SELECT) || defined(DSMC_USE_dsmc_clamp_ushr_nearest_scale_add_u32)
 /* Contract: precondition lo <= hi, 0 <= n <= 31 and lo <= 2^(32 - n); returns
  * (a + s clamp(floor(x / 2^n + 1/2), lo, hi)) mod 2^32.
  * Rounding: to nearest, ties toward plus infinity (round half up), then the clamp.
@@ -1009,7 +1130,9 @@ static inline uint32_t dsmc_clamp_ushr_nearest_scale_add_u32(uint32_t x, uint32_
     return a + r;
 }
 #endif
+#endif
 
+#if !defined(DSMC_SELECT) || defined(DSMC_USE_dsmc_ob_shr_nearest_sat_in_i16)
 /* Contract: precondition in_lo <= x <= in_hi and 0 <= n <= 31; returns
  * floor((x - 2^31) / 2^n + 1/2) clamped into [INT16_MIN, INT16_MAX].
  * Rounding: to nearest, ties toward plus infinity (round half up), then saturation.
@@ -1057,7 +1180,9 @@ static inline int16_t dsmc_ob_shr_nearest_sat_in_i16(uint32_t x, uint32_t in_lo,
         return (int16_t)((int32_t)(uint16_t)(w - (base - UINT32_C(32768))) - 32768);
     }
 }
+#endif
 
+#if !defined(DSMC_SELECT) || defined(DSMC_USE_dsmc_ob_shr_nearest_sat_i16)
 /* Contract: x is any uint32 value; precondition 0 <= n <= 31; returns
  * floor((x - 2^31) / 2^n + 1/2) clamped into [INT16_MIN, INT16_MAX].
  * Rounding: to nearest, ties toward plus infinity (round half up), then saturation.
@@ -1066,6 +1191,7 @@ static inline int16_t dsmc_ob_shr_nearest_sat_i16(uint32_t x, unsigned n)
 {
     return dsmc_ob_shr_nearest_sat_in_i16(x, 0u, UINT32_MAX, n);
 }
+#endif
 
 #if defined(__SDCC)
 #pragma restore

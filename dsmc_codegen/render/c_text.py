@@ -26,6 +26,7 @@ from ..errors import DsmcError
 from ..fixed.converters import c_functions, plan_converters
 from ..fixed.formats import FixedFormat, FloatFormat
 from .resources import read_runtime, read_template
+from .runtime_select import select_primitives
 
 
 # Every generated .c refuses to compile against a runtime header of another ABI.
@@ -332,6 +333,8 @@ def file_set(prefix: str, fmt: FloatFormat | FixedFormat, header: str, body: str
     files = {f"{prefix}.h": header, f"{prefix}.c": body}
     for name in (RUNTIME_FILES_FIXED if fmt.is_fixed else RUNTIME_FILES_FLOAT):
         files[name] = read_runtime(name)
+    if fmt.is_fixed:
+        files[f"{prefix}.c"] = select_primitives(body, files["dsmc_fixed.h"])
     return files
 
 

@@ -29,6 +29,32 @@
 #define __STDC_CONSTANT_MACROS 1
 #endif
 #include "dsmc.h"
+/* sdcc compiles every static function it sees and keeps it: only the runtime's
+ * primitives this file calls are defined (see dsmc_fixed.h). */
+#ifdef __SDCC
+#define DSMC_SELECT 1
+#define DSMC_USE_dsmc_add_i32 1
+#define DSMC_USE_dsmc_clamp_i32 1
+#define DSMC_USE_dsmc_clamp_u32 1
+#define DSMC_USE_dsmc_clamp_ushr_nearest_scale_add_u32 1
+#define DSMC_USE_dsmc_impl_ushr_u32 1
+#define DSMC_USE_dsmc_mul_fit_i32_i16 1
+#define DSMC_USE_dsmc_mul_i16_i16 1
+#define DSMC_USE_dsmc_ob_add_shl_u32 1
+#define DSMC_USE_dsmc_ob_add_shr_u32 1
+#define DSMC_USE_dsmc_ob_from_i32 1
+#define DSMC_USE_dsmc_ob_mac_i16 1
+#define DSMC_USE_dsmc_ob_mac_u8_i16 1
+#define DSMC_USE_dsmc_ob_shr_nearest_sat_in_i16 1
+#define DSMC_USE_dsmc_ob_to_i32 1
+#define DSMC_USE_dsmc_obn_from_i32 1
+#define DSMC_USE_dsmc_sat_i16 1
+#define DSMC_USE_dsmc_shl_sat_i32 1
+#define DSMC_USE_dsmc_shr_nearest_i32 1
+#define DSMC_USE_dsmc_shr_nearest_sat_i16 1
+#define DSMC_USE_dsmc_ushr_nearest_u32 1
+#define DSMC_USE_dsmc_wsub_i16 1
+#endif
 #include "dsmc_fixed.h"
 
 #if DSMC_RUNTIME_ABI != 2
