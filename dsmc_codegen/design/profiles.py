@@ -63,7 +63,7 @@ MEASURED = {
 }
 # What the files and messages say of these figures: nothing the user does not have (the bench is
 # the repository's; `verify --target` measures the user's own step the same way).
-MEASURED_BY = ("measured on the simulated processor by dsmc-codegen 0.1.0, 2026-12-20; "
+MEASURED_BY = ("measured on the simulated processor by dsmc-codegen 0.1.0, 2026-12-20/21; "
                "dsmc-codegen verify DIR --target T measures yours")
 
 
