@@ -11,8 +11,10 @@
 
 /* Bumped whenever the generated code and the runtime stop fitting each other.
  * Every generated .c checks it, so a stale runtime header fails at compile time.
- * 2: the fields of every generated state struct are ordered by size, largest first. */
-#define DSMC_RUNTIME_ABI 2
+ * 2: the fields of every generated state struct are ordered by size, largest first.
+ * 3: a state whose fields would leave 2 bytes of tail padding on a 32-bit core ends in
+ *    uint16_t tag (P_STATE_TAG, written by P_init): one size and no padding on every target. */
+#define DSMC_RUNTIME_ABI 3
 
 /* C99 has no static_assert; a negative array size fails the build instead. */
 #define DSMC_STATIC_ASSERT(cond, name) typedef char dsmc_static_assert_##name[(cond) ? 1 : -1]

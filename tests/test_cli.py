@@ -226,7 +226,7 @@ def test_verify_results_on_stdout_quiet_prints_nothing(tmp_path):
     r = run("verify", str(tmp_path), "--vectors", "600")
     assert r.returncode == 0 and r.stderr == ""
     assert r.stdout.splitlines() == ["render check: the files are what their config line generates",
-                                     "q15: 600 vectors, 17 inits, outputs and 5 state fields bit-exact against the "
+                                     "q15: 600 vectors, 17 inits, outputs and 6 state fields bit-exact against the "
                                      "integer reference"]
     for args in (["verify", "-q", str(tmp_path)], ["-q", "verify", str(tmp_path)]):
         r = run(*args, "--vectors", "600")

@@ -22,8 +22,9 @@ pytestmark = pytest.mark.slow  # simulated processors (simavr, qemu, ucsim)
 N_INITS = 17  # the first init and the 16 of the vector set (u0 across the range and beyond the limits)
 N_INITS_FLOAT = N_INITS + 4  # and the float formats' runs with NaN and +-inf (prove.vectors.nonfinite_runs)
 # State fields compared: x2, x3, xd_prev, u_prev, eps_i or eps; and u_frac where the default is
-# grouping wide, as for q15 DSMC #2 at 4 ms (sig is at 1.20 LSB there, above the bar of 1.1).
-FIELDS = {("q15", "dsmc1"): 5, ("q15", "dsmc2"): 6, ("q31", "dsmc1"): 5, ("Q0.7", "dsmc2"): 5}
+# grouping wide, as for q15 DSMC #2 at 4 ms (sig is at 1.20 LSB there, above the bar of 1.1), or
+# else in q15 the tail tag (P_STATE_TAG, in the 2 bytes 2 int32 and 3 int16 leave).
+FIELDS = {("q15", "dsmc1"): 6, ("q15", "dsmc2"): 6, ("q31", "dsmc1"): 5, ("Q0.7", "dsmc2"): 5}
 
 
 def _need(target):
@@ -55,7 +56,7 @@ def test_default_q15_takes_the_8bit_shape_on_8bit_cores(generate, target, bar):
     DSMC_AVR_ASM), held to 340."""
     _need(target)
     res = verify_on_target(generate(Design(), "q15"), target, n=1000)  # bench/pil_table.py's vectors
-    assert res.exact and res.n_inits == N_INITS and res.n_fields == 5
+    assert res.exact and res.n_inits == N_INITS and res.n_fields == 6  # with the tail tag
     assert res.count_kind == "cycles" and res.count_median <= bar, res.count_median
 
 
@@ -66,7 +67,7 @@ def test_default_q15_in_portable_c_on_avr(generate):
     _need("avr")
     d = generate(Design(), "q15")
     res = verify_on_target(d, "avr", n=1000, extra_cflags=["-DDSMC_AVR_ASM=0"])
-    assert res.exact and res.n_inits == N_INITS and res.n_fields == 5
+    assert res.exact and res.n_inits == N_INITS and res.n_fields == 6
     assert res.count_median <= 412 and verify_on_target(d, "avr", n=1000).count_median < res.count_median
 
 
@@ -99,7 +100,7 @@ def test_per_coefficient_grouping_bit_exact_on_target(generate, target):
     """--grouping di (per-coefficient shifts, the other runtime shift path) holds too."""
     _need(target)
     res = verify_on_target(generate(Design(), "q15", grouping="di"), target, n=400)
-    assert res.exact and res.n_fields == 5
+    assert res.exact and res.n_fields == 6
 
 
 def test_a_bound_only_the_state_reveals_is_caught_on_avr(generate):
@@ -124,7 +125,7 @@ def test_stm8_sdcc_bit_exact_and_slow_steps_still_timed(generate):
     overflow. (The default files, as the shape test's: sdcc takes 8 s to compile them once.)"""
     _need("stm8")
     res = verify_on_target(generate(Design(), "q15"), "stm8", n=300)
-    assert res.exact and res.n_fields == 5 and res.n_inits == N_INITS and res.count_median < 65535
+    assert res.exact and res.n_fields == 6 and res.n_inits == N_INITS and res.count_median < 65535
     slow = verify_on_target(generate(Design(), "q15", acc_bits=64), "stm8", n=6, timeout=300)
     assert slow.exact and slow.count_median is not None and slow.count_median > 65535
     assert slow.count_min % 256 == 0 and "divided by 256" in slow.count_note
@@ -200,7 +201,7 @@ def test_cli_verify_on_target_json_and_errors(generate, tmp_path):
 
     r = run("--target", "avr", "--vectors", "300", "--json", str(tmp_path / "avr.json"))
     assert r.returncode == 0 and r.stdout.startswith("avr q15:"), r.stdout + r.stderr
-    assert "outputs and 5 state fields bit-exact against the integer reference" in r.stdout
+    assert "outputs and 6 state fields bit-exact against the integer reference" in r.stdout
     data = json.loads((tmp_path / "avr.json").read_text())
     assert data["exact"] and 290 <= data["n_steps"] <= 300 and data["count_kind"] == "cycles" and data["stack_bytes"]
     assert data["n_inits"] == N_INITS and data["n_fields"] == 5 and data["against"] == "the integer reference"

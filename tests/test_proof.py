@@ -100,7 +100,7 @@ def test_render_check_and_its_opt_out(tmp_path):
 
 def test_summary_says_what_was_compared():
     s = prove(generate(Design(), Options()), n=3000).summary()
-    assert "inits" in s and "5 state fields bit-exact against the integer reference" in s
+    assert "inits" in s and "6 state fields bit-exact against the integer reference" in s  # 5 and the tail tag
     s = prove(generate(Design(), Options("f32")), n=3000).summary()
     assert "bit-exact against the emulation" in s and "per-step bound of the float64 law" in s
 

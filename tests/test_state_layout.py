@@ -3,10 +3,13 @@
 float and fixed) are ordered by size, largest first, so that no target pads between them:
 ``sizeof`` is the sum of the fields' sizes rounded up to the struct's alignment, the least a
 C compiler can give, on a 32-bit target (gcc -m32, arm-none-eabi-gcc), on the host and on
-the AVR; ``-Wpadded -Werror`` holds wherever the fields' sizes allow no tail padding (where
-they do not, e.g. 3 int16 and 2 int32 on a 32-bit target, -Wpadded's only word is the tail's).
-The order is part of the runtime ABI: its number is the one the runtime header and every
-generated ``.c`` carry."""
+the AVR; ``-Wpadded -Werror`` holds wherever the fields' sizes allow no tail padding. Where
+the kind's fields would leave 2 bytes of tail under 4-byte alignment (the default q15's 3 int16
+and 2 int32) the state ends in ``uint16_t tag`` (``P_STATE_TAG``, which init writes and step
+never touches), so that it is one size with no padding on the AVR and on 32-bit cores; the
+tails that remain are named (int8 fields, and int64 on targets that align it to 8), where
+-Wpadded's only word is the tail's. The order and the tag are part of the runtime ABI: its
+number is the one the runtime header and every generated ``.c`` carry."""
 
 from __future__ import annotations
 
@@ -16,11 +19,13 @@ from pathlib import Path
 
 import pytest
 
+import numpy as np
+
 from dsmc_codegen.api import Options, emit
-from dsmc_codegen.contract import RUNTIME_ABI
+from dsmc_codegen.contract import RUNTIME_ABI, carried_digest, state_tag
 from dsmc_codegen.design.model import Design
 from dsmc_codegen.errors import DsmcError
-from dsmc_codegen.prove.build import read_state_fields
+from dsmc_codegen.prove.build import build_files, read_state_fields
 
 from conftest import REPO, have, write
 
@@ -77,8 +82,9 @@ def state_of(files: dict[str, str]) -> tuple[str, list[tuple[str, str, int]]]:
 
 @pytest.mark.parametrize("T, kw", [c[1:] for c in CASES], ids=IDS)
 def test_fields_are_ordered_by_size(T, kw):
-    """Largest first, the kind's own order kept among fields of one size; the field names
-    (the C API) are the kind's as before; the header says so."""
+    """Largest first, the kind's own order kept among fields of one size (the tag after the
+    kind's 2-byte fields); the field names (the C API) are the kind's as before; the header
+    says so."""
     files = files_of(T, kw)
     P, fields = state_of(files)
     sizes = [b for _, _, b in fields]
@@ -89,18 +95,19 @@ def test_fields_are_ordered_by_size(T, kw):
 def test_field_names_and_order_within_a_size_are_the_kinds():
     """The C API's names do not change with the order; a stable sort keeps x2, x3, xd_prev."""
     _, q15 = state_of(files_of(4e-3, dict(format="q15")))
-    assert [n for _, n, _ in q15] == ["u_prev", "eps_i", "x2", "x3", "xd_prev"]
+    assert [n for _, n, _ in q15] == ["u_prev", "eps_i", "x2", "x3", "xd_prev", "tag"]
     _, f32 = state_of(files_of(4e-3, dict(format="f32")))
     assert [n for _, n, _ in f32] == ["x2", "x3", "xd_prev", "u_prev", "eps"]
     _, zoh = state_of(files_of(REGIME_A, dict(format="q15", law="zoh")))
-    assert [n for _, n, _ in zoh] == ["dc_prev", "psi", "iota", "s", "x2", "x3", "xd_prev", "u_prev", "u_prev2"]
+    assert [n for _, n, _ in zoh] == ["dc_prev", "psi", "iota", "s", "x2", "x3", "xd_prev", "u_prev", "u_prev2",
+                                      "tag"]
 
 
 def test_the_runtime_abi_number_moved_with_the_layout():
-    """ABI 2: the state's fields by size. The runtime header, the Python contract and every
-    generated .c's check carry the same number."""
+    """ABI 3: the tail tag (ABI 2: the state's fields by size). The runtime header, the Python
+    contract and every generated .c's check carry the same number."""
     runtime = (REPO / "c_runtime" / "dsmc_runtime.h").read_text(encoding="utf-8")
-    assert re.search(r"^#define DSMC_RUNTIME_ABI (\d+)$", runtime, re.M).group(1) == str(RUNTIME_ABI) == "2"
+    assert re.search(r"^#define DSMC_RUNTIME_ABI (\d+)$", runtime, re.M).group(1) == str(RUNTIME_ABI) == "3"
     for T, kw in ((4e-3, dict(format="q15")), (4e-3, dict(format="f32", controller="pid")),
                   (REGIME_A, dict(format="q31", law="zoh"))):
         files = files_of(T, kw)
@@ -179,22 +186,83 @@ def test_no_padding_where_the_sizes_allow(target, tmp_path):
         else:
             assert len(warned) == 1 and TAIL in warned[0], f"{name} on {target}: {proc.stderr}"
             tails.append(name)
-    if target == "avr":
-        assert not tails
-    if target in ("i386", "cortex-m0"):
-        assert "dsmc-q15" in tails and "dsmc-q15-wide" not in tails  # 3 int16 + 2 int32; wide's uint16 fills it
+    assert sorted(tails) == sorted(TAILS[target]), f"{target}: {tails}"
 
 
-@pytest.mark.skipif(not have("gcc"), reason="gcc not installed")
-def test_default_q15_on_i386_pads_only_its_tail(tmp_path):
-    """The default files as the issue measured them (gcc -Wpadded, a 32-bit target): no
-    padding between fields; the 2 B at the end of 16 are the 32-bit alignment's."""
+# The tails no 2-byte field fills, named: an odd sum of sizes (the int8 words of Q0.7) leaves 1
+# or 3 bytes on every target that aligns the struct to 4; where int64 aligns to 8 (the host, the
+# Cortex-M0) a sum of 4 mod 8 leaves 4 (q31's 28 bytes; 18 + the tag's 2 in q15 with --acc 64).
+# Every other tail under 4-byte alignment was 2 bytes, and the tag fills it.
+INT8_TAILS = ["dsmc-Q0.7", "dsmc-Q0.7-acc64", "dsmc-Q0.7-acc64-sig", "pid-Q0.7-acc64", "zohB-Q0.7", "zohA-Q0.7"]
+ALIGN8_TAILS = ["dsmc-q15-acc64", "dsmc-q31", "dsmc-q31-sig", "pid-q31", "zohB-q15-acc64", "zohB-q31", "zohA-q31"]
+TAILS = {"host": INT8_TAILS + ALIGN8_TAILS, "i386": INT8_TAILS, "cortex-m0": INT8_TAILS + ALIGN8_TAILS, "avr": []}
+# The cases whose state ends in the tag: the kind's fields sum to 2 mod 4, the largest 4 or 8 bytes
+TAGGED = ["dsmc-q15", "dsmc-q15-ed", "dsmc-q15-di", "dsmc-q15-acc64", "dsmc-q15-acc64-sig", "dsmc-Q2.13", "pid-q15",
+          "pid-q15-acc64", "zohB-q15", "zohB-q15-acc64", "zohA-q15"]
+
+
+def test_the_tag_is_where_the_kinds_fields_leave_two_bytes():
+    """``uint16_t tag``, last, exactly where the kind's fields sum to 2 mod 4 with a field of 4
+    bytes or more; ``P_STATE_TAG`` is defined where it is (and nowhere else), 16 bits of the
+    inputs digest, not 0; a state without the tag is as it was."""
+    tagged = []
+    for name, T, kw in CASES:
+        files = files_of(T, kw)
+        P, fields = state_of(files)
+        header, PU = files[f"{P}.h"], P.upper()
+        own = [f for f in fields if f[1] != "tag"]
+        sizes = [b for _, _, b in own]
+        has = len(own) < len(fields)
+        assert has == (sum(sizes) % 4 == 2 and max(sizes) >= 4), name
+        define = re.search(rf"^#define {PU}_STATE_TAG \(\(uint16_t\)0x([0-9A-F]{{4}})u\)$", header, re.M)
+        assert bool(define) == has and (f"{PU}_STATE_TAG" in header) == has, name
+        if has:
+            tagged.append(name)
+            assert fields[-1][:2] == ("uint16_t", "tag"), name
+            value = int(define.group(1), 16)
+            assert value == state_tag(carried_digest(header)) != 0, name
+            assert define.group(1) in carried_digest(header).upper() or value == 1, name  # 16 of its 32 bits
+            c = next(text for n, text in files.items() if n.endswith(".c"))
+            assert c.count(f"st->tag = {PU}_STATE_TAG;") == 1 and c.count("st->tag") == 1, name  # init only
+    assert tagged == TAGGED
+
+
+def test_state_tag_is_never_zero():
+    assert state_tag("0000abcd") == 0xABCD and state_tag("12340000") == 0x1234 and state_tag("00000000") == 1
+
+
+@pytest.mark.parametrize("target", ["i386", "cortex-m0", "avr"])
+def test_default_q15_has_no_padding(target, tmp_path):
+    """The default files as the issue measured them (gcc -Wpadded): -Wpadded -Werror holds on
+    32-bit targets and the AVR alike, the 16 bytes of fields (the tag's 2 with them) are the
+    struct's 16 everywhere."""
+    cmd = COMPILERS[target]
+    if not have(cmd[0]):
+        pytest.skip(f"{cmd[0]} not installed")
     files = files_of(4e-3, dict(format="q15"))
     P, fields = state_of(files)
     d = write(files, tmp_path / "q15")
-    sizes = (f"typedef char fields_14[SUM == 14 ? 1 : -1];\n"
+    sizes = (f"typedef char fields_16[SUM == 16 ? 1 : -1];\n"
              f"typedef char struct_16[sizeof({P}_state_t) == 16 ? 1 : -1];\n")
-    proc = padded_diagnostics(COMPILERS["i386"], d, P, fields, no_tail=False, werror=False, extra=sizes)
+    proc = padded_diagnostics(cmd, d, P, fields, no_tail=True, werror=True, extra=sizes)
     assert proc.returncode == 0, proc.stderr
-    warned = [line for line in proc.stderr.splitlines() if "-Wpadded" in line]
-    assert len(warned) == 1 and TAIL in warned[0], proc.stderr
+    assert "-Wpadded" not in proc.stderr, proc.stderr
+
+
+@pytest.mark.parametrize("T, kw", [(4e-3, dict(format="q15")), (4e-3, dict(format="q15", controller="pid")),
+                                   (REGIME_A, dict(format="q15", law="zoh"))], ids=["dsmc", "pid", "zohA"])
+def test_init_sets_the_tag_and_steps_leave_it(T, kw):
+    """Through cffi: a zeroed state (a .bss one) does not carry P_STATE_TAG; P_init writes it,
+    and 100 steps of random inputs leave it, on the C's own state struct."""
+    files = files_of(T, kw)
+    P, _ = state_of(files)
+    tag = state_tag(carried_digest(files[f"{P}.h"]))
+    ctrl = build_files(files, P)
+    st = ctrl.new_state()  # cffi zeroes it
+    assert st.tag == 0 != tag
+    ctrl.init(st, 100, -200)
+    assert st.tag == tag
+    rng = np.random.default_rng(1)
+    for xm, xr in rng.integers(-32768, 32768, size=(100, 2)).tolist():
+        ctrl.step(st, xm, xr)
+        assert st.tag == tag

@@ -214,7 +214,7 @@ def test_gains_given_by_hand_replace_the_derived_ones(tmp_path):
     r2 = _cli("--law", "zoh", "--T", "1e-4", "--zoh-gains", "eta=5,phi=30", "--out", "b", "--vectors", "2000",
               cwd=tmp_path)
     assert r2.returncode == 0 and (tmp_path / "a" / "dsmc.c").read_text() == (tmp_path / "b" / "dsmc.c").read_text()
-    assert verify(tmp_path / "a", n=2000).n_fields == 9  # the render check rebuilt the [zoh] section
+    assert verify(tmp_path / "a", n=2000).n_fields == 10  # the render check rebuilt the [zoh] section (9 + tag)
     for args, msg in ((("--zoh-gains", "lambda_v=1"), "zoh.lambda_v: regime B"),  # 4 ms: regime B
                       (("--zoh-gains", "gamma_f=0"), "zoh.gamma_f: the perturbation low-pass must be in (0, 1]"),
                       (("--zoh-gains", "phi"), "not NAME=VALUE")):
@@ -242,5 +242,5 @@ def test_where_the_resonance_aliases_to_nyquist():
     import math
     p = Design().plant
     T = math.pi / math.sqrt(p.k - p.b**2 / 4)
-    for fmt in ("q15", "f32"):
-        assert prove(generate(Design(T=T), Options(fmt, law="zoh")), n=2000).n_fields == 3
+    for fmt, n_fields in (("q15", 4), ("f32", 3)):  # q15's state ends in the tail tag
+        assert prove(generate(Design(T=T), Options(fmt, law="zoh")), n=2000).n_fields == n_fields

@@ -34,7 +34,8 @@ def zoh(T: float, fmt: str = "q15", **kw):
 @pytest.mark.parametrize("T, fmt", [(REGIME_B, "q15"), (REGIME_A, "q15"), (REGIME_A, "q31")])
 def test_bit_exact_to_the_integer_reference(T, fmt):
     res = prove(zoh(T, fmt))
-    assert res.worst_ratio == 0.0 and res.n_fields == (9 if T == REGIME_A else 3)
+    tag = fmt == "q15"  # 2 bytes of tail in q15 (4 int32 and 5 int16; 2 int32 and 1 int16), filled by the tag
+    assert res.worst_ratio == 0.0 and res.n_fields == (9 if T == REGIME_A else 3) + tag
 
 
 @pytest.mark.slow
@@ -174,7 +175,7 @@ def test_warning_free(tmp_path, cc):
 
 def test_config_line_rebuilds_it(tmp_path):
     d = write(dict(zoh(REGIME_A).files), tmp_path / "z")
-    assert verify(d, n=4000).n_fields == 9
+    assert verify(d, n=4000).n_fields == 10  # 9 and the tail tag
 
 
 CASES = [pytest.param(T, name, text, id=f"{'A' if T == REGIME_A else 'B'}-{name}")
@@ -241,7 +242,7 @@ def test_bit_exact_on_target(tmp_path, target, T):
         pytest.skip(f"{target} toolchain missing (CI installs it)")
     d = write(dict(zoh(T).files), tmp_path / "z")
     res = verify_on_target(d, target, n=600)
-    assert res.exact and res.against == "the integer reference" and res.n_fields == (9 if T == REGIME_A else 3)
+    assert res.exact and res.against == "the integer reference" and res.n_fields == (10 if T == REGIME_A else 4)  # tag
     if target == "avr" and T == REGIME_A:  # the runtime's shifts inlined by their constants (10 191 out of line)
         assert res.count_median <= 4400, res.count_median
 
@@ -293,7 +294,7 @@ def test_regime_a_on_stm8(tmp_path):
         pytest.skip("stm8 toolchain missing (CI installs it)")
     d = write(dict(zoh(REGIME_A).files), tmp_path / "z")
     res = verify_on_target(d, "stm8", n=600)
-    assert res.exact and res.n_fields == 9 and res.count_kind == "cycles" and res.count_median <= 13500, \
+    assert res.exact and res.n_fields == 10 and res.count_kind == "cycles" and res.count_median <= 13500, \
         res.count_median
 
 @pytest.mark.parametrize("T", [REGIME_A, REGIME_B])

@@ -55,8 +55,9 @@ from pathlib import Path
 
 from ..controllers.generate import generate, plan
 from ..errors import BuildError, DsmcError, VerificationError
+from ..render.c_text import TAG_FIELD
 from .build import COMPILER_OUTPUT_ENV, read_state_fields
-from .verify import check_one_generation, find_prefix, read_config
+from .verify import check_one_generation, find_prefix, read_config, state_tag_of
 
 MACHDEPS = ("x86_16", "x86_32")  # int of 16 bits (AVR, MSP430, STM8) and of 32 bits (Cortex-M, RISC-V)
 
@@ -146,7 +147,9 @@ def prove_formal(c_dir: str | Path, prefix: str | None = None, machdeps: tuple[s
     prefix = prefix or find_prefix(c_dir)
     design, options = read_config(c_dir, prefix)
     # what is proved is one whole generation, as verify requires (the set from the config just read)
-    check_one_generation(c_dir, prefix, names=generate(design, options).files)
+    files = generate(design, options).files
+    check_one_generation(c_dir, prefix, names=files)
+    tag = state_tag_of(files, prefix)  # the tail tag of the generation the config line makes
     fmt, kind = options.format, options.kind
     file = f"{prefix}.c"
     if not (c_dir / file).is_file():
@@ -156,6 +159,8 @@ def prove_formal(c_dir: str | Path, prefix: str | None = None, machdeps: tuple[s
     fields = [name for _, name in read_state_fields((c_dir / f"{prefix}.h").read_text(encoding="utf-8"), prefix)]
     if fmt.is_fixed:
         bounds = kind.state_bounds(plan(design, options))
+        if tag is not None:  # init writes it, step never touches it: the invariant holds it at P_STATE_TAG
+            bounds = {**bounds, TAG_FIELD: (tag, tag)}
         if sorted(bounds) != sorted(fields):  # the header holds them by size (render.c_text.by_size)
             raise VerificationError(f"formal: {prefix}.h: the state has the fields {fields}, the plan of its config "
                                     f"line {list(bounds)}: the header was edited. hint: regenerate the files")

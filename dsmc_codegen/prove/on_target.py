@@ -36,7 +36,8 @@ from ..errors import VerificationError
 from ..fixed.io import to_words
 from .build import read_io_types, read_state_fields
 from .pil.runner import TARGETS, PilResult, encode, resolve, run_on_target
-from .verify import as_seen, check_one_generation, check_within_bound, find_prefix, plain, read_config
+from .verify import (as_seen, check_one_generation, check_within_bound, find_prefix, plain, read_config,
+                     state_tag_of, with_state_tag)
 from .vectors import TARGET_VECTORS, VectorSet, proof_vectors
 
 _FLOAT_DTYPES = {4: np.float32, 8: np.float64}
@@ -98,7 +99,9 @@ def verify_on_target(c_dir, target: str, prefix: str | None = None, *, n: int = 
     prefix = prefix or find_prefix(c_dir)
     design, options = read_config(c_dir, prefix)
     # what runs on the target is one whole generation, as verify requires (the set from the config just read)
-    check_one_generation(c_dir, prefix, names=generate(design, options).files)
+    files = generate(design, options).files
+    check_one_generation(c_dir, prefix, names=files)
+    tag = state_tag_of(files, prefix)  # the tail tag of the generation the config line makes
     fmt, k = options.format, options.kind
     t = resolve(target, fpu)
     header = (c_dir / f"{prefix}.h").read_text(encoding="utf-8")
@@ -120,10 +123,10 @@ def verify_on_target(c_dir, target: str, prefix: str | None = None, *, n: int = 
     extra: dict = {}
     if fmt.is_fixed:
         against = "the integer reference"
-        _check_trace(what, against, res, k.integer_reference(plan(design, options)), seen, types)
+        _check_trace(what, against, res, with_state_tag(k.integer_reference(plan(design, options)), tag), seen, types)
     else:
         bits = 8 * t.sizeof(x_type)
-        emu = k.float_emulation(design, bits)
+        emu = with_state_tag(k.float_emulation(design, bits), tag)
         if t.float_rounds_correctly:
             against = f"the emulation of its float operations in binary{bits}"
             _check_trace(what, f"the reference ({against})", res, emu, seen, types)
@@ -163,6 +166,10 @@ def _check_trace(what: str, against: str, res: PilResult, ref, seen: VectorSet, 
     runs = list(seen.runs())
     traces = run_traced_runs(ref, [(seen.x_meas[a:b], seen.x_ref[a:b], x0, u0) for a, b, x0, u0 in runs])
     for j, ((a, b, x0, u0), (want_u, want_s)) in enumerate(zip(runs, traces)):  # j: the harness's init record
+        have = [f for _, f in res.state_fields]
+        if sorted(have) != sorted(want_s):  # a field the reference does not model, or one it does that the C lacks
+            raise VerificationError(f"{what}: its state has the fields {have}, {against or 'the reference'} "
+                                    f"{sorted(want_s)}; expected the same fields. hint: regenerate the files")
         xm, xr = seen.x_meas[a:b].tolist(), seen.x_ref[a:b].tolist()
         # (name, C's bits, reference's bits, C's values, reference's values, index of step 0)
         rows = [("output", res.raw_outputs[a:b], raw(want_u, types["output"]), res.outputs[a:b], want_u, 0)]

@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from ..contract import (CONFIG_TAG, RUNTIME_HEADERS, carried_digest, check_prefix, config_json, is_generated,
-                        own_file_names)
+                        own_file_names, state_tag)
 from ..controllers.base import run_traced_runs
 from ..controllers.generate import Generated, generate, plan
 from ..controllers.options import Options
@@ -39,7 +39,8 @@ from ..design.model import Design
 from ..errors import DsmcError, VerificationError
 from ..inputs import read_text_file
 from ..fixed.io import to_words
-from .build import Controller, build, build_files, shape_cflags
+from ..render.c_text import TAG_FIELD
+from .build import Controller, build, build_files, read_state_fields, shape_cflags
 from .cosim import verilog_controller
 from .vectors import GENERATE_VECTORS, VERIFY_VECTORS, VectorSet, proof_vectors
 
@@ -214,6 +215,50 @@ def check_rendered(c_dir: str | Path, files: dict[str, str]) -> None:
                 "alone")
 
 
+def state_tag_of(files, prefix: str) -> int | None:
+    """``P_STATE_TAG`` where the state of the generation ``files`` (``{filename: text}`` as
+    the generator makes them, not the files under proof) ends in the tail tag: the value
+    ``contract.state_tag`` gives for its inputs digest. None where its state has no tag, or
+    there is no C header (the Verilog backend: no struct, no init-written register)."""
+    header = files.get(f"{prefix}.h")
+    if header is None or TAG_FIELD not in {name for _, name in read_state_fields(header, prefix)}:
+        return None
+    digest = carried_digest(header)
+    if digest is None:  # pragma: no cover - every generated header carries it
+        raise AssertionError(f"{prefix}.h carries no inputs digest")
+    return state_tag(digest)
+
+
+class Tagged:
+    """A reference (``init``/``step``/``c_state``, and ``over_lanes`` if it has one) whose
+    state also holds the tail tag: the constant ``P_init`` writes, which no step changes. So
+    every proof compares the C's ``tag`` after init and after every step, and a wrong
+    ``P_STATE_TAG`` (or an init that does not write it, or a step that does) is caught."""
+
+    def __init__(self, ref, tag: int):
+        self._ref, self._tag = ref, tag
+
+    def __getattr__(self, name):  # the rest of the reference (run, ops, over_lanes's absence) as it is
+        return getattr(self._ref, name)
+
+    def init(self, x0, u0):
+        return self._ref.init(x0, u0)
+
+    def step(self, x_meas, x_ref):
+        return self._ref.step(x_meas, x_ref)
+
+    def c_state(self) -> dict:
+        return {**self._ref.c_state(), TAG_FIELD: self._tag}
+
+    def over_lanes(self) -> "Tagged":
+        return Tagged(self._ref.over_lanes(), self._tag)  # AttributeError where the reference has none
+
+
+def with_state_tag(ref, tag: int | None):
+    """``ref``, its state with the tail tag where the generation has one (:func:`state_tag_of`)."""
+    return ref if tag is None else Tagged(ref, tag)
+
+
 def prove(gen: Generated, *, n: int = GENERATE_VECTORS, seed: int = 0, vectors: VectorSet | None = None,
           sanitize: bool = False, controller: Controller | None = None) -> VerifyResult:
     """Compile ``gen.files`` (unless ``controller`` is given), run the vectors through them
@@ -226,12 +271,13 @@ def prove(gen: Generated, *, n: int = GENERATE_VECTORS, seed: int = 0, vectors: 
         controller = verilog_controller(gen.files, o.kind.hdl_module(gen.design, gen.plan, o.prefix),
                                         o.kind.integer_reference(gen.plan))
     vs = vectors or proof_vectors(gen.design, o.format, n=n, seed=seed, probes=o.kind.probes(gen.design, o.format, gen.plan))
+    tag = state_tag_of(gen.files, o.prefix)
     if controller is not None:
-        return _compare(gen.design, o, gen.plan, controller, vs)
+        return _compare(gen.design, o, gen.plan, controller, vs, tag=tag)
     memo: dict = {}
     for flags in shape_cflags(str(gen.files.get(f"{o.prefix}.c", ""))):  # each shape of the step the .c holds
         res = _compare(gen.design, o, gen.plan, build_files(gen.files, o.prefix, sanitize=sanitize, extra_cflags=flags),
-                       vs, memo)
+                       vs, memo, tag)
     return res
 
 
@@ -258,13 +304,14 @@ def verify(c_dir: str | Path, prefix: str | None = None, *, design: Design | Non
                                         options.kind.integer_reference(fixed_plan))
     vs = vectors or proof_vectors(design, options.format, n=n, seed=seed,
                                   probes=options.kind.probes(design, options.format, fixed_plan))
+    tag = state_tag_of(files, prefix)  # of the generation the config line makes, not of the header on disk
     if controller is not None:
-        return _compare(design, options, fixed_plan, controller, vs)
+        return _compare(design, options, fixed_plan, controller, vs, tag=tag)
     c_file = Path(c_dir) / f"{prefix}.c"  # build() says so if it is missing
     memo = _reference_memo(design, options, n, seed) if vectors is None else {}
     for flags in shape_cflags(c_file.read_text(encoding="utf-8", errors="replace") if c_file.is_file() else ""):
         res = _compare(design, options, fixed_plan, build(c_dir, prefix, sanitize=sanitize, extra_cflags=flags), vs,
-                       memo)
+                       memo, tag)
     return res
 
 
@@ -287,16 +334,17 @@ def _reference_memo(design: Design, options: Options, n: int, seed: int) -> dict
 
 
 def _compare(design: Design, options: Options, fixed_plan, ctrl: Controller, vs: VectorSet,
-             memo: dict | None = None) -> VerifyResult:
+             memo: dict | None = None, tag: int | None = None) -> VerifyResult:
     """``memo``: a dict kept across the builds of one proof (the shapes of one file), where
-    the reference's trace is made once and read again."""
+    the reference's trace is made once and read again. ``tag``: the generation's
+    ``P_STATE_TAG`` (:func:`state_tag_of`), which the reference's state then holds."""
     fmt, k = options.format, options.kind
     what = f"{options.prefix}.{'v' if options.backend == 'verilog' else 'c'} ({k.name.upper()}, {fmt.name})"
     memo = {} if memo is None else memo
     if fmt.is_fixed:
         if "trace" not in memo:  # both at once: a reference that raised leaves no half memo
             words = to_words(design, fmt, vs)
-            memo["trace"] = reference_trace(k.integer_reference(fixed_plan), words)
+            memo["trace"] = reference_trace(with_state_tag(k.integer_reference(fixed_plan), tag), words)
             memo["words"] = words
         check_traced(what, "the integer reference", ctrl, None, memo["words"], memo["trace"])
         via = (f"Icarus Verilog co-simulation; {ctrl.module.latency} cycles from start to done at every step"
@@ -305,7 +353,7 @@ def _compare(design: Design, options: Options, fixed_plan, ctrl: Controller, vs:
                             vs.probe_steps, via)
     seen = as_seen(vs, ctrl.x_dtype, ctrl.u_dtype)
     bits = 8 * np.dtype(ctrl.x_dtype).itemsize
-    emu = k.float_emulation(design, bits)
+    emu = with_state_tag(k.float_emulation(design, bits), tag)
     if ("emulation", bits) not in memo:
         memo[("emulation", bits)] = reference_trace(emu, seen)
     got, before = check_traced(what, "the reference (the emulation of its float operations)", ctrl, emu, seen,
@@ -372,6 +420,10 @@ def _check_segments(what, against, ctrl, vs, segments, trace, ran):
     outputs: list = []
     before: dict[str, list] = {n: [] for _, n in ctrl.state_fields}
     for (a, b, x0, u0), (want_u, want_s) in zip(segments, trace):
+        have, want = [n for _, n in ctrl.state_fields], sorted(want_s)
+        if sorted(have) != want:  # a field the reference does not model, or one it does that the C lacks
+            raise VerificationError(f"{what}: its state has the fields {have}, {against} {want}; expected the "
+                                    "same fields. hint: regenerate the files")
         xm, xr = vs.x_meas[a:b], vs.x_ref[a:b]
         got_u, got_s = next(ran) if ran is not None else ctrl.run_traced(xm, xr, x0, u0)
         want_u = np.asarray(want_u, dtype=got_u.dtype)

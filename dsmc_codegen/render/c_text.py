@@ -19,7 +19,7 @@ import numpy as np
 
 from ..version import __version__
 from ..contract import (CONFIG_TAG, DIGEST_TEXT, FUNCTIONS, MARKER, RUNTIME_ABI, RUNTIME_FILES_FIXED,
-                        RUNTIME_FILES_FLOAT, CFunction, carried_digest, inputs_digest, prototype)
+                        RUNTIME_FILES_FLOAT, CFunction, carried_digest, inputs_digest, prototype, state_tag)
 from ..design.config import design_to_json
 from ..design.model import Design
 from ..errors import DsmcError
@@ -64,23 +64,40 @@ class StateField:
 _FIELD_BYTES = {"int8_t": 1, "int16_t": 2, "uint16_t": 2, "int32_t": 4, "float": 4, "int64_t": 8, "double": 8}
 
 
+def _field_size(f: StateField, prefix: str, fmt: FloatFormat | FixedFormat) -> int:
+    ctype = {f"{prefix}_x_t": fmt.ctype, f"{prefix}_u_t": fmt.ctype}.get(f.ctype, f.ctype)
+    if ctype not in _FIELD_BYTES:
+        raise AssertionError(f"state field {f.name}: no size for {f.ctype}")  # a bug of the kind
+    return _FIELD_BYTES[ctype]
+
+
 def by_size(fields: Sequence[StateField], prefix: str, fmt: FloatFormat | FixedFormat) -> list[StateField]:
     """``fields`` in the order of ``P_state_t``: by decreasing size, the kind's own order kept
     among fields of one size (a stable sort). The sizes are powers of two and no type aligns
     to more than its size, so every field starts at a multiple of its alignment without
     padding on any target, and the struct is the sum of its fields rounded up to its
-    alignment, the least a C compiler can give (what -Wpadded still reports, e.g. 2 bytes
-    after 2 int32 and 3 int16 on a 32-bit target, is that rounding, which no order avoids).
-    The order is part of the runtime ABI (``contract.RUNTIME_ABI``)."""
-    io = {f"{prefix}_x_t": fmt.ctype, f"{prefix}_u_t": fmt.ctype}
+    alignment, the least a C compiler can give (the tail that rounding leaves, which no order
+    avoids, :func:`tail_tag` fills where a 2-byte field can). The order is part of the
+    runtime ABI (``contract.RUNTIME_ABI``)."""
+    return sorted(fields, key=lambda f: _field_size(f, prefix, fmt), reverse=True)
 
-    def size(f: StateField) -> int:
-        ctype = io.get(f.ctype, f.ctype)
-        if ctype not in _FIELD_BYTES:
-            raise AssertionError(f"state field {f.name}: no size for {f.ctype}")  # a bug of the kind
-        return _FIELD_BYTES[ctype]
 
-    return sorted(fields, key=size, reverse=True)
+# The field that fills a 2-byte tail: P_STATE_TAG, which P_init writes and P_step never touches.
+TAG_FIELD = "tag"
+
+
+def tail_tag(fields: Sequence[StateField], prefix: str, fmt: FloatFormat | FixedFormat) -> bool:
+    """Whether the state of ``fields`` ends in ``uint16_t tag``: where their sizes leave
+    exactly 2 bytes of tail padding under 4-byte alignment, i.e. their sum is 2 mod 4 and the
+    largest is 4 bytes or more (the struct aligns to 4 on a 32-bit core; a state of int16 and
+    int8 only aligns to 2 and has no such tail). With it the struct is the same size on the
+    AVR (alignment 1) and on 32-bit cores, with no padding on either. Sorted by size
+    (:func:`by_size`) it comes after the kind's 2-byte fields, last in every state with no
+    1-byte field. It cannot fill every tail: an odd sum (int8 fields) leaves 1 or 3 bytes, and
+    where an int64 or a double aligns the struct to 8 (64-bit hosts, the Cortex-M) a sum of
+    2 mod 8 still leaves 4 after it; those tails stay."""
+    sizes = [_field_size(f, prefix, fmt) for f in fields]
+    return sum(sizes) % 4 == 2 and max(sizes) >= 4
 
 
 @dataclass(frozen=True)
@@ -288,6 +305,18 @@ def controller_header(design: Design, fmt: FloatFormat | FixedFormat, prefix: st
     if state_bounds is not None and sorted(state_bounds) != sorted(f.name for f in state_fields):
         raise AssertionError(f"state_bounds {list(state_bounds)} do not name the state's fields "
                              f"{[f.name for f in state_fields]}")  # a bug of the kind
+    if any(f.name == TAG_FIELD for f in state_fields):
+        raise AssertionError(f"a kind's state field is named {TAG_FIELD}, the tail tag's name")  # a bug of the kind
+    PU = prefix.upper()
+    digest = carried_digest(banner_text)
+    if digest is None:
+        raise AssertionError("controller_header: the banner carries no inputs digest")  # a bug of the caller
+    tag = state_tag(digest) if tail_tag(state_fields, prefix, fmt) else None
+    if tag is not None:
+        state_fields = [*state_fields, StateField("uint16_t", TAG_FIELD, f"{PU}_STATE_TAG, set by {prefix}_init() "
+                                                  f"only: fills the tail a 32-bit core would pad")]
+        if state_bounds is not None:
+            state_bounds = {**state_bounds, TAG_FIELD: (tag, tag)}
     state_fields = by_size(state_fields, prefix, fmt)
     invariant = [{"name": f.name, "lo": str(int(state_bounds[f.name][0])), "hi": str(int(state_bounds[f.name][1]))}
                  for f in state_fields] if state_bounds else []
@@ -315,8 +344,9 @@ def controller_header(design: Design, fmt: FloatFormat | FixedFormat, prefix: st
         int_io = c_functions(plan_converters(fmt, sc.x_fullscale, sc.u_fullscale, design.io), prefix, sc.x_fullscale,
                              sc.u_fullscale)
     return environment().get_template("controller.h.j2").render(int_io=int_io,
-        banner=banner_text, digest=carried_digest(banner_text), guard=f"{prefix.upper()}_H", P=prefix,
-        PU=prefix.upper(), abi=RUNTIME_ABI,
+        banner=banner_text, digest=digest, guard=f"{PU}_H", P=prefix,
+        PU=PU, abi=RUNTIME_ABI, tag=None if tag is None else f"0x{tag:04X}u",
+        tag_doc=None if tag is None else _tag_doc(state_fields, prefix, fmt),
         x_ctype=fmt.ctype, u_ctype=fmt.ctype, state_fields=fields,
         T_lit=double_literal(design.T), xfs_lit=double_literal(sc.x_fullscale),
         ufs_lit=double_literal(sc.u_fullscale), umin_lit=double_literal(design.limits.u_min),
@@ -324,6 +354,16 @@ def controller_header(design: Design, fmt: FloatFormat | FixedFormat, prefix: st
         invariant=invariant, invariant_width=max((len(r["lo"]) for r in invariant), default=0),
         functions=[{"doc": fn.doc, "proto": prototype(fn, prefix),
                     "contract": acsl_contract(fn, prefix, bool(invariant))} for fn in functions], **io)
+
+
+def _tag_doc(fields: Sequence[StateField], prefix: str, fmt: FloatFormat | FixedFormat) -> str:
+    """Where the tagged state's size holds, for the header's comment on the tag."""
+    sizes = [_field_size(f, prefix, fmt) for f in fields]
+    total = sum(sizes)
+    if max(sizes) <= 4 or total % 8 == 0:
+        return f"{total} bytes, with no padding,\n * on every target"
+    return (f"{total} bytes, with no padding, on\n * the AVR and i386; where int64_t aligns to 8 (64-bit hosts, "
+            f"the Cortex-M) its end is\n * padded to {(total + 7) // 8 * 8}")
 
 
 def file_set(prefix: str, fmt: FloatFormat | FixedFormat, header: str, body: str) -> dict[str, str]:

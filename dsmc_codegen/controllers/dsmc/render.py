@@ -18,7 +18,7 @@ from ...fixed import primitives as fp
 from ...fixed.floats import bound_at_least, limits
 from ...fixed.formats import FloatFormat
 from ...render.c_text import (Description, StateField, abi_check, banner, c_float_literal, c_int_literal,
-                              controller_header, environment, file_set, fixed_coefficient, float_coefficients,
+                              controller_header, environment, file_set, tail_tag, fixed_coefficient, float_coefficients,
                               rounding_doc)
 from .integer import step_ops
 from .plan import FixedPlan, wide_mantissas
@@ -82,13 +82,12 @@ def render_float(design: Design, fmt: FloatFormat, prefix: str, output: dict,
                    NONFINITE_LINE]
     text = banner(design, output, DESCRIPTION, design_summary(design),
                   derived_summary(design) + anti_windup + target_lines(prof, fmt.name))
-    header = controller_header(
-        design, fmt, prefix,
-        [StateField(f"{prefix}_x_t", "x2", "x_k-2, um"),
-         StateField(f"{prefix}_x_t", "x3", "x_k-3, um"),
-         StateField(f"{prefix}_x_t", "xd_prev", "xd_k-1, um"),
-         StateField(f"{prefix}_u_t", "u_prev", "u_k-1 as clamped, V"),
-         StateField(fmt.ctype, "eps", "eps: sum of position errors, um")], text)
+    fields = [StateField(f"{prefix}_x_t", "x2", "x_k-2, um"),
+              StateField(f"{prefix}_x_t", "x3", "x_k-3, um"),
+              StateField(f"{prefix}_x_t", "xd_prev", "xd_k-1, um"),
+              StateField(f"{prefix}_u_t", "u_prev", "u_k-1 as clamped, V"),
+              StateField(fmt.ctype, "eps", "eps: sum of position errors, um")]
+    header = controller_header(design, fmt, prefix, fields, text)
     lo, hi = (float(v) for v in limits(design.limits.u_min, design.limits.u_max, fmt.bits))  # rounded inward
     coefficients = [
         ("LAMBDA_P", g.lambda_p, "lambda_p"),
@@ -109,7 +108,7 @@ def render_float(design: Design, fmt: FloatFormat, prefix: str, output: dict,
     body = environment().get_template("float.c.j2").render(
         banner=text, P=prefix, PU=prefix.upper(), abi_check=abi_check(prefix, text), fmt=fmt.name, ctype=fmt.ctype,
         zero=c_float_literal(0.0, fmt), one=c_float_literal(1.0, fmt),
-        coefficients=float_coefficients(prefix, fmt, coefficients))
+        coefficients=float_coefficients(prefix, fmt, coefficients), tag=tail_tag(fields, prefix, fmt))
     return file_set(prefix, fmt, header, body)
 
 
@@ -372,20 +371,18 @@ def render_fixed(design: Design, plan: FixedPlan, prefix: str, output: dict,
     r = report_dict(plan, prefix, target=prof)  # re-plans the alternatives: compute it once
     text = banner(design, output, DESCRIPTION, design_summary(design),
                   derived_summary(design) + report_summary_lines(plan, short=True, r=r))
-    header = controller_header(
-        design, fmt, prefix,
-        [StateField(f"{prefix}_x_t", "x2", "x_k-2, input LSB"),
-         StateField(f"{prefix}_x_t", "x3", "x_k-3, input LSB"),
-         StateField(f"{prefix}_x_t", "xd_prev", "xd_k-1, input LSB"),
-         StateField(plan.acc_ctype, "u_prev", f"u_k-1 as clamped, Q.{plan.f_u} of u_fullscale"),
-         (StateField(plan.acc_ctype, "eps_i", f"K_SI eps (the integral part of the switching "
-                     f"term), |eps_i| <= {plan.eps_i_bound}")
-          if plan.layout == "signals" else
-          StateField(plan.diff_ctype, "eps", f"eps, input LSB, |eps| <= {plan.eps_bound}")),
-         *([StateField("uint16_t", "u_frac",
-                       f"u_prev's fraction below its LSB, in 2^-{plan.wide_shift} of it (0 at a limit)")]
-           if plan.wide else [])], text,
-        state_bounds=state_bounds)
+    fields = [StateField(f"{prefix}_x_t", "x2", "x_k-2, input LSB"),
+              StateField(f"{prefix}_x_t", "x3", "x_k-3, input LSB"),
+              StateField(f"{prefix}_x_t", "xd_prev", "xd_k-1, input LSB"),
+              StateField(plan.acc_ctype, "u_prev", f"u_k-1 as clamped, Q.{plan.f_u} of u_fullscale"),
+              (StateField(plan.acc_ctype, "eps_i", f"K_SI eps (the integral part of the switching "
+                          f"term), |eps_i| <= {plan.eps_i_bound}")
+               if plan.layout == "signals" else
+               StateField(plan.diff_ctype, "eps", f"eps, input LSB, |eps| <= {plan.eps_bound}")),
+              *([StateField("uint16_t", "u_frac",
+                            f"u_prev's fraction below its LSB, in 2^-{plan.wide_shift} of it (0 at a limit)")]
+                if plan.wide else [])]
+    header = controller_header(design, fmt, prefix, fields, text, state_bounds=state_bounds)
 
     coefs = [fixed_coefficient(prefix, q, plan.mant_ctype) for q, _ in plan.sw_terms + plan.u_terms]
     if plan.wide:
@@ -492,7 +489,7 @@ def render_fixed(design: Design, plan: FixedPlan, prefix: str, output: dict,
         shape8_terms=shape8_terms, lo_terms=lo_terms, lo_shift=plan.lo_shift, shape8_lo=shape8_lo, shape8_pairs=shape8_pairs,
         shape8_terms_gcc=shape8_terms_gcc,
         lin_base=lin_base, k_si_u8=_k_si_u8(plan), wide_fold=plan.wide and _wide_fold_fits(plan),
-        wide_fold_base=_wide_fold_base(plan) if plan.wide else "")
+        wide_fold_base=_wide_fold_base(plan) if plan.wide else "", tag=tail_tag(fields, prefix, fmt))
     files = file_set(prefix, fmt, header, body)
     r["inputs_digest"] = carried_digest(text)  # the reports are of this generation too
     files[f"{prefix}_report.md"] = report_markdown(plan, prefix, r)

@@ -17,7 +17,7 @@ from ...design.profiles import TargetProfile, advice
 from ...fixed.floats import limits
 from ...fixed.formats import FloatFormat
 from ...render.c_text import (Description, StateField, abi_check, banner, c_float_literal, c_int_literal,
-                              controller_header, environment, file_set, fixed_coefficient, float_coefficients,
+                              controller_header, environment, file_set, tail_tag, fixed_coefficient, float_coefficients,
                               rounding_doc)
 from .fixed import PID_CONVENTION, PidFixedPlan, pid_ops, plan_summary_lines, per_sample_gains
 
@@ -66,19 +66,18 @@ def render_float(design: Design, fmt: FloatFormat, prefix: str, output: dict,
     lo, hi = (float(v) for v in limits(design.limits.u_min, design.limits.u_max, fmt.bits))  # rounded inward
     text = banner(design, output, DESCRIPTION, pid_design_summary(design),
                   pid_derived_summary(design) + [NONFINITE_LINE] + target_lines(prof, fmt.name, None))
-    header = controller_header(
-        design, fmt, prefix,
-        [StateField(f"{prefix}_x_t", "xd_prev", "xd_k-1, um"),
-         StateField(fmt.ctype, "e_prev", "e of the last call (xd - x), um"),
-         StateField(fmt.ctype, "integral", "sum of e, um (times Ki T it is V)"),
-         StateField(f"{prefix}_u_t", "u_prev", "the last output, V (held on a non-finite input)")],
-        text, FUNCTIONS_PID)
+    fields = [StateField(f"{prefix}_x_t", "xd_prev", "xd_k-1, um"),
+              StateField(fmt.ctype, "e_prev", "e of the last call (xd - x), um"),
+              StateField(fmt.ctype, "integral", "sum of e, um (times Ki T it is V)"),
+              StateField(f"{prefix}_u_t", "u_prev", "the last output, V (held on a non-finite input)")]
+    header = controller_header(design, fmt, prefix, fields, text, FUNCTIONS_PID)
     coefficients = [("KP", kp, "Kp, V/um"), ("KI_T", ki_s, "Ki T, V/um per sample"),
                     ("KD", kd_s, "Kd, V/um per sample"), ("U_MIN_Q", lo, "u_min, V"),
                     ("U_MAX_Q", hi, "u_max, V")]
     body = environment().get_template("pid_float.c.j2").render(
         banner=text, P=prefix, PU=prefix.upper(), abi_check=abi_check(prefix, text), fmt=fmt.name, ctype=fmt.ctype,
-        zero=c_float_literal(0.0, fmt), has_i=ki_s != 0.0, coefficients=float_coefficients(prefix, fmt, coefficients))
+        zero=c_float_literal(0.0, fmt), has_i=ki_s != 0.0, coefficients=float_coefficients(prefix, fmt, coefficients),
+        tag=tail_tag(fields, prefix, fmt))
     return file_set(prefix, fmt, header, body)
 
 
@@ -115,12 +114,10 @@ def render_fixed(design: Design, plan: PidFixedPlan, prefix: str, output: dict,
     text = banner(design, output, DESCRIPTION, pid_design_summary(design),
                   pid_derived_summary(design) + plan_summary_lines(plan)
                   + target_lines(prof, fmt.name, plan.acc_bits))
-    header = controller_header(
-        design, fmt, prefix,
-        [StateField(f"{prefix}_x_t", "xd_prev", "xd_k-1, input LSB"),
-         StateField(plan.diff_ctype, "e_prev", "e of the last call (xd - x), input LSB"),
-         StateField(plan.acc_ctype, "integral", f"sum of e, input LSB, |integral| <= {plan.s_max}")],
-        text, FUNCTIONS_PID, state_bounds=state_bounds)
+    fields = [StateField(f"{prefix}_x_t", "xd_prev", "xd_k-1, input LSB"),
+              StateField(plan.diff_ctype, "e_prev", "e of the last call (xd - x), input LSB"),
+              StateField(plan.acc_ctype, "integral", f"sum of e, input LSB, |integral| <= {plan.s_max}")]
+    header = controller_header(design, fmt, prefix, fields, text, FUNCTIONS_PID, state_bounds=state_bounds)
     coefs = [fixed_coefficient(prefix, q, plan.mant_ctype) for q in plan.coefficients() if q.mantissa]
     terms = []
     if plan.kp.mantissa:
@@ -143,5 +140,5 @@ def render_fixed(design: Design, plan: PidFixedPlan, prefix: str, output: dict,
         asserts=pid_fixed_asserts(plan), ops=ops, xfs=f"{design.scaling.x_fullscale:g}", x_lsb=f"{plan.x_lsb:.6g}",
         ufs=f"{design.scaling.u_fullscale:g}", acc_lsb=f"{plan.acc_lsb:.3g}", dbound=plan.dbound,
         rounding=rounding_doc(plan.rounding),
-        diff_ctype=plan.diff_ctype, acc_ctype=ct, pd_expr=pd_expr)
+        diff_ctype=plan.diff_ctype, acc_ctype=ct, pd_expr=pd_expr, tag=tail_tag(fields, prefix, fmt))
     return file_set(prefix, fmt, header, body)

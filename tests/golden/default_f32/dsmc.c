@@ -29,7 +29,7 @@
 #endif
 #include "dsmc.h"
 
-#if DSMC_RUNTIME_ABI != 2
+#if DSMC_RUNTIME_ABI != 3
 #error "dsmc_runtime.h does not match this file: regenerate both with the same dsmc-codegen"
 #endif
 #if !defined(DSMC_INPUTS_DIGEST) || DSMC_INPUTS_DIGEST != 0x78fcb688u

@@ -31,7 +31,7 @@
 #include "dsmc.h"
 #include "dsmc_fixed.h"
 
-#if DSMC_RUNTIME_ABI != 2
+#if DSMC_RUNTIME_ABI != 3
 #error "dsmc_runtime.h does not match this file: regenerate both with the same dsmc-codegen"
 #endif
 #if !defined(DSMC_INPUTS_DIGEST) || DSMC_INPUTS_DIGEST != 0xad22a422u
@@ -74,6 +74,7 @@ void dsmc_init(dsmc_state_t *st, dsmc_x_t x0, dsmc_u_t u0)
     st->xd_prev = x0;
     st->u_prev = dsmc_clamp_i32(dsmc_shl_sat_i32(u0, DSMC_OUT_SHIFT), DSMC_U_MIN_ACC, DSMC_U_MAX_ACC);
     st->eps_i = 0;
+    st->tag = DSMC_STATE_TAG;  /* this generation's mark (dsmc.h); dsmc_step() never touches it */
 }
 
 /**

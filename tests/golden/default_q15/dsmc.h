@@ -44,17 +44,28 @@ typedef int16_t dsmc_u_t;
 /** Controller state. A complete type so that firmware can allocate it statically;
  *  treat the fields as private and change them only through dsmc_init(). The fields
  *  are ordered by size, largest first, so that no target pads between them; the order is
- *  part of the runtime ABI (DSMC_RUNTIME_ABI 2). */
+ *  part of the runtime ABI (DSMC_RUNTIME_ABI 3). */
 typedef struct {
     int32_t u_prev;   /* u_k-1 as clamped, Q.30 of u_fullscale */
     int32_t eps_i;    /* K_SI eps (the integral part of the switching term), |eps_i| <= 94812160 */
     dsmc_x_t x2;      /* x_k-2, input LSB */
     dsmc_x_t x3;      /* x_k-3, input LSB */
     dsmc_x_t xd_prev; /* xd_k-1, input LSB */
+    uint16_t tag;     /* DSMC_STATE_TAG, set by dsmc_init() only: fills the tail a 32-bit core would pad */
 } dsmc_state_t;
 
+/* The state's tag: 16 bits of this generation's inputs digest, never 0, so that a zeroed
+ * state never carries it. dsmc_init() writes it and dsmc_step() never reads or writes
+ * it: firmware that keeps the state across a reset (a .noinit section, retained RAM) or
+ * loads a saved image can tell whether this generation's dsmc_init() made it
+ * (st.tag == DSMC_STATE_TAG) before it steps it. The field fills what would be 2 bytes
+ * of tail padding on a 32-bit core: the struct is 16 bytes, with no padding,
+ * on every target. */
+#define DSMC_STATE_TAG ((uint16_t)0xAD22u)
+
 /* The state invariant, in ACSL (the contract language of Frama-C; a comment to a C
- * compiler): every field within the range the generator's range proof guarantees.
+ * compiler): every field within the range the generator's range proof guarantees
+ * (the tag: exactly DSMC_STATE_TAG).
  * dsmc_init() establishes it for any inputs and dsmc_step() keeps it for any inputs;
  * dsmc-codegen verify --formal proves both, and the absence of run-time errors, with
  * Frama-C EVA on these files. */
@@ -63,7 +74,8 @@ typedef struct {
   @   &&   -94812160 <= st->eps_i <= 94812160
   @   &&      -32768 <= st->x2 <= 32767
   @   &&      -32768 <= st->x3 <= 32767
-  @   &&      -32768 <= st->xd_prev <= 32767;
+  @   &&      -32768 <= st->xd_prev <= 32767
+  @   &&       44322 <= st->tag <= 44322;
   @*/
 
 #define DSMC_T_S          0.004  /* sampling time, s */
