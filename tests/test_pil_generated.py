@@ -204,7 +204,7 @@ def test_cli_verify_on_target_json_and_errors(generate, tmp_path):
     assert "outputs and 6 state fields bit-exact against the integer reference" in r.stdout
     data = json.loads((tmp_path / "avr.json").read_text())
     assert data["exact"] and 290 <= data["n_steps"] <= 300 and data["count_kind"] == "cycles" and data["stack_bytes"]
-    assert data["n_inits"] == N_INITS and data["n_fields"] == 5 and data["against"] == "the integer reference"
+    assert data["n_inits"] == N_INITS and data["n_fields"] == 6 and data["against"] == "the integer reference"
     r = run("--target", "pic")
     assert r.returncode == 2 and r.stderr.count("\n") == 1 and "--target: unknown target; got 'pic'" in r.stderr
     assert "Traceback" not in r.stderr
