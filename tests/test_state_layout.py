@@ -266,3 +266,20 @@ def test_init_sets_the_tag_and_steps_leave_it(T, kw):
     for xm, xr in rng.integers(-32768, 32768, size=(100, 2)).tolist():
         ctrl.step(st, xm, xr)
         assert st.tag == tag
+
+
+def test_a_tagged_reference_has_lanes_only_where_the_reference_has():
+    """prove.verify.Tagged adds the tag to ``c_state`` and keeps the rest of the reference: a
+    reference without ``over_lanes`` (a float emulation) still has none, so run_traced_runs
+    steps it run by run; one with lanes gives lanes whose state carries the tag too."""
+    from dsmc_codegen.api import generate
+    from dsmc_codegen.controllers.base import run_traced_runs
+    from dsmc_codegen.prove.verify import Tagged
+    gen = generate(Design(), Options(format="q15"))
+    emu = Tagged(gen.kind.float_emulation(Design(), 32), 0x1234)
+    assert not hasattr(emu, "over_lanes")
+    ref = Tagged(gen.kind.integer_reference(gen.plan), 0x1234)
+    assert hasattr(ref, "over_lanes")
+    runs = [([1, 2, 3], [4, 5, 6], 0, 0), ([7, 8], [9, 10], 5, -5)]
+    traced = run_traced_runs(ref, runs)  # over its lanes
+    assert [s["tag"] for _, s in traced] == [[0x1234] * 4, [0x1234] * 3]

@@ -238,8 +238,11 @@ class Tagged:
     def __init__(self, ref, tag: int):
         self._ref, self._tag = ref, tag
 
-    def __getattr__(self, name):  # the rest of the reference (run, ops, over_lanes's absence) as it is
-        return getattr(self._ref, name)
+    def __getattr__(self, name):  # the rest of the reference (run, ops) as it is
+        attr = getattr(self._ref, name)  # AttributeError where it has none: hasattr(over_lanes) stays its own
+        if name == "over_lanes":  # its lanes, each with the tag
+            return lambda: Tagged(attr(), self._tag)
+        return attr
 
     def init(self, x0, u0):
         return self._ref.init(x0, u0)
@@ -249,9 +252,6 @@ class Tagged:
 
     def c_state(self) -> dict:
         return {**self._ref.c_state(), TAG_FIELD: self._tag}
-
-    def over_lanes(self) -> "Tagged":
-        return Tagged(self._ref.over_lanes(), self._tag)  # AttributeError where the reference has none
 
 
 def with_state_tag(ref, tag: int | None):
