@@ -60,6 +60,8 @@ def mutants(text: str, fmt) -> list[tuple[str, str]]:
         name, body = m.group(1), m.group(2)
         if name.startswith("__STDC_"):  # C++ feature-test macros (their value is not read), not constants
             continue
+        if name == "DSMC_SELECT" or name.startswith("DSMC_USE_"):  # sdcc's selection of the runtime's
+            continue  # primitives: only whether they are defined is read (tests/test_runtime_select.py)
         if fmt.is_fixed:
             v = _INT.search(body)
             if not v:
