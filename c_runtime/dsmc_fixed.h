@@ -775,13 +775,14 @@ static inline uint32_t dsmc_obn_from_i32(int32_t x, unsigned n)
  * each carry or borrow taken up to its top byte through z, a zero of our own while r1 is
  * taken; r0 is the compiler's scratch register and r1 its zero register, cleared again at
  * the end (clr __zero_reg__). z is written before the inputs are last read, hence "=&r". */
+/* The four MUL of operand M's and d's bytes, added into operand ACC, z zero: 21 cycles. */
+#define DSMC_IMPL_AVR_MUL_U16(ADD, ADC, M, ACC) \
+    "mul %A[" M "], %A[d]\n\t" ADD " %A[" ACC "], r0\n\t" ADC " %B[" ACC "], r1\n\t" ADC " %C[" ACC "], %[z]\n\t" ADC " %D[" ACC "], %[z]\n\t" \
+    "mul %B[" M "], %B[d]\n\t" ADD " %C[" ACC "], r0\n\t" ADC " %D[" ACC "], r1\n\t" \
+    "mul %A[" M "], %B[d]\n\t" ADD " %B[" ACC "], r0\n\t" ADC " %C[" ACC "], r1\n\t" ADC " %D[" ACC "], %[z]\n\t" \
+    "mul %B[" M "], %A[d]\n\t" ADD " %B[" ACC "], r0\n\t" ADC " %C[" ACC "], r1\n\t" ADC " %D[" ACC "], %[z]\n\t"
 #define DSMC_IMPL_AVR_MAC_U16(ADD, ADC) \
-    "clr %[z]\n\t" \
-    "mul %A[m], %A[d]\n\t" ADD " %A[acc], r0\n\t" ADC " %B[acc], r1\n\t" ADC " %C[acc], %[z]\n\t" ADC " %D[acc], %[z]\n\t" \
-    "mul %B[m], %B[d]\n\t" ADD " %C[acc], r0\n\t" ADC " %D[acc], r1\n\t" \
-    "mul %A[m], %B[d]\n\t" ADD " %B[acc], r0\n\t" ADC " %C[acc], r1\n\t" ADC " %D[acc], %[z]\n\t" \
-    "mul %B[m], %A[d]\n\t" ADD " %B[acc], r0\n\t" ADC " %C[acc], r1\n\t" ADC " %D[acc], %[z]\n\t" \
-    "clr __zero_reg__"
+    "clr %[z]\n\t" DSMC_IMPL_AVR_MUL_U16(ADD, ADC, "m", "acc") "clr __zero_reg__"
 #define DSMC_IMPL_AVR_MAC_U8(ADD, ADC) \
     "clr %[z]\n\t" \
     "mul %[m], %A[d]\n\t" ADD " %A[acc], r0\n\t" ADC " %B[acc], r1\n\t" ADC " %C[acc], %[z]\n\t" ADC " %D[acc], %[z]\n\t" \
@@ -873,6 +874,54 @@ static inline uint32_t dsmc_ob_mac_u8_i16(uint32_t acc, int16_t a, int16_t b, in
     }
     return acc;
 }
+
+/* Used by avr-gcc's form of the step only (DSMC_OB_GCC_FORM), as the next one: not emitted by sdcc. */
+#if DSMC_OB_GCC_FORM || !defined(__SDCC)
+/* Implementation helper, not a primitive (proved through dsmc_ob_mac_i16, which it is on
+ * every compiler but avr-gcc, and on the simulated AVR): sets *lo to dsmc_ob_mac_i16(*lo,
+ * a, b, kl) and *hi to dsmc_ob_mac_i16(*hi, a, b, kh), exactly: the low and high words of
+ * one signal's mantissa (grouping wide). Under DSMC_AVR_ASM, where both |kl| and |kh| exceed
+ * 255, it is one asm statement: a - b is taken once, and both sign corrections (the
+ * opposite of each product's sign, a whole multiple of 2^16) hang on the flags of that
+ * subtraction, one branch for the pair where avr-gcc compared a with b again before each of
+ * the two calls' corrections (the q15 wide step at 20 us, bench/law_table.py --cycles: 653 ->
+ * 608 ATmega328P cycles). d is written before b, ml and mh are last read, and z before d, ml
+ * and mh are, hence "=&r". kl and kh are constants in generated code, so one of the four
+ * forms is kept. */
+#if DSMC_AVR_ASM
+__attribute__((__always_inline__)) static inline void dsmc_impl_ob_mac2_i16(uint32_t *lo, uint32_t *hi, int16_t a, int16_t b, int16_t kl, int16_t kh);
+/* LADD/LADC add lo's product (LSUB/LSBC its correction), HADD .. HSBC hi's */
+#define DSMC_IMPL_AVR_MAC2(LADD, LADC, LSUB, LSBC, HADD, HADC, HSUB, HSBC) \
+    "sub %A[d], %A[b]\n\t" "sbc %B[d], %B[b]\n\t" "brge 1f\n\t" \
+    LSUB " %C[lo], %A[ml]\n\t" LSBC " %D[lo], %B[ml]\n\t" HSUB " %C[hi], %A[mh]\n\t" HSBC " %D[hi], %B[mh]\n" \
+    "1:\n\t" "clr %[z]\n\t" DSMC_IMPL_AVR_MUL_U16(LADD, LADC, "ml", "lo") DSMC_IMPL_AVR_MUL_U16(HADD, HADC, "mh", "hi") \
+    "clr __zero_reg__"
+#define DSMC_IMPL_AVR_MAC2_OPERANDS \
+    [d] "=&r" (d), [lo] "+r" (l), [hi] "+r" (h), [z] "=&r" (z) : "0" (a), [b] "r" (b), [ml] "r" (ml), [mh] "r" (mh)
+#endif
+static inline void dsmc_impl_ob_mac2_i16(uint32_t *lo, uint32_t *hi, int16_t a, int16_t b, int16_t kl, int16_t kh)
+{
+#if DSMC_AVR_ASM
+    const uint16_t ml = (uint16_t)(kl < 0 ? (uint16_t)(0u - (uint16_t)kl) : (uint16_t)kl);
+    const uint16_t mh = (uint16_t)(kh < 0 ? (uint16_t)(0u - (uint16_t)kh) : (uint16_t)kh);
+    if (ml > 255u && mh > 255u) {
+        uint16_t d;
+        uint8_t z;
+        uint32_t l = *lo;
+        uint32_t h = *hi;
+        if (kl < 0 && kh < 0) __asm__ (DSMC_IMPL_AVR_MAC2("sub", "sbc", "add", "adc", "sub", "sbc", "add", "adc") : DSMC_IMPL_AVR_MAC2_OPERANDS);
+        else if (kl < 0) __asm__ (DSMC_IMPL_AVR_MAC2("sub", "sbc", "add", "adc", "add", "adc", "sub", "sbc") : DSMC_IMPL_AVR_MAC2_OPERANDS);
+        else if (kh < 0) __asm__ (DSMC_IMPL_AVR_MAC2("add", "adc", "sub", "sbc", "sub", "sbc", "add", "adc") : DSMC_IMPL_AVR_MAC2_OPERANDS);
+        else __asm__ (DSMC_IMPL_AVR_MAC2("add", "adc", "sub", "sbc", "add", "adc", "sub", "sbc") : DSMC_IMPL_AVR_MAC2_OPERANDS);
+        *lo = l;
+        *hi = h;
+        return;
+    }
+#endif
+    *lo = dsmc_ob_mac_i16(*lo, a, b, kl);
+    *hi = dsmc_ob_mac_i16(*hi, a, b, kh);
+}
+#endif
 
 /* Contract: x is any uint32 value; precondition 0 <= n <= 31; returns floor(x / 2^n + 1/2).
  * Rounding: to nearest, ties toward plus infinity (round half up); n = 0 returns x.

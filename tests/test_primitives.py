@@ -977,6 +977,10 @@ def test_offset_binary_checks_catch_mutants(tmp_path, old, new, check, words, sa
 
 # both sides of dsmc_ob_mac_i16's 8-bit path (|k| <= 255) too
 AVR_MAC_K = sorted(set(MAC_K) | {-256, -255, 255, 256})
+# dsmc_impl_ob_mac2_i16's word pairs: every pair of signs with both asm words (|k| > 255) at the
+# edges, and pairs with an 8-bit word (two dsmc_ob_mac_i16 calls then)
+AVR_MAC2_K = [(256, 256), (-256, -256), (256, -256), (-256, 256), (fp.INT16_MAX, fp.INT16_MIN),
+              (fp.INT16_MIN, fp.INT16_MAX), (22193, -21477), (-1412, 806), (255, 4509), (-4364, -255), (0, 0)]
 AVR_INITS = [(0, 0), (-1, -1), (-32768, 0), (32767, -1), (0, 1), (-1, -2), (-32768, -1), (0x1234, 0x5678)]
 AVR_HEADER = """#ifndef DSMC_H
 #define DSMC_H
@@ -998,20 +1002,27 @@ def _avr_mac_program(d: Path, header: str) -> list[tuple[str, str]]:
     """Write the program into d (with `header` as dsmc_fixed.h): each step runs
     dsmc_ob_mac_i16 for every mantissa of AVR_MAC_K and dsmc_ob_mac_u8_i16 for every one of
     MAC_U8_K on (x_meas, x_ref), each into its own accumulator, and both once more with the
-    mantissa in a register (the previous x_meas; the previous x_ref % 256); init sets every
+    mantissa in a register (the previous x_meas; the previous x_ref % 256), and
+    dsmc_impl_ob_mac2_i16 for every word pair of AVR_MAC2_K and two of registers; init sets every
     accumulator to (x0 mod 2^16) 2^16 + (u0 mod 2^16). Returns the state's fields."""
     calls = [("dsmc_ob_mac_i16", f"m{i}", _avr_c_int16(k)) for i, k in enumerate(AVR_MAC_K)]
     calls += [("dsmc_ob_mac_u8_i16", f"u{i}", _avr_c_int16(k)) for i, k in enumerate(MAC_U8_K)]
     calls += [("dsmc_ob_mac_i16", "v16", "st->ka"), ("dsmc_ob_mac_u8_i16", "v8", "st->kb")]
-    fields = [("uint32_t", f) for _, f, _ in calls] + [("int16_t", "ka"), ("int16_t", "kb")]
+    pairs = [(f"p{i}", _avr_c_int16(kl), _avr_c_int16(kh)) for i, (kl, kh) in enumerate(AVR_MAC2_K)]
+    pairs += [("pr", "st->ka", "st->kb"), ("qr", "st->kb", "st->ka")]
+    fields = [("uint32_t", f) for _, f, _ in calls] + [("uint32_t", f"{p}{w}") for p, _, _ in pairs for w in "lh"]
+    fields += [("int16_t", "ka"), ("int16_t", "kb")]
     (d / "dsmc.h").write_text(AVR_HEADER.format(fields=" ".join(f"{c} {n};" for c, n in fields)))
     body = ["#include \"dsmc.h\"", "#include \"dsmc_fixed.h\"",
             "void dsmc_init(dsmc_state_t *st, dsmc_x_t x0, dsmc_u_t u0)", "{",
             "    const uint32_t acc = ((uint32_t)(uint16_t)x0 << 16) | (uint16_t)u0;"]
-    body += [f"    st->{f} = acc;" for _, f, _ in calls]
+    body += [f"    st->{f} = acc;" for _, f in fields if f not in ("ka", "kb")]
     body += ["    st->ka = x0;", "    st->kb = (int16_t)(u0 % 256);", "}",
              "dsmc_u_t dsmc_step(dsmc_state_t *st, dsmc_x_t x_meas, dsmc_x_t x_ref)", "{"]
-    body += [f"    st->{f} = {fn}(st->{f}, x_meas, x_ref, {k});" for fn, f, k in calls]
+    mac2 = [f"    dsmc_impl_ob_mac2_i16(&st->{p}l, &st->{p}h, x_meas, x_ref, {kl}, {kh});" for p, kl, kh in pairs]
+    # the pairs of constants first and those of registers last: code of the other kind follows each
+    # asm, which a zero register left dirty breaks
+    body += mac2[:-2] + [f"    st->{f} = {fn}(st->{f}, x_meas, x_ref, {k});" for fn, f, k in calls] + mac2[-2:]
     body += ["    st->ka = x_meas;", "    st->kb = (int16_t)(x_ref % 256);", "    return x_meas;", "}", ""]
     (d / "dsmc.c").write_text("\n".join(body))
     (d / "dsmc_fixed.h").write_text(header)
@@ -1047,6 +1058,10 @@ def _avr_mac_model(vec, inits, fields) -> dict[str, list[int]]:
             x0, u0 = starts[i]
             st = {n: ((x0 % (1 << 16)) << 16) | (u0 % (1 << 16)) for _, n in fields}
             st["ka"], st["kb"] = x0, int(math.fmod(u0, 256))
+        for j, (kl, kh) in enumerate(AVR_MAC2_K):
+            st[f"p{j}l"], st[f"p{j}h"] = mac(st[f"p{j}l"], a, b, kl), mac(st[f"p{j}h"], a, b, kh)
+        st["prl"], st["prh"] = mac(st["prl"], a, b, st["ka"]), mac(st["prh"], a, b, st["kb"])
+        st["qrl"], st["qrh"] = mac(st["qrl"], a, b, st["kb"]), mac(st["qrh"], a, b, st["ka"])
         for n in st:
             if n in ks:
                 st[n] = mac(st[n], a, b, ks[n])
@@ -1098,17 +1113,18 @@ def test_ob_mac_on_the_simulated_avr(tmp_path, asm):
 
 AVR_ASM_MUTANTS = {  # a one-token change of the MUL asm or of how it is chosen
     "u16: byte 0's carry stops at byte 2": (
-        '"mul %A[m], %A[d]\\n\\t" ADD " %A[acc], r0\\n\\t" ADC " %B[acc], r1\\n\\t" ADC " %C[acc], %[z]\\n\\t" '
-        'ADC " %D[acc], %[z]\\n\\t" \\\n    "mul %B[m], %B[d]',
-        '"mul %A[m], %A[d]\\n\\t" ADD " %A[acc], r0\\n\\t" ADC " %B[acc], r1\\n\\t" ADC " %C[acc], %[z]\\n\\t" '
-        '\\\n    "mul %B[m], %B[d]'),
+        '"mul %A[" M "], %A[d]\\n\\t" ADD " %A[" ACC "], r0\\n\\t" ADC " %B[" ACC "], r1\\n\\t" '
+        'ADC " %C[" ACC "], %[z]\\n\\t" ADC " %D[" ACC "], %[z]\\n\\t" \\\n    "mul %B[" M "], %B[d]',
+        '"mul %A[" M "], %A[d]\\n\\t" ADD " %A[" ACC "], r0\\n\\t" ADC " %B[" ACC "], r1\\n\\t" '
+        'ADC " %C[" ACC "], %[z]\\n\\t" \\\n    "mul %B[" M "], %B[d]'),
     "u16: the last cross product's carry dropped": (
-        '"mul %B[m], %A[d]\\n\\t" ADD " %B[acc], r0\\n\\t" ADC " %C[acc], r1\\n\\t" ADC " %D[acc], %[z]\\n\\t" \\',
-        '"mul %B[m], %A[d]\\n\\t" ADD " %B[acc], r0\\n\\t" ADC " %C[acc], r1\\n\\t" \\'),
-    "u16: a cross product of the wrong bytes": ('"mul %B[m], %A[d]\\n\\t"', '"mul %B[m], %B[d]\\n\\t"'),
+        '"mul %B[" M "], %A[d]\\n\\t" ADD " %B[" ACC "], r0\\n\\t" ADC " %C[" ACC "], r1\\n\\t" '
+        'ADC " %D[" ACC "], %[z]\\n\\t"\n',
+        '"mul %B[" M "], %A[d]\\n\\t" ADD " %B[" ACC "], r0\\n\\t" ADC " %C[" ACC "], r1\\n\\t"\n'),
+    "u16: a cross product of the wrong bytes": ('"mul %B[" M "], %A[d]\\n\\t"', '"mul %B[" M "], %B[d]\\n\\t"'),
     "u16: the high product one byte low": (
-        '"mul %B[m], %B[d]\\n\\t" ADD " %C[acc], r0\\n\\t" ADC " %D[acc], r1\\n\\t"',
-        '"mul %B[m], %B[d]\\n\\t" ADD " %B[acc], r0\\n\\t" ADC " %C[acc], r1\\n\\t"'),
+        '"mul %B[" M "], %B[d]\\n\\t" ADD " %C[" ACC "], r0\\n\\t" ADC " %D[" ACC "], r1\\n\\t"',
+        '"mul %B[" M "], %B[d]\\n\\t" ADD " %B[" ACC "], r0\\n\\t" ADC " %C[" ACC "], r1\\n\\t"'),
     "u8: the high byte's carry dropped": (
         '"mul %[m], %B[d]\\n\\t" ADD " %B[acc], r0\\n\\t" ADC " %C[acc], r1\\n\\t" ADC " %D[acc], %[z]\\n\\t" \\',
         '"mul %[m], %B[d]\\n\\t" ADD " %B[acc], r0\\n\\t" ADC " %C[acc], r1\\n\\t" \\'),
@@ -1119,11 +1135,21 @@ AVR_ASM_MUTANTS = {  # a one-token change of the MUL asm or of how it is chosen
         'ADC " %D[acc], %[z]\\n\\t" \\\n    "mul %[m], %B[d]'),
     "u16: a borrow taken as a carry": ('DSMC_IMPL_AVR_MAC_U16("sub", "sbc")', 'DSMC_IMPL_AVR_MAC_U16("sub", "adc")'),
     "u8: the sum where the difference is meant": ('DSMC_IMPL_AVR_MAC_U8("sub", "sbc")', 'DSMC_IMPL_AVR_MAC_U8("add", "adc")'),
-    "the zero register left dirty": ('    "clr __zero_reg__"\n#define DSMC_IMPL_AVR_MAC_U8', '    ""\n#define DSMC_IMPL_AVR_MAC_U8'),
+    "the zero register left dirty": ('DSMC_IMPL_AVR_MUL_U16(ADD, ADC, "m", "acc") "clr __zero_reg__"',
+                                     'DSMC_IMPL_AVR_MUL_U16(ADD, ADC, "m", "acc") ""'),
     "u16: z without its early clobber, in an input's register": (
         'DSMC_IMPL_AVR_MAC_U16("sub", "sbc") : [acc] "+r" (acc), [z] "=&r" (z)',
         'DSMC_IMPL_AVR_MAC_U16("sub", "sbc") : [acc] "+r" (acc), [z] "=r" (z)'),
     "the 8-bit path taken for 256": ("if (m <= 255u) acc = dsmc_impl_avr_mac_u8(", "if (m <= 256u) acc = dsmc_impl_avr_mac_u8("),
+    "pair: corrected where a >= b": ('"brge 1f\\n\\t"', '"brlt 1f\\n\\t"'),
+    "pair: lo's correction dropped": ('LSUB " %C[lo], %A[ml]\\n\\t" LSBC " %D[lo], %B[ml]\\n\\t" ', ''),
+    "pair: hi's correction of the wrong sign": (
+        'else if (kl < 0) __asm__ (DSMC_IMPL_AVR_MAC2("sub", "sbc", "add", "adc", "add", "adc", "sub", "sbc")',
+        'else if (kl < 0) __asm__ (DSMC_IMPL_AVR_MAC2("sub", "sbc", "add", "adc", "add", "adc", "add", "adc")'),
+    "pair: the zero register left dirty": ('DSMC_IMPL_AVR_MUL_U16(HADD, HADC, "mh", "hi") \\\n    "clr __zero_reg__"',
+                                           'DSMC_IMPL_AVR_MUL_U16(HADD, HADC, "mh", "hi") \\\n    ""'),
+    "pair: both words on lo's mantissa": ('DSMC_IMPL_AVR_MUL_U16(HADD, HADC, "mh", "hi")',
+                                          'DSMC_IMPL_AVR_MUL_U16(HADD, HADC, "ml", "hi")'),
 }
 
 

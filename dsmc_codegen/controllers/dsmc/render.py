@@ -421,7 +421,7 @@ def render_fixed(design: Design, plan: FixedPlan, prefix: str, output: dict,
         if plan.wide:  # the low words, padded with the high ones
             lo_terms, sig_terms = sig_terms[len(plan.u_terms):], sig_terms[:len(plan.u_terms)]
     shape8, shape8_terms, shape8_lo, lin_base = eight_bit_shape(plan), [], [], ""
-    shape8_pairs, shape8_terms_gcc = [], []
+    shape8_pairs, shape8_groups, shape8_terms_gcc = [], [], []
     if shape8:
         _check_shape8_bounds(plan)
 
@@ -442,6 +442,14 @@ def render_fixed(design: Design, plan: FixedPlan, prefix: str, output: dict,
         order = [s for s in _WIDE_PAIRS_ORDER if s in hi_of or s in lo_of]
         order += [s for s in {**lo_of, **hi_of} if s not in order]
         shape8_pairs = [(w, rows[s]) for s in order for w, rows in (("lo", lo_of), ("hi", hi_of)) if s in rows]
+        # a signal with both words is one dsmc_impl_ob_mac2_i16 in avr-gcc's form: one difference, one sign test
+        for s in order:
+            group = [(w, rows[s]) for w, rows in (("lo", lo_of), ("hi", hi_of)) if s in rows]
+            shape8_groups.append(group)
+        pw = max((len(g[0][1]["signal"]) + len(g[0][1]["macro"]) + len(g[-1][1]["macro"]) for g in shape8_groups), default=0)
+        for g in shape8_groups:
+            if len(g) == 2:
+                g[0][1]["pad2"] = pw + 1 - len(g[0][1]["signal"]) - len(g[0][1]["macro"]) - len(g[1][1]["macro"])
     elif shape8:  # sum K_i x_i = sum K_i (x_i - x_k-1): the mantissas sum to zero, x_k-1's term drops out
         for q, sig in sorted(((q, sig) for q, sig in plan.u_terms if sig != "x_meas"),
                              key=lambda t: _SHAPE8_ORDER.index(t[1]) if t[1] in _SHAPE8_ORDER else len(_SHAPE8_ORDER)):
@@ -490,6 +498,7 @@ def render_fixed(design: Design, plan: FixedPlan, prefix: str, output: dict,
         rounding=rounding_doc(plan.rounding), law_doc=law, signals=signals, diff_ctype=plan.diff_ctype, acc_ctype=ct,
         sw_terms=term_list(plan.sw_terms), u_terms=term_list(plan.u_terms), shape8=shape8,
         shape8_terms=shape8_terms, lo_terms=lo_terms, lo_shift=plan.lo_shift, shape8_lo=shape8_lo, shape8_pairs=shape8_pairs,
+        shape8_groups=shape8_groups,
         shape8_terms_gcc=shape8_terms_gcc,
         lin_base=lin_base, k_si_u8=_k_si_u8(plan), wide_fold=plan.wide and _wide_fold_fits(plan),
         wide_fold_base=_wide_fold_base(plan) if plan.wide else "")
