@@ -994,7 +994,7 @@ static inline uint32_t dsmc_ob_mac_u8_i16(uint32_t acc, int16_t a, int16_t b, in
  * 255, it is one asm statement: a - b is taken once, and both sign corrections (the
  * opposite of each product's sign, a whole multiple of 2^16) hang on the flags of that
  * subtraction, one branch for the pair where avr-gcc compared a with b again before each of
- * the two calls' corrections (the q15 wide step at 20 us, bench/law_table.py --cycles: 653 ->
+ * the two calls' corrections (the q15 wide step at 20 us: 653 ->
  * 608 ATmega328P cycles). d is written before b, ml and mh are last read, and z before d, ml
  * and mh are, hence "=&r". kl and kh are constants in generated code, so one of the four
  * forms is kept. */
