@@ -429,3 +429,25 @@ def test_bad_code_reports_compiler_error(tmp_path):
         run_on_target("host", d, prefix="dsmc", x_type="int16_t",
                       u_type="int16_t", vectors=[(0, 0)],
                       build_dir=tmp_path / "b")
+
+
+def test_sdcc_map_sizes_end_a_function_at_a_library_routine():
+    """sdcc's map lists a library routine without its module; it still ends the function
+    before it (the step's size was once measured to the end of CODE, libraries included)."""
+    from dsmc_codegen.prove.pil.runner import sdcc_map_sizes
+    text = """Area                                    Addr        Size        Decimal Bytes (Attributes)
+--------------------------------        ----        ----        ------- ----- ------------
+CODE                                00008572    00001447 =        5191. bytes (REL,CON)
+
+      Value  Global                              Global Defined In Module
+      -----  --------------------------------   ------------------------
+     0000884B  _main                              pil_main
+     00009423  _dsmc_init                         dsmc
+     000094F4  _dsmc_step                         dsmc
+     000098C9  ___muluint2ulong                   
+     0000993D  __mullong                          
+"""
+    areas, sizes = sdcc_map_sizes(text)
+    assert areas["CODE"] == (0x8572, 5191)
+    assert sizes["_dsmc_step"] == 0x98C9 - 0x94F4 == 981 and sizes["_dsmc_init"] == 0x94F4 - 0x9423
+    assert sizes["__mullong"] == 0x8572 + 5191 - 0x993D

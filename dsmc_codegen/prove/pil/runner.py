@@ -529,7 +529,9 @@ def build(target: str, c_dir, *, prefix: str = "dsmc", x_type: str,
 
 
 _MAP_AREA = re.compile(r"^(\S+)\s+([0-9A-Fa-f]{8})\s+([0-9A-Fa-f]{8})\s+=\s+(\d+)\.\s+bytes")
-_MAP_SYM = re.compile(r"^\s+([0-9A-Fa-f]{8})\s+(\S+)\s+(\S+)\s*$")
+# a global of the map: its address, its name and the module that defines it, which a library
+# routine's line leaves out (those must count too: they end the function before them)
+_MAP_SYM = re.compile(r"^\s+([0-9A-Fa-f]{8})\s+(\S+)(?:\s+(\S+))?\s*$")
 
 
 def _sdcc_frame(asm: Path, func: str) -> Tuple[Optional[int], Optional[str]]:
@@ -589,6 +591,26 @@ def compile_code(target: str, c_dir, prefix: str = "dsmc", *, extra_cflags: Sequ
                              time.monotonic() + timeout)[1]
 
 
+def sdcc_map_sizes(text: str) -> Tuple[dict, dict]:
+    """From an sdcc linker map: every area's (address, bytes), and the size of every global
+    of the CODE area, the distance from its address to the next global's (the last one's to
+    the end of the area)."""
+    areas, syms, cur = {}, [], None
+    for line in text.splitlines():
+        m = _MAP_AREA.match(line)
+        if m:
+            cur = m.group(1)
+            areas[cur] = (int(m.group(2), 16), int(m.group(4)))
+            continue
+        m = _MAP_SYM.match(line)
+        if m and cur == "CODE":
+            syms.append((int(m.group(1), 16), m.group(2)))
+    syms.sort()
+    code_end = sum(areas.get("CODE", (0, 0)))
+    ends = [a for a, _ in syms[1:]] + [code_end]
+    return areas, {name: end - a for (a, name), end in zip(syms, ends)}
+
+
 def _build_sdcc(t, bdir, c_dir, srcs, prefix, xb, ub, extra_cflags, deadline, harness_cflags=()):
     t0 = time.monotonic()
     inc = ["-I", str(bdir), "-I", str(c_dir)]
@@ -607,32 +629,12 @@ def _build_sdcc(t, bdir, c_dir, srcs, prefix, xb, ub, extra_cflags, deadline, ha
     elf = bdir / "pil.ihx"
     _step([t.cc, *t.ldflags, *map(str, rels), "-o", str(elf)], bdir,
           max(1.0, deadline - time.monotonic()), "link", elf)
-    areas, syms = {}, []
     mp = bdir / "pil.map"
-    cur = None
-    for line in mp.read_text().splitlines() if mp.exists() else []:
-        m = _MAP_AREA.match(line)
-        if m:
-            cur = m.group(1)
-            areas[cur] = (int(m.group(2), 16), int(m.group(4)))
-            continue
-        m = _MAP_SYM.match(line)
-        if m and cur == "CODE":
-            syms.append((int(m.group(1), 16), m.group(2)))
-    syms.sort()
-    code_end = areas.get("CODE", (0, 0))[0] + areas.get("CODE", (0, 0))[1]
-
-    def fsize(name):
-        for k, (a, n) in enumerate(syms):
-            if n == "_" + name:
-                nxt = syms[k + 1][0] if k + 1 < len(syms) else code_end
-                return nxt - a
-        return None
-
+    areas, fsize = sdcc_map_sizes(mp.read_text() if mp.exists() else "")
     flash = sum(n for a, n in areas.values() if a >= 0x8000) or None
     stack, qual = _sdcc_frame(bdir / (srcs[0].stem + ".asm"), f"{prefix}_step")
-    info = dict(step_code_bytes=fsize(f"{prefix}_step"),
-                init_code_bytes=fsize(f"{prefix}_init"), flash_bytes=flash,
+    info = dict(step_code_bytes=fsize.get(f"_{prefix}_step"),
+                init_code_bytes=fsize.get(f"_{prefix}_init"), flash_bytes=flash,
                 static_ram_bytes=None, stack_bytes=stack,
                 stack_qualifier=qual, build_seconds=time.monotonic() - t0,
                 xb=xb, ub=ub, compile_warnings="".join(diags))
