@@ -140,3 +140,20 @@ def test_the_library_s_state_layout_is_held_to_cffi_s(tmp_path, monkeypatch):
     with pytest.raises(BuildError, match=r"dsmc_state_t as compiled \(sizeof 16, offsets \[0, 4, 8, 10, 12, 14\]\) "
                                          r"is not as cffi lays out its fields \(sizeof 16, offsets \[12, 8, 6, 4, 2, 0\]"):
         b.build_files(files)
+
+
+@pytest.mark.parametrize("fmt", ["q15", "f32"])
+def test_a_state_field_the_reference_does_not_model_fails_the_proof(monkeypatch, fmt):
+    """The C's state fields and the reference's must be the same set: with the reference
+    told of no tail tag (q15's state has one), or the C's fields renamed, the proof says so in
+    words instead of comparing fewer fields or failing with a KeyError."""
+    import dsmc_codegen.prove.verify as v
+    gen = generate(Design(), Options(fmt))
+    assert prove(gen, n=500).exact
+    if fmt == "q15":
+        monkeypatch.setattr(v, "state_tag_of", lambda files, prefix: None)
+        with pytest.raises(VerificationError, match=r"its state has the fields \[.*'tag'\].*expected the same fields"):
+            prove(gen, n=500)
+    else:
+        with pytest.raises(VerificationError, match="expected the same fields"):
+            v.check_state_fields("dsmc.c", "the reference", ["x2", "x3"], [([0.0], {"x2": [], "eps": []})])

@@ -36,8 +36,8 @@ from ..errors import VerificationError
 from ..fixed.io import to_words
 from .build import read_io_types, read_state_fields
 from .pil.runner import TARGETS, PilResult, encode, resolve, run_on_target
-from .verify import (as_seen, check_one_generation, check_within_bound, find_prefix, plain, read_config,
-                     state_tag_of, with_state_tag)
+from .verify import (as_seen, check_one_generation, check_state_fields, check_within_bound, find_prefix, plain,
+                     read_config, state_tag_of, with_state_tag)
 from .vectors import TARGET_VECTORS, VectorSet, proof_vectors
 
 _FLOAT_DTYPES = {4: np.float32, 8: np.float64}
@@ -165,11 +165,8 @@ def _check_trace(what: str, against: str, res: PilResult, ref, seen: VectorSet, 
 
     runs = list(seen.runs())
     traces = run_traced_runs(ref, [(seen.x_meas[a:b], seen.x_ref[a:b], x0, u0) for a, b, x0, u0 in runs])
+    check_state_fields(what, against or "the reference", [f for _, f in res.state_fields], traces)
     for j, ((a, b, x0, u0), (want_u, want_s)) in enumerate(zip(runs, traces)):  # j: the harness's init record
-        have = [f for _, f in res.state_fields]
-        if sorted(have) != sorted(want_s):  # a field the reference does not model, or one it does that the C lacks
-            raise VerificationError(f"{what}: its state has the fields {have}, {against or 'the reference'} "
-                                    f"{sorted(want_s)}; expected the same fields. hint: regenerate the files")
         xm, xr = seen.x_meas[a:b].tolist(), seen.x_ref[a:b].tolist()
         # (name, C's bits, reference's bits, C's values, reference's values, index of step 0)
         rows = [("output", res.raw_outputs[a:b], raw(want_u, types["output"]), res.outputs[a:b], want_u, 0)]

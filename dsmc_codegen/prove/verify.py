@@ -414,16 +414,24 @@ def check_traced(what: str, against: str, ctrl: Controller, ref, vs: VectorSet, 
             ran.close()  # a difference stops it: the runs not started never start
 
 
+def check_state_fields(what: str, against: str, have: list[str], trace) -> None:
+    """The C's state fields ``have`` are those of the reference's ``trace`` (its runs'
+    ``(outputs, states)``, each run with the same fields): a field the reference does not
+    model, or one it does that the C lacks, is a VerificationError, not a KeyError or a field
+    nobody compares."""
+    want = sorted(trace[0][1]) if trace else sorted(have)
+    if sorted(have) != want:
+        raise VerificationError(f"{what}: its state has the fields {have}, {against} {want}; expected the "
+                                "same fields. hint: regenerate the files")
+
+
 def _check_segments(what, against, ctrl, vs, segments, trace, ran):
     """check_traced's loop over the segments (``ran``: the controller's runs, in order, or None
     to run each here)."""
     outputs: list = []
     before: dict[str, list] = {n: [] for _, n in ctrl.state_fields}
+    check_state_fields(what, against, [n for _, n in ctrl.state_fields], trace)
     for (a, b, x0, u0), (want_u, want_s) in zip(segments, trace):
-        have, want = [n for _, n in ctrl.state_fields], sorted(want_s)
-        if sorted(have) != want:  # a field the reference does not model, or one it does that the C lacks
-            raise VerificationError(f"{what}: its state has the fields {have}, {against} {want}; expected the "
-                                    "same fields. hint: regenerate the files")
         xm, xr = vs.x_meas[a:b], vs.x_ref[a:b]
         got_u, got_s = next(ran) if ran is not None else ctrl.run_traced(xm, xr, x0, u0)
         want_u = np.asarray(want_u, dtype=got_u.dtype)
