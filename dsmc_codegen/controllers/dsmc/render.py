@@ -418,7 +418,7 @@ def render_fixed(design: Design, plan: FixedPlan, prefix: str, output: dict,
         if plan.wide:  # the low words, padded with the high ones
             lo_terms, sig_terms = sig_terms[len(plan.u_terms):], sig_terms[:len(plan.u_terms)]
     shape8, shape8_terms, shape8_lo, lin_base = eight_bit_shape(plan), [], [], ""
-    shape8_pairs, shape8_groups, shape8_terms_gcc = [], [], []
+    shape8_groups, shape8_terms_gcc = [], []
     if shape8:
         _check_shape8_bounds(plan)
 
@@ -438,11 +438,8 @@ def render_fixed(design: Design, plan: FixedPlan, prefix: str, output: dict,
         lo_of, hi_of = {t["signal"]: t for t in shape8_lo}, {t["signal"]: t for t in shape8_terms}
         order = [s for s in _WIDE_PAIRS_ORDER if s in hi_of or s in lo_of]
         order += [s for s in {**lo_of, **hi_of} if s not in order]
-        shape8_pairs = [(w, rows[s]) for s in order for w, rows in (("lo", lo_of), ("hi", hi_of)) if s in rows]
         # a signal with both words is one dsmc_impl_ob_mac2_i16 in avr-gcc's form: one difference, one sign test
-        for s in order:
-            group = [(w, rows[s]) for w, rows in (("lo", lo_of), ("hi", hi_of)) if s in rows]
-            shape8_groups.append(group)
+        shape8_groups = [[(w, rows[s]) for w, rows in (("lo", lo_of), ("hi", hi_of)) if s in rows] for s in order]
         pw = max((len(g[0][1]["signal"]) + len(g[0][1]["macro"]) + len(g[-1][1]["macro"]) for g in shape8_groups), default=0)
         for g in shape8_groups:
             if len(g) == 2:
@@ -494,7 +491,7 @@ def render_fixed(design: Design, plan: FixedPlan, prefix: str, output: dict,
         sum_doc=("the increment sum saturates (its range could not be proved);" if plan.saturating else ""),
         rounding=rounding_doc(plan.rounding), law_doc=law, signals=signals, diff_ctype=plan.diff_ctype, acc_ctype=ct,
         sw_terms=term_list(plan.sw_terms), u_terms=term_list(plan.u_terms), shape8=shape8,
-        shape8_terms=shape8_terms, lo_terms=lo_terms, lo_shift=plan.lo_shift, shape8_lo=shape8_lo, shape8_pairs=shape8_pairs,
+        shape8_terms=shape8_terms, lo_terms=lo_terms, lo_shift=plan.lo_shift, shape8_lo=shape8_lo,
         shape8_groups=shape8_groups,
         shape8_terms_gcc=shape8_terms_gcc,
         lin_base=lin_base, k_si_u8=_k_si_u8(plan), wide_fold=plan.wide and _wide_fold_fits(plan),
