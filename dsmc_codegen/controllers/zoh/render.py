@@ -15,6 +15,7 @@ import math
 from ...contract import FUNCTIONS, CFunction, carried_digest
 from ...design.model import Design
 from ...design.profiles import TargetProfile
+from ...fixed import primitives as fp
 from ...fixed.floats import bound_at_least, limits
 from ...fixed.formats import FloatFormat, c_int_type
 from ...render.c_text import (Description, StateField, abi_check, banner, c_float_literal, c_int_literal,
@@ -161,6 +162,33 @@ def fixed_asserts(plan, prefix: str) -> list[dict]:
     return out
 
 
+PAIR_MAX = 65535  # |v| <= this: the 8-bit shape's word pair (P_word_pair) holds v
+
+
+def eight_bit_shape(plan) -> bool:
+    """Whether regime B's step gets its 8-bit shape (DSMC_8BIT_SHAPE) beside the 32-bit one:
+    q15 words, the 32-bit accumulator, rounding to nearest (the shape's output primitive), and
+    both terms' inputs within a 16-bit pair (|dc| <= DC_MAX, |sc| <= PHI) whose product with
+    the half of its rounding fits an offset-binary word (``shape8_asserts``)."""
+    if not (plan.regime == "B" and plan.acc_bits == 32 and plan.fmt.word == 16 and plan.rounding == "nearest"):
+        return False
+    return all(abs(q.mantissa) * q.input_bound + ((1 << q.shift) >> 1) <= fp.INT32_MAX
+               and q.input_bound <= PAIR_MAX for q in (plan.coefs["K_F"], plan.coefs["K_S"]))
+
+
+def shape8_asserts(plan, prefix: str) -> list[dict]:
+    """The 8-bit shape's bounds, re-derived by the compiler: each term's input within its
+    word pair, and its product plus the half of its rounding within +-2^31 (so that it plus
+    2^31 is a uint32 word); the sums are the 32-bit shape's (un_fits)."""
+    PU = prefix.upper()
+    out = [{"cond": f"{PU}_DC_MAX <= INT32_C({PAIR_MAX})", "name": "dc_pair_fits"},
+           {"cond": f"INT32_C({plan.coefs['K_S'].input_bound}) <= INT32_C({PAIR_MAX})", "name": "sc_pair_fits"}]
+    for q in (plan.coefs["K_F"], plan.coefs["K_S"]):
+        out.append({"cond": f"INT32_C({abs(q.mantissa)}) <= (INT32_MAX - INT32_C({(1 << q.shift) >> 1})) / "
+                            f"INT32_C({q.input_bound})", "name": f"{q.name.lower()}_ob_fits"})
+    return out
+
+
 def _c_name(what: str) -> str:
     """A partial product's name in an assert's name: "v H + vh L" -> "vh_plus_vhl"."""
     words = {"v M": "vm", "v H": "vh", "v L": "vl", "vh M": "vhm", "vl M": "vlm", "vh L": "vhl", "vl L": "vll",
@@ -229,6 +257,9 @@ def render_fixed(design: Design, plan, prefix: str, output: dict, prof: TargetPr
     c64 = a
     ut = c_int_type(fmt.word)
     lo, hi = limit_words(plan)
+    shape8 = eight_bit_shape(plan)
+    if shape8 and not plan.u_min_acc <= plan.u_max_acc:  # its clamp's precondition in offset binary
+        raise AssertionError("zoh 8-bit shape: the output limits out of order")
     body = environment().get_template("zoh_fixed.c.j2").render(
         banner=text, P=prefix, PU=PU, abi_check=abi_check(prefix, text), fmt=fmt.name, regime=plan.regime,
         coefficients=coefs, ops=ops, f_u=plan.f_u, fx=plan.fx, out_shift=plan.out_shift,
@@ -240,7 +271,7 @@ def render_fixed(design: Design, plan, prefix: str, output: dict, prof: TargetPr
         p_max=c_int_literal(plan.p_max, c64), i_max=c_int_literal(plan.i_max, c64),
         u_min_word=c_int_literal(lo, ut), u_max_word=c_int_literal(hi, ut),
         clamp_lo=lo > fmt.min_int, clamp_hi=hi < fmt.max_int,
-        asserts=fixed_asserts(plan, prefix), xfs=f"{design.scaling.x_fullscale:g}", x_lsb=f"{plan.x_lsb:.6g}",
+        asserts=fixed_asserts(plan, prefix) + (shape8_asserts(plan, prefix) if shape8 else []), shape8=shape8, xfs=f"{design.scaling.x_fullscale:g}", x_lsb=f"{plan.x_lsb:.6g}",
         ufs=f"{design.scaling.u_fullscale:g}", rounding=rounding_doc(plan.rounding), acc_t=a, acc_bits=plan.acc_bits,
         two_word=plan.two_word, word=WORD, T=term_text(plan, PU), term_macros=[_term_macro(PU, ops, f, c) for f, c in used],
         tag=tail_tag(fields, prefix, fmt))
