@@ -269,13 +269,62 @@ def test_a_32_bit_accumulator_on_16_bit_words():
         assert "int64_t" not in zoh(T).files["dsmc.c"] + zoh(T).files["dsmc.h"]
 
 
+def test_regime_b_has_an_8_bit_shape_where_it_pays():
+    """Regime B's q15 step has an 8-bit shape (DSMC_8BIT_SHAPE: each term's product from a
+    16-bit word pair through dsmc_ob_mac_i16, summed in offset binary) with its static bounds;
+    regime A, the other formats and floor rounding keep the one shape."""
+    for T in (REGIME_B, 1e-3):
+        c = zoh(T).files["dsmc.c"]
+        assert "#if DSMC_8BIT_SHAPE" in c and c.count("dsmc_ob_mac_i16(UINT32_C(0x80000000)") == 2
+        for name in ("dc_pair_fits", "sc_pair_fits", "k_f_ob_fits", "k_s_ob_fits"):
+            assert f"dsmc_{name});" in c
+    for T, fmt, kw in [(REGIME_A, "q15", {}), (REGIME_B, "q31", {}), (REGIME_B, "q7", {}),
+                       (REGIME_B, "q15", {"rounding": "floor"}), (REGIME_B, "q15", {"acc_bits": 64})]:
+        assert "DSMC_8BIT_SHAPE" not in zoh(T, fmt, **kw).files["dsmc.c"], (T, fmt, kw)
+
+
+def test_the_8_bit_shape_refuses_what_its_pair_cannot_hold():
+    """No 8-bit shape where a term's input passes its 16-bit pair (|v| <= 65535) or its
+    product with the half of its rounding passes +-2^31 (the offset-binary word)."""
+    from dsmc_codegen.controllers.zoh.render import eight_bit_shape
+    plan = zoh(REGIME_B).plan
+    assert eight_bit_shape(plan)
+
+    def with_coef(name, **kw):
+        return dataclasses.replace(plan, coefs={**plan.coefs, name: dataclasses.replace(plan.coefs[name], **kw)})
+    assert eight_bit_shape(with_coef("K_S", input_bound=65535))
+    assert not eight_bit_shape(with_coef("K_S", input_bound=65536))
+    assert not eight_bit_shape(with_coef("K_F", input_bound=65536))
+    assert eight_bit_shape(with_coef("K_F", mantissa=-32768, shift=0, input_bound=65535))
+    assert not eight_bit_shape(with_coef("K_F", mantissa=-32768, shift=17, input_bound=65535))
+
+
+@pytest.mark.parametrize("old, new", [
+    ("*a = (int16_t)(v + 32767);", "*a = (int16_t)(v + 32766);"),
+    ("*a = (int16_t)(v - 32768);", "*a = (int16_t)(v - 32767);"),
+    ("UINT32_C(0x80000000) + ((UINT32_C(1) << DSMC_K_S_SH) >> 1)", "UINT32_C(0x80000000)"),
+    ("dsmc_ob_add_shr_u32(acc, ", "dsmc_ob_add_obn_u32(acc, "),
+])
+def test_the_8_bit_shape_is_proved_on_the_host(tmp_path, old, new):
+    """verify builds the 8-bit shape on the host too (DSMC_8BIT_SHAPE=1, the portable C) and
+    holds it to the reference: a constant or a step of the shape alone changed is caught."""
+    from dsmc_codegen.prove.build import SHAPE8_CFLAGS, shape_cflags
+    files = dict(zoh(REGIME_B).files)
+    assert shape_cflags(files["dsmc.c"]) == [(), SHAPE8_CFLAGS]
+    assert files["dsmc.c"].count(old) == 1
+    files["dsmc.c"] = files["dsmc.c"].replace(old, new)
+    d = write(files, tmp_path / "m")
+    with pytest.raises(VerificationError, match="differs from the integer reference"):
+        verify(d, n=20_000, render_check=False)
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("target, bar", [("avr", 460), ("stm8", 1500)])
+@pytest.mark.parametrize("target, bar", [("avr", 400), ("stm8", 1500)])
 def test_regime_b_on_8_bit_cores(tmp_path, target, bar):
-    """Bit-exact on the 8-bit cores, and no dearer there than the paper's q15 step was (AVR 439
-    cycles, 407 in avr-gcc's form of its 8-bit shape in portable C, 335 with its MUL asm; STM8 1111,
-    bench/pil_table.py): the 32-bit
-    accumulator."""
+    """Bit-exact on the 8-bit cores, in the 8-bit shape, and no dearer there than the paper's
+    q15 step was (AVR 439 cycles, 407 in avr-gcc's form of its 8-bit shape in portable C, 335
+    with its MUL asm; STM8 1111, bench/pil_table.py): the 32-bit accumulator. AVR 389 cycles at
+    4 ms (434 in the 32-bit shape, libgcc's 32 x 16 multiplies), STM8 1 394 (1 415)."""
     from dsmc_codegen.prove.on_target import verify_on_target
     from dsmc_codegen.prove.pil import TARGETS
     if not TARGETS[target].available():
