@@ -271,7 +271,8 @@ def render_fixed(design: Design, plan, prefix: str, output: dict, prof: TargetPr
         p_max=c_int_literal(plan.p_max, c64), i_max=c_int_literal(plan.i_max, c64),
         u_min_word=c_int_literal(lo, ut), u_max_word=c_int_literal(hi, ut),
         clamp_lo=lo > fmt.min_int, clamp_hi=hi < fmt.max_int,
-        asserts=fixed_asserts(plan, prefix) + (shape8_asserts(plan, prefix) if shape8 else []), shape8=shape8, xfs=f"{design.scaling.x_fullscale:g}", x_lsb=f"{plan.x_lsb:.6g}",
+        asserts=fixed_asserts(plan, prefix) + (shape8_asserts(plan, prefix) if shape8 else []), shape8=shape8,
+        xfs=f"{design.scaling.x_fullscale:g}", x_lsb=f"{plan.x_lsb:.6g}",
         ufs=f"{design.scaling.u_fullscale:g}", rounding=rounding_doc(plan.rounding), acc_t=a, acc_bits=plan.acc_bits,
         two_word=plan.two_word, word=WORD, T=term_text(plan, PU), term_macros=[_term_macro(PU, ops, f, c) for f, c in used],
         tag=tail_tag(fields, prefix, fmt))
