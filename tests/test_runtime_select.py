@@ -10,7 +10,7 @@ import re
 import pytest
 
 from dsmc_codegen.api import Design, Options, generate
-from dsmc_codegen.render.runtime_select import call_graph, used_primitives
+from dsmc_codegen.render.runtime_select import call_graph, sdcc_text, used_primitives
 
 from conftest import REPO, have, write
 
@@ -67,6 +67,20 @@ def test_the_selection_is_what_the_file_calls_and_what_that_calls(kw):
         assert "dsmc_impl_ushr_u32" in names and "dsmc_impl_ushr_u32" not in called
         assert not [n for n in names if "64" in n]
         assert len(names) < len(graph) / 2
+
+
+def test_a_branch_sdcc_never_compiles_selects_nothing():
+    """A branch under `#if ... && !defined(__SDCC)` (the ZOH law's 8-bit shape, which sdcc does
+    not take) is not read for the selection, its #else is, and so is every other #if's text;
+    nested conditionals and #elif chains keep their structure."""
+    text = ("a();\n#if DSMC_8BIT_SHAPE && !defined(__SDCC)\nx();\n#if Q\ny();\n#endif\n#else\nz();\n#endif\n"
+            "#if DSMC_8BIT_SHAPE\nk();\n#endif\n#if A && !defined(__SDCC)\np();\n#elif B\nq();\n#else\nr();\n"
+            "#endif\nend();")
+    assert sdcc_text(text) == "a();\nz();\n#if DSMC_8BIT_SHAPE\nk();\n#endif\n#if B\nq();\n#else\nr();\n#endif\nend();"
+    assert sdcc_text("a();\n#if X\nb();\n#endif") == "a();\n#if X\nb();\n#endif"
+    c = generate(Design(T=4e-3), Options("q15", law="zoh")).files["dsmc.c"]
+    assert "dsmc_ob_mac_i16" in used_primitives(c.replace("&& !defined(__SDCC)", ""), HEADER)
+    assert "dsmc_ob_mac_i16" not in used_primitives(c, HEADER) and selection(c) == used_primitives(c, HEADER)
 
 
 def test_float_files_select_nothing():

@@ -6,6 +6,7 @@ the exact sampled plant, the refusals, and every constant nudged caught."""
 from __future__ import annotations
 
 import dataclasses
+import re
 
 import numpy as np
 import pytest
@@ -275,7 +276,10 @@ def test_regime_b_has_an_8_bit_shape_where_it_pays():
     regime A, the other formats and floor rounding keep the one shape."""
     for T in (REGIME_B, 1e-3):
         c = zoh(T).files["dsmc.c"]
-        assert "#if DSMC_8BIT_SHAPE" in c and c.count("dsmc_ob_mac_i16(UINT32_C(0x80000000)") == 2
+        assert c.count("#if DSMC_8BIT_SHAPE && !defined(__SDCC)") == 2  # sdcc: the 32-bit shape, within 2 %
+        assert c.count("dsmc_ob_mac_i16(UINT32_C(0x80000000)") == 2
+        sdcc_uses = re.findall(r"^#define DSMC_USE_(\w+) 1$", c, re.M)  # nothing of the shape's in its flash
+        assert sdcc_uses and not {"dsmc_ob_mac_i16", "dsmc_ob_add_shr_u32", "dsmc_clamp_u32"} & set(sdcc_uses)
         for name in ("dc_pair_fits", "sc_pair_fits", "k_f_ob_fits", "k_s_ob_fits"):
             assert f"dsmc_{name});" in c
     for T, fmt, kw in [(REGIME_A, "q15", {}), (REGIME_B, "q31", {}), (REGIME_B, "q7", {}),
@@ -324,7 +328,8 @@ def test_regime_b_on_8_bit_cores(tmp_path, target, bar):
     """Bit-exact on the 8-bit cores, in the 8-bit shape, and no dearer there than the paper's
     q15 step was (AVR 439 cycles, 407 in avr-gcc's form of its 8-bit shape in portable C, 335
     with its MUL asm; STM8 1111, bench/pil_table.py): the 32-bit accumulator. AVR 389 cycles at
-    4 ms (434 in the 32-bit shape, libgcc's 32 x 16 multiplies), STM8 1 394 (1 415)."""
+    4 ms (434 in the 32-bit shape, libgcc's 32 x 16 multiplies); sdcc compiles the 32-bit shape,
+    STM8 1 415 (1 394 in the 8-bit shape, which cost 1.3 KB of flash more)."""
     from dsmc_codegen.prove.on_target import verify_on_target
     from dsmc_codegen.prove.pil import TARGETS
     if not TARGETS[target].available():

@@ -40,12 +40,48 @@ def call_graph(header: str) -> dict[str, frozenset[str]]:
     return {name: frozenset(calls & graph.keys() - {name}) for name, calls in graph.items()}
 
 
+# how a template marks a branch sdcc never compiles (a shape for the other 8-bit compilers)
+NOT_SDCC = "&& !defined(__SDCC)"
+
+
+def sdcc_text(c_text: str) -> str:
+    """The text of ``c_text`` sdcc may compile, for the calls in it: without the branches of an
+    ``#if`` whose condition ends in ``&& !defined(__SDCC)`` (up to its ``#else``, ``#elif`` or
+    ``#endif``; conditionals nested inside counted), which is all a template writes of that
+    kind, and without that ``#if``'s own lines. Everything else is kept as it is."""
+    out, depth, skip, drop_endif = [], 0, None, set()  # skip: the depth of the branch left out
+    for line in c_text.split("\n"):
+        s = line.strip()
+        if s.startswith("#if"):
+            depth += 1
+            if skip is None and s.endswith(NOT_SDCC):
+                skip = depth
+                drop_endif.add(depth)
+                continue
+        elif s.startswith(("#else", "#elif")) and skip == depth:
+            skip = None
+            if s.startswith("#else"):
+                continue
+            line = line.replace("#elif", "#if", 1)  # the rest of the chain, as its own conditional
+            drop_endif.discard(depth)
+        elif s.startswith("#endif"):
+            depth -= 1
+            if depth + 1 in drop_endif:
+                drop_endif.discard(depth + 1)
+                if skip == depth + 1:
+                    skip = None
+                continue
+        if skip is None:
+            out.append(line)
+    return "\n".join(out)
+
+
 def used_primitives(c_text: str, header: str) -> list[str]:
-    """The header functions ``c_text`` calls, with everything they call, sorted. The text is
-    read whole, every ``#if`` branch and macro body included, so a call in any branch a
-    compiler may take is kept."""
+    """The header functions sdcc's view of ``c_text`` (:func:`sdcc_text`) calls, with everything
+    they call, sorted. That text is read whole, every other ``#if`` branch and macro body
+    included, so a call in any branch sdcc may take is kept."""
     graph = call_graph(header)
-    todo = [name for name in _CALL.findall(c_text) if name in graph]
+    todo = [name for name in _CALL.findall(sdcc_text(c_text)) if name in graph]
     seen: set[str] = set()
     while todo:
         name = todo.pop()
