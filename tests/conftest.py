@@ -3,9 +3,14 @@ reproduces from the same command; its example database is off for the same reaso
 
 from __future__ import annotations
 
+import contextlib
+import io
 import os
 import re
 import shutil
+import subprocess
+import sys
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -21,8 +26,33 @@ settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "dev"))
 from dsmc_codegen.api import Options, emit  # noqa: E402
 from dsmc_codegen.fixed.formats import parse_format  # noqa: E402
 from dsmc_codegen.design.model import Design  # noqa: E402
+from dsmc_codegen.cli.main import main  # noqa: E402
 
 REPO = Path(__file__).resolve().parent.parent
+
+
+def run_cli(*args, cwd=None) -> subprocess.CompletedProcess:
+    """``dsmc-codegen ARGS`` in this process (its ``main``, what the script calls): the exit
+    status and what it printed, as ``subprocess.run`` gives them. A Python start-up is 0.4 s of
+    imports, and the suite ran the command some 370 times; an exception that escapes ``main``
+    fails the test as its traceback would fail a user, and a Python warning reaches stderr as
+    in a process. What only a process shows (the interpreter's exit, a closed or full stdout,
+    the environment it starts with) is tested as one (tests/test_hostile_env.py)."""
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.ExitStack() as stack:
+        if cwd is not None:
+            stack.enter_context(contextlib.chdir(cwd))
+        stack.enter_context(contextlib.redirect_stdout(out))
+        stack.enter_context(contextlib.redirect_stderr(err))
+        stack.enter_context(warnings.catch_warnings())
+        warnings.simplefilter("default")
+        warnings.showwarning = lambda msg, cat, fn, ln, file=None, line=None: sys.stderr.write(
+            warnings.formatwarning(msg, cat, fn, ln, line))
+        try:
+            code = main([str(a) for a in args])
+        except SystemExit as exc:  # argparse's --help, --version and usage errors
+            code = exc.code if isinstance(exc.code, int) else 1
+    return subprocess.CompletedProcess(list(args), code, out.getvalue(), err.getvalue())
 
 
 def write(files: dict[str, str], where: Path) -> Path:

@@ -1,4 +1,7 @@
-"""The command line as a user meets it: exit codes, one-line errors, nothing written."""
+"""The command line as a user meets it: exit codes, one-line errors, nothing written.
+
+Most tests run the command in this process (conftest.run_cli); what only a process shows is
+run as one (``run_process``; tests/test_hostile_env.py runs the command as a process throughout)."""
 
 from __future__ import annotations
 
@@ -9,17 +12,20 @@ from pathlib import Path
 
 import pytest
 
-from conftest import REPO
+from conftest import REPO, run_cli
 
 
-def run(*args, cwd=None):
+def run_process(*args, cwd=None):
     env = {**os.environ, "PYTHONPATH": str(REPO)}
     return subprocess.run([sys.executable, "-m", "dsmc_codegen.cli", *args], capture_output=True, text=True,
                           cwd=cwd, env=env)
 
 
+run = run_cli
+
+
 def test_default_run_writes_the_files(tmp_path):
-    r = run("--out", str(tmp_path), "--vectors", "2000")
+    r = run_process("--out", str(tmp_path), "--vectors", "2000")  # the command as a process
     assert r.returncode == 0, r.stderr
     names = sorted(p.name for p in tmp_path.iterdir())
     assert {"dsmc.h", "dsmc.c", "dsmc_runtime.h"} <= set(names)
@@ -129,7 +135,7 @@ def test_verify_subcommand(tmp_path):
 
 
 def test_version_and_help():
-    r = run("--version")
+    r = run_process("--version")
     assert r.returncode == 0 and r.stdout.startswith("dsmc-codegen ")
     r = run("generate", "--help")
     assert r.returncode == 0 and "um/(V s^2)" in r.stdout and "--fixed" in r.stdout

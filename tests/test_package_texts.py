@@ -3,17 +3,14 @@
 
 from __future__ import annotations
 
-import subprocess
-import sys
 
 from dsmc_codegen.api import Options, generate
 from dsmc_codegen.design.model import Design
 
-from conftest import REPO
+from conftest import REPO, run_cli
 
 
-def _cli(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "dsmc_codegen.cli", *args], capture_output=True, text=True, cwd=cwd)
+_cli = run_cli  # the command in this process (conftest)
 
 
 def test_example_config_is_the_default_design(tmp_path):

@@ -9,8 +9,6 @@ from __future__ import annotations
 
 import json
 import os
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -30,7 +28,7 @@ from dsmc_codegen.sim.trajectories import sinusoid
 from dsmc_codegen.prove.vectors import make_vectors
 from dsmc_codegen.verify import verify
 
-from conftest import REPO, have, write
+from conftest import have, run_cli, write
 
 FIXED = [("q15", None, "nearest"), ("q15", 64, "nearest"), ("q15", None, "floor"), ("q31", None, "nearest"),
          ("Q0.7", None, "nearest"), ("Q1.14", None, "nearest"), ("Q3.28", None, "floor"), ("Q0.7", 64, "floor")]
@@ -293,10 +291,7 @@ def test_warning_free_under_strict_flags(gen, cc, extra, fmt, acc):
 
 # --- the command line ------------------------------------------------------------------------
 
-def run(*args, cwd=None):
-    env = {**os.environ, "PYTHONPATH": str(REPO)}
-    return subprocess.run([sys.executable, "-m", "dsmc_codegen.cli", *args], capture_output=True, text=True,
-                          cwd=cwd, env=env)
+run = run_cli  # the command in this process (conftest)
 
 
 @pytest.mark.parametrize("fmt", [["--fixed", "q15"], ["--float", "f32"], ["--fixed", "q31"]])

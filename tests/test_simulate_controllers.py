@@ -7,9 +7,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import os
-import subprocess
-import sys
 
 import pytest
 
@@ -17,7 +14,7 @@ from dsmc_codegen.cli import simulate as C
 from dsmc_codegen.errors import DsmcError
 from dsmc_codegen.sim import study as S
 
-from conftest import REPO
+from conftest import run_cli
 
 
 def _parse(argv):
@@ -38,9 +35,7 @@ def _csv(path):
         return list(csv.reader(fh))
 
 
-def cli(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "dsmc_codegen.cli", *args], capture_output=True, text=True,
-                          cwd=cwd, env={**os.environ, "PYTHONPATH": str(REPO)})
+cli = run_cli  # the command in this process (conftest)
 
 
 def test_default_is_both_as_before(tmp_path, capsys):

@@ -23,7 +23,7 @@ from dsmc_codegen.errors import DsmcError, VerificationError
 from dsmc_codegen.prove.verify import prove, verify
 from dsmc_codegen.render.verilog import Action, lit, schedule
 
-from conftest import REPO, have, write
+from conftest import REPO, have, run_cli, write
 
 needs_iverilog = pytest.mark.skipif(not (have("iverilog") and have("vvp")),
                                     reason="Icarus Verilog not installed (apt-get install iverilog)")
@@ -42,8 +42,7 @@ CONFIGS = {  # the issue's three, and the other groupings and word lengths the p
 }
 
 
-def run(*args):
-    return subprocess.run([sys.executable, "-m", "dsmc_codegen.cli", *args], capture_output=True, text=True)
+run = run_cli  # the command in this process (conftest)
 
 
 def test_the_files_and_their_config_line():

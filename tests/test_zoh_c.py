@@ -6,8 +6,6 @@ and every constant nudged caught."""
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -22,7 +20,7 @@ from dsmc_codegen.prove.build import check_strict
 from dsmc_codegen.prove.verify import prove, verify
 from dsmc_codegen.sim import law_runs as L
 
-from conftest import have, mutants, write
+from conftest import have, mutants, run_cli, write
 
 REGIME_A, REGIME_B = 1e-4, 4e-3  # the paper's plant: omega_n T = 0.24 and 9.75
 
@@ -127,8 +125,7 @@ def test_unknown_law_and_bad_bandwidth():
         Design(bandwidth=0.0)
 
 
-def _cli(*args, cwd):
-    return subprocess.run([sys.executable, "-m", "dsmc_codegen.cli", *args], capture_output=True, text=True, cwd=cwd)
+_cli = run_cli  # the command in this process (conftest)
 
 
 def test_cli_and_toml(tmp_path):
