@@ -141,6 +141,7 @@ def test_version_and_help():
     assert r.returncode == 0 and "um/(V s^2)" in r.stdout and "--fixed" in r.stdout
 
 
+@pytest.mark.slow  # two processes a case
 @pytest.mark.parametrize("args", [[], ["--target", "avr", "--grouping", "di"], ["--controller", "pid"],
                                   ["--fixed", "q31", "--target", "cortex-m4f"]])
 def test_determinism_across_processes_and_hash_seeds(tmp_path, args):

@@ -47,6 +47,7 @@ def test_per_coefficient_groupings_bit_exact(generate, gains, grouping, fmt, acc
     assert res.exact and res.n_steps > 5_000
 
 
+@pytest.mark.slow  # a long run
 @pytest.mark.parametrize("gains", ["dsmc1", "dsmc2"])
 def test_long_run_default_q15(generate, gains):
     """1e5 steps including long pushes against the limits (u and eps saturate)."""

@@ -353,6 +353,7 @@ def test_the_exception_of_the_double_rule_is_kept():
     assert 12345.0 * scale == 0.5 - 2.0**-54 and phys_to_q(12345.0, scale, -2**31, 2**31 - 1) == 1
 
 
+@pytest.mark.slow  # 3000 draws on each of four words
 @pytest.mark.parametrize("fmt, xfs", WORDS32[:4])
 @settings(max_examples=3000)
 @given(v=st.floats(width=32, allow_nan=True, allow_infinity=True))

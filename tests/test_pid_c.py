@@ -111,6 +111,7 @@ def test_fixed_paper_gains_bit_exact(gen, preset, fmt, acc, rounding):
     assert res.exact and res.n_steps > 19_000
 
 
+@pytest.mark.slow  # a long run
 @pytest.mark.parametrize("fmt, acc", [("q15", None), ("q15", 64), ("q31", None)])
 def test_fixed_long_run_saturates_and_holds_the_integral(gen, fmt, acc):
     """1e5 steps with long pushes against the limits: C == integer reference at every
@@ -207,6 +208,7 @@ def test_fixed_random_designs_bit_exact(tmp_path_factory, design, fmt, acc, roun
     assert verify(d, n=4000, seed=seed).exact
 
 
+@pytest.mark.slow  # the sanitizer builds
 @pytest.mark.parametrize("fmt, acc", [("q15", None), ("q31", None), ("Q0.7", None), ("q15", 64)])
 def test_ubsan_and_precondition_checks_stay_silent(gen, fmt, acc):
     """UBSan with -fno-wrapv and every primitive's precondition trapped at run time."""

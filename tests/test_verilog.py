@@ -71,6 +71,7 @@ def test_the_constants_are_the_plans():
         assert int(params[q.name]) == q.mantissa
 
 
+@pytest.mark.slow  # co-simulation
 @needs_iverilog
 @pytest.mark.parametrize("name", sorted(CONFIGS))
 def test_cosimulation_is_bit_exact(name):

@@ -170,12 +170,14 @@ def test_host_bit_exact_and_verify_dir_replans(generate, T):
     assert res.exact
 
 
+@pytest.mark.slow  # the sanitizer builds
 @pytest.mark.parametrize("T, plant", [(5e-5, "paper"), (2e-5, "paper"), (1e-4, "d /10"), (4e-3, "k x10")])
 def test_ubsan_and_precondition_checks_stay_silent(generate, T, plant):
     d = generate(Design(T=T, plant=PLANTS[plant]), "q15", grouping="wide")
     verify(d, controller=build(d, sanitize=True, extra_cflags=(CHECK_TRAP,)), n=20_000)
 
 
+@pytest.mark.slow  # the sanitizer builds
 @pytest.mark.parametrize("T, plant", [(5e-5, "paper"), (2e-5, "k /10"), (1e-4, "d /10"), (4e-3, "paper")])
 def test_8bit_shape_on_the_host_under_ubsan(generate, T, plant):
     """The 8-bit shape (DSMC_8BIT_SHAPE, offset binary) built on the host as avr-gcc takes
@@ -191,6 +193,7 @@ def test_floor_rounding_has_no_8bit_shape(generate):
     assert "DSMC_8BIT_SHAPE" not in (d / "dsmc.c").read_text() and verify(d, n=5000).exact
 
 
+@pytest.mark.slow  # Frama-C
 @pytest.mark.skipif(not have("frama-c"), reason="frama-c not on PATH")
 @pytest.mark.parametrize("T", (5e-5, 2e-5))
 def test_formal_proves_no_run_time_error_and_the_state_invariant(generate, T):

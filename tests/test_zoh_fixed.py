@@ -354,6 +354,7 @@ def test_regime_a_on_stm8(tmp_path):
     assert res.exact and res.n_fields == 10 and res.count_kind == "cycles" and res.count_median <= 13500, \
         res.count_median
 
+@pytest.mark.slow  # co-simulation
 @pytest.mark.parametrize("T", [REGIME_A, REGIME_B])
 def test_verilog_cosimulation_is_bit_exact(T):
     """--backend verilog: the same integer program as one module around a shared multiplier,
