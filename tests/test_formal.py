@@ -58,9 +58,11 @@ def test_header_states_the_kinds_invariant(cfg):
     P, k = options.prefix, options.kind
     bounds = k.state_bounds(plan(Design(), options))
     header = emit(Design(), options)[f"{P}.h"]
-    tag = re.search(rf"^#define {P.upper()}_STATE_TAG \(\(uint16_t\)0x([0-9A-F]{{4}})u\)$", header, re.M)
-    if tag:  # the tail tag: exactly P_STATE_TAG (init writes it, step never touches it)
-        bounds = {**bounds, "tag": (int(tag.group(1), 16),) * 2}
+    # the tail tags: each exactly its P_STATE_TAG... (init writes them, step never touches them)
+    for field, ctype, macro in (("tag8", "uint8_t", "TAG8"), ("tag", "uint16_t", "TAG"), ("tag32", "uint32_t", "TAG32")):
+        tag = re.search(rf"^#define {P.upper()}_STATE_{macro} \(\({ctype}\)0x([0-9A-F]+)u?l?\)$", header, re.M)
+        if tag:
+            bounds = {**bounds, field: (int(tag.group(1), 16),) * 2}
     pred = re.search(rf"/\*@ predicate {P}_valid\({P}_state_t \*st\) =\n(.*?);\n  @\*/", header, re.S)
     assert pred, header
     got = {m.group(2): (int(m.group(1)), int(m.group(3)))

@@ -23,8 +23,9 @@ N_INITS = 17  # the first init and the 16 of the vector set (u0 across the range
 N_INITS_FLOAT = N_INITS + 4  # and the float formats' runs with NaN and +-inf (prove.vectors.nonfinite_runs)
 # State fields compared: x2, x3, xd_prev, u_prev, eps_i or eps; and u_frac where the default is
 # grouping wide, as for q15 DSMC #2 at 4 ms (sig is at 1.20 LSB there, above the bar of 1.1), or
-# else in q15 the tail tag (P_STATE_TAG, in the 2 bytes 2 int32 and 3 int16 leave).
-FIELDS = {("q15", "dsmc1"): 6, ("q15", "dsmc2"): 6, ("q31", "dsmc1"): 5, ("Q0.7", "dsmc2"): 5}
+# else a tail tag: in q15 tag (P_STATE_TAG, in the 2 bytes 2 int32 and 3 int16 leave), in q31
+# tag32 (the 4 that 2 int64 and 3 int32 leave), in Q0.7 tag8 (the 1 that 2 int32 and 3 int8 leave).
+FIELDS = {("q15", "dsmc1"): 6, ("q15", "dsmc2"): 6, ("q31", "dsmc1"): 6, ("Q0.7", "dsmc2"): 6}
 
 
 def _need(target):

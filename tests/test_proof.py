@@ -145,13 +145,13 @@ def test_the_library_s_state_layout_is_held_to_cffi_s(tmp_path, monkeypatch):
 @pytest.mark.parametrize("fmt", ["q15", "f32"])
 def test_a_state_field_the_reference_does_not_model_fails_the_proof(monkeypatch, fmt):
     """The C's state fields and the reference's must be the same set: with the reference
-    told of no tail tag (q15's state has one), or the C's fields renamed, the proof says so in
+    told of no tail tags (q15's state has one), or the C's fields renamed, the proof says so in
     words instead of comparing fewer fields or failing with a KeyError."""
     import dsmc_codegen.prove.verify as v
     gen = generate(Design(), Options(fmt))
     assert prove(gen, n=500).exact
     if fmt == "q15":
-        monkeypatch.setattr(v, "state_tag_of", lambda files, prefix: None)
+        monkeypatch.setattr(v, "state_tags_of", lambda files, prefix: {})
         with pytest.raises(VerificationError, match=r"its state has the fields \[.*'tag'\].*expected the same fields"):
             prove(gen, n=500)
     else:

@@ -34,8 +34,9 @@ def zoh(T: float, fmt: str = "q15", **kw):
 @pytest.mark.parametrize("T, fmt", [(REGIME_B, "q15"), (REGIME_A, "q15"), (REGIME_A, "q31")])
 def test_bit_exact_to_the_integer_reference(T, fmt):
     res = prove(zoh(T, fmt))
-    tag = fmt == "q15"  # 2 bytes of tail in q15 (4 int32 and 5 int16; 2 int32 and 1 int16), filled by the tag
-    assert res.worst_ratio == 0.0 and res.n_fields == (9 if T == REGIME_A else 3) + tag
+    # and one tail tag: tag in q15 (2 bytes of tail: 4 int32 and 5 int16; 2 int32 and 1 int16), tag32 in q31
+    # (4 bytes: 4 int64 and 5 int32)
+    assert res.worst_ratio == 0.0 and res.n_fields == (9 if T == REGIME_A else 3) + 1
 
 
 @pytest.mark.slow

@@ -67,8 +67,8 @@ def shape_cflags(c_text: str) -> list[tuple[str, ...]]:
     return [(), SHAPE8_CFLAGS] if "#if DSMC_8BIT_SHAPE" in c_text else [()]
 
 
-_CTYPES_NP = {"int8_t": np.int8, "int16_t": np.int16, "int32_t": np.int32, "int64_t": np.int64, "uint16_t": np.uint16,
-              "float": np.float32, "double": np.float64}
+_CTYPES_NP = {"int8_t": np.int8, "int16_t": np.int16, "int32_t": np.int32, "int64_t": np.int64, "uint8_t": np.uint8,
+              "uint16_t": np.uint16, "uint32_t": np.uint32, "float": np.float32, "double": np.float64}
 
 
 @dataclass

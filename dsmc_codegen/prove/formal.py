@@ -55,9 +55,8 @@ from pathlib import Path
 
 from ..controllers.generate import generate, plan
 from ..errors import BuildError, DsmcError, VerificationError
-from ..render.c_text import TAG_FIELD
 from .build import COMPILER_OUTPUT_ENV, read_state_fields
-from .verify import check_one_generation, find_prefix, read_config, state_tag_of
+from .verify import check_one_generation, find_prefix, read_config, state_tags_of
 
 MACHDEPS = ("x86_16", "x86_32")  # int of 16 bits (AVR, MSP430, STM8) and of 32 bits (Cortex-M, RISC-V)
 
@@ -149,7 +148,7 @@ def prove_formal(c_dir: str | Path, prefix: str | None = None, machdeps: tuple[s
     # what is proved is one whole generation, as verify requires (the set from the config just read)
     files = generate(design, options).files
     check_one_generation(c_dir, prefix, names=files)
-    tag = state_tag_of(files, prefix)  # the tail tag of the generation the config line makes
+    tags = state_tags_of(files, prefix)  # the tail tags of the generation the config line makes
     fmt, kind = options.format, options.kind
     file = f"{prefix}.c"
     if not (c_dir / file).is_file():
@@ -159,8 +158,8 @@ def prove_formal(c_dir: str | Path, prefix: str | None = None, machdeps: tuple[s
     fields = [name for _, name in read_state_fields((c_dir / f"{prefix}.h").read_text(encoding="utf-8"), prefix)]
     if fmt.is_fixed:
         bounds = kind.state_bounds(plan(design, options))
-        if tag is not None:  # init writes it, step never touches it: the invariant holds it at P_STATE_TAG
-            bounds = {**bounds, TAG_FIELD: (tag, tag)}
+        # init writes each tail tag, step never touches them: the invariant holds each at its P_STATE_TAG...
+        bounds = {**bounds, **{name: (v, v) for name, v in tags.items()}}
         if sorted(bounds) != sorted(fields):  # the header holds them by size (render.c_text.by_size)
             raise VerificationError(f"formal: {prefix}.h: the state has the fields {fields}, the plan of its config "
                                     f"line {list(bounds)}: the header was edited. hint: regenerate the files")

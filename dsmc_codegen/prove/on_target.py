@@ -37,7 +37,7 @@ from ..fixed.io import to_words
 from .build import read_io_types, read_state_fields
 from .pil.runner import TARGETS, PilResult, encode, resolve, run_on_target
 from .verify import (as_seen, check_one_generation, check_state_fields, check_within_bound, find_prefix, plain,
-                     read_config, state_tag_of, with_state_tag)
+                     read_config, state_tags_of, with_state_tags)
 from .vectors import TARGET_VECTORS, VectorSet, proof_vectors
 
 _FLOAT_DTYPES = {4: np.float32, 8: np.float64}
@@ -101,7 +101,7 @@ def verify_on_target(c_dir, target: str, prefix: str | None = None, *, n: int = 
     # what runs on the target is one whole generation, as verify requires (the set from the config just read)
     files = generate(design, options).files
     check_one_generation(c_dir, prefix, names=files)
-    tag = state_tag_of(files, prefix)  # the tail tag of the generation the config line makes
+    tags = state_tags_of(files, prefix)  # the tail tags of the generation the config line makes
     fmt, k = options.format, options.kind
     t = resolve(target, fpu)
     header = (c_dir / f"{prefix}.h").read_text(encoding="utf-8")
@@ -123,10 +123,10 @@ def verify_on_target(c_dir, target: str, prefix: str | None = None, *, n: int = 
     extra: dict = {}
     if fmt.is_fixed:
         against = "the integer reference"
-        _check_trace(what, against, res, with_state_tag(k.integer_reference(plan(design, options)), tag), seen, types)
+        _check_trace(what, against, res, with_state_tags(k.integer_reference(plan(design, options)), tags), seen, types)
     else:
         bits = 8 * t.sizeof(x_type)
-        emu = with_state_tag(k.float_emulation(design, bits), tag)
+        emu = with_state_tags(k.float_emulation(design, bits), tags)
         if t.float_rounds_correctly:
             against = f"the emulation of its float operations in binary{bits}"
             _check_trace(what, f"the reference ({against})", res, emu, seen, types)

@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from ..contract import (CONFIG_TAG, RUNTIME_HEADERS, carried_digest, check_prefix, config_json, is_generated,
-                        own_file_names, state_tag)
+                        own_file_names)
 from ..controllers.base import run_traced_runs
 from ..controllers.generate import Generated, generate, plan
 from ..controllers.options import Options
@@ -39,7 +39,7 @@ from ..design.model import Design
 from ..errors import DsmcError, VerificationError
 from ..inputs import read_text_file
 from ..fixed.io import to_words
-from ..render.c_text import TAG_FIELD
+from ..render.c_text import TAIL_TAGS, tag_values
 from .build import Controller, build, build_files, read_state_fields, shape_cflags
 from .cosim import verilog_controller
 from .vectors import GENERATE_VECTORS, VERIFY_VECTORS, VectorSet, proof_vectors
@@ -215,33 +215,39 @@ def check_rendered(c_dir: str | Path, files: dict[str, str]) -> None:
                 "alone")
 
 
-def state_tag_of(files, prefix: str) -> int | None:
-    """``P_STATE_TAG`` where the state of the generation ``files`` (``{filename: text}`` as
-    the generator makes them, not the files under proof) ends in the tail tag: the value
-    ``contract.state_tag`` gives for its inputs digest. None where its state has no tag, or
-    there is no C header (the Verilog backend: no struct, no init-written register)."""
+def state_tags_of(files, prefix: str) -> dict[str, int]:
+    """``{field: value}`` of the tail tags (``render.c_text.TAIL_TAGS``: ``tag8``, ``tag``,
+    ``tag32``) that end the state of the generation ``files`` (``{filename: text}`` as the
+    generator makes them, not the files under proof): each one's ``P_STATE_TAG...``, the value
+    ``contract.state_tag`` gives for its inputs digest and width. Empty where its state has
+    no tag, or there is no C header (the Verilog backend: no struct, no init-written
+    register)."""
     header = files.get(f"{prefix}.h")
-    if header is None or TAG_FIELD not in {name for _, name in read_state_fields(header, prefix)}:
-        return None
+    if header is None:
+        return {}
+    names = {name for _, name in read_state_fields(header, prefix)}
+    tags = [t for t in TAIL_TAGS if t.name in names]
+    if not tags:
+        return {}
     digest = carried_digest(header)
     if digest is None:  # pragma: no cover - every generated header carries it
         raise AssertionError(f"{prefix}.h carries no inputs digest")
-    return state_tag(digest)
+    return tag_values(tags, digest)
 
 
 class Tagged:
     """A reference (``init``/``step``/``c_state``, and ``over_lanes`` if it has one) whose
-    state also holds the tail tag: the constant ``P_init`` writes, which no step changes. So
-    every proof compares the C's ``tag`` after init and after every step, and a wrong
-    ``P_STATE_TAG`` (or an init that does not write it, or a step that does) is caught."""
+    state also holds the tail tags: the constants ``P_init`` writes, which no step changes.
+    So every proof compares the C's tag fields after init and after every step, and a wrong
+    ``P_STATE_TAG...`` (or an init that does not write one, or a step that does) is caught."""
 
-    def __init__(self, ref, tag: int):
-        self._ref, self._tag = ref, tag
+    def __init__(self, ref, tags: dict[str, int]):
+        self._ref, self._tags = ref, dict(tags)
 
     def __getattr__(self, name):  # the rest of the reference (run, ops) as it is
         attr = getattr(self._ref, name)  # AttributeError where it has none: hasattr(over_lanes) stays its own
-        if name == "over_lanes":  # its lanes, each with the tag
-            return lambda: Tagged(attr(), self._tag)
+        if name == "over_lanes":  # its lanes, each with the tags
+            return lambda: Tagged(attr(), self._tags)
         return attr
 
     def init(self, x0, u0):
@@ -251,12 +257,12 @@ class Tagged:
         return self._ref.step(x_meas, x_ref)
 
     def c_state(self) -> dict:
-        return {**self._ref.c_state(), TAG_FIELD: self._tag}
+        return {**self._ref.c_state(), **self._tags}
 
 
-def with_state_tag(ref, tag: int | None):
-    """``ref``, its state with the tail tag where the generation has one (:func:`state_tag_of`)."""
-    return ref if tag is None else Tagged(ref, tag)
+def with_state_tags(ref, tags: dict[str, int]):
+    """``ref``, its state with the tail tags where the generation has any (:func:`state_tags_of`)."""
+    return Tagged(ref, tags) if tags else ref
 
 
 def prove(gen: Generated, *, n: int = GENERATE_VECTORS, seed: int = 0, vectors: VectorSet | None = None,
@@ -271,13 +277,13 @@ def prove(gen: Generated, *, n: int = GENERATE_VECTORS, seed: int = 0, vectors: 
         controller = verilog_controller(gen.files, o.kind.hdl_module(gen.design, gen.plan, o.prefix),
                                         o.kind.integer_reference(gen.plan))
     vs = vectors or proof_vectors(gen.design, o.format, n=n, seed=seed, probes=o.kind.probes(gen.design, o.format, gen.plan))
-    tag = state_tag_of(gen.files, o.prefix)
+    tags = state_tags_of(gen.files, o.prefix)
     if controller is not None:
-        return _compare(gen.design, o, gen.plan, controller, vs, tag=tag)
+        return _compare(gen.design, o, gen.plan, controller, vs, tags=tags)
     memo: dict = {}
     for flags in shape_cflags(str(gen.files.get(f"{o.prefix}.c", ""))):  # each shape of the step the .c holds
         res = _compare(gen.design, o, gen.plan, build_files(gen.files, o.prefix, sanitize=sanitize, extra_cflags=flags),
-                       vs, memo, tag)
+                       vs, memo, tags)
     return res
 
 
@@ -304,14 +310,14 @@ def verify(c_dir: str | Path, prefix: str | None = None, *, design: Design | Non
                                         options.kind.integer_reference(fixed_plan))
     vs = vectors or proof_vectors(design, options.format, n=n, seed=seed,
                                   probes=options.kind.probes(design, options.format, fixed_plan))
-    tag = state_tag_of(files, prefix)  # of the generation the config line makes, not of the header on disk
+    tags = state_tags_of(files, prefix)  # of the generation the config line makes, not of the header on disk
     if controller is not None:
-        return _compare(design, options, fixed_plan, controller, vs, tag=tag)
+        return _compare(design, options, fixed_plan, controller, vs, tags=tags)
     c_file = Path(c_dir) / f"{prefix}.c"  # build() says so if it is missing
     memo = _reference_memo(design, options, n, seed) if vectors is None else {}
     for flags in shape_cflags(c_file.read_text(encoding="utf-8", errors="replace") if c_file.is_file() else ""):
         res = _compare(design, options, fixed_plan, build(c_dir, prefix, sanitize=sanitize, extra_cflags=flags), vs,
-                       memo, tag)
+                       memo, tags)
     return res
 
 
@@ -334,17 +340,17 @@ def _reference_memo(design: Design, options: Options, n: int, seed: int) -> dict
 
 
 def _compare(design: Design, options: Options, fixed_plan, ctrl: Controller, vs: VectorSet,
-             memo: dict | None = None, tag: int | None = None) -> VerifyResult:
+             memo: dict | None = None, tags: dict[str, int] | None = None) -> VerifyResult:
     """``memo``: a dict kept across the builds of one proof (the shapes of one file), where
-    the reference's trace is made once and read again. ``tag``: the generation's
-    ``P_STATE_TAG`` (:func:`state_tag_of`), which the reference's state then holds."""
+    the reference's trace is made once and read again. ``tags``: the generation's tail
+    tags (:func:`state_tags_of`), which the reference's state then holds."""
     fmt, k = options.format, options.kind
     what = f"{options.prefix}.{'v' if options.backend == 'verilog' else 'c'} ({k.name.upper()}, {fmt.name})"
     memo = {} if memo is None else memo
     if fmt.is_fixed:
         if "trace" not in memo:  # both at once: a reference that raised leaves no half memo
             words = to_words(design, fmt, vs)
-            memo["trace"] = reference_trace(with_state_tag(k.integer_reference(fixed_plan), tag), words)
+            memo["trace"] = reference_trace(with_state_tags(k.integer_reference(fixed_plan), tags or {}), words)
             memo["words"] = words
         check_traced(what, "the integer reference", ctrl, None, memo["words"], memo["trace"])
         via = (f"Icarus Verilog co-simulation; {ctrl.module.latency} cycles from start to done at every step"
@@ -353,7 +359,7 @@ def _compare(design: Design, options: Options, fixed_plan, ctrl: Controller, vs:
                             vs.probe_steps, via)
     seen = as_seen(vs, ctrl.x_dtype, ctrl.u_dtype)
     bits = 8 * np.dtype(ctrl.x_dtype).itemsize
-    emu = with_state_tag(k.float_emulation(design, bits), tag)
+    emu = with_state_tags(k.float_emulation(design, bits), tags or {})
     if ("emulation", bits) not in memo:
         memo[("emulation", bits)] = reference_trace(emu, seen)
     got, before = check_traced(what, "the reference (the emulation of its float operations)", ctrl, emu, seen,

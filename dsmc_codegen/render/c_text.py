@@ -62,7 +62,8 @@ class StateField:
 
 # The nominal size in bytes of every type a state field may have (the prefix's x_t and u_t
 # are the format's ctype): what orders the fields of P_state_t, largest first.
-_FIELD_BYTES = {"int8_t": 1, "int16_t": 2, "uint16_t": 2, "int32_t": 4, "float": 4, "int64_t": 8, "double": 8}
+_FIELD_BYTES = {"int8_t": 1, "uint8_t": 1, "int16_t": 2, "uint16_t": 2, "int32_t": 4, "uint32_t": 4, "float": 4,
+                "int64_t": 8, "double": 8}
 
 
 def _field_size(f: StateField, prefix: str, fmt: FloatFormat | FixedFormat) -> int:
@@ -78,27 +79,58 @@ def by_size(fields: Sequence[StateField], prefix: str, fmt: FloatFormat | FixedF
     to more than its size, so every field starts at a multiple of its alignment without
     padding on any target, and the struct is the sum of its fields rounded up to its
     alignment, the least a C compiler can give (the tail that rounding leaves, which no order
-    avoids, :func:`tail_tag` fills where a 2-byte field can). The order is part of the
-    runtime ABI (``contract.RUNTIME_ABI``)."""
+    avoids, :func:`tail_tags` fills). The order is part of the runtime ABI
+    (``contract.RUNTIME_ABI``)."""
     return sorted(fields, key=lambda f: _field_size(f, prefix, fmt), reverse=True)
 
 
-# The field that fills a 2-byte tail: P_STATE_TAG, which P_init writes and P_step never touches.
-TAG_FIELD = "tag"
+@dataclass(frozen=True)
+class TailTag:
+    """A field that fills tail padding of the state: ``ctype name``, which ``P_init`` sets to
+    ``P_<macro>`` (``bits`` of the inputs digest, never 0: ``contract.state_tag``) and
+    ``P_step`` never touches; ``fills`` says whose padding it takes, for the field's comment."""
+
+    ctype: str
+    name: str
+    macro: str
+    bits: int
+    fills: str
+
+    @property
+    def size(self) -> int:
+        return self.bits // 8
+
+    def literal(self, value: int) -> str:
+        return f"0x{value:0{self.bits // 4}X}{'ul' if self.bits > 16 else 'u'}"
 
 
-def tail_tag(fields: Sequence[StateField], prefix: str, fmt: FloatFormat | FixedFormat) -> bool:
-    """Whether the state of ``fields`` ends in ``uint16_t tag``: where their sizes leave
-    exactly 2 bytes of tail padding under 4-byte alignment, i.e. their sum is 2 mod 4 and the
-    largest is 4 bytes or more (the struct aligns to 4 on a 32-bit core; a state of int16 and
-    int8 only aligns to 2 and has no such tail). With it the struct is the same size on the
-    AVR (alignment 1) and on 32-bit cores, with no padding on either. Sorted by size
-    (:func:`by_size`) it comes after the kind's 2-byte fields, last in every state with no
-    1-byte field. It cannot fill every tail: an odd sum (int8 fields) leaves 1 or 3 bytes, and
-    where an int64 or a double aligns the struct to 8 (64-bit hosts, the Cortex-M) a sum of
-    2 mod 8 still leaves 4 after it; those tails stay."""
+# The tail tags, smallest first: the order they are appended in. "tag" is the one of ABI 3
+# (a 2-byte tail under 4-byte alignment: the default q15 state), whose name it keeps.
+TAIL_TAGS = (TailTag("uint8_t", "tag8", "STATE_TAG8", 8, "the odd byte every target but the AVR would pad"),
+             TailTag("uint16_t", "tag", "STATE_TAG", 16, "the tail a 32-bit core would pad"),
+             TailTag("uint32_t", "tag32", "STATE_TAG32", 32, "the tail a 64-bit host or a Cortex-M would pad"))
+TAG_FIELDS = frozenset(t.name for t in TAIL_TAGS)
+
+
+def tail_tags(fields: Sequence[StateField], prefix: str, fmt: FloatFormat | FixedFormat) -> tuple[TailTag, ...]:
+    """The tags that end the state of ``fields``, smallest first: they fill it to a multiple of
+    its largest field's size A (1, 2, 4 or 8), the alignment the struct has on a target that
+    aligns every type to its size. A ``uint8_t tag8`` where the fields' sizes sum to an odd
+    number (and A > 1), then a ``uint16_t tag`` where the end is 2 mod 4 (and A >= 4), then a
+    ``uint32_t tag32`` where it is 4 mod 8 (and A = 8). Each starts at a multiple of its size
+    (the bytes before it are a multiple of it), so no target pads before it, and the struct
+    ends at a multiple of A: the same size, with no padding, on the AVR (alignment 1), on
+    32-bit cores (int64_t aligned to 4 on i386, 8 on the Cortex-M and RV32) and on 64-bit
+    hosts. After the kind's fields (:func:`by_size`), the kind's fields keep the offsets they
+    had without the tags."""
     sizes = [_field_size(f, prefix, fmt) for f in fields]
-    return sum(sizes) % 4 == 2 and max(sizes) >= 4
+    align, end = max(sizes), sum(sizes)
+    tags = []
+    for t in TAIL_TAGS:
+        if t.size < align and end % (2 * t.size) == t.size:
+            tags.append(t)
+            end += t.size
+    return tuple(tags)
 
 
 @dataclass(frozen=True)
@@ -306,19 +338,19 @@ def controller_header(design: Design, fmt: FloatFormat | FixedFormat, prefix: st
     if state_bounds is not None and sorted(state_bounds) != sorted(f.name for f in state_fields):
         raise AssertionError(f"state_bounds {list(state_bounds)} do not name the state's fields "
                              f"{[f.name for f in state_fields]}")  # a bug of the kind
-    if any(f.name == TAG_FIELD for f in state_fields):
-        raise AssertionError(f"a kind's state field is named {TAG_FIELD}, the tail tag's name")  # a bug of the kind
+    if any(f.name in TAG_FIELDS for f in state_fields):
+        raise AssertionError(f"a kind's state field has a tail tag's name ({sorted(TAG_FIELDS)})")  # a bug of the kind
     PU = prefix.upper()
     digest = carried_digest(banner_text)
     if digest is None:
         raise AssertionError("controller_header: the banner carries no inputs digest")  # a bug of the caller
-    tag = state_tag(digest) if tail_tag(state_fields, prefix, fmt) else None
-    if tag is not None:
-        state_fields = [*state_fields, StateField("uint16_t", TAG_FIELD, f"{PU}_STATE_TAG, set by {prefix}_init() "
-                                                  f"only: fills the tail a 32-bit core would pad")]
-        if state_bounds is not None:
-            state_bounds = {**state_bounds, TAG_FIELD: (tag, tag)}
-    state_fields = by_size(state_fields, prefix, fmt)
+    tags = tail_tags(state_fields, prefix, fmt)
+    values = tag_values(tags, digest)
+    kind_fields = by_size(state_fields, prefix, fmt)
+    state_fields = [*kind_fields, *(StateField(t.ctype, t.name, f"{PU}_{t.macro}, set by {prefix}_init() only: fills "
+                                               f"{t.fills}") for t in tags)]
+    if state_bounds is not None:
+        state_bounds = {**state_bounds, **{name: (v, v) for name, v in values.items()}}
     invariant = [{"name": f.name, "lo": str(int(state_bounds[f.name][0])), "hi": str(int(state_bounds[f.name][1]))}
                  for f in state_fields] if state_bounds else []
     width = max(len(f"{f.ctype} {f.name};") for f in state_fields)
@@ -346,8 +378,9 @@ def controller_header(design: Design, fmt: FloatFormat | FixedFormat, prefix: st
                              sc.u_fullscale)
     return environment().get_template("controller.h.j2").render(int_io=int_io,
         banner=banner_text, digest=digest, guard=f"{PU}_H", P=prefix,
-        PU=PU, abi=RUNTIME_ABI, tag=None if tag is None else f"0x{tag:04X}u",
-        tag_doc=None if tag is None else _tag_doc(state_fields, prefix, fmt),
+        PU=PU, abi=RUNTIME_ABI, tags=[dict(ctype=t.ctype, macro=t.macro, literal=t.literal(values[t.name]))
+                                      for t in tags],
+        **_tag_docs(kind_fields, tags, prefix, fmt),
         x_ctype=fmt.ctype, u_ctype=fmt.ctype, state_fields=fields,
         T_lit=double_literal(design.T), xfs_lit=double_literal(sc.x_fullscale),
         ufs_lit=double_literal(sc.u_fullscale), umin_lit=double_literal(design.limits.u_min),
@@ -357,14 +390,41 @@ def controller_header(design: Design, fmt: FloatFormat | FixedFormat, prefix: st
                     "contract": acsl_contract(fn, prefix, bool(invariant))} for fn in functions], **io)
 
 
-def _tag_doc(fields: Sequence[StateField], prefix: str, fmt: FloatFormat | FixedFormat) -> str:
-    """Where the tagged state's size holds, for the header's comment on the tag."""
-    sizes = [_field_size(f, prefix, fmt) for f in fields]
-    total = sum(sizes)
-    if max(sizes) <= 4 or total % 8 == 0:
-        return f"{total} bytes, with no padding,\n * on every target"
-    return (f"{total} bytes, with no padding, on\n * the AVR and i386; where int64_t aligns to 8 (64-bit hosts, "
-            f"the Cortex-M) its end is\n * padded to {(total + 7) // 8 * 8}")
+def tag_values(tags: Sequence[TailTag], digest: str) -> dict[str, int]:
+    """``{field: value}`` of the tail tags ``tags`` in the generation of inputs digest
+    ``digest``: what ``P_init`` writes (``contract.state_tag`` of each one's width)."""
+    return {t.name: state_tag(digest, t.bits) for t in tags}
+
+
+def _tag_docs(kind_fields: Sequence[StateField], tags: Sequence[TailTag], prefix: str,
+              fmt: FloatFormat | FixedFormat) -> dict[str, str]:
+    """The header's words on the tail tags: the state comment's note where they break the
+    order by size, and the tags' comment (what they are, how firmware tests them, whose
+    padding they fill and the struct's size)."""
+    sizes = [_field_size(f, prefix, fmt) for f in kind_fields]
+    all_sizes = [*sizes, *(t.size for t in tags)]
+    order_note = "" if all_sizes == sorted(all_sizes, reverse=True) else (
+        ";\n *  the tags after them, smallest first, fill the tail")
+    if not tags:
+        return dict(order_note=order_note)
+    PU, many, align = prefix.upper(), len(tags) > 1, max(sizes)
+    tail, size = sum(t.size for t in tags), sum(all_sizes)
+    where = {2: "every target but the AVR", 4: "a 32-bit core"}.get(align, "a 64-bit host or a Cortex-M")
+    bits = " and ".join([", ".join(str(t.bits) for t in tags[:-1]), str(tags[-1].bits)] if many else [str(tags[0].bits)])
+    double = " (double as 8 bytes; the AVR's is 4)" if any(
+        {f"{prefix}_x_t": fmt.ctype, f"{prefix}_u_t": fmt.ctype}.get(f.ctype, f.ctype) == "double"
+        for f in kind_fields) else ""
+    return dict(
+        order_note=order_note,
+        tag_what=(f"tags: {bits} bits of this generation's inputs digest, each never 0" if many else
+                  f"tag: {bits} bits of this generation's inputs digest, never 0"),
+        tag_it="them" if many else "it",
+        tag_check=" && ".join(f"st.{t.name} == {PU}_{t.macro}" for t in tags),
+        tag_exact=" and ".join(f"{PU}_{t.macro}" for t in tags),
+        tag_fill=(f"\n * The fields fill what would be {tail} bytes of tail padding on {where}: the struct\n"
+                  f" * is {size} bytes{double}, with no padding, on every target" if many else
+                  f" The field fills what would be {tail} bytes\n * of tail padding on {where}: the struct is "
+                  f"{size} bytes{double}, with no padding,\n * on every target"))
 
 
 def file_set(prefix: str, fmt: FloatFormat | FixedFormat, header: str, body: str) -> dict[str, str]:

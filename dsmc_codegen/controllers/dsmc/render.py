@@ -18,7 +18,7 @@ from ...fixed import primitives as fp
 from ...fixed.floats import bound_at_least, limits
 from ...fixed.formats import FloatFormat
 from ...render.c_text import (Description, StateField, abi_check, banner, c_float_literal, c_int_literal,
-                              controller_header, environment, file_set, tail_tag, fixed_coefficient, float_coefficients,
+                              controller_header, environment, file_set, tail_tags, fixed_coefficient, float_coefficients,
                               rounding_doc)
 from .integer import step_ops
 from .plan import FixedPlan, wide_mantissas
@@ -108,7 +108,7 @@ def render_float(design: Design, fmt: FloatFormat, prefix: str, output: dict,
     body = environment().get_template("float.c.j2").render(
         banner=text, P=prefix, PU=prefix.upper(), abi_check=abi_check(prefix, text), fmt=fmt.name, ctype=fmt.ctype,
         zero=c_float_literal(0.0, fmt), one=c_float_literal(1.0, fmt),
-        coefficients=float_coefficients(prefix, fmt, coefficients), tag=tail_tag(fields, prefix, fmt))
+        coefficients=float_coefficients(prefix, fmt, coefficients), tags=tail_tags(fields, prefix, fmt))
     return file_set(prefix, fmt, header, body)
 
 
@@ -495,7 +495,7 @@ def render_fixed(design: Design, plan: FixedPlan, prefix: str, output: dict,
         shape8_groups=shape8_groups,
         shape8_terms_gcc=shape8_terms_gcc,
         lin_base=lin_base, k_si_u8=_k_si_u8(plan), wide_fold=plan.wide and _wide_fold_fits(plan),
-        wide_fold_base=_wide_fold_base(plan) if plan.wide else "", tag=tail_tag(fields, prefix, fmt))
+        wide_fold_base=_wide_fold_base(plan) if plan.wide else "", tags=tail_tags(fields, prefix, fmt))
     files = file_set(prefix, fmt, header, body)
     r["inputs_digest"] = carried_digest(text)  # the reports are of this generation too
     files[f"{prefix}_report.md"] = report_markdown(plan, prefix, r)

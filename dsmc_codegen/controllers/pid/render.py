@@ -17,7 +17,7 @@ from ...design.profiles import TargetProfile, advice
 from ...fixed.floats import limits
 from ...fixed.formats import FloatFormat
 from ...render.c_text import (Description, StateField, abi_check, banner, c_float_literal, c_int_literal,
-                              controller_header, environment, file_set, tail_tag, fixed_coefficient, float_coefficients,
+                              controller_header, environment, file_set, tail_tags, fixed_coefficient, float_coefficients,
                               rounding_doc)
 from .fixed import PID_CONVENTION, PidFixedPlan, pid_ops, plan_summary_lines, per_sample_gains
 
@@ -77,7 +77,7 @@ def render_float(design: Design, fmt: FloatFormat, prefix: str, output: dict,
     body = environment().get_template("pid_float.c.j2").render(
         banner=text, P=prefix, PU=prefix.upper(), abi_check=abi_check(prefix, text), fmt=fmt.name, ctype=fmt.ctype,
         zero=c_float_literal(0.0, fmt), has_i=ki_s != 0.0, coefficients=float_coefficients(prefix, fmt, coefficients),
-        tag=tail_tag(fields, prefix, fmt))
+        tags=tail_tags(fields, prefix, fmt))
     return file_set(prefix, fmt, header, body)
 
 
@@ -140,5 +140,5 @@ def render_fixed(design: Design, plan: PidFixedPlan, prefix: str, output: dict,
         asserts=pid_fixed_asserts(plan), ops=ops, xfs=f"{design.scaling.x_fullscale:g}", x_lsb=f"{plan.x_lsb:.6g}",
         ufs=f"{design.scaling.u_fullscale:g}", acc_lsb=f"{plan.acc_lsb:.3g}", dbound=plan.dbound,
         rounding=rounding_doc(plan.rounding),
-        diff_ctype=plan.diff_ctype, acc_ctype=ct, pd_expr=pd_expr, tag=tail_tag(fields, prefix, fmt))
+        diff_ctype=plan.diff_ctype, acc_ctype=ct, pd_expr=pd_expr, tags=tail_tags(fields, prefix, fmt))
     return file_set(prefix, fmt, header, body)

@@ -18,7 +18,7 @@ from ...design.profiles import TargetProfile
 from ...fixed.floats import bound_at_least, limits
 from ...fixed.formats import FloatFormat, c_int_type
 from ...render.c_text import (Description, StateField, abi_check, banner, c_float_literal, c_int_literal,
-                              controller_header, environment, file_set, tail_tag, fixed_coefficient, float_coefficients,
+                              controller_header, environment, file_set, tail_tags, fixed_coefficient, float_coefficients,
                               rounding_doc)
 from .emulate import constants
 from .report import report_dict, report_json, report_markdown
@@ -123,7 +123,7 @@ def render_float(design: Design, fmt: FloatFormat, prefix: str, output: dict,
     body = environment().get_template("zoh_float.c.j2").render(
         banner=text, P=prefix, PU=prefix.upper(), abi_check=abi_check(prefix, text), fmt=fmt.name, ctype=fmt.ctype,
         zero=c_float_literal(0.0, fmt), one=c_float_literal(1.0, fmt), regime=c.regime,
-        coefficients=float_coefficients(prefix, fmt, rows), tag=tail_tag(fields, prefix, fmt))
+        coefficients=float_coefficients(prefix, fmt, rows), tags=tail_tags(fields, prefix, fmt))
     return file_set(prefix, fmt, header, body)
 
 
@@ -243,7 +243,7 @@ def render_fixed(design: Design, plan, prefix: str, output: dict, prof: TargetPr
         asserts=fixed_asserts(plan, prefix), xfs=f"{design.scaling.x_fullscale:g}", x_lsb=f"{plan.x_lsb:.6g}",
         ufs=f"{design.scaling.u_fullscale:g}", rounding=rounding_doc(plan.rounding), acc_t=a, acc_bits=plan.acc_bits,
         two_word=plan.two_word, word=WORD, T=term_text(plan, PU), term_macros=[_term_macro(PU, ops, f, c) for f, c in used],
-        tag=tail_tag(fields, prefix, fmt))
+        tags=tail_tags(fields, prefix, fmt))
     files = file_set(prefix, fmt, header, body)
     r = report_dict(plan, prefix, warnings)
     r["inputs_digest"] = carried_digest(text)  # the report is of this generation too

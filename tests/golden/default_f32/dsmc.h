@@ -43,7 +43,7 @@ typedef float dsmc_u_t;
 /** Controller state. A complete type so that firmware can allocate it statically;
  *  treat the fields as private and change them only through dsmc_init(). The fields
  *  are ordered by size, largest first, so that no target pads between them; the order is
- *  part of the runtime ABI (DSMC_RUNTIME_ABI 3). */
+ *  part of the runtime ABI (DSMC_RUNTIME_ABI 4). */
 typedef struct {
     dsmc_x_t x2;      /* x_k-2, um */
     dsmc_x_t x3;      /* x_k-3, um */

@@ -57,7 +57,7 @@
 #endif
 #include "dsmc_fixed.h"
 
-#if DSMC_RUNTIME_ABI != 3
+#if DSMC_RUNTIME_ABI != 4
 #error "dsmc_runtime.h does not match this file: regenerate both with the same dsmc-codegen"
 #endif
 #if !defined(DSMC_INPUTS_DIGEST) || DSMC_INPUTS_DIGEST != 0xad22a422u

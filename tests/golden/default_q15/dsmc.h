@@ -44,7 +44,7 @@ typedef int16_t dsmc_u_t;
 /** Controller state. A complete type so that firmware can allocate it statically;
  *  treat the fields as private and change them only through dsmc_init(). The fields
  *  are ordered by size, largest first, so that no target pads between them; the order is
- *  part of the runtime ABI (DSMC_RUNTIME_ABI 3). */
+ *  part of the runtime ABI (DSMC_RUNTIME_ABI 4). */
 typedef struct {
     int32_t u_prev;   /* u_k-1 as clamped, Q.30 of u_fullscale */
     int32_t eps_i;    /* K_SI eps (the integral part of the switching term), |eps_i| <= 94812160 */
