@@ -27,6 +27,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import time
 import zlib
 from pathlib import Path
 
@@ -1153,19 +1154,30 @@ AVR_ASM_MUTANTS = {  # a one-token change of the MUL asm or of how it is chosen
 }
 
 
+@pytest.fixture(scope="module")
+def avr_mutant_budget(tmp_path_factory) -> float:
+    """The seconds a mutant's run may take before it counts as hung: four times what the real
+    header's run of the same 1000 vectors takes here and now (about 1 s on a quiet machine,
+    build included), and never under 4 s."""
+    _need_avr()
+    t0 = time.monotonic()
+    _avr_mac_run(tmp_path_factory.mktemp("avr_real"), HEADER.read_text(encoding="utf-8"), [], n=1000)
+    return max(4.0, 4 * (time.monotonic() - t0))
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("old, new", list(AVR_ASM_MUTANTS.values()), ids=list(AVR_ASM_MUTANTS))
-def test_avr_asm_checks_catch_mutants(tmp_path, old, new):
+def test_avr_asm_checks_catch_mutants(tmp_path, avr_mutant_budget, old, new):
     """The simulated AVR's checks are not vacuous: the asm with one token changed fails them
     on the first 1000 vectors (every pair of edges, then 10 inits with the accumulators at byte
-    edges), or the program no longer runs to its end: with r1 left dirty it hangs, so the run
-    is given 10 s, ten times what the real header's takes on these vectors."""
+    edges), or the program no longer runs to its end: with r1 left dirty it hangs, so a run is
+    given four times what the real header's takes on these vectors (avr_mutant_budget)."""
     _need_avr()
     from dsmc_codegen.prove.pil import PilError
     text = HEADER.read_text(encoding="utf-8")
     assert text.count(old) == 1, old
     with pytest.raises((AssertionError, PilError)):
-        _avr_mac_run(tmp_path, text.replace(old, new), [], timeout=10.0, n=1000)
+        _avr_mac_run(tmp_path, text.replace(old, new), [], timeout=avr_mutant_budget, n=1000)
 
 
 # ------------------------------------------------------------------ hypothesis
