@@ -23,6 +23,16 @@ settings.register_profile("dev", derandomize=True, database=None, deadline=None,
                           suppress_health_check=[HealthCheck.too_slow])
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "dev"))
 
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_cmdline_main(config):
+    """``-n N`` without ``--dist``: xdist's worksteal schedule, where an idle worker takes tests
+    from a busy one's queue, so that the suite does not end on one core running a file's last
+    long proofs (the whole suite 379 s with xdist's default, 362 s with this, back to back on a
+    2-core machine). A hook, not an addopts ``--dist``, so that ``-p no:xdist`` still works."""
+    if getattr(config.option, "numprocesses", None) and getattr(config.option, "dist", None) == "no":
+        config.option.dist = "worksteal"
+
 from dsmc_codegen.api import Options, emit  # noqa: E402
 from dsmc_codegen.fixed.formats import parse_format  # noqa: E402
 from dsmc_codegen.design.model import Design  # noqa: E402
