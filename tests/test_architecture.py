@@ -85,9 +85,19 @@ def test_imports_only_run_down_the_pipeline(name):
                 assert CONTROLLER_LAYERS[dst] <= CONTROLLER_LAYERS[src], f"{name}:{line} imports {target} (up)"
 
 
+# The one place imports wait for their use: the command imports the proofs and the simulator
+# only some subcommands run when one runs them (a command's start is mostly its imports, 0.45 s,
+# these 0.1 s of it, and most commands are a generate or a host verify). Still counted above:
+# they run down the pipeline like any other.
+DEFERRED = {"dsmc_codegen.cli.main": {"dsmc_codegen.prove.formal", "dsmc_codegen.prove.on_target",
+                                      "dsmc_codegen.prove.pil.runner", "dsmc_codegen.sim.study",
+                                      "dsmc_codegen.cli.simulate"}}
+
+
 @pytest.mark.parametrize("name", sorted(MODULES))
 def test_no_import_hidden_in_a_function(name):
-    hidden = [(t, line) for t, line, inside in _imports(name, MODULES[name]) if inside]
+    hidden = [(t, line) for t, line, inside in _imports(name, MODULES[name]) if inside
+              and t not in DEFERRED.get(name, ())]
     assert not hidden, f"{name}: imports inside functions {hidden}"
 
 

@@ -22,6 +22,7 @@ from hypothesis import strategies as st
 
 from dsmc_codegen.cli import main
 from dsmc_codegen.cli.main import MAX_VECTORS
+from dsmc_codegen.prove import formal, on_target
 from dsmc_codegen.prove.on_target import TargetResult
 from dsmc_codegen.prove.pil import TARGETS
 from dsmc_codegen.sim import trajectories
@@ -336,8 +337,8 @@ def test_verify_walk(generated_dirs, monkeypatch, where, flags, switches, in_dir
     fake = _Fake()
     monkeypatch.setattr(cli_main, "MAX_VECTORS", 3000)
     monkeypatch.setattr(cli_main, "VERIFY_VECTORS", 500)
-    monkeypatch.setattr(cli_main, "verify_on_target", fake.on_target)
-    monkeypatch.setattr(cli_main, "prove_formal", fake.formal)
+    monkeypatch.setattr(on_target, "verify_on_target", fake.on_target)  # where verify imports them from
+    monkeypatch.setattr(formal, "prove_formal", fake.formal)
     monkeypatch.chdir(generated_dirs)  # relative --json paths land here
     before = sorted(p.relative_to(generated_dirs) for p in generated_dirs.rglob("*"))
     args = with_flags(["verify", where if in_dir else str(generated_dirs / where), "-q", *switches], flags)

@@ -10,6 +10,10 @@ from pathlib import Path
 from ..design.config import design_from_mapping, load_toml, merge
 from ..design.model import GAIN_PRESETS, PID_PRESETS
 
+# how the command's help lists the simulate subcommand (its flags are built only when it runs)
+SIMULATE_HELP = ("closed-loop simulation of the generated C against the PID (paper section 4.3, Table 1) and "
+                 "the number-format study")
+
 
 # A number on the command line is a plain ASCII decimal literal (or inf/nan, which the design
 # refuses by name): Python's float() also takes "4_0e-4" (0.004) and Arabic-Indic digits, which

@@ -26,16 +26,10 @@ from ..design.profiles import PROFILES
 from ..errors import BuildError, DsmcError, VerificationError, tag_warning
 from ..fixed.formats import parse_fixed, parse_float
 from ..prove.build import COMPILER_OUTPUT_ENV
-from ..prove.formal import prove_formal
-from ..prove.on_target import verify_on_target
-from ..prove.pil.runner import TARGETS, PilError
 from ..prove.vectors import GENERATE_VECTORS, TARGET_VECTORS, VERIFY_VECTORS
 from ..render import resources
-from ..sim.study import PlantOptions
 from ..prove.verify import check_one_generation, find_prefix, prove, verify
-from .flags import add_design_flags, design_and_output, number
-from .simulate import add_parser as add_simulate
-from .simulate import cmd_simulate
+from .flags import SIMULATE_HELP, add_design_flags, design_and_output, number
 from . import streams
 from .streams import add_quiet, note, result
 from .writer import check_writable, write_files
@@ -99,7 +93,10 @@ class _Parser(argparse.ArgumentParser):
         return ""
 
 
-def _parser() -> argparse.ArgumentParser:
+def _parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The command's parser; with ``command``, one whose other subcommands are only listed
+    (the simulate subcommand's flags come from the simulator, which a generate or a verify
+    does not import)."""
     top = _Parser(prog="dsmc-codegen", description="C code for the discrete-time sliding mode controller of "
                   "Xu (IET CTA 2013): float or fixed point, proven through cffi against a Python reference.",
                   epilog="With no subcommand, 'generate' is meant: dsmc-codegen --fixed q15 writes the C files.")
@@ -175,7 +172,11 @@ def _parser() -> argparse.ArgumentParser:
                    "error and the state invariant for every input and every state, on 16- and 32-bit int "
                    "(needs frama-c; Debian: frama-c-base)")
     add_quiet(v)
-    s = add_simulate(sub)
+    if command in (None, "simulate"):
+        from .simulate import add_parser as add_simulate
+        s = add_simulate(sub)
+    else:
+        s = sub.add_parser("simulate", help=SIMULATE_HELP)
     top.subcommands = {"generate": g, "verify": v, "simulate": s}  # for _negative_values
     return top
 
@@ -202,7 +203,9 @@ def cmd_generate(a) -> int:
     cfg = load_toml(a.config) if a.config else {}
     # the simulator's sections, unused here, are validated as simulate validates them: a bad
     # configuration fails in one line whichever subcommand reads it
-    PlantOptions(dict(cfg.get("hysteresis", {})), dict(cfg.get("creep", {})))
+    if "hysteresis" in cfg or "creep" in cfg:
+        from ..sim.study import PlantOptions
+        PlantOptions(dict(cfg.get("hysteresis", {})), dict(cfg.get("creep", {})))
     design, output = design_and_output(a, cfg)
     options = _options(a, output)
     gen = generate(design, options)
@@ -245,6 +248,8 @@ def _prove_and_write(a, gen: Generated, out_dir: Path) -> int:
 def _prove_on_target(a, gen: Generated, target: str, n: int) -> None:
     """The PIL proof at generation time, when the target's simulator is installed (a
     warning on stderr where it is not)."""
+    from ..prove.on_target import verify_on_target
+    from ..prove.pil.runner import TARGETS, PilError
     missing = TARGETS[target].missing()
     if missing:
         streams.warn(tag_warning("target-toolchain-missing", f"proof on {target}: skipped, toolchain not installed "
@@ -279,6 +284,9 @@ def cmd_verify(a) -> int:
     # verify_on_target check it again when called from Python; verify() checks it itself)
     if a.formal or a.target != "host":
         check_one_generation(d, a.prefix or find_prefix(d))
+    from ..prove.formal import prove_formal  # the proofs verify runs besides the host's, when it runs them
+    from ..prove.on_target import verify_on_target
+    from ..prove.pil.runner import TARGETS, PilError
     if a.formal:  # --- verify --formal: Frama-C EVA on the files (prove/formal.py)
         given = [f for f, v in (("--target", a.target != "host"), ("--vectors", a.vectors is not None),
                                 ("--sanitize", a.sanitize), ("--json", a.json is not None)) if v]
@@ -442,7 +450,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if not argv or (argv[0] not in SUBCOMMANDS and argv[0] not in ("-h", "--help", "--version")):
         argv.insert(0, "generate")
-    parser = _parser()
+    parser = _parser(argv[0] if argv[0] in SUBCOMMANDS else "generate")
     top_help = argv in (["-h"], ["--help"])  # generate is the default: its flags are the top level's too
     if argv[0] in parser.subcommands:
         argv = [argv[0], *_negative_values(parser.subcommands[argv[0]], argv[1:])]
@@ -491,6 +499,7 @@ def _dispatch(parser: argparse.ArgumentParser, a: argparse.Namespace) -> int:
     if a.command == "verify":
         return cmd_verify(a)
     if a.command == "simulate":
+        from .simulate import cmd_simulate
         return cmd_simulate(a)
     return cmd_generate(a)
 

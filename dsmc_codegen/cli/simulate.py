@@ -15,15 +15,14 @@ from ..sim.study import (CONTROLLERS, DEFAULT_FORMATS, EXPERIMENTS, FORMAT_CSV_H
                          run_study, table_csv_header, table_markdown, table_text, write_csv)
 from ..sim.compiled import SPEC_GROUPINGS, parse_format_spec
 from ..sim.trajectories import load_csv
-from .flags import Once, add_design_flags, design_and_output, flags_mapping
+from .flags import SIMULATE_HELP, Once, add_design_flags, design_and_output, flags_mapping
 from .streams import add_quiet, note, result, warn
 
 CONTROLLER_VALUES = "dsmc, pid or dsmc,pid"
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
-    p = subparsers.add_parser("simulate", help="closed-loop simulation of the generated C against the PID "
-                              "(paper section 4.3, Table 1) and the number-format study",
+    p = subparsers.add_parser("simulate", help=SIMULATE_HELP,
                               description="Without design flags: the paper's actuator and gain pairing. With "
                               "--config or model/gain flags: that plant (and those gains, if given, in every "
                               "experiment).")
