@@ -284,10 +284,8 @@ def cmd_verify(a) -> int:
     # verify_on_target check it again when called from Python; verify() checks it itself)
     if a.formal or a.target != "host":
         check_one_generation(d, a.prefix or find_prefix(d))
-    from ..prove.formal import prove_formal  # the proofs verify runs besides the host's, when it runs them
-    from ..prove.on_target import verify_on_target
-    from ..prove.pil.runner import TARGETS, PilError
     if a.formal:  # --- verify --formal: Frama-C EVA on the files (prove/formal.py)
+        from ..prove.formal import prove_formal  # imported only where it runs, as the PIL's below
         given = [f for f, v in (("--target", a.target != "host"), ("--vectors", a.vectors is not None),
                                 ("--sanitize", a.sanitize), ("--json", a.json is not None)) if v]
         if given:
@@ -302,6 +300,8 @@ def cmd_verify(a) -> int:
         raise DsmcError(f"--seed: out of range; got {_shown(a.seed)}; expected "
                         "0 <= seed < 2^63")
     if a.target != "host":
+        from ..prove.on_target import verify_on_target
+        from ..prove.pil.runner import TARGETS, PilError
         names = [t for t in TARGETS if t != "host"]
         if a.target not in names:
             raise DsmcError(f"--target: unknown target; got {a.target!r}; expected host or one of {', '.join(names)}")
