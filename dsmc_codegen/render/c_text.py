@@ -66,8 +66,13 @@ _FIELD_BYTES = {"int8_t": 1, "uint8_t": 1, "int16_t": 2, "uint16_t": 2, "int32_t
                 "int64_t": 8, "double": 8}
 
 
+def _field_ctype(f: StateField, prefix: str, fmt: FloatFormat | FixedFormat) -> str:
+    """The C type a state field is: the prefix's x_t and u_t are the format's ctype."""
+    return {f"{prefix}_x_t": fmt.ctype, f"{prefix}_u_t": fmt.ctype}.get(f.ctype, f.ctype)
+
+
 def _field_size(f: StateField, prefix: str, fmt: FloatFormat | FixedFormat) -> int:
-    ctype = {f"{prefix}_x_t": fmt.ctype, f"{prefix}_u_t": fmt.ctype}.get(f.ctype, f.ctype)
+    ctype = _field_ctype(f, prefix, fmt)
     if ctype not in _FIELD_BYTES:
         raise AssertionError(f"state field {f.name}: no size for {f.ctype}")  # a bug of the kind
     return _FIELD_BYTES[ctype]
@@ -412,8 +417,7 @@ def _tag_docs(kind_fields: Sequence[StateField], tags: Sequence[TailTag], prefix
     where = {2: "every target but the AVR", 4: "a 32-bit core"}.get(align, "a 64-bit host or a Cortex-M")
     bits = " and ".join([", ".join(str(t.bits) for t in tags[:-1]), str(tags[-1].bits)] if many else [str(tags[0].bits)])
     double = " (double as 8 bytes; the AVR's is 4)" if any(
-        {f"{prefix}_x_t": fmt.ctype, f"{prefix}_u_t": fmt.ctype}.get(f.ctype, f.ctype) == "double"
-        for f in kind_fields) else ""
+        _field_ctype(f, prefix, fmt) == "double" for f in kind_fields) else ""
     return dict(
         order_note=order_note,
         tag_what=(f"tags: {bits} bits of this generation's inputs digest, each never 0" if many else
