@@ -260,8 +260,9 @@ class Tagged:
         return {**self._ref.c_state(), **self._tags}
 
 
-def with_state_tags(ref, tags: dict[str, int]):
-    """``ref``, its state with the tail tags where the generation has any (:func:`state_tags_of`)."""
+def with_state_tags(ref, tags: dict[str, int] | None):
+    """``ref``, its state with the tail tags where the generation has any (:func:`state_tags_of`;
+    None or empty: ``ref`` itself)."""
     return Tagged(ref, tags) if tags else ref
 
 
@@ -350,7 +351,7 @@ def _compare(design: Design, options: Options, fixed_plan, ctrl: Controller, vs:
     if fmt.is_fixed:
         if "trace" not in memo:  # both at once: a reference that raised leaves no half memo
             words = to_words(design, fmt, vs)
-            memo["trace"] = reference_trace(with_state_tags(k.integer_reference(fixed_plan), tags or {}), words)
+            memo["trace"] = reference_trace(with_state_tags(k.integer_reference(fixed_plan), tags), words)
             memo["words"] = words
         check_traced(what, "the integer reference", ctrl, None, memo["words"], memo["trace"])
         via = (f"Icarus Verilog co-simulation; {ctrl.module.latency} cycles from start to done at every step"
@@ -359,7 +360,7 @@ def _compare(design: Design, options: Options, fixed_plan, ctrl: Controller, vs:
                             vs.probe_steps, via)
     seen = as_seen(vs, ctrl.x_dtype, ctrl.u_dtype)
     bits = 8 * np.dtype(ctrl.x_dtype).itemsize
-    emu = with_state_tags(k.float_emulation(design, bits), tags or {})
+    emu = with_state_tags(k.float_emulation(design, bits), tags)
     if ("emulation", bits) not in memo:
         memo[("emulation", bits)] = reference_trace(emu, seen)
     got, before = check_traced(what, "the reference (the emulation of its float operations)", ctrl, emu, seen,
