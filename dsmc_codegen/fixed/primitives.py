@@ -69,16 +69,6 @@ class LaneSpec(NamedTuple):
 LANE_SPECS: dict[str, LaneSpec] = {}
 
 
-def _fits(width: int | str, v) -> bool:
-    """v is an ``int`` (exactly, not a numpy integer) in the range of int<width>_t."""
-    lo, hi = _RANGE[width]
-    return type(v) is int and lo <= v <= hi
-
-
-def _count(n, shift: tuple[int, int]) -> bool:
-    return type(n) is int and shift[0] <= n <= shift[1]
-
-
 def _within(width: int | str, v):
     """v in the range of int<width>_t: a bool for an int, a bool array for an array."""
     lo, hi = _RANGE[width]
@@ -147,17 +137,26 @@ def _define(twin: Callable[..., int], name: str, ret: int | str, args: list[tupl
 
 
 # ------------------------------------------------ the argument shapes: checks, then value
+#
+# Each twin asserts that every operand is an ``int`` (exactly: a numpy integer's arithmetic
+# would wrap) inside its C type, with the bounds bound once per primitive and written out
+# in the assert: a proof's scalar reference calls the twins tens of millions of times in a
+# test run, and a helper call per operand was a third of a twin's cost.
 
 def _x(name: str, ret: int, wx: int, doc: str, value: Callable[[int], int]) -> None:
+    lo, hi = _RANGE[wx]
+
     def twin(x):
-        assert _fits(wx, x), x
+        assert type(x) is int and lo <= x <= hi, x
         return value(x)
     _define(twin, name, ret, [(wx, "x")], doc, value=value)
 
 
 def _x_n(name: str, ret: int, wx: int, shift: tuple[int, int], doc: str, value: Callable[[int, int], int]) -> None:
+    (lo, hi), (n_lo, n_hi) = _RANGE[wx], shift
+
     def twin(x, n):
-        assert _fits(wx, x) and _count(n, shift), (x, n)
+        assert type(x) is int and lo <= x <= hi and type(n) is int and n_lo <= n <= n_hi, (x, n)
         return value(x, n)
     _define(twin, name, ret, [(wx, "x")], doc, shift, value=value)
 
@@ -165,16 +164,22 @@ def _x_n(name: str, ret: int, wx: int, shift: tuple[int, int], doc: str, value: 
 def _a_b(name: str, ret: int, wa: int, wb: int, doc: str, value: Callable[[int, int], int],
          pre: Callable[[int, int], bool] | None = None) -> None:
     """`pre`: the precondition beyond the operand types (a sum or a product that must fit)."""
+    (a_lo, a_hi), (b_lo, b_hi) = _RANGE[wa], _RANGE[wb]
+
     def twin(a, b):
-        assert _fits(wa, a) and _fits(wb, b) and (pre is None or pre(a, b)), (a, b)
+        assert (type(a) is int and a_lo <= a <= a_hi and type(b) is int and b_lo <= b <= b_hi
+                and (pre is None or pre(a, b))), (a, b)
         return value(a, b)
     _define(twin, name, ret, [(wa, "a"), (wb, "b")], doc, value=value, pre=pre)
 
 
 def _a_b_n(name: str, ret: int, wa: int, wb: int, shift: tuple[int, int], doc: str,
            value: Callable[[int, int, int], int]) -> None:
+    (a_lo, a_hi), (b_lo, b_hi), (n_lo, n_hi) = _RANGE[wa], _RANGE[wb], shift
+
     def twin(a, b, n):
-        assert _fits(wa, a) and _fits(wb, b) and _count(n, shift), (a, b, n)
+        assert (type(a) is int and a_lo <= a <= a_hi and type(b) is int and b_lo <= b <= b_hi
+                and type(n) is int and n_lo <= n <= n_hi), (a, b, n)
         return value(a, b, n)
     _define(twin, name, ret, [(wa, "a"), (wb, "b")], doc, shift, value=value)
 
@@ -201,9 +206,12 @@ only comparisons, so nothing can overflow."""
 
 
 def _clamp_i(w: int | str, doc: str = _CLAMP) -> None:
+    w_lo, w_hi = _RANGE[w]
+
     def twin(x, lo, hi):
-        assert _fits(w, x) and _fits(w, lo) and _fits(w, hi) and lo <= hi, (x, lo, hi)
-        return _clamp(x, lo, hi)
+        assert (type(x) is int and type(lo) is int and type(hi) is int and w_lo <= lo <= hi <= w_hi
+                and w_lo <= x <= w_hi), (x, lo, hi)
+        return lo if x < lo else hi if x > hi else x
     _define(twin, "dsmc_clamp_{}".format(w if isinstance(w, str) else "i{}".format(w)), w,
             [(w, "x"), (w, "lo"), (w, "hi")], doc, value=_clamp, pre=lambda x, lo, hi: lo <= hi)
 
@@ -448,7 +456,8 @@ def _frac_within_value(f, x, lo, hi):
 
 
 def _frac_within(f, x, lo, hi):
-    assert _fits("u16", f) and all(_fits("u32", v) for v in (x, lo, hi)) and lo <= hi, (f, x, lo, hi)
+    assert (type(f) is type(x) is type(lo) is type(hi) is int and 0 <= f <= UINT16_MAX and 0 <= x <= UINT32_MAX
+            and 0 <= lo <= hi <= UINT32_MAX), (f, x, lo, hi)
     return _frac_within_value(f, x, lo, hi)
 
 
@@ -564,12 +573,15 @@ def _ob_mac_value(acc, a, b, k):
 
 
 def _ob_mac(acc, a, b, k):
-    assert _fits("u32", acc) and _fits(16, a) and _fits(16, b) and _fits(16, k), (acc, a, b, k)
+    assert (type(acc) is type(a) is type(b) is type(k) is int and 0 <= acc <= UINT32_MAX
+            and INT16_MIN <= a <= INT16_MAX and INT16_MIN <= b <= INT16_MAX and INT16_MIN <= k <= INT16_MAX), \
+        (acc, a, b, k)
     return _ob_mac_value(acc, a, b, k)
 
 
 def _ob_mac_u8(acc, a, b, k):
-    assert _fits("u32", acc) and _fits(16, a) and _fits(16, b) and _fits(16, k) and -255 <= k <= 255, (acc, a, b, k)
+    assert (type(acc) is type(a) is type(b) is type(k) is int and 0 <= acc <= UINT32_MAX
+            and INT16_MIN <= a <= INT16_MAX and INT16_MIN <= b <= INT16_MAX and -255 <= k <= 255), (acc, a, b, k)
     return _ob_mac_value(acc, a, b, k)
 
 
@@ -602,8 +614,9 @@ def _clamp_ushr_scale_add_pre(x, lo, hi, s, a, n):
 
 
 def _clamp_ushr_scale_add(x, lo, hi, s, a, n):
-    assert all(_fits("u32", v) for v in (x, lo, hi, s, a)) and _count(n, (0, 31)) \
-        and _clamp_ushr_scale_add_pre(x, lo, hi, s, a, n), (x, lo, hi, s, a, n)
+    assert (type(x) is type(lo) is type(hi) is type(s) is type(a) is type(n) is int and 0 <= x <= UINT32_MAX
+            and 0 <= lo <= UINT32_MAX and 0 <= hi <= UINT32_MAX and 0 <= s <= UINT32_MAX and 0 <= a <= UINT32_MAX
+            and 0 <= n <= 31 and _clamp_ushr_scale_add_pre(x, lo, hi, s, a, n)), (x, lo, hi, s, a, n)
     return _clamp_ushr_scale_add_value(x, lo, hi, s, a, n)
 
 
@@ -617,8 +630,8 @@ def _ob_shr_sat_in_value(x, in_lo, in_hi, n):
 
 
 def _ob_shr_sat_in(x, in_lo, in_hi, n):
-    assert all(_fits("u32", v) for v in (x, in_lo, in_hi)) and in_lo <= x <= in_hi and _count(n, (0, 31)), \
-        (x, in_lo, in_hi, n)
+    assert (type(x) is type(in_lo) is type(in_hi) is type(n) is int and 0 <= in_lo <= x <= in_hi <= UINT32_MAX
+            and 0 <= n <= 31), (x, in_lo, in_hi, n)
     return _ob_shr_sat_in_value(x, in_lo, in_hi, n)
 
 
