@@ -312,25 +312,27 @@ def verify(c_dir: str | Path, prefix: str | None = None, *, design: Design | Non
     vs = vectors or proof_vectors(design, options.format, n=n, seed=seed,
                                   probes=options.kind.probes(design, options.format, fixed_plan))
     tags = state_tags_of(files, prefix)  # of the generation the config line makes, not of the header on disk
+    memo = _reference_memo(design, options, fixed_plan, n, seed) if vectors is None else {}
     if controller is not None:
-        return _compare(design, options, fixed_plan, controller, vs, tags=tags)
+        return _compare(design, options, fixed_plan, controller, vs, memo, tags)
     c_file = Path(c_dir) / f"{prefix}.c"  # build() says so if it is missing
-    memo = _reference_memo(design, options, n, seed) if vectors is None else {}
     for flags in shape_cflags(c_file.read_text(encoding="utf-8", errors="replace") if c_file.is_file() else ""):
         res = _compare(design, options, fixed_plan, build(c_dir, prefix, sanitize=sanitize, extra_cflags=flags), vs,
                        memo, tags)
     return res
 
 
-# The integer reference's trace of the last few proofs, by (design, options, n, seed): what one
-# verify makes for both shapes of a file, kept for the next verify of the same design (the
-# mutation tests prove dozens of edited copies of one set; a script may verify a folder again).
+# The integer reference's trace of the last few proofs, by (design, options, plan, n, seed):
+# what one verify makes for both shapes of a file, kept for the next verify of the same design,
+# whatever it compiles or is given to compare (the mutation tests prove dozens of edited copies
+# of one set, each build of each shape; a script may verify a folder again). The trace depends
+# on nothing else: the vectors are made from the design, the format, n, seed and the plan's probes.
 _MEMOS: "OrderedDict[tuple, dict]" = OrderedDict()
 _MEMO_SLOTS = 4
 
 
-def _reference_memo(design: Design, options: Options, n: int, seed: int) -> dict:
-    key = (repr(design), repr(options), n, seed)
+def _reference_memo(design: Design, options: Options, fixed_plan, n: int, seed: int) -> dict:
+    key = (repr(design), repr(options), repr(fixed_plan), n, seed)
     memo = _MEMOS.pop(key, None)
     if memo is None:
         memo = {}
