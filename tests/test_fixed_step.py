@@ -59,17 +59,15 @@ def test_long_run_default_q15(generate, gains):
     xm = x_from_phys(vs.x_meas, plan.fmt, 64.0)
     xr = x_from_phys(vs.x_ref, plan.fmt, 64.0)
     ref = FixedReference(plan)
-    want = ref.run(xm.tolist(), xr.tolist())
+    ref.init(0, 0)
+    want, hit = [], False
+    for a, b in zip(xm.tolist(), xr.tolist()):  # one pass: the outputs, and whether eps reached its bound
+        want.append(ref.step(a, b))
+        hit |= abs(ref.eps) == plan.eps_state_bound
     got = ctrl.run(xm, xr)
     np.testing.assert_array_equal(got, want)
     assert got.max() == 32767 and got.min() == -32768  # u saturated both ways
-    # eps hit its anti-windup bound during the run
-    ref.init(0, 0)
-    hit = False
-    for a, b in zip(xm[: len(xm) // 2].tolist(), xr[: len(xr) // 2].tolist()):
-        ref.step(a, b)
-        hit |= abs(ref.eps) == plan.eps_state_bound
-    assert hit
+    assert hit  # eps hit its anti-windup bound during the run
 
 
 fixed_designs = st.builds(
