@@ -81,11 +81,17 @@ class Lanes:
 
         ndarray = np.ndarray
 
-        def lane(*args):
-            arrays = [a for a in args if a.__class__ is ndarray]
+        def lane(*args):  # one pass over the arguments: a proof makes some 10^5 calls
+            arrays, consts = [], [name]
+            for a in args:
+                if a.__class__ is ndarray:
+                    arrays.append(a)
+                    consts.append(None)
+                else:
+                    consts.append(a)
             if not arrays:  # constants only: the scalar twin, which asserts as it goes
                 return getattr(fp, name)(*args)
-            calls[(name, *[None if a.__class__ is ndarray else a for a in args])].append(arrays)
+            calls[tuple(consts)].append(arrays)
             if python_ints:
                 got = value(*(a.astype(object) if isinstance(a, np.ndarray) else a for a in args))
                 return np.asarray(got).astype(np.int64)

@@ -96,7 +96,7 @@ def ints(v) -> int:
 def _clamp(v, lo, hi):
     if isinstance(v, int):
         return lo if v < lo else hi if v > hi else v
-    return v + (lo - v) * (v < lo) - (v - hi) * (v > hi)  # an array (fixed.lanes): the same, element by element
+    return v.clip(lo, hi)  # an array (fixed.lanes): the same, element by element (exact: no arithmetic)
 
 
 def _sat_to(width: int, v: int) -> int:
