@@ -1,7 +1,7 @@
 """The command line as a user meets it: exit codes, one-line errors, nothing written.
 
 Most tests run the command in this process (conftest.run_cli); what only a process shows is
-run as one (``run_process``; tests/test_hostile_env.py runs the command as a process throughout)."""
+run as one (``run_process``; the hostile environment's such cases: tests/test_hostile_env.py)."""
 
 from __future__ import annotations
 
