@@ -35,7 +35,7 @@ from markdown_it import MarkdownIt
 
 from dsmc_codegen.errors import WARNING_IDS
 
-from conftest import REPO
+from conftest import REPO, run_cli
 
 PAGES = [REPO / "README.md", *sorted((REPO / "docs").rglob("*.md"))]
 SHELL, PYTHON, C = ("sh", "bash", "shell"), ("python", "py"), ("c",)
@@ -110,8 +110,8 @@ def _run(block: Block, work: Path) -> None:
     elif block.lang in C:
         include = work / (block.arg or "generated")
         if not (include / "dsmc.h").is_file():  # the page generated nothing yet: the default files
-            subprocess.run([sys.executable, "-m", "dsmc_codegen.cli", "--out", str(include), "--no-verify", "-q"],
-                           check=True, env=_env())
+            made = run_cli("--out", include, "--no-verify", "-q")  # no block of the page: not as a process
+            assert made.returncode == 0, made.stderr
         src = work / f"block_{block.line}.c"
         src.write_text(block.text, encoding="utf-8")
         cmd = [_compiler(), *STRICT_CFLAGS, "-I", str(include), "-c", str(src), "-o", str(src.with_suffix(".o"))]
@@ -141,6 +141,11 @@ def test_every_block_runs(page, tmp_path):
         _run(block, work)
     if skipped:
         print(f"{_id(page)}: not run: " + "; ".join(skipped))
+    # The README's `mkdocs build --strict -d site` is the suite's build of the site (a test of
+    # its own built the same site again, 2.5 s): it wrote the page the hooks fill with the CLI
+    # reference.
+    if page.name == "README.md" and (work / "site").is_dir():
+        assert (work / "site" / "reference" / "cli" / "index.html").is_file()
 
 
 def _has_mkdocs() -> bool:
@@ -296,7 +301,7 @@ def test_the_error_table_names_every_where_and_only_those():
     assert not stale, f"wheres docs/troubleshooting.md names that the code no longer raises: {sorted(stale)}"
 
 
-# -- the API page and the site's build ---------------------------------------------------------------------
+# -- the API page and the CLI reference (the site's build: the README's block) ------------------------------
 
 
 def test_the_api_page_lists_the_package():
@@ -322,13 +327,3 @@ def test_the_cli_reference_is_made_from_the_parsers():
             for opt in action.option_strings:
                 assert f"`{opt}`" in text, (name, opt)
     assert "<!-- cli-reference -->" in (REPO / "docs" / "reference" / "cli.md").read_text(encoding="utf-8")
-
-
-@pytest.mark.slow
-def test_the_site_builds_strict(tmp_path):
-    if not _has_mkdocs():
-        pytest.skip("mkdocs is not installed: pip install -r docs/requirements.txt")
-    r = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "-d", str(tmp_path / "site")],
-                       cwd=REPO, capture_output=True, text=True, env=_env(), timeout=600)
-    assert r.returncode == 0, r.stderr[-4000:]
-    assert (tmp_path / "site" / "reference" / "cli" / "index.html").is_file()
