@@ -152,20 +152,21 @@ def test_a_compiler_that_writes_nothing_poisons_nothing(tmp_path):
     r = _run(["-q", "--out", str(out)], env=_env(CC="true", DSMC_CODEGEN_CACHE=str(cache)))
     assert r.returncode == 1 and "the compiler wrote no module" in r.stderr and r.stderr.count("\n") == 1
     assert not any(p.is_dir() for p in cache.iterdir())
-    r = _run(["-q", "--out", str(out)], env=_env(DSMC_CODEGEN_CACHE=str(cache)))
+    r = _run(["-q", "--out", str(out), "--vectors", "200"], env=_env(DSMC_CODEGEN_CACHE=str(cache)))
     assert r.returncode == 0, r.stderr
 
 
 def test_a_corrupt_cached_module_is_built_anew(tmp_path):
     """Processes: this one would load the module from memory, not the corrupt file (and
-    overwriting a library it has mapped could crash it)."""
+    overwriting a library it has mapped could crash it). 200 vectors: the build is the point here,
+    and in the cache tests below, not the length of the proof."""
     cache, out = tmp_path / "cache", tmp_path / "out"
-    assert _run(["-q", "--out", str(out)], env=_env(DSMC_CODEGEN_CACHE=str(cache))).returncode == 0
+    assert _run(["-q", "--out", str(out), "--vectors", "200"], env=_env(DSMC_CODEGEN_CACHE=str(cache))).returncode == 0
     modules = list(cache.glob("*/*.so"))
     assert modules
     for so in modules:
         so.write_bytes(b"not an ELF file")
-    r = _run(["verify", str(out)], env=_env(DSMC_CODEGEN_CACHE=str(cache)))
+    r = _run(["verify", str(out), "--vectors", "200"], env=_env(DSMC_CODEGEN_CACHE=str(cache)))
     assert r.returncode == 0 and "bit-exact" in r.stdout, r.stderr
 
 
@@ -175,7 +176,7 @@ def test_unusable_or_relative_cache_paths(tmp_path, cache):
     out = tmp_path / "out"
     assert _cli(["-q", "--no-verify", "--out", str(out)]).returncode == 0
     if cache == "relative":  # the compiler runs elsewhere: the path is made absolute first (a process: its cwd)
-        r = subprocess.run([*CLI, "verify", str(out)], capture_output=True, text=True, cwd=tmp_path,
+        r = subprocess.run([*CLI, "verify", str(out), "--vectors", "200"], capture_output=True, text=True, cwd=tmp_path,
                            env=_env(DSMC_CODEGEN_CACHE="relcache", PYTHONPATH=str(REPO)))
         assert r.returncode == 0 and (tmp_path / "relcache").is_dir(), r.stderr
         return
