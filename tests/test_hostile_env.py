@@ -146,10 +146,10 @@ def _env(**kw):
 
 def test_a_compiler_that_writes_nothing_poisons_nothing(tmp_path):
     """CC=true exits 0 and writes no module: one line, exit 1, and no cache entry published
-    without its module, so the next run with a real compiler proves as usual (processes: the
-    next run is a fresh one, which loads the module from the cache)."""
+    without its module, so the next run with a real compiler proves as usual (that run a
+    process: a fresh one, which loads the module from the cache)."""
     cache, out = tmp_path / "cache", tmp_path / "out"
-    r = _run(["-q", "--out", str(out)], env=_env(CC="true", DSMC_CODEGEN_CACHE=str(cache)))
+    r = _cli(["-q", "--out", str(out)], env={"CC": "true", "DSMC_CODEGEN_CACHE": str(cache)})
     assert r.returncode == 1 and "the compiler wrote no module" in r.stderr and r.stderr.count("\n") == 1
     assert not any(p.is_dir() for p in cache.iterdir())
     r = _run(["-q", "--out", str(out), "--vectors", "200"], env=_env(DSMC_CODEGEN_CACHE=str(cache)))
