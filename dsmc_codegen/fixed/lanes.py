@@ -47,6 +47,14 @@ _EXACT_IN_INT64 = frozenset({"dsmc_add_i64", "dsmc_mul_fit_i64_i32", "dsmc_clamp
 _IN_PYTHON_INTS = _PRE_IN_PYTHON_INTS - _EXACT_IN_INT64
 
 
+def _clamp_lanes(v, lo, hi):
+    return np.minimum(np.maximum(v, lo), hi)
+
+
+# every clamp over lanes (the clamps' and the saturations' values) by numpy's ufuncs
+fp.clamp_array = _clamp_lanes
+
+
 class PreconditionError(AssertionError):
     """A primitive was called over lanes with an operand outside its contract (a bug of the
     plan or the reference, never of the user's input: the range proof rules it out)."""

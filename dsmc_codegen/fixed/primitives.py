@@ -96,7 +96,15 @@ def ints(v) -> int:
 def _clamp(v, lo, hi):
     if isinstance(v, int):
         return lo if v < lo else hi if v > hi else v
-    return v.clip(lo, hi)  # an array (fixed.lanes): the same, element by element (exact: no arithmetic)
+    return clamp_array(v, lo, hi)  # an array (fixed.lanes): the same, element by element
+
+
+def clamp_array(v, lo, hi):
+    """The clamp of an array, element by element (exact: no arithmetic). ``fixed.lanes``,
+    which may name numpy (this module does not), puts its ufuncs here in place of the
+    method (maximum then minimum: 2 us on 17 lanes, where clip's Python-level checks of its
+    bounds take 7)."""
+    return v.clip(lo, hi)
 
 
 def _sat_to(width: int, v: int) -> int:
