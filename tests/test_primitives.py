@@ -103,41 +103,78 @@ def shift_counts(name: str) -> list[int]:
     return list(range(rng[0], rng[1] + 1)) if rng else []
 
 
+def twin_or_none(name: str, args: tuple[int, ...]) -> int | None:
+    """The twin's value, or None where args break its asserted preconditions (lo <= hi, a sum
+    or product that must fit): one call both filters a row and gives what C must return."""
+    try:
+        return PRIMITIVES[name].py(*args)
+    except AssertionError:
+        return None
+
+
 def valid(name: str, args: tuple[int, ...]) -> bool:
     """The twin's asserted preconditions (lo <= hi, a sum or product that must fit)."""
-    try:
-        PRIMITIVES[name].py(*args)
-    except AssertionError:
-        return False
-    return True
+    return twin_or_none(name, args) is not None
 
 
 _CASES: dict[tuple, list[tuple[int, ...]]] = {}
+_TWIN_RESULTS: dict[tuple[str, int], list] = {}  # the twin over the same rows, once per process
 
 
 # The most tuples a cross product is formed of; a larger one (five uint32 operands and a
 # shift count: 25^5 x 32 of edges alone) is drawn from instead, PRODUCT_CAP / 8 tuples.
 PRODUCT_CAP = 2_000_000
+_CHUNK = 1 << 14  # product indices decoded into rows at a time
 
 
 def cases(name: str, seed: int = 1, k_random: int = 0, limit: int | None = None) -> list[tuple[int, ...]]:
     """Cross product of the argument value sets (and every shift count), valid ones only, or
-    where it has more than PRODUCT_CAP tuples seeded draws from it (each operand from its set);
-    formed once per process for each build of the header that checks them (a new list each call)."""
+    where it has more than PRODUCT_CAP tuples the distinct ones of PRODUCT_CAP / 8 seeded draws
+    from it (each operand from its set); with `limit`, a seeded uniform sample of `limit` of
+    those. Formed once per process (a new list each call), in the product's order; the twin's
+    value of each row is kept for twin_values, which the C of every build is checked against.
+
+    The tuples are visited in a seeded random order, so that with `limit` the first `limit`
+    valid ones are the sample and the rest are never formed or filtered: the same distribution
+    as filtering all and sampling, without most of the twin calls (one per tuple filtered: the
+    sampled cases of a process took 6.3M, now 2.7M). Without `limit` every tuple is visited."""
     key = (name, seed, k_random, limit)
     if key not in _CASES:
         sets = arg_values(name, seed, k_random)
         if PRIMITIVES[name].shift_range:
             sets.append(shift_counts(name))
-        if math.prod(map(len, sets)) <= PRODUCT_CAP:
-            rows = itertools.product(*sets)
-        else:
-            r = random.Random(seed)
-            rows = sorted({tuple(r.choice(s) for s in sets) for _ in range(PRODUCT_CAP // 8)})
-        out = [c for c in rows if valid(name, c)]
-        if limit is not None and len(out) > limit:
-            out = random.Random(seed).sample(out, limit)
-        _CASES[key] = out
+        shape = tuple(map(len, sets))
+        size = math.prod(shape)
+        assert size < 1 << 63, shape  # flat indices are int64
+        columns = [np.array(s, dtype=np.int64) for s in sets]  # every C type's values fit int64
+        gen = np.random.default_rng(seed)
+        if size <= PRODUCT_CAP:
+            order = gen.permutation(size) if limit is not None else np.arange(size)
+        else:  # draws uniform over the product, i.e. each operand independently from its set
+            uniq, first = np.unique(gen.integers(0, size, PRODUCT_CAP // 8), return_index=True)
+            order = uniq[np.argsort(first)]  # the distinct draws in the order they came
+        py = PRIMITIVES[name].py
+        kept: list[int] = []  # positions in `order` of the valid tuples
+        rows, values = [], []
+        for start in range(0, len(order), _CHUNK):
+            if limit is not None and len(rows) >= limit:
+                break
+            idx = order[start:start + _CHUNK]
+            decoded = [c[d].tolist() for c, d in zip(columns, np.unravel_index(idx, shape))]  # Python ints
+            for pos, row in enumerate(zip(*decoded), start):
+                try:
+                    v = py(*row)
+                except AssertionError:
+                    continue
+                kept.append(pos)
+                rows.append(row)
+                values.append(v)
+                if len(rows) == limit:
+                    break
+        by_index = np.argsort(order[kept], kind="stable").tolist()  # the product's order
+        rows, values = [rows[i] for i in by_index], [values[i] for i in by_index]
+        _CASES[key] = rows
+        _TWIN_RESULTS[(name, hash(tuple(rows)))] = values
     return list(_CASES[key])
 
 
@@ -317,9 +354,6 @@ def compile_clib(include: Path, work: Path, tag: str, flags: list[str], opt: str
     return CLib(ffi, ffi.dlopen(str(so)))
 
 
-_TWIN_RESULTS: dict[tuple[str, int], list] = {}  # the twin over the same rows, once per process
-
-
 def twin_values(name: str, rows: list[tuple[int, ...]]) -> list:
     """The Python twin called on each row; kept for the other builds of the header (and
     compilers), which are checked against the same rows."""
@@ -333,7 +367,7 @@ def twin_values(name: str, rows: list[tuple[int, ...]]) -> list:
 
 def twin_check(clib: CLib, name: str, rows: list[tuple[int, ...]]) -> None:
     """C batch over rows == the Python twin called on each row."""
-    cols = list(zip(*rows))
+    cols = [[r[i] for r in rows] for i in range(len(SIGS[name][2]))]  # not zip(*rows): 10 times slower
     got = clib.run(name, *cols).tolist()
     want = twin_values(name, rows)
     if got != want:
@@ -685,17 +719,18 @@ NOT_SHIFTING = [n for n, p in PRIMITIVES.items() if not p.shift_range]
 def test_edges_and_randoms(clib, name):
     """Cross product of edge and random operands (C vs twin), plus overflow boundaries."""
     arity = len(SIGS[name][2])
-    rows = cases(name, seed=31, k_random={1: 3000, 2: 120, 3: 25, 4: 8}[arity], limit=120_000)
+    twin_check(clib, name, cases(name, seed=31, k_random={1: 3000, 2: 120, 3: 25, 4: 8}[arity], limit=120_000))
     t = SIGS[name][2][0][0]
     if arity == 2 and "_sat_" in name:  # a + b and a - b just at, below and above the limits
         lo, hi = C_INT_RANGE[t]
+        rows = []
         for b in randoms(t, 300, 41) + edges(t):
             for lim in (lo, hi):
                 for d in (-1, 0, 1):
                     a = (lim - b if "add" in name else lim + b) + d
                     if lo <= a <= hi:
                         rows.append((a, b))
-    twin_check(clib, name, rows)
+        twin_check(clib, name, rows)  # on its own: the twin's values of the cases are kept by cases()
 
 
 # ------------------------------------------------------ offset binary (the 8-bit shape)
