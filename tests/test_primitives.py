@@ -5,9 +5,9 @@
 * Every primitive is run in C (cffi, a C batch loop per primitive over numpy arrays) and
   compared with its Python twin: exhaustively over int8 x int8, over every int16 value
   for one operand against a dense set for the other, over every shift count for edge and
-  random values, and with hypothesis (derandomised) over the full 32/64-bit ranges with
-  the edges pinned by @example. The dense sweeps are too large for a Python loop, so
-  there C is compared with a vectorised numpy oracle, and the twin with C on a sample.
+  random values, and with hypothesis (derandomised) over the full 32/64-bit ranges after
+  every combination of the edges (pinned). The dense sweeps are too large for a Python
+  loop, so there C is compared with a vectorised numpy oracle, and the twin with C on a sample.
 * A second build with UBSan (-fsanitize=undefined -fno-sanitize-recover=all -fno-wrapv)
   and DSMC_FIXED_CHECK enabled runs every edge combination: no report may occur.
 
@@ -33,7 +33,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import assume, example, given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from dsmc_codegen.fixed import primitives as fp
@@ -1236,23 +1236,37 @@ def _hypothesis_test(name: str):
         assume(valid(name, tuple(args)))
         assert clib.call(name, *args) == PRIMITIVES[name].py(*args), (name, args)
 
-    test = HYP(given(**strategies)(check))
-    data = [pins(t) for t, _ in params if t != "unsigned"]
-    counts = [rng[0], rng[1]] if rng else []
-    for combo in itertools.product(*data):
-        for n in counts or [None]:
-            vals = list(combo) + ([n] if n is not None else [])
-            if valid(name, tuple(vals)):
-                test = example(**{f"v{i}": v for i, v in enumerate(vals)})(test)
-    return test
+    # check's text is as it was when the pins were @example's: hypothesis seeds its
+    # derandomised draws from the test function's source, so the draws are the same ones
+    # (calling the twin once, not in valid and again, would save 20 ms of the 83 tests)
+    return HYP(given(**strategies)(check))
 
 
 HYPOTHESIS_TESTS = {name: _hypothesis_test(name) for name in PRIMITIVES}
 
 
+@functools.cache
+def pinned(name: str) -> list[tuple[tuple[int, ...], int]]:
+    """Every valid combination of each operand's pins (and of both ends of the shift range),
+    with the twin's value: formed once per process, for each build."""
+    _, _, params = SIGS[name]
+    rng = PRIMITIVES[name].shift_range
+    out = []
+    for combo in itertools.product(*[pins(t) for t, _ in params if t != "unsigned"], *([rng] if rng else [])):
+        want = twin_or_none(name, combo)
+        if want is not None:
+            out.append((combo, want))
+    return out
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("clib, name", over_builds(list(PRIMITIVES)), indirect=["clib"])
 def test_hypothesis(clib, name):
+    """The pinned edges, each called as hypothesis calls it (one call of the primitive, not
+    the batch loop), then hypothesis's draws. The pins were @example's: hypothesis spent half
+    a millisecond on each, and there are 16 879 of them (9 288 of the five-operand clamp)."""
+    bad = [(args, got, want) for args, want in pinned(name) if (got := clib.call(name, *args)) != want]
+    assert not bad, f"{name}: {len(bad)} of {len(pinned(name))} pinned differ; first (args, C, Python): {bad[:5]}"
     HYPOTHESIS_TESTS[name](clib)
 
 
