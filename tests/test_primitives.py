@@ -628,6 +628,16 @@ def dense_b(k: int, seed: int) -> np.ndarray:
     return np.array(sorted(vals), dtype=np.int64)
 
 
+def oracle_check(name: str, cols: list, got: np.ndarray, want: np.ndarray) -> None:
+    """C's results (flat) equal the numpy oracle's, else a failure naming the first input
+    where not (np.testing.assert_array_equal took longer than C and the oracle together)."""
+    want = want.reshape(got.shape)
+    if not np.array_equal(got, want):
+        i = int(np.flatnonzero(got != want)[0])
+        args = tuple(int(c[i]) if np.ndim(c) else int(c) for c in cols)
+        pytest.fail(f"{name}{args}: C {got[i]}, oracle {want[i]}")
+
+
 def _dense_i16(clib, name, oracle, *, with_n: bool, k_b: int = 2000, chunk: int = 64):
     a_row = np.arange(fp.INT16_MIN, fp.INT16_MAX + 1, dtype=np.int16)
     A = np.tile(a_row, chunk)  # the same every chunk: all int16 a, once per b of the chunk
@@ -647,9 +657,7 @@ def _dense_i16(clib, name, oracle, *, with_n: bool, k_b: int = 2000, chunk: int 
             cols.append(N.astype(np.uintc))
         got = clib.run(name, *cols)
         want = oracle(A_wide[:m], B.astype(np.int64), N)
-        if not np.array_equal(got, want):
-            i = int(np.flatnonzero(got != want)[0])
-            pytest.fail(f"{name}{tuple(int(c[i]) for c in cols)}: C {got[i]}, oracle {want[i]}")
+        oracle_check(name, cols, got, want)
         pick = rng.choice(m, 300, replace=False)
         sample_rows += [tuple(int(c[i]) for c in cols) for i in pick]
     twin_check(clib, name, sample_rows)  # the twin agrees with C (and so with the oracle)
@@ -691,9 +699,7 @@ def test_mul_i32_i16_dense(clib):
                            ("dsmc_mul_i32_i16_shr_nearest", (p + (np.int64(1) << (N - 1))) >> N)):
             cols = [A, B] if name == "dsmc_mul_i32_i16" else [A, B, Nu]
             got = clib.run(name, *cols)
-            if not np.array_equal(got, want):
-                i = int(np.flatnonzero(got != want)[0])
-                pytest.fail(f"{name}{tuple(int(c[i]) for c in cols)}: C {got[i]}, oracle {want[i]}")
+            oracle_check(name, cols, got, want)
             samples[name] += [tuple(int(c[i]) for c in cols) for i in pick]
     for name, rows in samples.items():
         twin_check(clib, name, rows)
@@ -747,14 +753,26 @@ def test_ob_mac_i16_dense(clib, k):
     _ob_mac_dense(clib, "dsmc_ob_mac_i16", k)
 
 
+@functools.lru_cache(maxsize=2)
+def _i16_grid(b: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """Every int16 a against each b (a row of every a per b), as int16 columns for C: the same
+    for every accumulator and mantissa of the offset-binary dense tests, so formed once."""
+    a = np.arange(fp.INT16_MIN, fp.INT16_MAX + 1, dtype=np.int16)
+    return np.tile(a, len(b)), np.repeat(np.array(b, dtype=np.int16), len(a))
+
+
 def _ob_mac_dense(clib, name: str, k: int) -> None:
     a = np.arange(fp.INT16_MIN, fp.INT16_MAX + 1, dtype=np.int64)
+    # acc + k (a - b) mod 2^32 over the grid (rows b, columns a) as (acc - k b) + k a, each
+    # term exact in int64 and taken mod 2^32 (& 0xFFFFFFFF, in two's complement) into uint32,
+    # whose numpy sum wraps, i.e. is mod 2^32: one temporary of the grid's size, not five
+    ka = ((k * a) & 0xFFFFFFFF).astype(np.uint32)
     for acc in (0, 1, (1 << 31) - 1, 1 << 31, fp.UINT32_MAX - 1, fp.UINT32_MAX, 0x12345678):
         b = dense_b(40, seed=acc & 0xFFFF)
-        aa, bb = np.meshgrid(a, b)
-        got = clib.run(name, acc, aa, bb, k).astype(np.int64)
-        want = (acc + k * (aa - bb)) % (1 << 32)
-        np.testing.assert_array_equal(got.reshape(want.shape), want)
+        cols = [acc, *_i16_grid(tuple(b.tolist())), k]
+        got = clib.run(name, *cols)
+        want = ((acc - k * b) & 0xFFFFFFFF).astype(np.uint32)[:, None] + ka[None, :]
+        oracle_check(name, cols, got, want)
     rows = [(acc, int(x), int(y), k) for acc in (0, fp.UINT32_MAX) for x in a[::4099] for y in dense_b(12, 3)]
     twin_check(clib, name, rows)
 
