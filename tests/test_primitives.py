@@ -611,10 +611,13 @@ def test_mul_i16_i16_dense(clib):
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["dsmc_mulsr_nearest_i16", "dsmc_mulsr_floor_i16"])
 def test_mulsr_i16_dense(clib, name):
-    if "nearest" in name:
-        _dense_i16(clib, name, lambda a, b, n: (a * b + ((1 << n) >> 1)) >> n, with_n=True)
-    else:
-        _dense_i16(clib, name, lambda a, b, n: (a * b) >> n, with_n=True)
+    def oracle(a, b, n):  # in place on the product: a grid of int64 temporaries is 34 MB
+        p = a * b
+        if "nearest" in name:
+            p += (1 << n) >> 1
+        p >>= n
+        return p
+    _dense_i16(clib, name, oracle, with_n=True)
 
 
 def dense_b(k: int, seed: int) -> np.ndarray:
@@ -639,24 +642,33 @@ def oracle_check(name: str, cols: list, got: np.ndarray, want: np.ndarray) -> No
 
 
 def _dense_i16(clib, name, oracle, *, with_n: bool, k_b: int = 2000, chunk: int = 64):
+    """C over every int16 a against k_b values b (and with_n: every shift count, spread over
+    the grid) == oracle(a, b, n), chunk b at a time; the twin on a sample and on small pairs.
+    The oracle is given a as a row, b as a column and n as the grid, so that its arithmetic
+    broadcasts into the grid (rows b, columns a, the order of C's flat columns) without
+    the grid of each operand widened to int64 first."""
     a_row = np.arange(fp.INT16_MIN, fp.INT16_MAX + 1, dtype=np.int16)
     A = np.tile(a_row, chunk)  # the same every chunk: all int16 a, once per b of the chunk
-    A_wide = A.astype(np.int64)
-    n_row = np.arange(len(a_row), dtype=np.int64) % 32
+    a_wide = a_row.astype(np.int64)[None, :]
+    # the shift count of (b's index r, a's index i) is (i + 7 r) mod 32: for chunk j, n_grid + 7 j,
+    # a grid of as many kinds as 7 j mod 32 takes (one where chunk is a multiple of 32)
+    n_grid = ((np.arange(len(a_row), dtype=np.uintc) % 32)[None, :] + 7 * np.arange(chunk, dtype=np.uintc)[:, None])
+    n_grids: dict[int, np.ndarray] = {}
     bs = dense_b(k_b, seed=11).astype(np.int16)
     rng = np.random.default_rng(5)
     sample_rows = []
     for j in range(0, len(bs), chunk):
         b = bs[j:j + chunk]
         m = len(b) * len(a_row)
-        B = np.repeat(b, len(a_row))
-        cols = [A[:m], B]
+        cols = [A[:m], np.repeat(b, len(a_row))]
         N = None
         if with_n:  # every shift count, spread over the grid
-            N = ((n_row[None, :] + 7 * np.arange(j, j + len(b))[:, None]) & 31).ravel()
-            cols.append(N.astype(np.uintc))
+            if 7 * j % 32 not in n_grids:
+                n_grids[7 * j % 32] = (n_grid + np.uintc(7 * j % 32)) & 31
+            N = n_grids[7 * j % 32][:len(b)]
+            cols.append(N.ravel())
         got = clib.run(name, *cols)
-        want = oracle(A_wide[:m], B.astype(np.int64), N)
+        want = oracle(a_wide, b.astype(np.int64)[:, None], N)
         oracle_check(name, cols, got, want)
         pick = rng.choice(m, 300, replace=False)
         sample_rows += [tuple(int(c[i]) for c in cols) for i in pick]
