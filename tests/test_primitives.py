@@ -1140,17 +1140,25 @@ def _avr_mac_model(vec, inits, fields) -> dict[str, list[int]]:
     return out
 
 
+@functools.cache
+def _avr_mac_expected(n: int, fields: tuple[tuple[str, str], ...]):
+    """The first n vectors, their inits and the twins' states after every step: the same for
+    the real header's runs and every asm mutant's, so modelled once per process (in Python,
+    0.07 s a thousand vectors)."""
+    vec, inits = _avr_mac_vectors()
+    vec, inits = vec[:n], [i for i in inits if i[0] < n]
+    return vec, inits, _avr_mac_model(vec, inits, list(fields))
+
+
 def _avr_mac_run(tmp_path: Path, header: str, flags: list[str], timeout: float = 120.0, n: int = 5000):
     from dsmc_codegen.prove.pil import run_on_target
     d = tmp_path / "src"
     d.mkdir()
     fields = _avr_mac_program(d, header)
-    vec, inits = _avr_mac_vectors()
-    vec, inits = vec[:n], [i for i in inits if i[0] < n]
+    vec, inits, want = _avr_mac_expected(n, tuple(fields))
     x0, u0 = AVR_INITS[0]
     res = run_on_target("avr", d, x_type="int16_t", u_type="int16_t", x0=x0, u0=u0, vectors=vec, inits=inits,
                         state_fields=fields, extra_cflags=flags, build_dir=tmp_path / "b", timeout=timeout)
-    want = _avr_mac_model(vec, inits, fields)
     bad = {n: next(i for i, (g, w) in enumerate(zip(res.states[n], want[n])) if g != w)
            for n in want if res.states[n] != want[n]}
     assert not bad, f"first step that differs, per accumulator: {bad}"
