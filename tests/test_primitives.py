@@ -1397,6 +1397,13 @@ def _ubsan_inputs(modular):
     return (rows, *ubsan_program(rows))
 
 
+@functools.cache
+def _ubsan_expected_stdout(modular) -> str:
+    """The UBSan program's output where every primitive returns its twin's value: printf of
+    each value in decimal, a line each (formed once per process, the same for every build)."""
+    return "".join(f"{w}\n" for name, rs in _ubsan_inputs(modular)[0].items() for w in twin_values(name, rs))
+
+
 @pytest.fixture(scope="session", params=_ubsan_compilers())
 def ubsan_exe(request, tmp_path_factory):
     cc, extra, modular = request.param
@@ -1414,16 +1421,18 @@ def ubsan_exe(request, tmp_path_factory):
         return proc
 
     run_cached(compile_it, cmd, work, exe)  # by the contents of the program and the headers, as PIL steps
-    return exe, rows
+    return exe, rows, modular
 
 
 @pytest.mark.slow
 def test_ubsan_edges(ubsan_exe):
     """Every edge combination and shift count under UBSan: no report, and twin results."""
-    exe, rows = ubsan_exe
+    exe, rows, modular = ubsan_exe
     proc = subprocess.run([str(exe), str(exe.parent / "operands.bin")], capture_output=True, text=True,
                           timeout=120)
     assert proc.returncode == 0 and proc.stderr == "", proc.stderr[-3000:]
+    if proc.stdout == _ubsan_expected_stdout(modular):
+        return  # what the checks below pass on, at the cost of one string compare, not 700 000 int()
     got = proc.stdout.split()
     total = sum(len(r) for r in rows.values())
     assert len(got) == total
@@ -1438,7 +1447,7 @@ def test_ubsan_edges(ubsan_exe):
 @pytest.mark.slow
 def test_ubsan_and_check_hook_fire(ubsan_exe):
     """The build really aborts on signed overflow and on a violated precondition."""
-    exe, _ = ubsan_exe
+    exe = ubsan_exe[0]
     ovf = subprocess.run([str(exe), "overflow"], capture_output=True, text=True, timeout=30)
     assert ovf.returncode != 0 and ("runtime error" in ovf.stderr or ovf.returncode < 0), ovf.stderr
     mis = subprocess.run([str(exe), "misuse"], capture_output=True, text=True, timeout=30)
