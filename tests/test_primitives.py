@@ -117,8 +117,11 @@ def valid(name: str, args: tuple[int, ...]) -> bool:
     return twin_or_none(name, args) is not None
 
 
-_CASES: dict[tuple, list[tuple[int, ...]]] = {}
-_TWIN_RESULTS: dict[tuple[str, int], list] = {}  # the twin over the same rows, once per process
+# Both caches hold arrays, not lists of tuples and ints: every full collection of Python's
+# garbage collector visits each object a list holds, and with a process's two million rows
+# held as tuples one took 0.16 s instead of 0.014 s (the file ran 73 of them: 7.1 s).
+_CASES: dict[tuple, np.ndarray] = {}
+_TWIN_RESULTS: dict[tuple[str, bytes], np.ndarray] = {}  # the twin over the same rows, once per process
 
 
 # The most tuples a cross product is formed of; a larger one (five uint32 operands and a
@@ -127,12 +130,13 @@ PRODUCT_CAP = 2_000_000
 _CHUNK = 1 << 14  # product indices decoded into rows at a time
 
 
-def cases(name: str, seed: int = 1, k_random: int = 0, limit: int | None = None) -> list[tuple[int, ...]]:
+def cases(name: str, seed: int = 1, k_random: int = 0, limit: int | None = None) -> np.ndarray:
     """Cross product of the argument value sets (and every shift count), valid ones only, or
     where it has more than PRODUCT_CAP tuples the distinct ones of PRODUCT_CAP / 8 seeded draws
     from it (each operand from its set); with `limit`, a seeded uniform sample of `limit` of
-    those. Formed once per process (a new list each call), in the product's order; the twin's
-    value of each row is kept for twin_values, which the C of every build is checked against.
+    those. Formed once per process, in the product's order, as a read-only int64 array (a row
+    per call; every C type's values fit); the twin's value of each row is kept for
+    twin_values, which the C of every build is checked against.
 
     The tuples are visited in a seeded random order, so that with `limit` the first `limit`
     valid ones are the sample and the rest are never formed or filtered: the same distribution
@@ -155,9 +159,9 @@ def cases(name: str, seed: int = 1, k_random: int = 0, limit: int | None = None)
             order = uniq[np.argsort(first)]  # the distinct draws in the order they came
         py = PRIMITIVES[name].py
         kept: list[int] = []  # positions in `order` of the valid tuples
-        rows, values = [], []
+        values = []  # the twin's value of each
         for start in range(0, len(order), _CHUNK):
-            if limit is not None and len(rows) >= limit:
+            if limit is not None and len(kept) >= limit:
                 break
             idx = order[start:start + _CHUNK]
             decoded = [c[d].tolist() for c, d in zip(columns, np.unravel_index(idx, shape))]  # Python ints
@@ -167,15 +171,16 @@ def cases(name: str, seed: int = 1, k_random: int = 0, limit: int | None = None)
                 except AssertionError:
                     continue
                 kept.append(pos)
-                rows.append(row)
                 values.append(v)
-                if len(rows) == limit:
+                if len(kept) == limit:
                     break
-        by_index = np.argsort(order[kept], kind="stable").tolist()  # the product's order
-        rows, values = [rows[i] for i in by_index], [values[i] for i in by_index]
-        _CASES[key] = rows
-        _TWIN_RESULTS[(name, hash(tuple(rows)))] = values
-    return list(_CASES[key])
+        by_index = np.argsort(order[kept])  # the product's order
+        digits = np.unravel_index(order[kept][by_index], shape)
+        out = np.stack([c[d] for c, d in zip(columns, digits)], axis=1)
+        out.flags.writeable = False
+        _CASES[key] = out
+        _TWIN_RESULTS[(name, _digest(out))] = np.array(values, dtype=np.int64)[by_index]
+    return _CASES[key]
 
 
 # ------------------------------------------------------------------ the C side
@@ -354,25 +359,35 @@ def compile_clib(include: Path, work: Path, tag: str, flags: list[str], opt: str
     return CLib(ffi, ffi.dlopen(str(so)))
 
 
-def twin_values(name: str, rows: list[tuple[int, ...]]) -> list:
-    """The Python twin called on each row; kept for the other builds of the header (and
-    compilers), which are checked against the same rows."""
-    key = (name, hash(tuple(rows)))
+def _digest(rows: np.ndarray) -> bytes:
+    return hashlib.blake2b(np.ascontiguousarray(rows).data, digest_size=16).digest()
+
+
+def as_rows(name: str, rows) -> np.ndarray:
+    """Rows (a list of argument tuples, or an array as cases() gives) as an int64 array."""
+    return np.asarray(rows, dtype=np.int64).reshape(-1, len(SIGS[name][2]))
+
+
+def twin_values(name: str, rows: np.ndarray) -> np.ndarray:
+    """The Python twin called on each row (as_rows), as int64; kept for the other builds of
+    the header (and compilers), which are checked against the same rows."""
+    key = (name, _digest(rows))
     want = _TWIN_RESULTS.get(key)
-    if want is None or len(want) != len(rows):
+    if want is None:
         py = PRIMITIVES[name].py
-        want = _TWIN_RESULTS[key] = [py(*r) for r in rows]
+        want = _TWIN_RESULTS[key] = np.array([py(*r) for r in rows.tolist()], dtype=np.int64)
     return want
 
 
-def twin_check(clib: CLib, name: str, rows: list[tuple[int, ...]]) -> None:
-    """C batch over rows == the Python twin called on each row."""
-    cols = [[r[i] for r in rows] for i in range(len(SIGS[name][2]))]  # not zip(*rows): 10 times slower
-    got = clib.run(name, *cols).tolist()
+def twin_check(clib: CLib, name: str, rows) -> None:
+    """C batch over rows (as_rows) == the Python twin called on each row."""
+    rows = as_rows(name, rows)
+    got = clib.run(name, *rows.T)
     want = twin_values(name, rows)
-    if got != want:
-        bad = [(r, g, w) for r, g, w in zip(rows, got, want) if g != w]
-        pytest.fail(f"{name}: {len(bad)} of {len(rows)} differ; first (args, C, Python): {bad[:5]}")
+    if not np.array_equal(got, want):
+        bad = np.flatnonzero(got != want)
+        first = [(tuple(rows[i].tolist()), int(got[i]), int(want[i])) for i in bad[:5]]
+        pytest.fail(f"{name}: {len(bad)} of {len(rows)} differ; first (args, C, Python): {first}")
 
 
 # ------------------------------------------------------------ compiling the header
@@ -1340,7 +1355,7 @@ _FMT = {"int8_t": "PRId8", "int16_t": "PRId16", "int32_t": "PRId32", "int64_t": 
         "uint16_t": "PRIu16", "uint32_t": "PRIu32"}
 
 
-def ubsan_program(rows_by_name: dict[str, list[tuple[int, ...]]]) -> tuple[str, bytes]:
+def ubsan_program(rows_by_name: dict[str, np.ndarray]) -> tuple[str, bytes]:
     """The UBSan program and its operands. The operands are read from a file of native int64
     words rather than compiled in as literals: half a million rows as C initialisers were a
     30 MB source that took each of the nine sanitizer builds seconds to compile."""
@@ -1354,7 +1369,6 @@ def ubsan_program(rows_by_name: dict[str, list[tuple[int, ...]]]) -> tuple[str, 
             '        printf("%" PRId32 "\\n", x + 1);\n        return 0;\n    }',
             '    f = argc > 1 ? fopen(argv[1], "rb") : NULL;',
             '    if (f == NULL) {\n        fprintf(stderr, "usage: ub OPERANDS\\n");\n        return 2;\n    }']
-    words = []
     for name, rows in rows_by_name.items():
         ret, _, params = SIGS[name]
         # one operand per declarator: each initialiser is sequenced, so the file is read in
@@ -1363,9 +1377,9 @@ def ubsan_program(rows_by_name: dict[str, list[tuple[int, ...]]]) -> tuple[str, 
         args = ", ".join(f"a{k}" for k in range(len(params)))
         main.append(f"    for (i = 0; i < {len(rows)}u; ++i) {{ {decls} "
                     f'printf("%" {_FMT[ret]} "\\n", {name}({args})); }}')
-        words.extend(v for r in rows for v in r)
     main.append("    fclose(f);\n    return 0;\n}\n")
-    return "\n".join(out) + "\n" + "\n".join(main), np.array(words, dtype=np.int64).tobytes()
+    operands = np.concatenate([r.ravel() for r in rows_by_name.values()])  # row by row, in parameter order
+    return "\n".join(out) + "\n" + "\n".join(main), operands.tobytes()
 
 
 def _ubsan_compilers():
@@ -1401,7 +1415,8 @@ def _ubsan_inputs(modular):
 def _ubsan_expected_stdout(modular) -> str:
     """The UBSan program's output where every primitive returns its twin's value: printf of
     each value in decimal, a line each (formed once per process, the same for every build)."""
-    return "".join(f"{w}\n" for name, rs in _ubsan_inputs(modular)[0].items() for w in twin_values(name, rs))
+    rows = _ubsan_inputs(modular)[0]
+    return "".join(f"{w}\n" for name, rs in rows.items() for w in twin_values(name, rs).tolist())
 
 
 @pytest.fixture(scope="session", params=_ubsan_compilers())
@@ -1439,7 +1454,7 @@ def test_ubsan_edges(ubsan_exe):
     pos = 0
     for name, rs in rows.items():
         want = twin_values(name, rs)
-        bad = [(r, g, w) for r, g, w in zip(rs, got[pos:pos + len(rs)], want) if int(g) != w]
+        bad = [(r, g, w) for r, g, w in zip(rs.tolist(), got[pos:pos + len(rs)], want.tolist()) if int(g) != w]
         assert not bad, (name, bad[:5])
         pos += len(rs)
 
