@@ -319,6 +319,9 @@ def test_build_dependence_is_seen():
     assert set(_bodies(*BUILDS[0])) >= set(PRIMITIVES)
 
 
+_FFI: list = []  # the one cffi.FFI of compile_clib, once made
+
+
 def compile_clib(include: Path, work: Path, tag: str, flags: list[str], opt: str = "-O2") -> CLib:
     """The batch wrappers of every primitive over the header in `include`, as a shared library
     loaded by cffi in ABI mode, as the proof loads its own (prove.build): no glue against
@@ -354,9 +357,10 @@ def compile_clib(include: Path, work: Path, tag: str, flags: list[str], opt: str
                     pass
                 else:
                     publish(tmp, kept)
-    ffi = cffi.FFI()
-    ffi.cdef(cdef())
-    return CLib(ffi, ffi.dlopen(str(so)))
+    if not _FFI:  # one cffi.FFI opens every build: its cdef is parsed once, not per build (30 ms)
+        _FFI.append(cffi.FFI())
+        _FFI[0].cdef(cdef())
+    return CLib(_FFI[0], _FFI[0].dlopen(str(so)))
 
 
 def _digest(rows: np.ndarray) -> bytes:
@@ -895,6 +899,14 @@ def test_clamp_ushr_nearest_scale_add_u32_paths(clib):
     the whole-word compare where they tie, the added rounding constant and the OR of the
     offset's low bits never decide wrong (C vs twin, and the twin vs the scaled clamp of the
     rounded shift plus the offset)."""
+    twin_check(clib, "dsmc_clamp_ushr_nearest_scale_add_u32", _clamp_ushr_rows())
+
+
+@functools.cache
+def _clamp_ushr_rows() -> np.ndarray:
+    """The rows of test_clamp_ushr_nearest_scale_add_u32_paths, each checked twin against
+    composition: formed and checked once per process, not again for each of its eight
+    mutants (test_offset_binary_checks_catch_mutants), which only C can change."""
     r = random.Random(17)
     scales = [0, 1, 2, 3, 5, 1 << 8, 1 << 31, 0xFFFFFFFF]
     offsets = [0, 0x7F000001, 0xFFFFFFFF, 0x12345678]
@@ -925,7 +937,7 @@ def test_clamp_ushr_nearest_scale_add_u32_paths(clib):
     for x, lo, hi, sc, a, n in rows:
         want = (a + sc * fp.dsmc_clamp_u32(fp.dsmc_ushr_nearest_u32(x, n), lo, hi)) % (1 << 32)
         assert fp.dsmc_clamp_ushr_nearest_scale_add_u32(x, lo, hi, sc, a, n) == want
-    twin_check(clib, "dsmc_clamp_ushr_nearest_scale_add_u32", rows)
+    return as_rows("dsmc_clamp_ushr_nearest_scale_add_u32", rows)
 
 
 def test_frac_within_u16_top_byte_paths(clib):
