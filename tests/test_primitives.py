@@ -618,20 +618,21 @@ def test_sat_i32(clib):
 def test_add_sub_i16_exhaustive_a(clib, name):
     """All int16 a against 2000 b (C vs numpy); the twin on all int8-range pairs and a sample."""
     sign = 1 if "add" in name else -1
-    _dense_i16(clib, name, lambda a, b, n: np.clip(a + sign * b, fp.INT16_MIN, fp.INT16_MAX), with_n=False)
+    _dense_i16(clib, name, lambda a, b, n, out: np.clip(np.add(a, sign * b, out=out), fp.INT16_MIN, fp.INT16_MAX,
+                                                        out=out), with_n=False)
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("clib", builds_for("dsmc_mul_i16_i16"), indirect=True)
 def test_mul_i16_i16_dense(clib):
-    _dense_i16(clib, "dsmc_mul_i16_i16", lambda a, b, n: a * b, with_n=False)
+    _dense_i16(clib, "dsmc_mul_i16_i16", lambda a, b, n, out: np.multiply(a, b, out=out), with_n=False)
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["dsmc_mulsr_nearest_i16", "dsmc_mulsr_floor_i16"])
 def test_mulsr_i16_dense(clib, name):
-    def oracle(a, b, n):  # in place on the product: a grid of int64 temporaries is 34 MB
-        p = a * b
+    def oracle(a, b, n, out):
+        p = np.multiply(a, b, out=out)
         if "nearest" in name:
             p += (1 << n) >> 1
         p >>= n
@@ -662,13 +663,16 @@ def oracle_check(name: str, cols: list, got: np.ndarray, want: np.ndarray) -> No
 
 def _dense_i16(clib, name, oracle, *, with_n: bool, k_b: int = 2000, chunk: int = 64):
     """C over every int16 a against k_b values b (and with_n: every shift count, spread over
-    the grid) == oracle(a, b, n), chunk b at a time; the twin on a sample and on small pairs.
-    The oracle is given a as a row, b as a column and n as the grid, so that its arithmetic
-    broadcasts into the grid (rows b, columns a, the order of C's flat columns) without
-    the grid of each operand widened to int64 first."""
+    the grid) == oracle(a, b, n, out), chunk b at a time; the twin on a sample and on small
+    pairs. The oracle is given a as a row, b as a column and n as the grid, so that its
+    arithmetic broadcasts into the grid (rows b, columns a, the order of C's flat columns)
+    without the grid of each operand widened to int64 first, and `out`, an int64 grid to
+    compute in: the same memory every chunk, where a new 32 MiB array was a new mapping of
+    the process's memory each time, and its page faults a third of the oracle's time."""
     a_row = np.arange(fp.INT16_MIN, fp.INT16_MAX + 1, dtype=np.int16)
     A = np.tile(a_row, chunk)  # the same every chunk: all int16 a, once per b of the chunk
     a_wide = a_row.astype(np.int64)[None, :]
+    out = np.empty((chunk, len(a_row)), dtype=np.int64)
     # the shift count of (b's index r, a's index i) is (i + 7 r) mod 32: for chunk j, n_grid + 7 j,
     # a grid of as many kinds as 7 j mod 32 takes (one where chunk is a multiple of 32)
     n_grid = ((np.arange(len(a_row), dtype=np.uintc) % 32)[None, :] + 7 * np.arange(chunk, dtype=np.uintc)[:, None])
@@ -687,7 +691,7 @@ def _dense_i16(clib, name, oracle, *, with_n: bool, k_b: int = 2000, chunk: int 
             N = n_grids[7 * j % 32][:len(b)]
             cols.append(N.ravel())
         got = clib.run(name, *cols)
-        want = oracle(a_wide, b.astype(np.int64)[:, None], N)
+        want = oracle(a_wide, b.astype(np.int64)[:, None], N, out[:len(b)])
         oracle_check(name, cols, got, want)
         pick = rng.choice(m, 300, replace=False)
         sample_rows += [tuple(int(c[i]) for c in cols) for i in pick]
