@@ -1417,12 +1417,16 @@ def _ubsan_compilers():
     return out
 
 
+def _ubsan_rows(name: str) -> np.ndarray:
+    return cases(name, seed=51, k_random=0)
+
+
 @functools.cache
 def _ubsan_inputs(modular):
     """(rows by primitive, program text, operands) for one selection of primitives: made once
     per process for the three builds of the header and both compilers (the edge cases and the
     program take seconds to form)."""
-    rows = {name: cases(name, seed=51, k_random=0) for name in PRIMITIVES
+    rows = {name: _ubsan_rows(name) for name in PRIMITIVES
             if modular is None or (name in MODULAR) == modular}
     return (rows, *ubsan_program(rows))
 
@@ -1431,8 +1435,14 @@ def _ubsan_inputs(modular):
 def _ubsan_expected_stdout(modular) -> str:
     """The UBSan program's output where every primitive returns its twin's value: printf of
     each value in decimal, a line each (formed once per process, the same for every build)."""
-    rows = _ubsan_inputs(modular)[0]
-    return "".join(f"{w}\n" for name, rs in rows.items() for w in twin_values(name, rs).tolist())
+    return "".join(_ubsan_printed(name) for name in _ubsan_inputs(modular)[0])
+
+
+@functools.cache
+def _ubsan_printed(name: str) -> str:
+    """The twin's values over the UBSan rows of one primitive, a line each: formed once for
+    the three selections of primitives (_ubsan_inputs) that share them."""
+    return "".join(f"{w}\n" for w in twin_values(name, _ubsan_rows(name)).tolist())
 
 
 @pytest.fixture(scope="session", params=_ubsan_compilers())
