@@ -5,9 +5,9 @@
 * Every primitive is run in C (cffi, a C batch loop per primitive over numpy arrays) and
   compared with its Python twin: exhaustively over int8 x int8, over every int16 value
   for one operand against a dense set for the other, over every shift count for edge and
-  random values, and with hypothesis (derandomised) over the full 32/64-bit ranges with
-  the edges pinned by @example. The dense sweeps are too large for a Python loop, so
-  there C is compared with a vectorised numpy oracle, and the twin with C on a sample.
+  random values, and with hypothesis (derandomised) over the full 32/64-bit ranges after
+  every combination of the edges (pinned). The dense sweeps are too large for a Python
+  loop, so there C is compared with a vectorised numpy oracle, and the twin with C on a sample.
 * A second build with UBSan (-fsanitize=undefined -fno-sanitize-recover=all -fno-wrapv)
   and DSMC_FIXED_CHECK enabled runs every edge combination: no report may occur.
 
@@ -33,7 +33,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import assume, example, given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from dsmc_codegen.fixed import primitives as fp
@@ -103,42 +103,84 @@ def shift_counts(name: str) -> list[int]:
     return list(range(rng[0], rng[1] + 1)) if rng else []
 
 
+def twin_or_none(name: str, args: tuple[int, ...]) -> int | None:
+    """The twin's value, or None where args break its asserted preconditions (lo <= hi, a sum
+    or product that must fit): one call both filters a row and gives what C must return."""
+    try:
+        return PRIMITIVES[name].py(*args)
+    except AssertionError:
+        return None
+
+
 def valid(name: str, args: tuple[int, ...]) -> bool:
     """The twin's asserted preconditions (lo <= hi, a sum or product that must fit)."""
-    try:
-        PRIMITIVES[name].py(*args)
-    except AssertionError:
-        return False
-    return True
+    return twin_or_none(name, args) is not None
 
 
-_CASES: dict[tuple, list[tuple[int, ...]]] = {}
+# Both caches hold arrays, not lists of tuples and ints: every full collection of Python's
+# garbage collector visits each object a list holds, and with a process's two million rows
+# held as tuples one took 0.16 s instead of 0.014 s (the file ran 73 of them: 7.1 s).
+_CASES: dict[tuple, np.ndarray] = {}
+_TWIN_RESULTS: dict[tuple[str, bytes], np.ndarray] = {}  # the twin over the same rows, once per process
 
 
 # The most tuples a cross product is formed of; a larger one (five uint32 operands and a
 # shift count: 25^5 x 32 of edges alone) is drawn from instead, PRODUCT_CAP / 8 tuples.
 PRODUCT_CAP = 2_000_000
+_CHUNK = 1 << 14  # product indices decoded into rows at a time
 
 
-def cases(name: str, seed: int = 1, k_random: int = 0, limit: int | None = None) -> list[tuple[int, ...]]:
+def cases(name: str, seed: int = 1, k_random: int = 0, limit: int | None = None) -> np.ndarray:
     """Cross product of the argument value sets (and every shift count), valid ones only, or
-    where it has more than PRODUCT_CAP tuples seeded draws from it (each operand from its set);
-    formed once per process for each build of the header that checks them (a new list each call)."""
+    where it has more than PRODUCT_CAP tuples the distinct ones of PRODUCT_CAP / 8 seeded draws
+    from it (each operand from its set); with `limit`, a seeded uniform sample of `limit` of
+    those. Formed once per process, in the product's order, as a read-only int64 array (a row
+    per call; every C type's values fit); the twin's value of each row is kept for
+    twin_values, which the C of every build is checked against.
+
+    The tuples are visited in a seeded random order, so that with `limit` the first `limit`
+    valid ones are the sample and the rest are never formed or filtered: the same distribution
+    as filtering all and sampling, without most of the twin calls (one per tuple filtered: the
+    sampled cases of a process took 6.3M, now 2.7M). Without `limit` every tuple is visited."""
     key = (name, seed, k_random, limit)
     if key not in _CASES:
         sets = arg_values(name, seed, k_random)
         if PRIMITIVES[name].shift_range:
             sets.append(shift_counts(name))
-        if math.prod(map(len, sets)) <= PRODUCT_CAP:
-            rows = itertools.product(*sets)
-        else:
-            r = random.Random(seed)
-            rows = sorted({tuple(r.choice(s) for s in sets) for _ in range(PRODUCT_CAP // 8)})
-        out = [c for c in rows if valid(name, c)]
-        if limit is not None and len(out) > limit:
-            out = random.Random(seed).sample(out, limit)
+        shape = tuple(map(len, sets))
+        size = math.prod(shape)
+        assert size < 1 << 63, shape  # flat indices are int64
+        columns = [np.array(s, dtype=np.int64) for s in sets]  # every C type's values fit int64
+        gen = np.random.default_rng(seed)
+        if size <= PRODUCT_CAP:
+            order = gen.permutation(size) if limit is not None else np.arange(size)
+        else:  # draws uniform over the product, i.e. each operand independently from its set
+            uniq, first = np.unique(gen.integers(0, size, PRODUCT_CAP // 8), return_index=True)
+            order = uniq[np.argsort(first)]  # the distinct draws in the order they came
+        py = PRIMITIVES[name].py
+        kept: list[int] = []  # positions in `order` of the valid tuples
+        values = []  # the twin's value of each
+        for start in range(0, len(order), _CHUNK):
+            if limit is not None and len(kept) >= limit:
+                break
+            idx = order[start:start + _CHUNK]
+            decoded = [c[d].tolist() for c, d in zip(columns, np.unravel_index(idx, shape))]  # Python ints
+            for pos, row in enumerate(zip(*decoded), start):
+                try:
+                    v = py(*row)
+                except AssertionError:
+                    continue
+                kept.append(pos)
+                values.append(v)
+                if len(kept) == limit:
+                    break
+        by_index = np.argsort(order[kept])  # the product's order
+        digits = np.unravel_index(order[kept][by_index], shape)
+        out = np.stack([c[d] for c, d in zip(columns, digits)], axis=1)
+        out.flags.writeable = False
         _CASES[key] = out
-    return list(_CASES[key])
+        _TWIN_RESULTS[(name, _digest(out))] = np.array(values, dtype=np.int64)[by_index]
+    return _CASES[key]
 
 
 # ------------------------------------------------------------------ the C side
@@ -277,6 +319,9 @@ def test_build_dependence_is_seen():
     assert set(_bodies(*BUILDS[0])) >= set(PRIMITIVES)
 
 
+_FFI: list = []  # the one cffi.FFI of compile_clib, once made
+
+
 def compile_clib(include: Path, work: Path, tag: str, flags: list[str], opt: str = "-O2") -> CLib:
     """The batch wrappers of every primitive over the header in `include`, as a shared library
     loaded by cffi in ABI mode, as the proof loads its own (prove.build): no glue against
@@ -312,33 +357,41 @@ def compile_clib(include: Path, work: Path, tag: str, flags: list[str], opt: str
                     pass
                 else:
                     publish(tmp, kept)
-    ffi = cffi.FFI()
-    ffi.cdef(cdef())
-    return CLib(ffi, ffi.dlopen(str(so)))
+    if not _FFI:  # one cffi.FFI opens every build: its cdef is parsed once, not per build (30 ms)
+        _FFI.append(cffi.FFI())
+        _FFI[0].cdef(cdef())
+    return CLib(_FFI[0], _FFI[0].dlopen(str(so)))
 
 
-_TWIN_RESULTS: dict[tuple[str, int], list] = {}  # the twin over the same rows, once per process
+def _digest(rows: np.ndarray) -> bytes:
+    return hashlib.blake2b(np.ascontiguousarray(rows).data, digest_size=16).digest()
 
 
-def twin_values(name: str, rows: list[tuple[int, ...]]) -> list:
-    """The Python twin called on each row; kept for the other builds of the header (and
-    compilers), which are checked against the same rows."""
-    key = (name, hash(tuple(rows)))
+def as_rows(name: str, rows) -> np.ndarray:
+    """Rows (a list of argument tuples, or an array as cases() gives) as an int64 array."""
+    return np.asarray(rows, dtype=np.int64).reshape(-1, len(SIGS[name][2]))
+
+
+def twin_values(name: str, rows: np.ndarray) -> np.ndarray:
+    """The Python twin called on each row (as_rows), as int64; kept for the other builds of
+    the header (and compilers), which are checked against the same rows."""
+    key = (name, _digest(rows))
     want = _TWIN_RESULTS.get(key)
-    if want is None or len(want) != len(rows):
+    if want is None:
         py = PRIMITIVES[name].py
-        want = _TWIN_RESULTS[key] = [py(*r) for r in rows]
+        want = _TWIN_RESULTS[key] = np.array([py(*r) for r in rows.tolist()], dtype=np.int64)
     return want
 
 
-def twin_check(clib: CLib, name: str, rows: list[tuple[int, ...]]) -> None:
-    """C batch over rows == the Python twin called on each row."""
-    cols = list(zip(*rows))
-    got = clib.run(name, *cols).tolist()
+def twin_check(clib: CLib, name: str, rows) -> None:
+    """C batch over rows (as_rows) == the Python twin called on each row."""
+    rows = as_rows(name, rows)
+    got = clib.run(name, *rows.T)
     want = twin_values(name, rows)
-    if got != want:
-        bad = [(r, g, w) for r, g, w in zip(rows, got, want) if g != w]
-        pytest.fail(f"{name}: {len(bad)} of {len(rows)} differ; first (args, C, Python): {bad[:5]}")
+    if not np.array_equal(got, want):
+        bad = np.flatnonzero(got != want)
+        first = [(tuple(rows[i].tolist()), int(got[i]), int(want[i])) for i in bad[:5]]
+        pytest.fail(f"{name}: {len(bad)} of {len(rows)} differ; first (args, C, Python): {first}")
 
 
 # ------------------------------------------------------------ compiling the header
@@ -565,22 +618,26 @@ def test_sat_i32(clib):
 def test_add_sub_i16_exhaustive_a(clib, name):
     """All int16 a against 2000 b (C vs numpy); the twin on all int8-range pairs and a sample."""
     sign = 1 if "add" in name else -1
-    _dense_i16(clib, name, lambda a, b, n: np.clip(a + sign * b, fp.INT16_MIN, fp.INT16_MAX), with_n=False)
+    _dense_i16(clib, name, lambda a, b, n, out: np.clip(np.add(a, sign * b, out=out), fp.INT16_MIN, fp.INT16_MAX,
+                                                        out=out), with_n=False)
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("clib", builds_for("dsmc_mul_i16_i16"), indirect=True)
 def test_mul_i16_i16_dense(clib):
-    _dense_i16(clib, "dsmc_mul_i16_i16", lambda a, b, n: a * b, with_n=False)
+    _dense_i16(clib, "dsmc_mul_i16_i16", lambda a, b, n, out: np.multiply(a, b, out=out), with_n=False)
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["dsmc_mulsr_nearest_i16", "dsmc_mulsr_floor_i16"])
 def test_mulsr_i16_dense(clib, name):
-    if "nearest" in name:
-        _dense_i16(clib, name, lambda a, b, n: (a * b + ((1 << n) >> 1)) >> n, with_n=True)
-    else:
-        _dense_i16(clib, name, lambda a, b, n: (a * b) >> n, with_n=True)
+    def oracle(a, b, n, out):
+        p = np.multiply(a, b, out=out)
+        if "nearest" in name:
+            p += (1 << n) >> 1
+        p >>= n
+        return p
+    _dense_i16(clib, name, oracle, with_n=True)
 
 
 def dense_b(k: int, seed: int) -> np.ndarray:
@@ -594,28 +651,48 @@ def dense_b(k: int, seed: int) -> np.ndarray:
     return np.array(sorted(vals), dtype=np.int64)
 
 
+def oracle_check(name: str, cols: list, got: np.ndarray, want: np.ndarray) -> None:
+    """C's results (flat) equal the numpy oracle's, else a failure naming the first input
+    where not (np.testing.assert_array_equal took longer than C and the oracle together)."""
+    want = want.reshape(got.shape)
+    if not np.array_equal(got, want):
+        i = int(np.flatnonzero(got != want)[0])
+        args = tuple(int(c[i]) if np.ndim(c) else int(c) for c in cols)
+        pytest.fail(f"{name}{args}: C {got[i]}, oracle {want[i]}")
+
+
 def _dense_i16(clib, name, oracle, *, with_n: bool, k_b: int = 2000, chunk: int = 64):
+    """C over every int16 a against k_b values b (and with_n: every shift count, spread over
+    the grid) == oracle(a, b, n, out), chunk b at a time; the twin on a sample and on small
+    pairs. The oracle is given a as a row, b as a column and n as the grid, so that its
+    arithmetic broadcasts into the grid (rows b, columns a, the order of C's flat columns)
+    without the grid of each operand widened to int64 first, and `out`, an int64 grid to
+    compute in: the same memory every chunk, where a new 32 MiB array was a new mapping of
+    the process's memory each time, and its page faults a third of the oracle's time."""
     a_row = np.arange(fp.INT16_MIN, fp.INT16_MAX + 1, dtype=np.int16)
     A = np.tile(a_row, chunk)  # the same every chunk: all int16 a, once per b of the chunk
-    A_wide = A.astype(np.int64)
-    n_row = np.arange(len(a_row), dtype=np.int64) % 32
+    a_wide = a_row.astype(np.int64)[None, :]
+    out = np.empty((chunk, len(a_row)), dtype=np.int64)
+    # the shift count of (b's index r, a's index i) is (i + 7 r) mod 32: for chunk j, n_grid + 7 j,
+    # a grid of as many kinds as 7 j mod 32 takes (one where chunk is a multiple of 32)
+    n_grid = ((np.arange(len(a_row), dtype=np.uintc) % 32)[None, :] + 7 * np.arange(chunk, dtype=np.uintc)[:, None])
+    n_grids: dict[int, np.ndarray] = {}
     bs = dense_b(k_b, seed=11).astype(np.int16)
     rng = np.random.default_rng(5)
     sample_rows = []
     for j in range(0, len(bs), chunk):
         b = bs[j:j + chunk]
         m = len(b) * len(a_row)
-        B = np.repeat(b, len(a_row))
-        cols = [A[:m], B]
+        cols = [A[:m], np.repeat(b, len(a_row))]
         N = None
         if with_n:  # every shift count, spread over the grid
-            N = ((n_row[None, :] + 7 * np.arange(j, j + len(b))[:, None]) & 31).ravel()
-            cols.append(N.astype(np.uintc))
+            if 7 * j % 32 not in n_grids:
+                n_grids[7 * j % 32] = (n_grid + np.uintc(7 * j % 32)) & 31
+            N = n_grids[7 * j % 32][:len(b)]
+            cols.append(N.ravel())
         got = clib.run(name, *cols)
-        want = oracle(A_wide[:m], B.astype(np.int64), N)
-        if not np.array_equal(got, want):
-            i = int(np.flatnonzero(got != want)[0])
-            pytest.fail(f"{name}{tuple(int(c[i]) for c in cols)}: C {got[i]}, oracle {want[i]}")
+        want = oracle(a_wide, b.astype(np.int64)[:, None], N, out[:len(b)])
+        oracle_check(name, cols, got, want)
         pick = rng.choice(m, 300, replace=False)
         sample_rows += [tuple(int(c[i]) for c in cols) for i in pick]
     twin_check(clib, name, sample_rows)  # the twin agrees with C (and so with the oracle)
@@ -657,9 +734,7 @@ def test_mul_i32_i16_dense(clib):
                            ("dsmc_mul_i32_i16_shr_nearest", (p + (np.int64(1) << (N - 1))) >> N)):
             cols = [A, B] if name == "dsmc_mul_i32_i16" else [A, B, Nu]
             got = clib.run(name, *cols)
-            if not np.array_equal(got, want):
-                i = int(np.flatnonzero(got != want)[0])
-                pytest.fail(f"{name}{tuple(int(c[i]) for c in cols)}: C {got[i]}, oracle {want[i]}")
+            oracle_check(name, cols, got, want)
             samples[name] += [tuple(int(c[i]) for c in cols) for i in pick]
     for name, rows in samples.items():
         twin_check(clib, name, rows)
@@ -685,17 +760,18 @@ NOT_SHIFTING = [n for n, p in PRIMITIVES.items() if not p.shift_range]
 def test_edges_and_randoms(clib, name):
     """Cross product of edge and random operands (C vs twin), plus overflow boundaries."""
     arity = len(SIGS[name][2])
-    rows = cases(name, seed=31, k_random={1: 3000, 2: 120, 3: 25, 4: 8}[arity], limit=120_000)
+    twin_check(clib, name, cases(name, seed=31, k_random={1: 3000, 2: 120, 3: 25, 4: 8}[arity], limit=120_000))
     t = SIGS[name][2][0][0]
     if arity == 2 and "_sat_" in name:  # a + b and a - b just at, below and above the limits
         lo, hi = C_INT_RANGE[t]
+        rows = []
         for b in randoms(t, 300, 41) + edges(t):
             for lim in (lo, hi):
                 for d in (-1, 0, 1):
                     a = (lim - b if "add" in name else lim + b) + d
                     if lo <= a <= hi:
                         rows.append((a, b))
-    twin_check(clib, name, rows)
+        twin_check(clib, name, rows)  # on its own: the twin's values of the cases are kept by cases()
 
 
 # ------------------------------------------------------ offset binary (the 8-bit shape)
@@ -712,14 +788,26 @@ def test_ob_mac_i16_dense(clib, k):
     _ob_mac_dense(clib, "dsmc_ob_mac_i16", k)
 
 
+@functools.lru_cache(maxsize=2)
+def _i16_grid(b: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """Every int16 a against each b (a row of every a per b), as int16 columns for C: the same
+    for every accumulator and mantissa of the offset-binary dense tests, so formed once."""
+    a = np.arange(fp.INT16_MIN, fp.INT16_MAX + 1, dtype=np.int16)
+    return np.tile(a, len(b)), np.repeat(np.array(b, dtype=np.int16), len(a))
+
+
 def _ob_mac_dense(clib, name: str, k: int) -> None:
     a = np.arange(fp.INT16_MIN, fp.INT16_MAX + 1, dtype=np.int64)
+    # acc + k (a - b) mod 2^32 over the grid (rows b, columns a) as (acc - k b) + k a, each
+    # term exact in int64 and taken mod 2^32 (& 0xFFFFFFFF, in two's complement) into uint32,
+    # whose numpy sum wraps, i.e. is mod 2^32: one temporary of the grid's size, not five
+    ka = ((k * a) & 0xFFFFFFFF).astype(np.uint32)
     for acc in (0, 1, (1 << 31) - 1, 1 << 31, fp.UINT32_MAX - 1, fp.UINT32_MAX, 0x12345678):
         b = dense_b(40, seed=acc & 0xFFFF)
-        aa, bb = np.meshgrid(a, b)
-        got = clib.run(name, acc, aa, bb, k).astype(np.int64)
-        want = (acc + k * (aa - bb)) % (1 << 32)
-        np.testing.assert_array_equal(got.reshape(want.shape), want)
+        cols = [acc, *_i16_grid(tuple(b.tolist())), k]
+        got = clib.run(name, *cols)
+        want = ((acc - k * b) & 0xFFFFFFFF).astype(np.uint32)[:, None] + ka[None, :]
+        oracle_check(name, cols, got, want)
     rows = [(acc, int(x), int(y), k) for acc in (0, fp.UINT32_MAX) for x in a[::4099] for y in dense_b(12, 3)]
     twin_check(clib, name, rows)
 
@@ -815,6 +903,14 @@ def test_clamp_ushr_nearest_scale_add_u32_paths(clib):
     the whole-word compare where they tie, the added rounding constant and the OR of the
     offset's low bits never decide wrong (C vs twin, and the twin vs the scaled clamp of the
     rounded shift plus the offset)."""
+    twin_check(clib, "dsmc_clamp_ushr_nearest_scale_add_u32", _clamp_ushr_rows())
+
+
+@functools.cache
+def _clamp_ushr_rows() -> np.ndarray:
+    """The rows of test_clamp_ushr_nearest_scale_add_u32_paths, each checked twin against
+    composition: formed and checked once per process, not again for each of its eight
+    mutants (test_offset_binary_checks_catch_mutants), which only C can change."""
     r = random.Random(17)
     scales = [0, 1, 2, 3, 5, 1 << 8, 1 << 31, 0xFFFFFFFF]
     offsets = [0, 0x7F000001, 0xFFFFFFFF, 0x12345678]
@@ -845,7 +941,7 @@ def test_clamp_ushr_nearest_scale_add_u32_paths(clib):
     for x, lo, hi, sc, a, n in rows:
         want = (a + sc * fp.dsmc_clamp_u32(fp.dsmc_ushr_nearest_u32(x, n), lo, hi)) % (1 << 32)
         assert fp.dsmc_clamp_ushr_nearest_scale_add_u32(x, lo, hi, sc, a, n) == want
-    twin_check(clib, "dsmc_clamp_ushr_nearest_scale_add_u32", rows)
+    return as_rows("dsmc_clamp_ushr_nearest_scale_add_u32", rows)
 
 
 def test_frac_within_u16_top_byte_paths(clib):
@@ -1075,17 +1171,25 @@ def _avr_mac_model(vec, inits, fields) -> dict[str, list[int]]:
     return out
 
 
+@functools.cache
+def _avr_mac_expected(n: int, fields: tuple[tuple[str, str], ...]):
+    """The first n vectors, their inits and the twins' states after every step: the same for
+    the real header's runs and every asm mutant's, so modelled once per process (in Python,
+    0.07 s a thousand vectors)."""
+    vec, inits = _avr_mac_vectors()
+    vec, inits = vec[:n], [i for i in inits if i[0] < n]
+    return vec, inits, _avr_mac_model(vec, inits, list(fields))
+
+
 def _avr_mac_run(tmp_path: Path, header: str, flags: list[str], timeout: float = 120.0, n: int = 5000):
     from dsmc_codegen.prove.pil import run_on_target
     d = tmp_path / "src"
     d.mkdir()
     fields = _avr_mac_program(d, header)
-    vec, inits = _avr_mac_vectors()
-    vec, inits = vec[:n], [i for i in inits if i[0] < n]
+    vec, inits, want = _avr_mac_expected(n, tuple(fields))
     x0, u0 = AVR_INITS[0]
     res = run_on_target("avr", d, x_type="int16_t", u_type="int16_t", x0=x0, u0=u0, vectors=vec, inits=inits,
                         state_fields=fields, extra_cflags=flags, build_dir=tmp_path / "b", timeout=timeout)
-    want = _avr_mac_model(vec, inits, fields)
     bad = {n: next(i for i, (g, w) in enumerate(zip(res.states[n], want[n])) if g != w)
            for n in want if res.states[n] != want[n]}
     assert not bad, f"first step that differs, per accumulator: {bad}"
@@ -1201,23 +1305,37 @@ def _hypothesis_test(name: str):
         assume(valid(name, tuple(args)))
         assert clib.call(name, *args) == PRIMITIVES[name].py(*args), (name, args)
 
-    test = HYP(given(**strategies)(check))
-    data = [pins(t) for t, _ in params if t != "unsigned"]
-    counts = [rng[0], rng[1]] if rng else []
-    for combo in itertools.product(*data):
-        for n in counts or [None]:
-            vals = list(combo) + ([n] if n is not None else [])
-            if valid(name, tuple(vals)):
-                test = example(**{f"v{i}": v for i, v in enumerate(vals)})(test)
-    return test
+    # check's text is as it was when the pins were @example's: hypothesis seeds its
+    # derandomised draws from the test function's source, so the draws are the same ones
+    # (calling the twin once, not in valid and again, would save 20 ms of the 83 tests)
+    return HYP(given(**strategies)(check))
 
 
 HYPOTHESIS_TESTS = {name: _hypothesis_test(name) for name in PRIMITIVES}
 
 
+@functools.cache
+def pinned(name: str) -> list[tuple[tuple[int, ...], int]]:
+    """Every valid combination of each operand's pins (and of both ends of the shift range),
+    with the twin's value: formed once per process, for each build."""
+    _, _, params = SIGS[name]
+    rng = PRIMITIVES[name].shift_range
+    out = []
+    for combo in itertools.product(*[pins(t) for t, _ in params if t != "unsigned"], *([rng] if rng else [])):
+        want = twin_or_none(name, combo)
+        if want is not None:
+            out.append((combo, want))
+    return out
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("clib, name", over_builds(list(PRIMITIVES)), indirect=["clib"])
 def test_hypothesis(clib, name):
+    """The pinned edges, each called as hypothesis calls it (one call of the primitive, not
+    the batch loop), then hypothesis's draws. The pins were @example's: hypothesis spent half
+    a millisecond on each, and there are 16 879 of them (9 288 of the five-operand clamp)."""
+    bad = [(args, got, want) for args, want in pinned(name) if (got := clib.call(name, *args)) != want]
+    assert not bad, f"{name}: {len(bad)} of {len(pinned(name))} pinned differ; first (args, C, Python): {bad[:5]}"
     HYPOTHESIS_TESTS[name](clib)
 
 
@@ -1253,7 +1371,7 @@ _FMT = {"int8_t": "PRId8", "int16_t": "PRId16", "int32_t": "PRId32", "int64_t": 
         "uint16_t": "PRIu16", "uint32_t": "PRIu32"}
 
 
-def ubsan_program(rows_by_name: dict[str, list[tuple[int, ...]]]) -> tuple[str, bytes]:
+def ubsan_program(rows_by_name: dict[str, np.ndarray]) -> tuple[str, bytes]:
     """The UBSan program and its operands. The operands are read from a file of native int64
     words rather than compiled in as literals: half a million rows as C initialisers were a
     30 MB source that took each of the nine sanitizer builds seconds to compile."""
@@ -1267,7 +1385,6 @@ def ubsan_program(rows_by_name: dict[str, list[tuple[int, ...]]]) -> tuple[str, 
             '        printf("%" PRId32 "\\n", x + 1);\n        return 0;\n    }',
             '    f = argc > 1 ? fopen(argv[1], "rb") : NULL;',
             '    if (f == NULL) {\n        fprintf(stderr, "usage: ub OPERANDS\\n");\n        return 2;\n    }']
-    words = []
     for name, rows in rows_by_name.items():
         ret, _, params = SIGS[name]
         # one operand per declarator: each initialiser is sequenced, so the file is read in
@@ -1276,9 +1393,9 @@ def ubsan_program(rows_by_name: dict[str, list[tuple[int, ...]]]) -> tuple[str, 
         args = ", ".join(f"a{k}" for k in range(len(params)))
         main.append(f"    for (i = 0; i < {len(rows)}u; ++i) {{ {decls} "
                     f'printf("%" {_FMT[ret]} "\\n", {name}({args})); }}')
-        words.extend(v for r in rows for v in r)
     main.append("    fclose(f);\n    return 0;\n}\n")
-    return "\n".join(out) + "\n" + "\n".join(main), np.array(words, dtype=np.int64).tobytes()
+    operands = np.concatenate([r.ravel() for r in rows_by_name.values()])  # row by row, in parameter order
+    return "\n".join(out) + "\n" + "\n".join(main), operands.tobytes()
 
 
 def _ubsan_compilers():
@@ -1300,14 +1417,32 @@ def _ubsan_compilers():
     return out
 
 
+def _ubsan_rows(name: str) -> np.ndarray:
+    return cases(name, seed=51, k_random=0)
+
+
 @functools.cache
 def _ubsan_inputs(modular):
     """(rows by primitive, program text, operands) for one selection of primitives: made once
     per process for the three builds of the header and both compilers (the edge cases and the
     program take seconds to form)."""
-    rows = {name: cases(name, seed=51, k_random=0) for name in PRIMITIVES
+    rows = {name: _ubsan_rows(name) for name in PRIMITIVES
             if modular is None or (name in MODULAR) == modular}
     return (rows, *ubsan_program(rows))
+
+
+@functools.cache
+def _ubsan_expected_stdout(modular) -> str:
+    """The UBSan program's output where every primitive returns its twin's value: printf of
+    each value in decimal, a line each (formed once per process, the same for every build)."""
+    return "".join(_ubsan_printed(name) for name in _ubsan_inputs(modular)[0])
+
+
+@functools.cache
+def _ubsan_printed(name: str) -> str:
+    """The twin's values over the UBSan rows of one primitive, a line each: formed once for
+    the three selections of primitives (_ubsan_inputs) that share them."""
+    return "".join(f"{w}\n" for w in twin_values(name, _ubsan_rows(name)).tolist())
 
 
 @pytest.fixture(scope="session", params=_ubsan_compilers())
@@ -1327,23 +1462,25 @@ def ubsan_exe(request, tmp_path_factory):
         return proc
 
     run_cached(compile_it, cmd, work, exe)  # by the contents of the program and the headers, as PIL steps
-    return exe, rows
+    return exe, rows, modular
 
 
 @pytest.mark.slow
 def test_ubsan_edges(ubsan_exe):
     """Every edge combination and shift count under UBSan: no report, and twin results."""
-    exe, rows = ubsan_exe
+    exe, rows, modular = ubsan_exe
     proc = subprocess.run([str(exe), str(exe.parent / "operands.bin")], capture_output=True, text=True,
                           timeout=120)
     assert proc.returncode == 0 and proc.stderr == "", proc.stderr[-3000:]
+    if proc.stdout == _ubsan_expected_stdout(modular):
+        return  # what the checks below pass on, at the cost of one string compare, not 700 000 int()
     got = proc.stdout.split()
     total = sum(len(r) for r in rows.values())
     assert len(got) == total
     pos = 0
     for name, rs in rows.items():
         want = twin_values(name, rs)
-        bad = [(r, g, w) for r, g, w in zip(rs, got[pos:pos + len(rs)], want) if int(g) != w]
+        bad = [(r, g, w) for r, g, w in zip(rs.tolist(), got[pos:pos + len(rs)], want.tolist()) if int(g) != w]
         assert not bad, (name, bad[:5])
         pos += len(rs)
 
@@ -1351,7 +1488,7 @@ def test_ubsan_edges(ubsan_exe):
 @pytest.mark.slow
 def test_ubsan_and_check_hook_fire(ubsan_exe):
     """The build really aborts on signed overflow and on a violated precondition."""
-    exe, _ = ubsan_exe
+    exe = ubsan_exe[0]
     ovf = subprocess.run([str(exe), "overflow"], capture_output=True, text=True, timeout=30)
     assert ovf.returncode != 0 and ("runtime error" in ovf.stderr or ovf.returncode < 0), ovf.stderr
     mis = subprocess.run([str(exe), "misuse"], capture_output=True, text=True, timeout=30)
