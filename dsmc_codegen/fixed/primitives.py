@@ -219,7 +219,7 @@ def _clamp_i(w: int | str, doc: str = _CLAMP) -> None:
     def twin(x, lo, hi):
         assert (type(x) is int and type(lo) is int and type(hi) is int and w_lo <= lo <= hi <= w_hi
                 and w_lo <= x <= w_hi), (x, lo, hi)
-        return lo if x < lo else hi if x > hi else x
+        return _clamp(x, lo, hi)
     _define(twin, "dsmc_clamp_{}".format(w if isinstance(w, str) else "i{}".format(w)), w,
             [(w, "x"), (w, "lo"), (w, "hi")], doc, value=_clamp, pre=lambda x, lo, hi: lo <= hi)
 
